@@ -1,0 +1,79 @@
+"""Time reading BVH files: motiongraph's reader against bvhio and pybvh (PyPI) in one run.
+
+Usage: python benchmarks/bvh_read.py [FOLDER ...]   (default: the shipped library)
+Prints a table and last a JSON line. Target: ours at least 10x faster than bvhio.
+
+What each one returns differs: ours gives quaternions in metres with detected units;
+``bvhio.readAsBvh`` a joint tree of per-frame keyframes; ``pybvh.read_bvh_file`` raw
+Euler arrays (it parses with ``np.loadtxt``, the same C number parser class as ours).
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import motiongraph as mg
+from motiongraph.resources import shipped_library_dir
+
+
+def best_of(fn, repeat=3):
+    best = float("inf")
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def main(argv):
+    folders = [Path(a) for a in argv] or [shipped_library_dir()]
+    files = sorted(f for d in folders for f in Path(d).rglob("*.bvh"))
+    try:
+        import bvhio
+    except ImportError:
+        bvhio = None
+        print("bvhio not installed (pip install bvhio): its column is nan")
+    try:
+        import pybvh
+    except ImportError:
+        pybvh = None
+        print("pybvh not installed (pip install pybvh): its column is nan")
+    peers = {"bvhio": (lambda f: bvhio.readAsBvh(str(f))) if bvhio else None,
+             "pybvh": (lambda f: pybvh.read_bvh_file(str(f))) if pybvh else None}
+    ours, times, failed = {}, {k: {} for k in peers}, {k: [] for k in peers}
+    print(f"{'file':44s} {'frames':>7s} {'ours ms':>9s} {'bvhio ms':>9s} {'pybvh ms':>9s}")
+    for f in files:
+        m = mg.read_bvh(f)
+        ours[f] = best_of(lambda: mg.read_bvh(f))
+        for k, fn in peers.items():
+            if fn is None:
+                continue
+            try:
+                times[k][f] = best_of(lambda: fn(f), repeat=1 if k == "bvhio" else 3)
+            except Exception as e:  # a peer that cannot read a file is reported, not fatal
+                failed[k].append((f.name, type(e).__name__))
+        cells = [f"{times[k][f] * 1e3:9.2f}" if f in times[k] else f"{'fails':>9s}" for k in peers]
+        print(f"{f.name:44s} {m.num_frames:7d} {ours[f] * 1e3:9.2f} {' '.join(cells)}")
+    summary = {"files": len(files), "ours_s": round(sum(ours.values()), 4)}
+    print()
+    print(f"{'peer':8s} {'files read':>10s} {'peer s':>8s} {'ours s (same files)':>20s} {'speed-up':>9s}")
+    for k in peers:
+        if not times[k]:
+            continue
+        t_peer = sum(times[k].values())
+        t_ours = sum(ours[f] for f in times[k])
+        print(f"{k:8s} {len(times[k]):10d} {t_peer:8.3f} {t_ours:20.3f} {t_peer / t_ours:9.1f}")
+        summary[f"{k}_files"] = len(times[k])
+        summary[f"{k}_failed"] = len(failed[k])
+        summary[f"speedup_vs_{k}"] = round(t_peer / t_ours, 2)
+    for k in peers:
+        if failed[k]:
+            print(f"{k} could not read {len(failed[k])} files ({failed[k][0][1]} on {failed[k][0][0]}, ...)")
+    print(json.dumps(summary))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

@@ -1,0 +1,1 @@
+"""The shipped clip library (package data): real motion capture with provenance."""

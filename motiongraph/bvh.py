@@ -1,0 +1,448 @@
+"""BVH reading and writing.
+
+Reads any hierarchy (ROOT, JOINT, End Site), 3 or 6 channels per joint, any Euler order
+per joint (mixed orders in one file), position channels on non-root joints (their
+values replace the OFFSET on that axis), LF or CRLF, tabs or spaces. The MOTION block
+is parsed with numpy in one pass.
+
+Units: motions are held in metres, Y up. A file's unit is detected from the skeleton's
+size (metres, centimetres, inches, CMU's 0.056444 m, millimetres) unless ``scale=`` (metres
+per file unit) or ``units=`` is given, and recorded on the motion (``Motion.units``) so
+:func:`write` can write the file back as it was. ``up="z"`` converts a Z-up file.
+
+The trajectory joint (``Skeleton.root``) is the first joint, or, where the top joints are
+static (Bandai Namco's ``joint_Root``), the first joint below them whose channels move.
+Every problem with a file raises :class:`BVHError` naming the file and line.
+"""
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+
+from . import quat
+from .errors import BVHError, MotionGraphError
+from .motion import UNITS, Motion, Units
+from .skeleton import Skeleton
+from .util import atomic_write_text
+
+__all__ = ["read", "write", "dumps", "loads", "detect_units", "BVHError"]
+
+_CHANNELS = {"xposition", "yposition", "zposition", "xrotation", "yrotation", "zrotation"}
+_Z_TO_Y = quat.from_axis_angle(np.array([1.0, 0.0, 0.0]), -np.pi / 2)  # (x, y, z) -> (x, z, -y)
+
+# A standing human is about 1.5-2 m from fingertip to toe (Skeleton.size); pick the
+# unit that brings the skeleton closest to that, on a log scale.
+_BODY_SIZE_M = 1.75
+
+
+def detect_units(size: float) -> Units:
+    """Guess the unit from the skeleton size measured in file units."""
+    if not np.isfinite(size) or size <= 0:
+        return UNITS["m"]
+    cands = [UNITS[k] for k in ("m", "cm", "mm", "in", "cmu")]
+    return min(cands, key=lambda u: abs(np.log(size * u.scale / _BODY_SIZE_M)))
+
+
+class _Lines:
+    def __init__(self, text: str, path):
+        self.lines = text.splitlines()
+        self.i = 0
+        self.path = path
+
+    def error(self, msg, line=None):
+        return BVHError(msg, path=self.path, line=line if line is not None else self.i)
+
+    def next_tokens(self):
+        """The next non-empty line as tokens (and its 1-based number)."""
+        while self.i < len(self.lines):
+            self.i += 1
+            toks = self.lines[self.i - 1].split()
+            if toks:
+                return toks
+        raise self.error("unexpected end of file", line=len(self.lines))
+
+
+def _float(tok, lines):
+    try:
+        v = float(tok)
+    except ValueError:
+        raise lines.error(f"expected a number, got {tok!r}") from None
+    if not np.isfinite(v):
+        raise lines.error(f"non-finite number {tok!r}")
+    return v
+
+
+def _parse_hierarchy(lines: _Lines):
+    names, parents, offsets, channels, ends, end_parents = [], [], [], [], [], []
+    toks = lines.next_tokens()
+    if toks[0].upper() != "HIERARCHY":
+        raise lines.error(f"expected HIERARCHY, got {toks[0]!r}")
+    toks = lines.next_tokens()
+    if toks[0].upper() != "ROOT":
+        raise lines.error(f"expected ROOT, got {toks[0]!r}")
+
+    def parse_joint(name, parent, is_end, opened_line):
+        toks = lines.next_tokens()
+        if toks != ["{"]:
+            raise lines.error(f"expected '{{' after {'End Site' if is_end else name!r}, got {' '.join(toks)!r}")
+        toks = lines.next_tokens()
+        if toks[0].upper() != "OFFSET":
+            raise lines.error(f"expected OFFSET, got {toks[0]!r}")
+        if len(toks) != 4:
+            raise lines.error(f"OFFSET needs 3 numbers, got {len(toks) - 1}")
+        off = [_float(t, lines) for t in toks[1:]]
+        if is_end:
+            ends.append(off)
+            end_parents.append(parent)
+            toks = lines.next_tokens()
+            if toks != ["}"]:
+                raise lines.error(f"expected '}}' closing End Site, got {' '.join(toks)!r}")
+            return
+        if name in names:
+            raise lines.error(f"duplicate joint name {name!r}", line=opened_line)
+        j = len(names)
+        names.append(name)
+        parents.append(parent)
+        offsets.append(off)
+        toks = lines.next_tokens()
+        chans = []
+        if toks[0].upper() == "CHANNELS":
+            if len(toks) < 2:
+                raise lines.error("CHANNELS needs a count")
+            try:
+                n = int(toks[1])
+            except ValueError:
+                raise lines.error(f"CHANNELS count must be an integer, got {toks[1]!r}") from None
+            chans = toks[2:]
+            if n != len(chans):
+                raise lines.error(f"CHANNELS says {n} channels but names {len(chans)}")
+            for c in chans:
+                if c.lower() not in _CHANNELS:
+                    raise lines.error(f"unknown channel {c!r}")
+            if len({c.lower() for c in chans}) != len(chans):
+                raise lines.error("a channel is repeated")
+            if sum(c.lower().endswith("rotation") for c in chans) not in (0, 3):
+                raise lines.error("a joint needs 0 or 3 rotation channels")
+            toks = lines.next_tokens()
+        channels.append(tuple(chans))
+        while True:
+            key = toks[0].upper()
+            if key == "}":
+                if len(toks) != 1:
+                    raise lines.error(f"unexpected {' '.join(toks)!r}")
+                return
+            if key == "JOINT":
+                if len(toks) < 2:
+                    raise lines.error("JOINT needs a name")
+                parse_joint(" ".join(toks[1:]), j, False, lines.i)
+            elif key == "END":
+                parse_joint(None, j, True, lines.i)
+            elif key in ("MOTION", "ROOT"):
+                raise lines.error(f"unbalanced braces: {key} inside joint {name!r} (opened at line {opened_line})")
+            else:
+                raise lines.error(f"unexpected {toks[0]!r} in joint {name!r}")
+            toks = lines.next_tokens()
+
+    if len(toks) < 2:
+        raise lines.error("ROOT needs a name")
+    parse_joint(" ".join(toks[1:]), -1, False, lines.i)
+    return names, parents, offsets, channels, ends, end_parents
+
+
+def loads(text: str, *, path=None, scale: float | None = None, units: str | None = None,
+          up: str = "y", name: str | None = None) -> Motion:
+    """Parse BVH text into a :class:`Motion` (see :func:`read`)."""
+    try:
+        return _loads(text, path=path, scale=scale, units=units, up=up, name=name)
+    except BVHError:
+        raise
+    except MotionGraphError as e:  # a skeleton or motion that the arrays cannot hold
+        raise BVHError(str(e), path=path) from None
+
+
+_FRAME_TIME = re.compile(r"^[ \t]*frame[ \t]+time:[^\n]*(\n|$)", re.I | re.M)
+
+
+def _loads(text, *, path, scale, units, up, name) -> Motion:
+    # Split once: the header is parsed line by line, the MOTION numbers in one numpy call.
+    m = _FRAME_TIME.search(text)
+    header, body = (text[:m.end()], text[m.end():]) if m else (text, "")
+    lines = _Lines(header, path)
+    try:
+        names, parents, offsets, channels, ends, end_parents = _parse_hierarchy(lines)
+    except BVHError:
+        raise
+    except RecursionError:
+        raise lines.error("hierarchy nested too deeply") from None
+    toks = lines.next_tokens()
+    if toks[0].upper() != "MOTION":
+        if toks[0] == "}":
+            raise lines.error("unbalanced braces: '}' after the ROOT joint closed")
+        raise lines.error(f"expected MOTION, got {toks[0]!r}")
+    toks = lines.next_tokens()
+    if len(toks) != 2 or toks[0].lower() != "frames:":
+        raise lines.error(f"expected 'Frames: N', got {' '.join(toks)!r}")
+    try:
+        n_frames = int(toks[1])
+    except ValueError:
+        raise lines.error(f"frame count must be an integer, got {toks[1]!r}") from None
+    if n_frames <= 0:
+        raise lines.error(f"the file has {n_frames} frames; at least one is needed")
+    toks = lines.next_tokens()
+    if len(toks) != 3 or toks[0].lower() != "frame" or toks[1].lower() != "time:":
+        raise lines.error(f"expected 'Frame Time: SECONDS', got {' '.join(toks)!r}")
+    frame_time = _float(toks[2], lines)
+    if frame_time <= 0:
+        raise lines.error(f"Frame Time must be positive, got {toks[2]}")
+    if lines.i != len(lines.lines):
+        raise lines.error("unexpected text before the frame time", line=lines.i + 1)
+    data_start = lines.i  # header lines before the first frame
+
+    n_ch = sum(len(c) for c in channels)
+    values = _parse_numbers(body, n_frames, n_ch, lines, data_start)
+    values = values.reshape(n_frames, n_ch) if n_ch else np.zeros((n_frames, 0))
+
+    offsets = np.array(offsets, dtype=float).reshape(-1, 3)
+    J = len(names)
+    col = 0
+    rot_cols, pos_cols = [], []
+    for j in range(J):
+        rc, pc = {}, {}
+        for c in channels[j]:
+            axis = "xyz".index(c[0].lower())
+            (pc if c.lower().endswith("position") else rc)[axis] = col
+            col += 1
+        rot_cols.append(rc)
+        pos_cols.append(pc)
+
+    root = _find_root(parents, channels, values, rot_cols, pos_cols)
+    # Position channels replace the offset on their axis; only the root may move.
+    for j in range(J):
+        if j == root:
+            continue
+        for axis, c in pos_cols[j].items():
+            v = values[:, c]
+            if np.ptp(v) > 1e-4 * max(1.0, np.max(np.abs(v))):
+                raise BVHError(f"joint {names[j]!r} has animated position channels; only the "
+                               f"trajectory joint ({names[root]!r}) may translate", path=path)
+            offsets[j, axis] = v[0]
+    root_tr = np.repeat(offsets[root][None], n_frames, axis=0)
+    for axis, c in pos_cols[root].items():
+        root_tr[:, axis] = values[:, c]
+        offsets[root, axis] = 0.0  # replaced by the channel; files disagree on what they put here
+
+    rotations = np.tile(quat.identity(), (n_frames, J, 1))
+    by_order: dict[str, list[int]] = {}
+    for j in range(J):
+        order = "".join(c[0].upper() for c in channels[j] if c.lower().endswith("rotation"))
+        if order:
+            by_order.setdefault(order, []).append(j)
+    for order, joints in by_order.items():
+        cols = np.array([[rot_cols[j]["xyz".index(a.lower())] for a in order] for j in joints])
+        rotations[:, joints] = quat.from_euler(order, values[:, cols], degrees=True)
+
+    skeleton = Skeleton(names=names, parents=np.array(parents), offsets=offsets,
+                        channels=channels, end_sites=np.array(ends, dtype=float).reshape(-1, 3),
+                        end_parents=np.array(end_parents, dtype=int), root=root)
+    if scale is not None and units is not None:
+        raise BVHError("give scale= or units=, not both", path=path)
+    if units is not None:
+        if units not in UNITS:
+            raise BVHError(f"unknown units {units!r}; expected one of {', '.join(UNITS)}", path=path)
+        u = UNITS[units]
+    elif scale is not None:
+        if not (np.isfinite(scale) and scale > 0):
+            raise BVHError(f"scale must be positive, got {scale}", path=path)
+        u = next((v for v in UNITS.values() if abs(v.scale - scale) < 1e-12), Units("custom", float(scale)))
+    else:
+        u = detect_units(skeleton.size())
+    skeleton = skeleton.scaled(u.scale)
+    root_tr = root_tr * u.scale
+    if up.lower() == "z":
+        rotations = rotations.copy()
+        q0 = _Z_TO_Y
+        top = 0
+        rotations[:, top] = quat.mul(q0, rotations[:, top])
+        if root == top:
+            root_tr = quat.mul_vec(q0, root_tr)
+        else:
+            skeleton = _rotate_top_offset(skeleton, q0)
+    elif up.lower() != "y":
+        raise BVHError(f"up must be 'y' or 'z', got {up!r}", path=path)
+    if name is None:
+        name = Path(path).stem if path is not None else ""
+    return Motion(skeleton=skeleton, rotations=quat.normalize(rotations), root_translation=root_tr,
+                  fps=_snap_fps(1.0 / frame_time), units=u, name=name)
+
+
+def _snap_fps(fps: float) -> float:
+    """Frame times are written with few digits (0.0333333): snap to a whole rate when close."""
+    r = round(fps)
+    return float(r) if r > 0 and abs(fps - r) < 1e-4 * fps else fps
+
+
+def _rotate_top_offset(skeleton, q0):
+    from dataclasses import replace
+    off = skeleton.offsets.copy()
+    off[0] = quat.mul_vec(q0, off[0])
+    return replace(skeleton, offsets=off)
+
+
+def _find_root(parents, channels, values, rot_cols, pos_cols) -> int:
+    """The first joint, or the first moving joint below a chain of static single-child joints."""
+    J = len(parents)
+    j = 0
+    while True:
+        cols = list(rot_cols[j].values()) + list(pos_cols[j].values())
+        static = len(cols) == 0 or bool(np.all(np.ptp(values[:, cols], axis=0) < 1e-6))
+        kids = [k for k in range(J) if parents[k] == j]
+        if static and len(kids) == 1 and pos_cols[kids[0]]:
+            j = kids[0]
+            continue
+        return j
+
+
+def _parse_numbers(body: str, n_frames: int, n_ch: int, lines: _Lines, data_start: int) -> np.ndarray:
+    """All numbers of the MOTION block in one numpy pass; on any problem, find the line."""
+    expected = n_frames * n_ch
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            vals = np.fromstring(body, sep=" ") if body.strip() else np.zeros(0)
+        except ValueError:  # a token that is not a number: find it below
+            vals = np.zeros(0)
+    ok = vals.size == expected and np.all(np.isfinite(vals))
+    if ok:  # a stray token makes fromstring raise or stop short, so a full count is clean
+        return vals
+    # Slow path: diagnose per line.
+    data = body.splitlines()
+    frame = 0
+    for k, line in enumerate(data):
+        toks = line.split()
+        if not toks:
+            continue
+        lineno = data_start + k + 1
+        for t in toks:
+            try:
+                v = float(t)
+            except ValueError:
+                raise BVHError(f"expected a number, got {t!r}", path=lines.path, line=lineno) from None
+            if not np.isfinite(v):
+                raise BVHError(f"non-finite value {t!r}", path=lines.path, line=lineno)
+        if len(toks) != n_ch:
+            raise BVHError(f"frame {frame + 1} has {len(toks)} values, expected {n_ch}",
+                           path=lines.path, line=lineno)
+        frame += 1
+        if frame > n_frames:
+            raise BVHError(f"more frames than the {n_frames} declared", path=lines.path, line=lineno)
+    raise BVHError(f"file ends after {frame} of {n_frames} frames", path=lines.path,
+                   line=data_start + len(data))
+
+
+def read(path, *, scale: float | None = None, units: str | None = None, up: str = "y") -> Motion:
+    """Read a BVH file into a :class:`Motion` in metres, Y up.
+
+    Parameters
+    ----------
+    path : file path.
+    scale : metres per file unit (keyword-only); default: detected from the skeleton.
+    units : one of ``"m"``, ``"cm"``, ``"mm"``, ``"in"``, ``"cmu"`` instead of ``scale``.
+    up : ``"y"`` (default) or ``"z"`` for a Z-up file.
+
+    Raises
+    ------
+    BVHError
+        On any malformed, truncated or non-finite content, naming the file and line.
+    """
+    p = Path(path)
+    try:
+        raw = p.read_bytes()
+    except OSError as e:
+        raise BVHError(f"cannot read: {e.strerror or e}", path=p) from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        text = raw.decode("latin-1")
+    if "\x00" in text:
+        raise BVHError("not a text file (NUL byte)", path=p)
+    return loads(text, path=p, scale=scale, units=units, up=up)
+
+
+def _fmt(a: np.ndarray) -> list[str]:
+    return [" ".join(f"{v:.6f}" for v in row) for row in a]
+
+
+def dumps(motion: Motion, *, units: str | float | None = None) -> str:
+    """BVH text of a motion, in its original units and channel layout by default.
+
+    ``units`` may name a unit (``"m"``, ``"cm"``, ...) or give metres per unit.
+    """
+    if units is None:
+        scale = motion.units.scale
+    elif isinstance(units, str):
+        if units not in UNITS:
+            raise BVHError(f"unknown units {units!r}; expected one of {', '.join(UNITS)}")
+        scale = UNITS[units].scale
+    else:
+        scale = float(units)
+    sk = motion.skeleton
+    inv = 1.0 / scale
+    out = ["HIERARCHY"]
+    ends_of = {}
+    for e, p in enumerate(sk.end_parents):
+        ends_of.setdefault(int(p), []).append(e)
+
+    def emit(j, depth):
+        ind = "\t" * depth
+        kw = "ROOT" if j == 0 else "JOINT"
+        off = (motion.root_translation[0] if j == sk.root else sk.offsets[j]) * inv
+        out.append(f"{ind}{kw} {sk.names[j]}")
+        out.append(f"{ind}{{")
+        out.append(f"{ind}\tOFFSET {off[0]:.6f} {off[1]:.6f} {off[2]:.6f}")
+        if sk.channels[j]:
+            out.append(f"{ind}\tCHANNELS {len(sk.channels[j])} {' '.join(sk.channels[j])}")
+        for c in sk.children(j):
+            emit(c, depth + 1)
+        for e in ends_of.get(j, []):
+            eo = sk.end_sites[e] * inv
+            out.append(f"{ind}\tEnd Site")
+            out.append(f"{ind}\t{{")
+            out.append(f"{ind}\t\tOFFSET {eo[0]:.6f} {eo[1]:.6f} {eo[2]:.6f}")
+            out.append(f"{ind}\t}}")
+        out.append(f"{ind}}}")
+
+    emit(0, 0)
+    T = motion.num_frames
+    cols = []
+    euler = {}
+    for j in range(sk.num_joints):
+        order = sk.rotation_order(j)
+        if order:
+            euler[j] = quat.to_euler(order, motion.rotations[:, j], degrees=True)
+    for j in range(sk.num_joints):
+        order = sk.rotation_order(j)
+        for c in sk.channels[j]:
+            axis = "xyz".index(c[0].lower())
+            if c.lower().endswith("position"):
+                src = motion.root_translation[:, axis] if j == sk.root else np.full(T, sk.offsets[j, axis])
+                cols.append(src * inv)
+            else:
+                cols.append(euler[j][:, order.index(c[0].upper())])
+    values = np.stack(cols, axis=1) if cols else np.zeros((T, 0))
+    out.append("MOTION")
+    out.append(f"Frames: {T}")
+    out.append(f"Frame Time: {1.0 / motion.fps:.8f}")
+    out.extend(_fmt(values))
+    return "\n".join(out) + "\n"
+
+
+def write(motion: Motion, path, *, units: str | float | None = None) -> Path:
+    """Write a motion as standard BVH (readable by Blender and three.js's BVHLoader).
+
+    The file is written to a temporary name and renamed, so a failure leaves nothing.
+    """
+    return atomic_write_text(path, dumps(motion, units=units))

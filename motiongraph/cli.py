@@ -1,0 +1,154 @@
+"""The ``motiongraph`` command line.
+
+Every command exits 0 on success. Bad input or usage prints one line to stderr and exits
+2, with no traceback and no output file left behind (outputs are written to a temporary
+file and renamed).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .errors import MotionGraphError
+
+__all__ = ["main"]
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2
+        raise _UsageError(f"{self.prog}: {message}")
+
+
+class _UsageError(Exception):
+    pass
+
+
+def _out_path(path: str) -> Path:
+    p = Path(path)
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise MotionGraphError(f"cannot write {p}: folder {parent} does not exist")
+    if p.is_dir():
+        raise MotionGraphError(f"cannot write {p}: it is a folder")
+    return p
+
+
+def _read(path, args=None):
+    from . import bvh
+    kw = {}
+    if args is not None and getattr(args, "in_units", None):
+        kw["units"] = args.in_units
+    if args is not None and getattr(args, "up", None):
+        kw["up"] = args.up
+    return bvh.read(path, **kw)
+
+
+def _travelled(m) -> float:
+    """Ground distance of the root, sampled every 0.25 s to leave out the sway of a step."""
+    g = m.positions[:, m.skeleton.root][:, [0, 2]]
+    step = max(1, int(round(0.25 * m.fps)))
+    idx = np.unique(np.r_[np.arange(0, len(g), step), len(g) - 1])
+    return float(np.sum(np.linalg.norm(np.diff(g[idx], axis=0), axis=1)))
+
+
+# -- commands --------------------------------------------------------------------
+def cmd_info(args) -> int:
+    m = _read(args.file, args)
+    sk = m.skeleton
+    try:
+        legs = {k: {"hip": sk.names[v.hip], "knee": sk.names[v.knee], "ankle": sk.names[v.ankle],
+                    "toe": sk.names[v.toe]} for k, v in sk.legs.items()}
+    except MotionGraphError:
+        legs = None
+    info = {
+        "file": str(args.file), "joints": sk.num_joints, "frames": m.num_frames, "fps": m.fps,
+        "duration_s": round(m.duration, 4), "units": m.units.name, "metres_per_unit": m.units.scale,
+        "root": sk.names[sk.root], "feet": legs,
+        "distance_m": round(_travelled(m), 4),
+        "rotation_orders": sorted({sk.rotation_order(j) for j in range(sk.num_joints)} - {""}),
+    }
+    if args.json:
+        print(json.dumps(info, indent=1))
+    else:
+        feet = ", ".join(f"{k} {v['ankle']}/{v['toe']}" for k, v in legs.items()) if legs else "not found"
+        print(f"{info['file']}: {info['joints']} joints, {info['frames']} frames at {m.fps:g} fps "
+              f"({m.duration:.2f} s)")
+        print(f"  units: {m.units.name} ({m.units.scale:g} m per unit), root joint {info['root']}")
+        print(f"  feet: {feet}")
+        print(f"  distance travelled: {info['distance_m']:.2f} m")
+    return 0
+
+
+def cmd_convert(args) -> int:
+    from . import bvh
+    out = _out_path(args.out)
+    m = _read(args.input, args)
+    if args.fps:
+        m = m.resample(args.fps)
+    if args.mirror:
+        m = m.mirror()
+    bvh.write(m, out, units=args.units)
+    print(f"wrote {out} ({m.num_frames} frames at {m.fps:g} fps)")
+    return 0
+
+
+def _add_read_options(p):
+    p.add_argument("--in-units", choices=["m", "cm", "mm", "in", "cmu"], default=None,
+                   help="unit of the input file (default: detected from the skeleton size)")
+    p.add_argument("--up", choices=["y", "z"], default="y", help="up axis of the input file")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="motiongraph", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", parser_class=_Parser)
+    sub.required = True
+
+    s = sub.add_parser("info", help="describe a BVH file")
+    s.add_argument("file")
+    s.add_argument("--json", action="store_true")
+    _add_read_options(s)
+    s.set_defaults(func=cmd_info)
+
+    s = sub.add_parser("convert", help="rewrite a BVH file in other units, fps, or mirrored")
+    s.add_argument("input")
+    s.add_argument("out")
+    s.add_argument("--units", choices=["m", "cm", "mm", "in", "cmu"], default=None,
+                   help="units of the written file (default: as read)")
+    s.add_argument("--fps", type=float, default=None)
+    s.add_argument("--mirror", action="store_true", help="swap left and right")
+    _add_read_options(s)
+    s.set_defaults(func=cmd_convert)
+
+    for register in _EXTRA_COMMANDS:
+        register(sub)
+    return p
+
+
+_EXTRA_COMMANDS: list = []
+
+
+def main(argv=None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        return int(args.func(args) or 0)
+    except _UsageError as e:
+        print(str(e), file=sys.stderr)
+        return 2
+    except MotionGraphError as e:
+        print(f"motiongraph: error: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:
+        name = f" {e.filename}" if getattr(e, "filename", None) else ""
+        print(f"motiongraph: error:{name} {e.strerror or e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("motiongraph: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

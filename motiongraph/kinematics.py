@@ -1,0 +1,102 @@
+"""Forward kinematics for whole clips in one batched call.
+
+``fk`` loops over joints (parents precede children) and never over frames: each step
+is a vectorised quaternion product over all ``T`` frames.
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from . import quat
+
+__all__ = ["GlobalPose", "fk", "root_world", "local_from_world_root"]
+
+
+class GlobalPose(NamedTuple):
+    """World rotations (T, J, 4) and positions (T, J, 3), metres."""
+
+    rotations: np.ndarray
+    positions: np.ndarray
+
+
+def fk(skeleton, rotations: np.ndarray, root_translation: np.ndarray) -> GlobalPose:
+    """World transforms of every joint.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+    rotations : (T, J, 4) local joint rotations, scalar-last unit quaternions.
+    root_translation : (T, 3) local translation of ``skeleton.root`` (metres); every
+        other joint is translated by its rest offset.
+    """
+    rotations = np.asarray(rotations, dtype=float)
+    root_translation = np.asarray(root_translation, dtype=float)
+    T, J = rotations.shape[:2]
+    if J != skeleton.num_joints or root_translation.shape != (T, 3):
+        raise ValueError(f"fk: expected rotations (T, {skeleton.num_joints}, 4) and root_translation "
+                         f"(T, 3), got {rotations.shape} and {root_translation.shape}")
+    # Component-major layout (J, 4, T): every operand below is a contiguous (T,) vector.
+    L = np.ascontiguousarray(rotations.transpose(1, 2, 0))
+    G = np.empty_like(L)
+    P = np.empty((J, 3, T))
+    parents = skeleton.parents
+    offsets = skeleton.offsets
+    root = skeleton.root
+    for j in range(J):
+        p = parents[j]
+        if p < 0:
+            G[j] = L[j]
+            P[j] = root_translation.T if j == root else offsets[j][:, None]
+            continue
+        ax, ay, az, aw = G[p]
+        bx, by, bz, bw = L[j]
+        G[j, 0] = aw * bx + ax * bw + ay * bz - az * by
+        G[j, 1] = aw * by - ax * bz + ay * bw + az * bx
+        G[j, 2] = aw * bz + ax * by - ay * bx + az * bw
+        G[j, 3] = aw * bw - ax * bx - ay * by - az * bz
+        if j == root:
+            vx, vy, vz = root_translation.T
+        else:
+            vx, vy, vz = offsets[j]
+        # v + 2w (u x v) + 2 u x (u x v), u = (ax, ay, az)
+        tx = 2.0 * (ay * vz - az * vy)
+        ty = 2.0 * (az * vx - ax * vz)
+        tz = 2.0 * (ax * vy - ay * vx)
+        P[j, 0] = P[p, 0] + vx + aw * tx + (ay * tz - az * ty)
+        P[j, 1] = P[p, 1] + vy + aw * ty + (az * tx - ax * tz)
+        P[j, 2] = P[p, 2] + vz + aw * tz + (ax * ty - ay * tx)
+    grot = G.transpose(2, 0, 1)
+    gpos = P.transpose(2, 0, 1)
+    return GlobalPose(grot, gpos)
+
+
+def _ancestors_transform(skeleton, rotations0: np.ndarray):
+    """World rotation and position of the root's parent frame from one frame's rotations
+    (the joints above the root are static by construction of the reader)."""
+    chain = []
+    j = int(skeleton.parents[skeleton.root])
+    while j >= 0:
+        chain.append(j)
+        j = int(skeleton.parents[j])
+    q = quat.identity()
+    p = np.zeros(3)
+    for j in reversed(chain):
+        p = p + quat.mul_vec(q, skeleton.offsets[j])
+        q = quat.mul(q, rotations0[j])
+    return q, p
+
+
+def root_world(skeleton, rotations: np.ndarray, root_translation: np.ndarray):
+    """World rotation (T, 4) and position (T, 3) of the root joint, without a full FK."""
+    q0, p0 = _ancestors_transform(skeleton, rotations[0])
+    r = skeleton.root
+    return quat.mul(q0, rotations[:, r]), p0 + quat.mul_vec(q0, root_translation)
+
+
+def local_from_world_root(skeleton, rotations0: np.ndarray, world_rotation: np.ndarray,
+                          world_position: np.ndarray):
+    """Inverse of :func:`root_world`: the root's local rotation (T, 4) and translation (T, 3)."""
+    q0, p0 = _ancestors_transform(skeleton, rotations0)
+    return quat.inv_mul(q0, world_rotation), quat.inv_mul_vec(q0, world_position - p0)

@@ -1,0 +1,219 @@
+"""Motions: a skeleton's local joint rotations and root translation over time.
+
+Shapes: ``rotations`` (T, J, 4) unit quaternions, scalar-last ``(x, y, z, w)``;
+``root_translation`` (T, 3) metres, the local translation of ``skeleton.root``; ``fps``
+frames per second. Y up, right-handed, ground plane X-Z.
+
+Operations return new motions and never change their inputs: slicing by frame or
+time, concatenation, resampling (slerp), mirroring left/right.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import NamedTuple
+
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+from . import quat
+from .errors import MotionGraphError
+from .kinematics import GlobalPose, fk
+
+__all__ = ["Units", "Motion", "concatenate"]
+
+
+class Units(NamedTuple):
+    """How a file's numbers map to metres: ``name`` and metres per file unit."""
+
+    name: str
+    scale: float
+
+
+UNITS = {
+    "m": Units("m", 1.0),
+    "cm": Units("cm", 0.01),
+    "mm": Units("mm", 0.001),
+    "in": Units("in", 0.0254),
+    "cmu": Units("cmu", 0.056444),
+}
+
+
+@dataclass(frozen=True, eq=False)
+class Motion:
+    """A clip of motion (see the module docstring for shapes and units)."""
+
+    skeleton: object
+    rotations: np.ndarray
+    root_translation: np.ndarray
+    fps: float
+    units: Units = UNITS["m"]
+    name: str = ""
+    _cache: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def __post_init__(self):
+        rot = np.asarray(self.rotations, dtype=float)
+        tr = np.asarray(self.root_translation, dtype=float)
+        J = self.skeleton.num_joints
+        if rot.ndim != 3 or rot.shape[1:] != (J, 4):
+            raise MotionGraphError(f"rotations: expected (T, {J}, 4), got {rot.shape}")
+        if tr.shape != (rot.shape[0], 3):
+            raise MotionGraphError(f"root_translation: expected ({rot.shape[0]}, 3), got {tr.shape}")
+        if not (np.isfinite(self.fps) and self.fps > 0):
+            raise MotionGraphError(f"fps must be positive, got {self.fps}")
+        if not (np.all(np.isfinite(rot)) and np.all(np.isfinite(tr))):
+            raise MotionGraphError("motion has NaN or infinite values")
+        rot = rot.copy()
+        tr = tr.copy()
+        rot.setflags(write=False)
+        tr.setflags(write=False)
+        object.__setattr__(self, "rotations", rot)
+        object.__setattr__(self, "root_translation", tr)
+        object.__setattr__(self, "fps", float(self.fps))
+
+    # -- sizes -----------------------------------------------------------------
+    @property
+    def num_frames(self) -> int:
+        return self.rotations.shape[0]
+
+    def __len__(self) -> int:
+        return self.num_frames
+
+    @property
+    def duration(self) -> float:
+        """Seconds from the first to the last frame."""
+        return (self.num_frames - 1) / self.fps
+
+    @property
+    def times(self) -> np.ndarray:
+        return np.arange(self.num_frames) / self.fps
+
+    # -- kinematics ------------------------------------------------------------
+    def fk(self) -> GlobalPose:
+        """World rotations and positions of all joints (cached)."""
+        if "fk" not in self._cache:
+            g = fk(self.skeleton, self.rotations, self.root_translation)
+            for a in g:
+                a.setflags(write=False)
+            self._cache["fk"] = g
+        return self._cache["fk"]
+
+    @property
+    def positions(self) -> np.ndarray:
+        """World joint positions (T, J, 3), metres."""
+        return self.fk().positions
+
+    def with_(self, **changes) -> "Motion":
+        """A copy with fields replaced (``rotations=``, ``root_translation=``, ...)."""
+        changes.setdefault("_cache", {})
+        return replace(self, **changes)
+
+    # -- slicing ---------------------------------------------------------------
+    def __getitem__(self, frames) -> "Motion":
+        if isinstance(frames, (int, np.integer)):
+            frames = slice(int(frames), int(frames) + 1)
+        rot = self.rotations[frames]
+        if len(rot) == 0:
+            raise MotionGraphError(f"frame selection {frames!r} of a {self.num_frames}-frame motion is empty")
+        step = frames.step if isinstance(frames, slice) and frames.step else 1
+        return self.with_(rotations=rot, root_translation=self.root_translation[frames],
+                          fps=self.fps / abs(step))
+
+    def between(self, start: float, stop: float) -> "Motion":
+        """Frames with ``start <= t <= stop`` seconds."""
+        i0 = int(np.ceil(start * self.fps - 1e-9))
+        i1 = int(np.floor(stop * self.fps + 1e-9)) + 1
+        return self[max(i0, 0):min(i1, self.num_frames)]
+
+    # -- resampling --------------------------------------------------------------
+    def resample(self, fps: float) -> "Motion":
+        """The motion at another frame rate: rotations by slerp, translation linearly.
+
+        Frames land at ``k / fps`` for every ``k`` with ``k / fps <= duration``.
+        """
+        if not (np.isfinite(fps) and fps > 0):
+            raise MotionGraphError(f"fps must be positive, got {fps}")
+        if abs(fps - self.fps) < 1e-9:
+            return self
+        n = int(np.floor(self.duration * fps + 1e-6)) + 1
+        t_new = np.minimum(np.arange(n) / fps, self.duration)
+        t_old = self.times
+        if self.num_frames == 1:
+            return self.with_(fps=fps)
+        tr = np.stack([np.interp(t_new, t_old, self.root_translation[:, k]) for k in range(3)], axis=-1)
+        rot = np.empty((n, self.skeleton.num_joints, 4))
+        for j in range(self.skeleton.num_joints):
+            rot[:, j] = Slerp(t_old, Rotation.from_quat(self.rotations[:, j]))(t_new).as_quat()
+        return self.with_(rotations=rot, root_translation=tr, fps=fps)
+
+    # -- mirroring ---------------------------------------------------------------
+    def mirror(self) -> "Motion":
+        """Left/right mirror image about the world Y-Z plane (x -> -x).
+
+        Each joint takes its counterpart's world rotation reflected, times a constant
+        correction so skeletons whose left and right local axes differ (Maya-style joint
+        orients) still reproduce the reflected bone directions. Mirroring twice is the
+        identity.
+        """
+        sk = self.skeleton
+        mm = sk.mirror_map
+        g = self.fk()
+        correction = _mirror_corrections(sk)
+        flip = np.array([1.0, -1.0, -1.0, 1.0])
+        grot = quat.mul(g.rotations[:, mm] * flip, correction)
+        parents = sk.parents
+        local = np.empty_like(grot)
+        for j in range(sk.num_joints):
+            p = parents[j]
+            local[:, j] = grot[:, j] if p < 0 else quat.inv_mul(grot[:, p], grot[:, j])
+        root_pos = g.positions[:, sk.root] * np.array([-1.0, 1.0, 1.0])
+        p = parents[sk.root]
+        if p >= 0:
+            root_pos = quat.inv_mul_vec(grot[:, p], root_pos - g.positions[:, p] * np.array([-1.0, 1.0, 1.0]))
+        return self.with_(rotations=quat.normalize(local), root_translation=root_pos,
+                          name=(self.name + "-mirror") if self.name else "")
+
+
+def _mirror_corrections(sk) -> np.ndarray:
+    """Per joint the rotation C with C o_c = S o_m(c) for its children's offsets."""
+    mm = sk.mirror_map
+    S = np.array([-1.0, 1.0, 1.0])
+    C = np.tile(quat.identity(), (sk.num_joints, 1))
+    for j in range(sk.num_joints):
+        src, dst = [], []
+        for c in sk.children(j):
+            src.append(sk.offsets[c])
+            dst.append(S * sk.offsets[mm[c]])
+        for e in np.flatnonzero(sk.end_parents == j):
+            src.append(sk.end_sites[e])
+            # the counterpart's end site (same ordinal under the mirrored joint)
+            me = np.flatnonzero(sk.end_parents == mm[j])
+            dst.append(S * sk.end_sites[me[0]] if len(me) else S * sk.end_sites[e])
+        src = np.array(src).reshape(-1, 3)
+        dst = np.array(dst).reshape(-1, 3)
+        keep = (np.linalg.norm(src, axis=1) > 1e-9) & (np.linalg.norm(dst, axis=1) > 1e-9)
+        src, dst = src[keep], dst[keep]
+        if len(src) == 0 or np.allclose(src, dst, atol=1e-9):
+            continue
+        if len(src) == 1:
+            C[j] = quat.between(src[0], dst[0])
+        else:
+            import warnings
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)
+                C[j] = Rotation.align_vectors(dst, src)[0].as_quat()
+    return C
+
+
+def concatenate(motions) -> Motion:
+    """Frames of several motions of one skeleton and fps, one after another (no alignment)."""
+    motions = list(motions)
+    if not motions:
+        raise MotionGraphError("concatenate: no motions given")
+    first = motions[0]
+    for m in motions[1:]:
+        if not m.skeleton.is_compatible(first.skeleton):
+            raise MotionGraphError("concatenate: motions have different skeletons")
+        if abs(m.fps - first.fps) > 1e-6:
+            raise MotionGraphError(f"concatenate: fps differ ({first.fps} vs {m.fps})")
+    return first.with_(rotations=np.concatenate([m.rotations for m in motions]),
+                       root_translation=np.concatenate([m.root_translation for m in motions]))

@@ -1,0 +1,201 @@
+"""Quaternion helpers over broadcasting ``(..., 4)`` / ``(..., 3)`` arrays.
+
+Convention (used everywhere in motiongraph): quaternions are stored
+**scalar-last**, ``(x, y, z, w)``, the order of :class:`scipy.spatial.transform.Rotation`,
+so arrays can be handed to ``Rotation.from_quat`` without reordering. Rotations are
+active and compose right-to-left: ``mul(a, b)`` applies ``b`` first, then ``a``, and
+``mul_vec(q, v)`` rotates the vector ``v`` by ``q``.
+
+Every function is pure (never writes to its inputs) and broadcasts, so the same call
+serves one pose ``(J, 4)`` or a whole clip ``(T, J, 4)``.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+__all__ = [
+    "identity", "normalize", "mul", "inv", "inv_mul", "mul_inv", "mul_vec", "inv_mul_vec",
+    "from_yaw", "yaw", "from_axis_angle", "between", "from_euler", "to_euler", "to_matrix",
+    "canonical", "log", "exp", "slerp", "unroll",
+]
+
+
+def identity(shape=()) -> np.ndarray:
+    """Identity quaternions of the given batch ``shape``: array ``shape + (4,)``."""
+    q = np.zeros(tuple(np.atleast_1d(shape)) + (4,) if shape != () else (4,))
+    q[..., 3] = 1.0
+    return q
+
+
+def normalize(q: np.ndarray, eps: float = 1e-12) -> np.ndarray:
+    """Unit quaternions (or vectors) along the last axis."""
+    q = np.asarray(q, dtype=float)
+    return q / np.maximum(np.linalg.norm(q, axis=-1, keepdims=True), eps)
+
+
+def mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product ``a * b`` (apply ``b`` then ``a``)."""
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    ax, ay, az, aw = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    bx, by, bz, bw = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    return np.stack([
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+        aw * bw - ax * bx - ay * by - az * bz,
+    ], axis=-1)
+
+
+def inv(q: np.ndarray) -> np.ndarray:
+    """Inverse of unit quaternions (the conjugate)."""
+    q = np.asarray(q, dtype=float)
+    return q * np.array([-1.0, -1.0, -1.0, 1.0])
+
+
+def inv_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``inv(a) * b``."""
+    return mul(inv(a), b)
+
+
+def mul_inv(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a * inv(b)``."""
+    return mul(a, inv(b))
+
+
+def mul_vec(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate vectors ``v`` (..., 3) by unit quaternions ``q`` (..., 4)."""
+    q = np.asarray(q, dtype=float)
+    v = np.asarray(v, dtype=float)
+    u = q[..., :3]
+    w = q[..., 3:4]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def inv_mul_vec(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate vectors ``v`` by the inverse of ``q``."""
+    return mul_vec(inv(q), v)
+
+
+def from_axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Quaternions rotating by ``angle`` (radians, (...)) about unit ``axis`` (..., 3)."""
+    axis = normalize(axis)
+    half = 0.5 * np.asarray(angle, dtype=float)[..., None]
+    return np.concatenate([axis * np.sin(half), np.cos(half)], axis=-1)
+
+
+def from_yaw(theta: np.ndarray) -> np.ndarray:
+    """Rotations by ``theta`` radians about +Y (a heading), shape ``theta.shape + (4,)``."""
+    half = 0.5 * np.asarray(theta, dtype=float)
+    z = np.zeros_like(half)
+    return np.stack([z, np.sin(half), z, np.cos(half)], axis=-1)
+
+
+def yaw(q: np.ndarray, forward=(0.0, 0.0, 1.0)) -> np.ndarray:
+    """Heading angle (radians about +Y) of the rotated ``forward`` axis projected on X-Z.
+
+    ``atan2(x, z)`` of the rotated vector, so ``yaw(from_yaw(t)) == t`` for the default
+    forward axis +Z.
+    """
+    f = mul_vec(q, np.broadcast_to(np.asarray(forward, dtype=float), np.shape(q)[:-1] + (3,)))
+    return np.arctan2(f[..., 0], f[..., 2])
+
+
+def between(a: np.ndarray, b: np.ndarray, eps: float = 1e-12) -> np.ndarray:
+    """Shortest-arc rotations taking directions ``a`` onto ``b`` (..., 3)."""
+    a = normalize(a)
+    b = normalize(b)
+    c = np.cross(a, b)
+    d = np.sum(a * b, axis=-1, keepdims=True)
+    q = np.concatenate([c, 1.0 + d], axis=-1)
+    # Opposite vectors: rotate by pi about any axis orthogonal to a.
+    opposite = q[..., 3] < eps
+    if np.any(opposite):
+        ao = a[opposite]
+        ortho = np.cross(ao, np.array([1.0, 0.0, 0.0]))
+        weak = np.linalg.norm(ortho, axis=-1) < 1e-6
+        ortho[weak] = np.cross(ao[weak], np.array([0.0, 1.0, 0.0]))
+        q[opposite] = np.concatenate([normalize(ortho), np.zeros(ortho.shape[:-1] + (1,))], axis=-1)
+    return normalize(q)
+
+
+def from_euler(order: str, angles: np.ndarray, *, degrees: bool = True) -> np.ndarray:
+    """Quaternions from intrinsic Euler angles in BVH channel ``order`` (e.g. ``"ZXY"``).
+
+    ``angles[..., k]`` is the angle about axis ``order[k]``; the rotation is
+    ``R(order[0]) @ R(order[1]) @ R(order[2])`` (BVH semantics, scipy's upper-case order).
+    """
+    angles = np.asarray(angles, dtype=float)
+    order = order.upper()
+    if len(order) != 3 or set(order) - set("XYZ"):
+        raise ValueError(f"Euler order: expected three of X, Y, Z such as 'ZXY', got {order!r}")
+    half = 0.5 * (np.deg2rad(angles) if degrees else angles)
+    c, s = np.cos(half), np.sin(half)
+    q = None
+    for k, axis in enumerate(order):
+        e = np.zeros(angles.shape[:-1] + (4,))
+        e[..., "XYZ".index(axis)] = s[..., k]
+        e[..., 3] = c[..., k]
+        q = e if q is None else mul(q, e)
+    return q
+
+
+def to_euler(order: str, q: np.ndarray, *, degrees: bool = True) -> np.ndarray:
+    """Intrinsic Euler angles in ``order`` from quaternions; inverse of :func:`from_euler`."""
+    q = np.asarray(q, dtype=float)
+    flat = q.reshape(-1, 4)
+    import warnings
+    with warnings.catch_warnings():  # gimbal lock is exact enough for BVH output
+        warnings.simplefilter("ignore", UserWarning)
+        e = Rotation.from_quat(flat).as_euler(order.upper(), degrees=degrees)
+    return e.reshape(q.shape[:-1] + (3,))
+
+
+def to_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) from quaternions (..., 4)."""
+    q = np.asarray(q, dtype=float)
+    return Rotation.from_quat(q.reshape(-1, 4)).as_matrix().reshape(q.shape[:-1] + (3, 3))
+
+
+def canonical(q: np.ndarray) -> np.ndarray:
+    """The representative with ``w >= 0`` (``q`` and ``-q`` are one rotation)."""
+    q = np.asarray(q, dtype=float)
+    return np.where(q[..., 3:4] < 0.0, -q, q)
+
+
+def log(q: np.ndarray) -> np.ndarray:
+    """Rotation vectors (axis * angle, radians) of unit quaternions, shortest arc."""
+    q = canonical(q)
+    v = q[..., :3]
+    s = np.linalg.norm(v, axis=-1, keepdims=True)
+    angle = 2.0 * np.arctan2(s, q[..., 3:4])
+    scale = np.where(s > 1e-12, angle / np.maximum(s, 1e-300), 2.0)
+    return v * scale
+
+
+def exp(r: np.ndarray) -> np.ndarray:
+    """Unit quaternions from rotation vectors (inverse of :func:`log`)."""
+    r = np.asarray(r, dtype=float)
+    angle = np.linalg.norm(r, axis=-1, keepdims=True)
+    half = 0.5 * angle
+    k = np.where(angle > 1e-12, np.sin(half) / np.maximum(angle, 1e-300), 0.5)
+    return np.concatenate([r * k, np.cos(half)], axis=-1)
+
+
+def slerp(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Spherical interpolation from ``a`` (t=0) to ``b`` (t=1), shortest arc; ``t`` (...)."""
+    t = np.asarray(t, dtype=float)[..., None]
+    d = mul(inv(a), b)
+    return mul(a, exp(log(d) * t))
+
+
+def unroll(q: np.ndarray, axis: int = 0) -> np.ndarray:
+    """Flip signs along ``axis`` (time) so consecutive quaternions lie in one hemisphere."""
+    q = np.moveaxis(np.asarray(q, dtype=float), axis, 0).copy()
+    if len(q) > 1:
+        dots = np.sum(q[1:] * q[:-1], axis=-1)
+        flips = np.cumprod(np.where(dots < 0.0, -1.0, 1.0), axis=0)
+        q[1:] *= flips[..., None]
+    return np.moveaxis(q, 0, axis)

@@ -1,0 +1,221 @@
+"""Skeletons: joint hierarchy, rest offsets (metres) and the semantic joints.
+
+A :class:`Skeleton` is immutable and holds arrays: ``parents`` (J,) in topological
+order (a parent always precedes its children, the first joint has parent -1),
+``offsets`` (J, 3) in metres, and the BVH channel layout so a clip can be written back
+as it was read. ``root`` is the joint that carries the trajectory: for most files the
+first joint, for Bandai Namco files ``Hips`` below a static ``joint_Root``.
+
+Feet, toes, legs and left/right symmetry are found from the naming schemes in use
+(Bandai ``Foot_L``/``Toes_L``, MotionBuilder ``LeftFoot``/``LeftToeBase``, 3ds Max
+``LeftAnkle``/``LeftToe``, CMU ``LHipJoint``) and can be overridden explicitly.
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field, replace
+from typing import NamedTuple
+
+import numpy as np
+
+from .errors import SkeletonError
+
+__all__ = ["Skeleton", "Leg", "mirror_name"]
+
+
+class Leg(NamedTuple):
+    """Joint indices of one leg: hip (thigh root), knee, ankle (heel) and toe."""
+
+    hip: int
+    knee: int
+    ankle: int
+    toe: int
+
+
+# (left pattern, left text, right pattern, right text): a name matching one side's
+# pattern has its counterpart where that match is replaced by the other side's text.
+_SIDE_RULES = [
+    (r"Left", "Left", r"Right", "Right"),
+    (r"left", "left", r"right", "right"),
+    (r"LEFT", "LEFT", r"RIGHT", "RIGHT"),
+    (r"_L(?=$|[_\d.])", "_L", r"_R(?=$|[_\d.])", "_R"),
+    (r"\.L(?=$|[_\d.])", ".L", r"\.R(?=$|[_\d.])", ".R"),
+    (r"_l(?=$|[_\d.])", "_l", r"_r(?=$|[_\d.])", "_r"),
+    (r"^L(?=[A-Z_])", "L", r"^R(?=[A-Z_])", "R"),
+    (r"^l(?=[a-z_])", "l", r"^r(?=[a-z_])", "r"),
+]
+
+
+def _counterparts(name: str):
+    """Candidate (counterpart, side) pairs for ``name``, side +1 left, -1 right."""
+    for lpat, ltext, rpat, rtext in _SIDE_RULES:
+        if re.search(lpat, name):
+            yield re.sub(lpat, rtext, name, count=1), 1
+        if re.search(rpat, name):
+            yield re.sub(rpat, ltext, name, count=1), -1
+
+
+def mirror_name(name: str, names) -> tuple[str, int]:
+    """The left/right counterpart of ``name`` among ``names`` and its side.
+
+    Returns ``(counterpart, side)`` with side +1 for a left joint, -1 for right and 0
+    for a joint on the mid-line (its own counterpart).
+    """
+    names = set(names)
+    for cand, side in _counterparts(name):
+        if cand != name and cand in names:
+            return cand, side
+    return name, 0
+
+
+@dataclass(frozen=True, eq=False)
+class Skeleton:
+    """A joint hierarchy.
+
+    Parameters
+    ----------
+    names : tuple of str, (J,)
+    parents : int array (J,), -1 for the first joint; parents precede children.
+    offsets : float array (J, 3), metres, each joint's rest translation from its parent.
+    channels : tuple of tuples of BVH channel names per joint (layout for writing).
+    end_sites : float array (E, 3), metres; ``end_parents`` (E,) their joints.
+    root : index of the joint carrying the trajectory.
+    legs : optional explicit ``{"left": Leg, "right": Leg}`` overriding name detection.
+    """
+
+    names: tuple
+    parents: np.ndarray
+    offsets: np.ndarray
+    channels: tuple
+    end_sites: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    end_parents: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    root: int = 0
+    legs_override: tuple | None = None
+
+    def __post_init__(self):
+        parents = np.asarray(self.parents, dtype=int)
+        offsets = np.asarray(self.offsets, dtype=float)
+        J = len(self.names)
+        if parents.shape != (J,) or offsets.shape != (J, 3):
+            raise SkeletonError(f"skeleton arrays: expected parents ({J},) and offsets ({J}, 3), "
+                                f"got {parents.shape} and {offsets.shape}")
+        if J == 0:
+            raise SkeletonError("skeleton has no joints")
+        if parents[0] != -1 or np.any(parents[1:] >= np.arange(1, J)) or np.any(parents[1:] < 0):
+            raise SkeletonError("skeleton parents must be topologically ordered with one root")
+        if len(set(self.names)) != J:
+            raise SkeletonError("skeleton joint names must be unique")
+        parents.setflags(write=False)
+        offsets = offsets.copy()
+        offsets.setflags(write=False)
+        object.__setattr__(self, "parents", parents)
+        object.__setattr__(self, "offsets", offsets)
+        object.__setattr__(self, "names", tuple(self.names))
+        object.__setattr__(self, "channels", tuple(tuple(c) for c in self.channels))
+        es = np.asarray(self.end_sites, dtype=float).reshape(-1, 3)
+        ep = np.asarray(self.end_parents, dtype=int).reshape(-1)
+        object.__setattr__(self, "end_sites", es)
+        object.__setattr__(self, "end_parents", ep)
+
+    # -- basic queries ---------------------------------------------------------
+    @property
+    def num_joints(self) -> int:
+        return len(self.names)
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def index(self, name: str) -> int:
+        """Index of the joint called ``name``; ``SkeletonError`` naming the joints if absent."""
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise SkeletonError(f"no joint named {name!r}; joints are {', '.join(self.names)}") from None
+
+    def children(self, j: int) -> list[int]:
+        return [int(c) for c in np.flatnonzero(self.parents == j)]
+
+    def rotation_order(self, j: int) -> str:
+        """Euler order of joint ``j``'s rotation channels, e.g. ``"ZXY"`` (``""`` if none)."""
+        return "".join(c[0].upper() for c in self.channels[j] if c.lower().endswith("rotation"))
+
+    def has_position_channels(self, j: int) -> bool:
+        return any(c.lower().endswith("position") for c in self.channels[j])
+
+    def is_compatible(self, other: "Skeleton", atol: float = 1e-4) -> bool:
+        """Same joint names, hierarchy and (to ``atol`` metres) rest offsets."""
+        return (self.names == other.names and np.array_equal(self.parents, other.parents)
+                and self.root == other.root
+                and np.allclose(self.offsets, other.offsets, atol=atol))
+
+    def scaled(self, factor: float) -> "Skeleton":
+        return replace(self, offsets=self.offsets * factor, end_sites=self.end_sites * factor)
+
+    # -- semantic joints ---------------------------------------------------------
+    @property
+    def mirror_map(self) -> np.ndarray:
+        """For each joint, the index of its left/right counterpart (itself on the mid-line)."""
+        return np.array([self.names.index(mirror_name(n, self.names)[0]) for n in self.names])
+
+    def side(self, j: int) -> int:
+        """+1 left, -1 right, 0 mid-line."""
+        return mirror_name(self.names[j], self.names)[1]
+
+    @property
+    def legs(self) -> dict:
+        """``{"left": Leg, "right": Leg}`` found from joint names, or the override."""
+        if self.legs_override is not None:
+            left, right = self.legs_override
+            return {"left": Leg(*left), "right": Leg(*right)}
+        found = {}
+        for j, name in enumerate(self.names):
+            low = name.lower()
+            if not ("foot" in low or "ankle" in low) or "end" in low:
+                continue
+            s = self.side(j)
+            if s == 0:
+                continue
+            key = "left" if s > 0 else "right"
+            if key in found:
+                continue
+            toes = [c for c in self.children(j) if "toe" in self.names[c].lower()]
+            if not toes:
+                continue
+            knee = int(self.parents[j])
+            hip = int(self.parents[knee]) if knee >= 0 else -1
+            if hip < 0:
+                continue
+            found[key] = Leg(hip=hip, knee=knee, ankle=j, toe=toes[0])
+        if set(found) != {"left", "right"}:
+            raise SkeletonError("could not find both feet from joint names "
+                                f"({', '.join(self.names)}); pass legs= explicitly")
+        return found
+
+    def with_legs(self, left, right) -> "Skeleton":
+        """A copy with explicit legs, each ``(hip, knee, ankle, toe)`` as indices or names."""
+        def idx(v):
+            return self.index(v) if isinstance(v, str) else int(v)
+        return replace(self, legs_override=(tuple(idx(v) for v in left), tuple(idx(v) for v in right)))
+
+    def leg_joints(self) -> np.ndarray:
+        return np.array([j for leg in self.legs.values() for j in leg])
+
+    def size(self) -> float:
+        """Length of the longest chain between two leaves through their common ancestor,
+        in the skeleton's unit: a unit-free measure of the body size (fingertip to toe)."""
+        J = self.num_joints
+        lengths = np.linalg.norm(self.offsets, axis=1)
+        j = self.root
+        while j >= 0:  # the trajectory joint and the static joints above it
+            lengths[j] = 0.0
+            j = int(self.parents[j])
+        # deepest chain below each joint
+        down = np.zeros(J)
+        best = 0.0
+        for j in range(J - 1, -1, -1):
+            kids = self.children(j)
+            chains = sorted((down[c] + lengths[c] for c in kids), reverse=True)
+            if kids:
+                down[j] = chains[0]
+                best = max(best, chains[0] + (chains[1] if len(chains) > 1 else 0.0))
+        return float(best)

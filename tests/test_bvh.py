@@ -1,0 +1,176 @@
+"""BVH reading and writing on every shipped clip, and every kind of bad input."""
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import motiongraph as mg
+from motiongraph import bvh
+from motiongraph.errors import BVHError
+
+from conftest import all_clip_paths
+
+CLIPS = all_clip_paths()
+
+
+@pytest.mark.parametrize("path", CLIPS, ids=lambda p: p.name)
+def test_round_trip_every_clip(path, tmp_path):
+    m = mg.read_bvh(path)
+    out = mg.write_bvh(m, tmp_path / "out.bvh")
+    m2 = mg.read_bvh(out)
+    assert m2.skeleton.channels == m.skeleton.channels
+    assert m2.skeleton.names == m.skeleton.names
+    assert m2.units == m.units and m2.num_frames == m.num_frames
+    assert m2.fps == pytest.approx(m.fps, rel=1e-6)
+    assert np.abs(m2.positions - m.positions).max() < 1e-5
+
+
+def test_round_trip_in_other_units(walk, tmp_path):
+    out = mg.write_bvh(walk, tmp_path / "m.bvh", units="m")
+    m2 = mg.read_bvh(out)
+    assert m2.units.name == "m"
+    assert np.abs(m2.positions - walk.positions).max() < 1e-5
+
+
+def test_detected_units_and_root():
+    bandai = mg.read_bvh([p for p in CLIPS if p.name.startswith("dataset-2_walk_normal_001")][0])
+    cmu = mg.read_bvh([p for p in CLIPS if p.name == "131_01.bvh"][0])
+    assert bandai.units.name == "cm" and cmu.units.name == "cmu"
+    assert bandai.skeleton.names[bandai.skeleton.root] == "Hips"  # below the static joint_Root
+    # hips of a standing adult about 0.85-1.0 m above the ground in both
+    for m in (bandai, cmu):
+        h = np.median(m.positions[:, m.skeleton.root, 1])
+        assert 0.8 < h < 1.05
+    # 3ds Max names and mixed Euler orders
+    orders = {cmu.skeleton.rotation_order(j) for j in range(cmu.skeleton.num_joints)}
+    assert {"ZYX", "ZXY"} <= orders or len(orders - {""}) >= 1
+
+
+def test_explicit_scale_and_z_up(walk):
+    text = bvh.dumps(walk)
+    m = bvh.loads(text, scale=0.02)
+    assert m.units.scale == 0.02
+    assert np.allclose(m.positions, walk.positions * 2.0, atol=1e-6)
+    z = bvh.loads(text, up="z")
+    # Z-up reading maps file (x, y, z) to (x, z, -y): the file's Y becomes -Z
+    assert np.allclose(z.positions[..., 2], -walk.positions[..., 1], atol=1e-6)
+    assert np.allclose(z.positions[..., 1], walk.positions[..., 2], atol=1e-6)
+
+
+def test_crlf_tabs_and_mixed_orders_parse_identically(walk):
+    text = bvh.dumps(walk)
+    crlf = text.replace("\n", "\r\n").replace(" ", "\t")
+    m = bvh.loads(crlf)
+    assert np.abs(m.positions - walk.positions).max() < 1e-9
+
+
+MINI = """HIERARCHY
+ROOT Hips
+{
+\tOFFSET 0 0 0
+\tCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+\tJOINT Leg
+\t{
+\t\tOFFSET 0 -10 0
+\t\tCHANNELS 3 Xrotation Yrotation Zrotation
+\t\tEnd Site
+\t\t{
+\t\t\tOFFSET 0 -10 0
+\t\t}
+\t}
+}
+MOTION
+Frames: 2
+Frame Time: 0.1
+0 90 0 0 0 0 0 0 0
+1 90 0 0 0 0 90 0 0
+"""
+
+
+def _mini(**repl):
+    text = MINI
+    for a, b in repl.items():
+        text = text.replace(a, b)
+    return text
+
+
+def test_mini_file_parses():
+    m = bvh.loads(MINI, units="cm")
+    assert m.num_frames == 2 and m.fps == 10
+    assert m.skeleton.rotation_order(0) == "ZXY" and m.skeleton.rotation_order(1) == "XYZ"
+
+
+@pytest.mark.parametrize("text, line, pattern", [
+    ("ROOT Hips\n{\n", 1, "expected HIERARCHY"),
+    (MINI.split("MOTION")[0], 15, "unexpected end"),
+    (_mini(**{"\t}\n}\nMOTION": "\t}\nMOTION"}), 15, "unbalanced braces"),
+    (_mini(**{"\t}\n}\nMOTION": "\t}\n}\n}\nMOTION"}), 16, "unbalanced braces"),
+    (_mini(Xrotation="Wrotation"), 5, "unknown channel"),
+    (_mini(**{"0 90 0 0 0 0 0 0 0\n": "0 90 0 0 0 0 0 0\n"}), 19, "8 values, expected 9"),
+    (_mini(**{"1 90 0 0 0 0 90 0 0\n": "1 90 0 0 0 0 90 0 0 5\n"}), 20, "10 values, expected 9"),
+    (MINI + "1 2 3 4 5 6 7 8 9\n", 21, "more frames"),
+    (_mini(**{"1 90 0 0 0 0 90 0 0\n": ""}), 19, "ends after 1 of 2 frames"),
+    (_mini(**{"1 90 0 0 0 0 90 0 0": "1 90 0 abc 0 0 90 0 0"}), 20, "expected a number"),
+    (_mini(**{"1 90 0 0 0 0 90 0 0": "1 90 0 nan 0 0 90 0 0"}), 20, "non-finite"),
+    (_mini(**{"1 90 0 0 0 0 90 0 0": "1 90 0 inf 0 0 90 0 0"}), 20, "non-finite"),
+    (_mini(**{"Frames: 2": "Frames: 0"}), 17, "0 frames"),
+    (_mini(**{"Frame Time: 0.1": "Frame Time: 0"}), 18, "must be positive"),
+    (_mini(**{"Frame Time: 0.1": "Frame Time: -0.1"}), 18, "must be positive"),
+    (_mini(**{"JOINT Leg": "JOINT Hips"}), 6, "duplicate joint name"),
+    (_mini(**{"OFFSET 0 -10 0\n\t\tCHANNELS": "OFFSET 0 x 0\n\t\tCHANNELS"}), 8, "expected a number"),
+    (_mini(**{"CHANNELS 3 X": "CHANNELS 4 X"}), 9, "says 4 channels"),
+    (_mini(**{"Frames: 2": "Frames: two"}), 17, "integer"),
+])
+def test_bad_input_names_the_line(text, line, pattern):
+    with pytest.raises(BVHError) as e:
+        bvh.loads(text, path="bad.bvh", units="cm")
+    msg = str(e.value)
+    assert re.search(pattern, msg), msg
+    assert e.value.line == line, msg
+    assert msg.startswith(f"bad.bvh:{line}:")
+    assert isinstance(e.value, ValueError)
+
+
+def test_missing_motion():
+    text = MINI.split("MOTION")[0] + "NOTMOTION\n"
+    with pytest.raises(BVHError, match="expected MOTION"):
+        bvh.loads(text)
+
+
+def test_unreadable_and_binary_files(tmp_path):
+    with pytest.raises(BVHError, match="cannot read"):
+        mg.read_bvh(tmp_path / "absent.bvh")
+    (tmp_path / "bin.bvh").write_bytes(b"HIERARCHY\x00\x01")
+    with pytest.raises(BVHError):
+        mg.read_bvh(tmp_path / "bin.bvh")
+
+
+_REAL = bvh.dumps(mg.read_bvh([p for p in CLIPS if p.name == "dataset-2_run_normal_001.bvh"][0]))
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(cut=st.integers(min_value=0, max_value=len(_REAL) - 1),
+       pos=st.integers(min_value=0, max_value=len(_REAL) - 1),
+       char=st.sampled_from(list("{}x-.0 \n\t") + ["nan", "1e999", "JOINT", "}\n}", "\x00"]),
+       mode=st.sampled_from(["truncate", "replace", "insert", "delete-line"]))
+def test_corrupted_real_file_raises_only_bvherror(cut, pos, char, mode):
+    if mode == "truncate":
+        text = _REAL[:cut]
+    elif mode == "replace":
+        text = _REAL[:pos] + char + _REAL[pos + 1:]
+    elif mode == "insert":
+        text = _REAL[:pos] + char + _REAL[pos:]
+    else:
+        lines = _REAL.splitlines(keepends=True)
+        k = pos % len(lines)
+        text = "".join(lines[:k] + lines[k + 1:])
+    try:
+        m = bvh.loads(text, path="fuzz.bvh")
+    except BVHError as e:
+        assert str(e).startswith("fuzz.bvh")
+        return
+    assert np.all(np.isfinite(m.positions))

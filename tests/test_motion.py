@@ -1,0 +1,111 @@
+"""Skeleton, forward kinematics, slicing, resampling and mirroring."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import motiongraph as mg
+from motiongraph import quat
+from motiongraph.errors import MotionGraphError, SkeletonError
+
+from conftest import load
+
+
+def _chain():
+    return mg.Skeleton(names=("root", "a", "b"), parents=np.array([-1, 0, 1]),
+                       offsets=np.array([[0, 0, 0], [1.0, 0, 0], [0, 2.0, 0]]),
+                       channels=(("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation"),
+                                 ("Zrotation", "Xrotation", "Yrotation"), ("Zrotation", "Xrotation", "Yrotation")))
+
+
+def test_fk_hand_computed_chain():
+    sk = _chain()
+    # root rotated 90 deg about Y, a rotated 90 deg about Z, root at (5, 0, 0)
+    rot = quat.identity((1, 3))
+    rot[0, 0] = quat.from_axis_angle(np.array([0, 1.0, 0]), np.pi / 2)
+    rot[0, 1] = quat.from_axis_angle(np.array([0, 0, 1.0]), np.pi / 2)
+    g = mg.fk(sk, rot, np.array([[5.0, 0, 0]]))
+    # a: root + Ry(90) (1,0,0) = (5,0,0) + (0,0,-1)
+    assert np.allclose(g.positions[0, 1], [5, 0, -1])
+    # b: a + Ry(90) Rz(90) (0,2,0); Rz(90)(0,2,0) = (-2,0,0); Ry(90)(-2,0,0) = (0,0,2)
+    assert np.allclose(g.positions[0, 2], [5, 0, 1])
+    assert np.allclose(quat.canonical(g.rotations[0, 2]), quat.canonical(quat.mul(rot[0, 0], rot[0, 1])))
+
+
+def test_quat_basics():
+    rng = np.random.default_rng(0)
+    q = quat.normalize(rng.normal(size=(50, 4)))
+    v = rng.normal(size=(50, 3))
+    assert np.allclose(quat.inv_mul_vec(q, quat.mul_vec(q, v)), v)
+    assert np.allclose(quat.mul_vec(q, v), np.einsum("nij,nj->ni", quat.to_matrix(q), v))
+    assert np.allclose(quat.canonical(quat.exp(quat.log(q))), quat.canonical(q))
+    t = rng.uniform(-np.pi, np.pi, 20)
+    assert np.allclose(quat.yaw(quat.from_yaw(t)), t)
+    e = quat.to_euler("ZXY", q)
+    assert np.allclose(quat.canonical(quat.from_euler("ZXY", e)), quat.canonical(q))
+
+
+def test_legs_found_for_every_naming_scheme():
+    for name, ankle in [("dataset-2_walk_normal_001", "Foot_L"), ("02_01", "LeftFoot"), ("131_01", "LeftAnkle")]:
+        sk = load(name).skeleton
+        legs = sk.legs
+        assert sk.names[legs["left"].ankle] == ankle
+        assert "toe" in sk.names[legs["right"].toe].lower()
+        mm = sk.mirror_map
+        assert mm[legs["left"].ankle] == legs["right"].ankle
+        assert np.array_equal(mm[mm], np.arange(sk.num_joints))
+
+
+def test_leg_override(walk):
+    sk = walk.skeleton.with_legs(("UpperLeg_R", "LowerLeg_R", "Foot_R", "Toes_R"),
+                                 ("UpperLeg_L", "LowerLeg_L", "Foot_L", "Toes_L"))
+    assert sk.names[sk.legs["left"].ankle] == "Foot_R"
+    with pytest.raises(SkeletonError):
+        walk.skeleton.index("NoSuchJoint")
+
+
+def test_slicing_and_concatenation(walk):
+    a, b = walk[:100], walk[100:]
+    assert a.num_frames == 100 and b.num_frames == walk.num_frames - 100
+    c = mg.concatenate([a, b])
+    assert np.array_equal(c.rotations, walk.rotations)
+    s = walk.between(1.0, 2.0)
+    assert s.num_frames == 31
+    assert np.allclose(s.positions, walk.positions[30:61])
+    with pytest.raises(MotionGraphError):
+        walk[500:600]
+
+
+def test_resample_keeps_positions_at_shared_times(cmu_walk, walk):
+    down = cmu_walk.resample(30)
+    assert down.fps == 30
+    assert np.abs(down.positions - cmu_walk.positions[::4][:down.num_frames]).max() < 1e-9
+    up = walk.resample(60)
+    assert np.abs(up.positions[::2] - walk.positions[:len(up.positions[::2])]).max() < 1e-9
+    # in-between frames lie between their neighbours (no overshoot of the root)
+    r = up.root_translation
+    assert np.allclose(r[1::2][:10], 0.5 * (r[0::2][:10] + r[2::2][:10]))
+
+
+def test_mirror_twice_is_identity_and_reflects(walk, cmu_walk):
+    for m in (walk, cmu_walk):
+        mm = m.mirror().mirror()
+        assert np.abs(mm.positions - m.positions).max() < 1e-6
+    # Bandai's skeleton is symmetric: one mirror reflects every joint exactly
+    once = walk.mirror()
+    expect = walk.positions[:, walk.skeleton.mirror_map] * np.array([-1.0, 1.0, 1.0])
+    assert np.abs(once.positions - expect).max() < 1e-4
+    # CMU skeletons are slightly asymmetric (bone lengths): within a few cm
+    once = cmu_walk.mirror()
+    expect = cmu_walk.positions[:, cmu_walk.skeleton.mirror_map] * np.array([-1.0, 1.0, 1.0])
+    assert np.abs(once.positions - expect).max() < 0.04
+
+
+def test_motion_validates(walk):
+    with pytest.raises(MotionGraphError, match="expected"):
+        mg.Motion(skeleton=walk.skeleton, rotations=np.zeros((3, 2, 4)), root_translation=np.zeros((3, 3)), fps=30)
+    bad = walk.rotations.copy()
+    bad[0, 0, 0] = np.nan
+    with pytest.raises(MotionGraphError, match="NaN"):
+        walk.with_(rotations=bad)
+    assert not walk.rotations.flags.writeable
