@@ -128,7 +128,62 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-_EXTRA_COMMANDS: list = []
+def cmd_path(args) -> int:
+    from .path import fit_path
+    from .util import atomic_write_text
+    out = _out_path(args.out)
+    m = _read(args.input, args)
+    fit = fit_path(m, knots=args.knots)
+    data = fit.path.to_json()
+    data["source"] = str(args.input)
+    atomic_write_text(out, json.dumps(data, indent=1) + "\n")
+    print(f"wrote {out}: {len(fit.path.control_points)} control points, {fit.path.length:.2f} m")
+    return 0
+
+
+def cmd_edit(args) -> int:
+    from . import bvh
+    from .curves import load_curve
+    from .edit import factor
+    out = _out_path(args.out)
+    if (args.path is None) == (not args.straighten):
+        raise _UsageError("motiongraph edit: give --path CURVE or --straighten")
+    m = _read(args.input, args)
+    f = factor(m, knots=args.knots)
+    new = f.path.straightened() if args.straighten else load_curve(args.path)
+    edited = _edit_with_constraints(f, new, args)
+    bvh.write(edited, out, units=args.units)
+    print(f"wrote {out}: {edited.num_frames} frames along a {new.length:.2f} m path ({args.timing} timing)")
+    return 0
+
+
+def _edit_with_constraints(f, new, args):
+    from .edit import apply_path
+    return apply_path(f, new, timing=args.timing, offset=args.offset)
+
+
+def _register_path_commands(sub):
+    s = sub.add_parser("path", help="write the fitted path of a clip as JSON")
+    s.add_argument("input")
+    s.add_argument("--out", required=True)
+    s.add_argument("--knots", type=int, default=None, help="knot intervals (default: one per 1.5 m)")
+    _add_read_options(s)
+    s.set_defaults(func=cmd_path)
+
+    s = sub.add_parser("edit", help="put a clip on a new path (Gleicher 2001)")
+    s.add_argument("input")
+    s.add_argument("--path", default=None, help="curve file (JSON/CSV) or spec, e.g. arc:radius=5,angle=90")
+    s.add_argument("--straighten", action="store_true", help="straighten the clip's own path")
+    s.add_argument("--out", required=True)
+    s.add_argument("--timing", choices=["arclength", "time"], default="arclength")
+    s.add_argument("--offset", type=float, default=0.0, help="slide the motion along the path, metres")
+    s.add_argument("--knots", type=int, default=None)
+    s.add_argument("--units", choices=["m", "cm", "mm", "in", "cmu"], default=None)
+    _add_read_options(s)
+    s.set_defaults(func=cmd_edit)
+
+
+_EXTRA_COMMANDS: list = [_register_path_commands]
 
 
 def main(argv=None) -> int:

@@ -67,8 +67,8 @@ def fk(skeleton, rotations: np.ndarray, root_translation: np.ndarray) -> GlobalP
         P[j, 0] = P[p, 0] + vx + aw * tx + (ay * tz - az * ty)
         P[j, 1] = P[p, 1] + vy + aw * ty + (az * tx - ax * tz)
         P[j, 2] = P[p, 2] + vz + aw * tz + (ax * ty - ay * tx)
-    grot = G.transpose(2, 0, 1)
-    gpos = P.transpose(2, 0, 1)
+    grot = np.ascontiguousarray(G.transpose(2, 0, 1))
+    gpos = np.ascontiguousarray(P.transpose(2, 0, 1))
     return GlobalPose(grot, gpos)
 
 

@@ -91,7 +91,8 @@ class Motion:
     def fk(self) -> GlobalPose:
         """World rotations and positions of all joints (cached)."""
         if "fk" not in self._cache:
-            g = fk(self.skeleton, self.rotations, self.root_translation)
+            lazy = self._cache.pop("fk_lazy", None)
+            g = lazy() if lazy is not None else fk(self.skeleton, self.rotations, self.root_translation)
             for a in g:
                 a.setflags(write=False)
             self._cache["fk"] = g
@@ -100,6 +101,8 @@ class Motion:
     @property
     def positions(self) -> np.ndarray:
         """World joint positions (T, J, 3), metres."""
+        if "positions" in self._cache:
+            return self._cache["positions"]
         return self.fk().positions
 
     def with_(self, **changes) -> "Motion":

@@ -17,7 +17,7 @@ from scipy.spatial.transform import Rotation
 __all__ = [
     "identity", "normalize", "mul", "inv", "inv_mul", "mul_inv", "mul_vec", "inv_mul_vec",
     "from_yaw", "yaw", "from_axis_angle", "between", "from_euler", "to_euler", "to_matrix",
-    "canonical", "log", "exp", "slerp", "unroll",
+    "canonical", "log", "exp", "slerp", "unroll", "yaw_mul", "yaw_rotate",
 ]
 
 
@@ -199,3 +199,31 @@ def unroll(q: np.ndarray, axis: int = 0) -> np.ndarray:
         flips = np.cumprod(np.where(dots < 0.0, -1.0, 1.0), axis=0)
         q[1:] *= flips[..., None]
     return np.moveaxis(q, 0, axis)
+
+
+def yaw_mul(theta: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """``from_yaw(theta) * q`` without forming the yaw quaternion (``theta`` broadcasts
+    against ``q[..., 0]``)."""
+    q = np.asarray(q, dtype=float)
+    half = 0.5 * np.asarray(theta, dtype=float)
+    c, s = np.cos(half), np.sin(half)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    out = np.empty(np.broadcast_shapes(c.shape, x.shape) + (4,))
+    out[..., 0] = c * x + s * z
+    out[..., 1] = c * y + s * w
+    out[..., 2] = c * z - s * x
+    out[..., 3] = c * w - s * y
+    return out
+
+
+def yaw_rotate(theta: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Vectors ``v`` (..., 3) rotated by ``theta`` radians about +Y."""
+    v = np.asarray(v, dtype=float)
+    theta = np.asarray(theta, dtype=float)
+    c, s = np.cos(theta), np.sin(theta)
+    x, z = v[..., 0], v[..., 2]
+    out = np.empty(np.broadcast_shapes(c.shape, x.shape) + (3,))
+    out[..., 0] = c * x + s * z
+    out[..., 1] = v[..., 1]
+    out[..., 2] = c * z - s * x
+    return out

@@ -105,6 +105,12 @@ class Skeleton:
             raise SkeletonError("skeleton parents must be topologically ordered with one root")
         if len(set(self.names)) != J:
             raise SkeletonError("skeleton joint names must be unique")
+        if not 0 <= int(self.root) < J:
+            raise SkeletonError(f"root must be a joint index in 0..{J - 1}, got {self.root}")
+        # the joints before the root form the single chain above it (a static frame)
+        for j in range(int(self.root)):
+            if int(parents[j + 1]) != j:
+                raise SkeletonError("joints before the root must be a single chain of its ancestors")
         parents.setflags(write=False)
         offsets = offsets.copy()
         offsets.setflags(write=False)

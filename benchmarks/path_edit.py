@@ -1,0 +1,79 @@
+"""Time path edits of a 550-frame clip: the size of the searching example in Gleicher 2001,
+which ran at 30 Hz without constraints (5-10 Hz with) on a 2001 PC.
+
+One edit = new control points in, new motion out, arc-length timing, world positions of
+every joint computed. Compared in the same run against the baseline a naive
+implementation would use: the same edit followed by a full forward-kinematics pass.
+Prints a table and last a JSON line with ``edits_per_s``
+(and ``constrained_edits_per_s`` where the constraint solver is available).
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+import numpy as np
+
+import motiongraph as mg
+from motiongraph.edit import apply_path, factor
+from motiongraph.resources import shipped_clip
+
+
+def clip_550():
+    """Two real walks, end to end and path-aligned, cut to 550 frames (30 fps, 18 s)."""
+    from motiongraph.motion import concatenate
+    a = mg.read_bvh(shipped_clip("dataset-2_walk_elderly_001"))
+    b = mg.read_bvh(shipped_clip("dataset-2_walk_normal_003"))
+    fa, fb = factor(a), factor(b)
+    # place b where a ends, facing the way a ends
+    end = fa.path.point(np.array([fa.u[-1]]))[0]
+    h = fa.path.heading(np.array([fa.u[-1]]))[0]
+    from motiongraph.path import Path
+    line = Path.line(end, h, fb.path.length + 5.0, n_intervals=4)
+    return concatenate([a, apply_path(fb, line)])[:550]
+
+
+def rate(fn, seconds=2.0):
+    n, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        fn(n)
+        n += 1
+    return n / (time.perf_counter() - t0)
+
+
+def main():
+    m = clip_550()
+    f = factor(m)
+    cp = f.path.control_points
+    rng = np.random.default_rng(0)
+    targets = [f.path.with_control_points(cp + rng.normal(scale=0.5, size=cp.shape)) for _ in range(16)]
+
+    def ours(i):
+        e = apply_path(f, targets[i % 16])
+        return e.positions
+
+    def baseline(i):
+        e = apply_path(f, targets[i % 16])
+        return mg.fk(e.skeleton, e.rotations, e.root_translation).positions
+
+    rows = [("edit, batched rigid transform (ours)", rate(ours)), ("edit + full FK (baseline)", rate(baseline))]
+    result = {"frames": m.num_frames, "joints": m.skeleton.num_joints, "edits_per_s": round(rows[0][1], 1),
+              "baseline_edits_per_s": round(rows[1][1], 1)}
+    try:
+        from motiongraph.solve import constrained_edit_benchmark
+    except ImportError:
+        constrained_edit_benchmark = None
+    if constrained_edit_benchmark is not None:
+        r = constrained_edit_benchmark(f, targets, rate)
+        rows.extend(r["rows"])
+        result.update(r["json"])
+    print(f"{m.num_frames}-frame clip, {m.skeleton.num_joints} joints; paper: 30 Hz unconstrained, 5-10 Hz constrained")
+    print(f"{'method':48s} {'edits/s':>10s} {'ms/edit':>9s}")
+    for name, r in rows:
+        print(f"{name:48s} {r:10.1f} {1000 / r:9.2f}")
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

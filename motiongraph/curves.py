@@ -1,0 +1,205 @@
+"""Target curves: files and built-in specs, as polylines on the ground plane.
+
+A curve file is JSON ``{"points": [[x, z], ...]}`` in metres (X right, Z forward, Y up),
+a polyline followed from the first point to the last (other keys are ignored), or a
+path written by ``motiongraph path`` (its control points are used as they are); CSV
+with ``x,z`` rows (an optional header) is accepted too.
+
+Built-in specs start at the origin heading +Z; positive angles turn left (towards +X):
+
+- ``line:length=L``
+- ``arc:radius=R,angle=DEG``           (negative DEG turns right)
+- ``circle:radius=R``                  (one full turn, to the left)
+- ``sine:length=L,amplitude=A,wavelength=W``
+- ``figure8:radius=R``                 (a left circle, then a right circle)
+- ``spiral:r0=R0,r1=R1,turns=N``       (radius from R0 to R1, to the left)
+- ``wander:length=L,seed=S``           (a smooth random walk; optional ``turn=R`` minimum radius)
+"""
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path as FilePath
+
+import numpy as np
+
+from .errors import CurveError
+from .path import Path, validate_points
+
+__all__ = ["load_curve", "curve_points", "SPECS"]
+
+_STEP = 0.05  # metres between generated points
+
+
+def _arc_points(radius: float, angle: float, start=(0.0, 0.0), heading: float = 0.0) -> np.ndarray:
+    """Points of a circular arc from ``start`` with initial ``heading``; angle > 0 turns left."""
+    n = max(2, int(np.ceil(abs(angle) * radius / _STEP)) + 1)
+    phi = np.linspace(0.0, angle, n)
+    side = np.sign(angle) if angle != 0 else 1.0
+    # local frame: forward +Z, left +X; centre at radius to the turning side
+    lx = side * radius * (1.0 - np.cos(phi))
+    lz = radius * np.sin(np.abs(phi))
+    c, s = np.cos(heading), np.sin(heading)
+    x = start[0] + lx * c + lz * s
+    z = start[1] - lx * s + lz * c
+    return np.stack([x, z], axis=-1)
+
+
+def _pos(params, key, default=None, positive=True):
+    if key not in params:
+        if default is None:
+            raise CurveError(f"curve spec needs {key}=")
+        return default
+    v = params[key]
+    if positive and not v > 0:
+        raise CurveError(f"curve spec: {key} must be positive, got {v:g}")
+    return v
+
+
+def _line(p):
+    L = _pos(p, "length")
+    return np.stack([np.zeros(2), np.array([0.0, L])])[:, [0, 1]] * np.array([1.0, 1.0])
+
+
+def _arc(p):
+    R = _pos(p, "radius")
+    a = np.radians(_pos(p, "angle", positive=False))
+    if a == 0:
+        raise CurveError("curve spec: angle must not be 0")
+    return _arc_points(R, a)
+
+
+def _circle(p):
+    return _arc_points(_pos(p, "radius"), 2 * np.pi)
+
+
+def _sine(p):
+    L, A, W = _pos(p, "length"), _pos(p, "amplitude", positive=False), _pos(p, "wavelength")
+    z = np.linspace(0.0, L, max(2, int(np.ceil(L / _STEP)) + 1))
+    return np.stack([A * np.sin(2 * np.pi * z / W), z], axis=-1)
+
+
+def _figure8(p):
+    R = _pos(p, "radius")
+    a = _arc_points(R, 2 * np.pi)
+    b = _arc_points(R, -2 * np.pi)
+    return np.concatenate([a, b[1:]])
+
+
+def _spiral(p):
+    r0, r1, turns = _pos(p, "r0"), _pos(p, "r1"), _pos(p, "turns")
+    total = 2 * np.pi * turns
+    n = max(8, int(np.ceil(total * max(r0, r1) / _STEP)) + 1)
+    phi = np.linspace(0.0, total, n)
+    r = r0 + (r1 - r0) * phi / total
+    # centred at (r0, 0) so it starts at the origin heading about +Z, turning left
+    return np.stack([r0 - r * np.cos(phi), r * np.sin(phi)], axis=-1)
+
+
+def _wander(p):
+    L = _pos(p, "length")
+    seed = int(p.get("seed", 0))
+    rmin = _pos(p, "turn", 4.0)
+    rng = np.random.default_rng(seed)
+    n = max(2, int(np.ceil(L / _STEP)) + 1)
+    # curvature: smoothed noise, limited to 1 / rmin
+    k = rng.normal(size=n + 400)
+    kernel = np.exp(-0.5 * (np.arange(-200, 201) * _STEP / 3.0) ** 2)
+    k = np.convolve(k, kernel / kernel.sum(), mode="valid")[:n]
+    k = k / (np.abs(k).max() + 1e-12) / rmin
+    heading = np.cumsum(k) * _STEP
+    heading -= heading[0]
+    x = np.r_[0.0, np.cumsum(np.sin(heading[:-1]) * _STEP)]
+    z = np.r_[0.0, np.cumsum(np.cos(heading[:-1]) * _STEP)]
+    return np.stack([x, z], axis=-1)
+
+
+SPECS = {"line": _line, "arc": _arc, "circle": _circle, "sine": _sine, "figure8": _figure8,
+         "spiral": _spiral, "wander": _wander}
+
+
+def _parse_spec(spec: str):
+    kind, _, rest = spec.partition(":")
+    if kind not in SPECS:
+        raise CurveError(f"unknown curve {kind!r}: expected a file or one of {', '.join(SPECS)}")
+    params = {}
+    for item in filter(None, rest.split(",")):
+        key, eq, val = item.partition("=")
+        if not eq:
+            raise CurveError(f"curve spec {spec!r}: expected key=value, got {item!r}")
+        try:
+            v = float(val)
+        except ValueError:
+            raise CurveError(f"curve spec {spec!r}: {key} must be a number, got {val!r}") from None
+        if not np.isfinite(v):
+            raise CurveError(f"curve spec {spec!r}: {key} must be finite")
+        params[key.strip()] = v
+    return kind, params
+
+
+def curve_points(spec_or_file) -> np.ndarray:
+    """The polyline (N, 2) of a curve spec or file, validated."""
+    loaded = load_curve(spec_or_file)
+    return loaded.sample(_STEP)
+
+
+def load_curve(spec_or_file, *, spacing: float = 0.5) -> Path:
+    """A :class:`~motiongraph.path.Path` from a curve file (JSON or CSV) or a built-in spec.
+
+    Raises :class:`CurveError` for an unreadable or malformed file, no points, one point,
+    NaN or infinite values, or points that are all equal.
+    """
+    text = str(spec_or_file)
+    f = FilePath(text)
+    if f.suffix.lower() in (".json", ".csv") or f.is_file():
+        try:
+            raw = f.read_text()
+        except (OSError, UnicodeDecodeError) as e:
+            raise CurveError(f"{f}: cannot read: {getattr(e, 'strerror', None) or e}") from None
+        if f.suffix.lower() == ".csv":
+            return Path.from_polyline(_csv_points(raw, f), spacing=spacing)
+        try:
+            data = json.loads(raw)
+        except json.JSONDecodeError as e:
+            raise CurveError(f"{f}: not JSON ({e.msg} at line {e.lineno})") from None
+        if not isinstance(data, dict):
+            raise CurveError(f"{f}: expected a JSON object with \"points\"")
+        if "control_points" in data and "domain" in data:
+            try:
+                return Path.from_json(data)
+            except CurveError as e:
+                raise CurveError(f"{f}: {e}") from None
+        if "points" not in data:
+            raise CurveError(f"{f}: no \"points\" key")
+        try:
+            return Path.from_polyline(data["points"], spacing=spacing)
+        except CurveError as e:
+            raise CurveError(f"{f}: {e}") from None
+    if ":" not in text:
+        raise CurveError(f"{text}: no such curve file, and not a curve spec like circle:radius=4")
+    kind, params = _parse_spec(text)
+    return Path.from_polyline(SPECS[kind](params), spacing=spacing)
+
+
+def _csv_points(raw: str, f) -> np.ndarray:
+    rows = [r for r in csv.reader(io.StringIO(raw)) if r and any(c.strip() for c in r)]
+    if rows and not _is_number(rows[0][0]):
+        rows = rows[1:]  # header
+    pts = []
+    for k, r in enumerate(rows):
+        if len(r) < 2 or not (_is_number(r[0]) and _is_number(r[1])):
+            raise CurveError(f"{f}: row {k + 1}: expected x,z numbers, got {','.join(r)!r}")
+        pts.append((float(r[0]), float(r[1])))
+    try:
+        return validate_points(np.array(pts).reshape(-1, 2))
+    except CurveError as e:
+        raise CurveError(f"{f}: {e}") from None
+
+
+def _is_number(s: str) -> bool:
+    try:
+        float(s)
+        return True
+    except ValueError:
+        return False

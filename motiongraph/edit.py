@@ -1,0 +1,160 @@
+"""Path editing: factor a motion into path + residual and put the residual on a new path.
+
+Gleicher, *Motion Path Editing* (I3D 2001), section 4, equation 1: the new root transform
+is ``P(t) R(t) R0(t)^-1 P0(t)^-1`` times the old one, where ``P0 R0`` is the moving frame
+of the original path and ``P R`` that of the new path. Only the root transform changes
+(joint-local rotations are untouched), so the world positions of the edited motion are
+one batched rigid transform (a rotation about Y and a ground translation per frame) of the
+original positions; no fresh FK is needed.
+
+Timing (section 4.1):
+
+- ``"arclength"`` (default): the character keeps its original speed along the new curve:
+  the distance it had travelled along the old path maps to the same distance along the
+  new path (plus ``offset`` metres, which slides the motion along).
+- ``"time"``: the new path keeps the old parameterisation (a path with the same knots,
+  e.g. moved control points, is evaluated at the same parameter; another curve is mapped
+  proportionally), so stretching the path speeds the character up.
+
+A new path given in world coordinates is followed from its first point, heading along its
+initial tangent.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from . import quat
+from .errors import MotionGraphError
+from .kinematics import GlobalPose, local_from_world_root, root_world
+from .motion import Motion
+from .path import Fit, Path, fit_path
+
+__all__ = ["Factored", "factor", "apply_path", "edit", "EditTransform", "edit_transform", "TIMINGS"]
+
+TIMINGS = ("arclength", "time")
+
+
+@dataclass(frozen=True, eq=False)
+class Factored:
+    """A motion split into its path and the residual (the root in the path's moving frame).
+
+    ``u`` (T,) is each frame's path parameter, ``s`` (T,) its distance along the path;
+    ``residual_rotation`` (T, 4) and ``residual_position`` (T, 3) the root's world transform
+    expressed in the frame ``P0(u) R0(u)``.
+    """
+
+    motion: Motion
+    path: Path
+    u: np.ndarray
+    s: np.ndarray
+    residual_rotation: np.ndarray
+    residual_position: np.ndarray
+    frame_rotation: np.ndarray   # R0 (T, 4)
+    frame_position: np.ndarray   # P0 (T, 3)
+    frame_heading: np.ndarray    # heading of R0 (T,), radians
+    root_rotation: np.ndarray    # root world rotation (T, 4)
+    root_position: np.ndarray    # root world position (T, 3)
+
+
+def factor(motion: Motion, path: Path | Fit | None = None, *, knots: int | None = None) -> Factored:
+    """Factor ``motion`` into path + residual. ``path`` defaults to a fitted path
+    (:func:`motiongraph.path.fit_path`); a :class:`Fit` supplies the frame parameters."""
+    if path is None or isinstance(path, Path):
+        fit = fit_path(motion, knots=knots) if path is None else _params_for(motion, path)
+    else:
+        fit = path
+    q0, p0 = fit.path.frame(fit.u)
+    h0 = fit.path.heading(fit.u)
+    rq, rp = root_world(motion.skeleton, motion.rotations, motion.root_translation)
+    res_q = quat.inv_mul(q0, rq)
+    res_p = quat.inv_mul_vec(q0, rp - p0)
+    return Factored(motion=motion, path=fit.path, u=np.asarray(fit.u, float), s=fit.path.arclength(fit.u),
+                    residual_rotation=res_q, residual_position=res_p, frame_rotation=q0, frame_position=p0,
+                    frame_heading=h0, root_rotation=rq, root_position=rp)
+
+
+def _params_for(motion: Motion, path: Path) -> Fit:
+    """Frame parameters on a given path: the root's distance travelled, mapped onto the
+    path's domain proportionally (the parameterisation :func:`fit_path` uses)."""
+    g = motion.positions[:, motion.skeleton.root][:, [0, 2]]
+    step = np.linalg.norm(np.diff(g, axis=0), axis=1)
+    u = np.r_[0.0, np.cumsum(step + 0.05 / motion.fps)]
+    u0, u1 = path.domain
+    return Fit(path, u0 + u * (u1 - u0) / max(u[-1], 1e-12))
+
+
+class EditTransform(NamedTuple):
+    """The per-frame rigid ground transform of an edit: a rotation by ``angle`` (T,) radians
+    about +Y and a ``translation`` (T, 3), so ``new = Ry(angle) old + translation`` for every
+    world point of frame t."""
+
+    angle: np.ndarray
+    translation: np.ndarray
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """The rotations as quaternions (T, 4)."""
+        return quat.from_yaw(self.angle)
+
+
+def _new_params(f: Factored, new_path: Path, timing: str, offset: float) -> np.ndarray:
+    if timing == "arclength":
+        return new_path.param_at_length(f.s + offset)
+    if timing == "time":
+        u0, u1 = f.path.domain
+        n0, n1 = new_path.domain
+        u = n0 + (f.u - u0) * (n1 - n0) / (u1 - u0)
+        if offset:
+            u = new_path.param_at_length(new_path.arclength(u) + offset)
+        return u
+    raise MotionGraphError(f"timing must be one of {', '.join(TIMINGS)}, got {timing!r}")
+
+
+def edit_transform(f: Factored, new_path: Path, *, timing: str = "arclength", offset: float = 0.0) -> EditTransform:
+    """``P(t) R(t) R0(t)^-1 P0(t)^-1`` (equation 1) as yaw rotations and translations."""
+    u = _new_params(f, new_path, timing, float(offset))
+    p = new_path.point(u)
+    angle = new_path.heading(u) - f.frame_heading
+    pos = np.stack([p[:, 0], np.zeros(len(u)), p[:, 1]], axis=-1)
+    return EditTransform(angle, pos - quat.yaw_rotate(angle, f.frame_position))
+
+
+def apply_path(f: Factored, new_path: Path, *, timing: str = "arclength", offset: float = 0.0) -> Motion:
+    """The residual put on ``new_path``: a new :class:`Motion` with the same frames.
+
+    Its world pose is filled from the edit transform (no FK), so ``.positions`` is free.
+    """
+    m = f.motion
+    T = edit_transform(f, new_path, timing=timing, offset=offset)
+    new_q = quat.yaw_mul(T.angle, f.root_rotation)
+    new_p = quat.yaw_rotate(T.angle, f.root_position) + T.translation
+    lq, lp = local_from_world_root(m.skeleton, m.rotations[0], new_q, new_p)
+    rot = np.array(m.rotations)
+    rot[:, m.skeleton.root] = lq
+    out = m.with_(rotations=rot, root_translation=lp)
+    g = m.fk()
+    # joints above the root are static and untouched by the edit; everything below moves rigidly
+    first = m.skeleton.root  # joints from the root on are its descendants (single chain above)
+    a = T.angle[:, None]
+    gp = quat.yaw_rotate(a, g.positions)
+    gp += T.translation[:, None]
+    gp[:, :first] = g.positions[:, :first]
+    gp.setflags(write=False)
+
+    def rotations_then_pose():  # world rotations only when someone asks for them
+        gq = quat.yaw_mul(a, g.rotations)
+        gq[:, :first] = g.rotations[:, :first]
+        return GlobalPose(gq, gp)
+
+    out._cache["positions"] = gp
+    out._cache["fk_lazy"] = rotations_then_pose
+    return out
+
+
+def edit(motion: Motion, new_path: Path, *, timing: str = "arclength", offset: float = 0.0,
+         knots: int | None = None) -> Motion:
+    """Fit, factor and re-apply in one call: ``motion`` following ``new_path``."""
+    return apply_path(factor(motion, knots=knots), new_path, timing=timing, offset=offset)

@@ -1,0 +1,357 @@
+"""Paths: smooth ground curves that abstract where a character travels.
+
+After Gleicher, *Motion Path Editing* (I3D 2001), sections 3-4. A :class:`Path` is a
+cubic B-spline ``P(u) = (x(u), z(u))`` on the ground plane with uniform knots in its
+parameter ``u``. A path fitted to a motion is parameterised by the distance the root
+has travelled, so its knots are spaced equally in *arc length*, not in time: a pause
+does not collapse the derivative (seed section 3.1).
+
+The moving frame ``R(u)``: Y up, Z the ground tangent (normalised), X = Y x Z. Where
+``|dP/du|`` is tiny (the path doubles back, or a degenerate fit) the last good heading is
+held so the frame never spins. Positions are metres; angles radians about +Y, with
+``heading = atan2(dx, dz)`` so a heading of 0 faces +Z and positive headings turn left.
+
+Outside its domain a path continues along its end tangents, so motions can run a
+little past the end of a curve.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+from scipy.interpolate import BSpline, make_lsq_spline
+
+from . import quat
+from .errors import CurveError
+
+__all__ = ["Path", "Fit", "fit_path", "default_knot_count"]
+
+DEGREE = 3
+_HOLD_SPEED = 0.25  # |dP/du| below this (u is ~metres travelled) holds the heading
+
+
+def default_knot_count(distance: float, spacing: float = 1.5) -> int:
+    """Number of knot intervals for a path of ``distance`` metres: one per ``spacing`` metres
+    (about a stride, so the path follows turns but not the sway of each step)."""
+    return int(max(1, round(distance / spacing)))
+
+
+@dataclass(frozen=True, eq=False)
+class Path:
+    """A uniform cubic B-spline on the ground plane.
+
+    Parameters
+    ----------
+    control_points : (n, 2) array, metres, as (x, z); ``n >= 4``.
+    domain : (u0, u1) parameter interval; the knots split it into ``n - 3`` equal spans.
+    """
+
+    control_points: np.ndarray
+    domain: tuple
+    _cache: dict = field(default_factory=dict, repr=False)
+
+    def __post_init__(self):
+        cp = np.asarray(self.control_points, dtype=float)
+        if cp.ndim != 2 or cp.shape[1] != 2 or len(cp) < DEGREE + 1:
+            raise CurveError(f"control points: expected (n >= 4, 2), got {cp.shape}")
+        if not np.all(np.isfinite(cp)):
+            raise CurveError("control points contain NaN or infinite values")
+        u0, u1 = map(float, self.domain)
+        if not (np.isfinite(u0) and np.isfinite(u1) and u1 > u0):
+            raise CurveError(f"path domain must be an increasing interval, got {self.domain}")
+        cp = cp.copy()
+        cp.setflags(write=False)
+        object.__setattr__(self, "control_points", cp)
+        object.__setattr__(self, "domain", (u0, u1))
+
+    # -- construction -----------------------------------------------------------
+    @staticmethod
+    def knot_vector(n_control: int, domain) -> np.ndarray:
+        u0, u1 = domain
+        inner = np.linspace(u0, u1, n_control - DEGREE + 1)
+        return np.r_[[u0] * DEGREE, inner, [u1] * DEGREE]
+
+    @property
+    def knots(self) -> np.ndarray:
+        return self.knot_vector(len(self.control_points), self.domain)
+
+    @property
+    def spline(self) -> BSpline:
+        if "spline" not in self._cache:
+            self._cache["spline"] = BSpline(self.knots, self.control_points, DEGREE, extrapolate=False)
+        return self._cache["spline"]
+
+    @classmethod
+    def fit(cls, u: np.ndarray, points: np.ndarray, n_intervals: int) -> "Path":
+        """Least-squares fit to ground ``points`` (N, 2) at parameters ``u`` (N,), increasing,
+        with ``n_intervals`` equal knot spans over ``[u[0], u[-1]]``."""
+        u = np.asarray(u, dtype=float)
+        points = np.asarray(points, dtype=float)
+        if len(u) < 2 or u[-1] <= u[0]:
+            raise CurveError("cannot fit a path: the parameter does not increase")
+        # Schoenberg-Whitney: each span needs samples; limit the spans to the data.
+        n_intervals = int(max(1, min(n_intervals, (len(u) - 1) // 4 or 1)))
+        t = cls.knot_vector(n_intervals + DEGREE, (u[0], u[-1]))
+        spl = make_lsq_spline(u, points, t, k=DEGREE)
+        return cls(control_points=spl.c, domain=(u[0], u[-1]))
+
+    @classmethod
+    def from_polyline(cls, points, *, spacing: float = 0.5) -> "Path":
+        """A smooth path following a polyline (N, 2) of (x, z) metres from first to last point,
+        parameterised by the polyline's arc length, with a knot every ``spacing`` metres."""
+        pts = validate_points(points)
+        seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        s = np.r_[0.0, np.cumsum(seg)]
+        length = s[-1]
+        n = max(int(np.ceil(length / 0.02)) + 1, 16 * int(max(1, round(length / spacing))) + 8)
+        ss = np.linspace(0.0, length, n)
+        dense = np.stack([np.interp(ss, s, pts[:, 0]), np.interp(ss, s, pts[:, 1])], axis=-1)
+        return cls.fit(ss, dense, int(max(1, round(length / spacing))))
+
+    @classmethod
+    def line(cls, start, heading: float, length: float, n_intervals: int = 1) -> "Path":
+        """A straight path from ``start`` (x, z) along ``heading`` radians for ``length`` m."""
+        if not (np.isfinite(length) and length > 0):
+            raise CurveError(f"line length must be positive, got {length}")
+        d = np.array([np.sin(heading), np.cos(heading)])
+        t = cls.knot_vector(n_intervals + DEGREE, (0.0, float(length)))
+        # control points at the Greville abscissae: P(u) = start + u d exactly
+        greville = np.array([t[i + 1:i + 1 + DEGREE].mean() for i in range(n_intervals + DEGREE)])
+        cp = np.asarray(start, dtype=float) + np.outer(greville, d)
+        return cls(control_points=cp, domain=(0.0, float(length)))
+
+    # -- evaluation -------------------------------------------------------------
+    def _eval(self, u: np.ndarray, nu: int) -> np.ndarray:
+        u = np.asarray(u, dtype=float)
+        u0, u1 = self.domain
+        uc = np.clip(u, u0, u1)
+        out = self.spline(uc, nu)
+        if nu == 0:
+            # straight continuation past either end
+            lo, hi = u < u0, u > u1
+            if np.any(lo) or np.any(hi):
+                d0 = self.spline(np.array([u0]), 1)[0]
+                d1 = self.spline(np.array([u1]), 1)[0]
+                out = out + np.where(lo[..., None], (u - u0)[..., None] * d0, 0.0)
+                out = out + np.where(hi[..., None], (u - u1)[..., None] * d1, 0.0)
+        return out
+
+    def point(self, u) -> np.ndarray:
+        """Ground points (..., 2) as (x, z) metres."""
+        return self._eval(u, 0)
+
+    def derivative(self, u) -> np.ndarray:
+        """dP/du (..., 2), held at the end values outside the domain."""
+        return self._eval(u, 1)
+
+    def heading(self, u) -> np.ndarray:
+        """Tangent heading (radians about +Y, ``atan2(dx, dz)``), unwrapped along ``u`` and
+        held through stretches where the path does not advance."""
+        u = np.atleast_1d(np.asarray(u, dtype=float))
+        ordered = len(u) < 2 or bool(np.all(u[1:] >= u[:-1]))
+        order = slice(None) if ordered else np.argsort(u, kind="stable")
+        d = self.derivative(u[order])
+        speed = np.linalg.norm(d, axis=-1)
+        # u is about metres travelled, so |dP/du| is about 1 where the path advances
+        good = speed > min(_HOLD_SPEED, 0.5 * float(np.max(speed)))
+        if not np.any(good):
+            good = speed >= np.max(speed)
+        idx = np.where(good, np.arange(len(u)), -1)
+        idx = np.maximum.accumulate(idx)
+        first = int(np.argmax(good))
+        idx[idx < 0] = first  # before the first good sample: take the first good heading
+        d = d[idx]
+        h = np.unwrap(np.arctan2(d[:, 0], d[:, 1]))
+        if ordered:
+            return h
+        out = np.empty_like(h)
+        out[order] = h
+        return out
+
+    def frame(self, u):
+        """The moving frame ``P(u) R(u)``: rotations about Y (N, 4) and positions (N, 3) (y = 0)."""
+        u = np.atleast_1d(np.asarray(u, dtype=float))
+        p = self.point(u)
+        h = self.heading(u)
+        pos = np.stack([p[:, 0], np.zeros(len(u)), p[:, 1]], axis=-1)
+        return quat.from_yaw(h), pos
+
+    # -- arc length -------------------------------------------------------------
+    def _table(self):
+        if "table" not in self._cache:
+            u0, u1 = self.domain
+            # chords of a few cm: the arc-length error is far below a micrometre
+            n = 24 * (len(self.control_points) - DEGREE) + 1
+            uu = np.linspace(u0, u1, n)
+            p = self.spline(uu)
+            s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))]
+            self._cache["table"] = (uu, s)
+        return self._cache["table"]
+
+    @property
+    def length(self) -> float:
+        """Arc length of the path over its domain, metres."""
+        return float(self._table()[1][-1])
+
+    def arclength(self, u) -> np.ndarray:
+        """Distance along the path from ``domain[0]`` to ``u`` (linear beyond the ends)."""
+        uu, s = self._table()
+        u = np.asarray(u, dtype=float)
+        out = np.interp(u, uu, s)
+        d0 = np.linalg.norm(self.derivative(np.array([uu[0]]))[0])
+        d1 = np.linalg.norm(self.derivative(np.array([uu[-1]]))[0])
+        out = np.where(u < uu[0], (u - uu[0]) * d0, out)
+        out = np.where(u > uu[-1], s[-1] + (u - uu[-1]) * d1, out)
+        return out
+
+    def param_at_length(self, s) -> np.ndarray:
+        """Parameter ``u`` at distance ``s`` along the path (inverse of :meth:`arclength`)."""
+        uu, table = self._table()
+        s = np.asarray(s, dtype=float)
+        if table[-1] <= 0:
+            return np.full_like(s, uu[0])
+        # strictly increasing copy for interpolation
+        keep = np.r_[True, np.diff(table) > 1e-12]
+        ut, st = uu[keep], table[keep]
+        out = np.interp(s, st, ut)
+        d0 = max(np.linalg.norm(self.derivative(np.array([uu[0]]))[0]), 1e-9)
+        d1 = max(np.linalg.norm(self.derivative(np.array([uu[-1]]))[0]), 1e-9)
+        out = np.where(s < 0, uu[0] + s / d0, out)
+        out = np.where(s > st[-1], uu[-1] + (s - st[-1]) / d1, out)
+        return out
+
+    def sample(self, step: float = 0.05) -> np.ndarray:
+        """Points (N, 2) every ``step`` metres of arc length, ends included."""
+        n = max(2, int(np.ceil(self.length / step)) + 1)
+        return self.point(self.param_at_length(np.linspace(0.0, self.length, n)))
+
+    # -- editing ----------------------------------------------------------------
+    def with_control_points(self, cp) -> "Path":
+        return Path(control_points=cp, domain=self.domain)
+
+    def moved(self, index: int, delta) -> "Path":
+        """Control point ``index`` moved by ``delta`` (x, z)."""
+        n = len(self.control_points)
+        if not -n <= index < n:
+            raise CurveError(f"control point {index} out of range 0..{n - 1}")
+        cp = self.control_points.copy()
+        cp[index] += np.asarray(delta, dtype=float)
+        return self.with_control_points(cp)
+
+    def transformed(self, *, rotation: float = 0.0, translation=(0.0, 0.0), scale: float = 1.0,
+                    pivot=None) -> "Path":
+        """Rotated by ``rotation`` radians about +Y and scaled about ``pivot`` (default: the
+        start point), then translated. Scaling also scales the parameter domain, so a fitted
+        path stays parameterised by arc length."""
+        if not (np.isfinite(scale) and scale > 0):
+            raise CurveError(f"scale must be positive, got {scale}")
+        pivot = self.point(np.array([self.domain[0]]))[0] if pivot is None else np.asarray(pivot, float)
+        c, s = np.cos(rotation), np.sin(rotation)
+        # heading-preserving rotation about +Y on (x, z): x' = x c + z s, z' = -x s + z c
+        rel = (self.control_points - pivot) * scale
+        rot = np.stack([rel[:, 0] * c + rel[:, 1] * s, -rel[:, 0] * s + rel[:, 1] * c], axis=-1)
+        u0, u1 = self.domain
+        return Path(control_points=rot + pivot + np.asarray(translation, float),
+                    domain=(u0 * scale, u1 * scale))
+
+    def straightened(self) -> "Path":
+        """A straight line of the same arc length, start point and start heading, with the
+        same parameterisation (each ``u`` lands at the same distance along the line)."""
+        u0, u1 = self.domain
+        n = 32 * (len(self.control_points) - DEGREE) + 1
+        uu = np.linspace(u0, u1, n)
+        start = self.point(np.array([u0]))[0]
+        h = self.heading(np.array([u0]))[0]
+        d = np.array([np.sin(h), np.cos(h)])
+        pts = start + np.outer(self.arclength(uu), d)
+        spl = make_lsq_spline(uu, pts, self.knots, k=DEGREE)
+        return self.with_control_points(spl.c)
+
+    def dragged(self, u: float, target) -> "Path":
+        """Direct manipulation: the least-squares (minimum-norm) change of the control points
+        that moves the curve point at ``u`` onto ``target`` (x, z): the pseudo-inverse of the
+        basis row (seed section 4)."""
+        target = np.asarray(target, dtype=float)
+        if target.shape != (2,) or not np.all(np.isfinite(target)):
+            raise CurveError(f"drag target must be a finite (x, z) pair, got {target!r}")
+        u = float(np.clip(u, *self.domain))
+        row = BSpline.design_matrix(np.array([u]), self.knots, DEGREE).toarray()[0]
+        d = target - self.point(np.array([u]))[0]
+        cp = self.control_points + np.outer(row / np.dot(row, row), d)
+        return self.with_control_points(cp)
+
+    # -- serialisation ----------------------------------------------------------
+    def to_json(self, step: float = 0.1) -> dict:
+        return {"format": "motiongraph-path", "degree": DEGREE,
+                "domain": list(self.domain), "knots": self.knots.tolist(),
+                "control_points": self.control_points.tolist(),
+                "length": self.length, "points": self.sample(step).tolist()}
+
+    @classmethod
+    def from_json(cls, data: dict) -> "Path":
+        try:
+            return cls(control_points=np.asarray(data["control_points"], dtype=float),
+                       domain=tuple(data["domain"]))
+        except (KeyError, TypeError, ValueError) as e:
+            raise CurveError(f"not a motiongraph path: {e}") from None
+
+
+def validate_points(points) -> np.ndarray:
+    """A polyline (N, 2) of finite points with repeats removed; ``CurveError`` otherwise."""
+    try:
+        pts = np.asarray(points, dtype=float)
+    except (TypeError, ValueError):
+        raise CurveError("curve points must be numbers") from None
+    if pts.size == 0:
+        raise CurveError("curve has no points")
+    if pts.ndim != 2 or pts.shape[1] != 2:
+        raise CurveError(f"curve points: expected a list of [x, z] pairs, got shape {pts.shape}")
+    if len(pts) == 0:
+        raise CurveError("curve has no points")
+    if not np.all(np.isfinite(pts)):
+        raise CurveError("curve has NaN or infinite coordinates")
+    if len(pts) == 1:
+        raise CurveError("curve has only one point")
+    keep = np.r_[True, np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9]
+    pts = pts[keep]
+    if len(pts) < 2:
+        raise CurveError("curve points are all equal: it has no length")
+    if np.abs(pts).max() > 1e6:
+        raise CurveError("curve coordinates beyond 1000 km: check the units (metres)")
+    return pts
+
+
+class Fit(NamedTuple):
+    """A path fitted to a motion and the path parameter of each frame (T,)."""
+
+    path: Path
+    u: np.ndarray
+
+
+def fit_path(motion, *, knots: int | None = None, source: str = "root", knot_spacing: float = 1.5) -> Fit:
+    """Fit a path to a motion (seed section 3).
+
+    Least-squares uniform cubic B-spline to the ground projection of the root (or the
+    centre of mass of the joints, ``source="com"``), parameterised by distance travelled
+    plus a small time term (5 cm/s) so a character standing still still has an
+    increasing parameter. ``knots`` is the number of knot intervals; default one per
+    ``knot_spacing`` metres travelled.
+    """
+    pos = motion.positions
+    if source == "root":
+        g = pos[:, motion.skeleton.root][:, [0, 2]]
+    elif source == "com":
+        g = pos.mean(axis=1)[:, [0, 2]]
+    else:
+        raise CurveError(f"source must be 'root' or 'com', got {source!r}")
+    g = np.ascontiguousarray(g)
+    if motion.num_frames < 2:
+        raise CurveError("cannot fit a path to a single frame")
+    step = np.linalg.norm(np.diff(g, axis=0), axis=1)
+    u = np.r_[0.0, np.cumsum(step + 0.05 / motion.fps)]
+    dist = float(np.sum(step))
+    n = default_knot_count(dist, knot_spacing) if knots is None else int(knots)
+    if n < 1:
+        raise CurveError(f"knots must be at least 1, got {knots}")
+    return Fit(Path.fit(u, g, n), u)

@@ -1,0 +1,195 @@
+"""Paths, curves and path editing (Gleicher 2001, sections 3-4) on real clips."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import motiongraph as mg
+from motiongraph import quat
+from motiongraph.curves import load_curve
+from motiongraph.edit import apply_path, edit_transform, factor
+from motiongraph.errors import CurveError
+from motiongraph.path import Path, fit_path
+
+from conftest import load
+
+
+def _ground(m):
+    return m.positions[:, m.skeleton.root][:, [0, 2]]
+
+
+def _speed_profile(m, window_s=0.5):
+    g = _ground(m)
+    k = int(round(window_s * m.fps))
+    return np.linalg.norm(g[k:] - g[:-k], axis=1) / window_s
+
+
+def test_identity_round_trip(walk):
+    f = factor(walk)
+    for timing in ("time", "arclength"):
+        back = apply_path(f, f.path, timing=timing)
+        assert np.abs(back.positions - walk.positions).max() < 1e-9
+        # the filled-in pose equals a fresh FK of the edited local transforms
+        assert np.abs(mg.fk(back.skeleton, back.rotations, back.root_translation).positions
+                      - back.positions).max() < 1e-9
+
+
+def test_arc_edit_keeps_heights_and_speed(walk):
+    arc = load_curve("arc:radius=5,angle=90")
+    e = apply_path(factor(walk), arc)
+    assert np.abs(e.positions[..., 1] - walk.positions[..., 1]).max() < 1e-9
+    v0, v1 = _speed_profile(walk), _speed_profile(e)
+    # the mean speed on the ground is kept within 1% (arc-length timing)
+    assert abs(v1.mean() / v0.mean() - 1.0) < 0.01
+    # the character ends where the arc says: distance along the arc = distance walked
+    fit = fit_path(e)
+    assert abs(fit.path.length - fit_path(walk).path.length) / fit_path(walk).path.length < 0.02
+
+
+def test_time_mode_stretch_speeds_up(walk):
+    f = factor(walk)
+    longer = f.path.transformed(scale=1.5)
+    fast = apply_path(f, longer, timing="time")
+    same = apply_path(f, longer, timing="arclength")
+    v0 = _speed_profile(walk).mean()
+    assert _speed_profile(fast).mean() == pytest.approx(1.5 * v0, rel=0.03)
+    assert _speed_profile(same).mean() == pytest.approx(v0, rel=0.01)
+
+
+def test_straighten_a_turning_walk():
+    m = load("dataset-2_walk-turn-left_normal_002")
+    f = factor(m)
+    straight = f.path.straightened()
+    assert straight.length == pytest.approx(f.path.length, rel=1e-3)
+    e = apply_path(f, straight)
+    fit = fit_path(e).path
+    pts = fit.sample(0.05)
+    start = straight.point(np.array([straight.domain[0]]))[0]
+    h = straight.heading(np.array([straight.domain[0]]))[0]
+    d = np.array([np.sin(h), np.cos(h)])
+    rel = pts - start
+    off_line = np.abs(rel[:, 0] * d[1] - rel[:, 1] * d[0])
+    assert off_line.max() < 0.05
+    # the original turned by about 90 degrees; the straightened one does not turn
+    hh = fit.heading(np.linspace(*fit.domain, 50))
+    assert np.ptp(hh) < np.radians(8)
+
+
+def test_heading_follows_tangent_and_residual_is_kept(walk):
+    f = factor(walk)
+    u = np.linspace(*f.path.domain, 200)
+    p = f.path.point(u)
+    d = np.gradient(p, axis=0)
+    tangent = np.arctan2(d[:, 0], d[:, 1])
+    assert np.abs(np.angle(np.exp(1j * (f.path.heading(u) - tangent))))[2:-2].max() < 1e-3
+    # after an edit onto a circle the character faces the circle as it faced its own path
+    circle = load_curve("circle:radius=4")
+    e = apply_path(f, circle)
+    face0 = quat.yaw(f.motion.fk().rotations[:, walk.skeleton.root]) - quat.yaw(f.frame_rotation)
+    fe = factor(e, circle)  # expressed on the circle it now follows
+    tr = edit_transform(f, circle)
+    face1 = quat.yaw(e.fk().rotations[:, walk.skeleton.root]) - quat.yaw(quat.mul(tr.rotation, f.frame_rotation))
+    assert np.abs(np.angle(np.exp(1j * (face1 - face0)))).max() < 1e-9
+    assert fe.path is circle
+
+
+def test_pause_does_not_spin_the_frame(walk):
+    # a real walk with a 2 s pause inserted (the character holds one captured pose)
+    hold = walk[100:101]
+    paused = mg.concatenate([walk[:100]] + [hold] * 60 + [walk[100:]])
+    fit = fit_path(paused)
+    h = fit.path.heading(fit.u)
+    assert np.ptp(np.degrees(h[95:165])) < 5.0
+    # a real start-walk-stop capture: through its final rest (root under 0.1 m/s for
+    # the last 1.5 s) the heading drifts a little with the spline but does not spin
+    m = load("131_01").resample(30)
+    fit = fit_path(m)
+    h = np.degrees(fit.path.heading(fit.u))
+    v = np.linalg.norm(np.gradient(_ground(m), axis=0), axis=1) * m.fps
+    assert v[-45:].max() < 0.15
+    assert np.ptp(h[-45:]) < 20.0
+    assert np.abs(np.diff(h[-45:])).max() < 1.0
+
+
+def test_direct_manipulation_hits_target(walk):
+    path = fit_path(walk).path
+    u = 0.6 * path.domain[1]
+    target = path.point(np.array([u]))[0] + np.array([0.8, -0.3])
+    dragged = path.dragged(u, target)
+    assert np.allclose(dragged.point(np.array([u]))[0], target, atol=1e-9)
+    # minimum-norm change: only the control points whose basis covers u move
+    moved = np.linalg.norm(dragged.control_points - path.control_points, axis=1) > 1e-12
+    assert moved.sum() <= 4
+
+
+def test_path_edits_and_json_round_trip(walk, tmp_path):
+    path = fit_path(walk).path
+    moved = path.moved(2, (0.5, 0.0))
+    assert np.allclose(moved.control_points[2], path.control_points[2] + [0.5, 0.0])
+    rot = path.transformed(rotation=np.pi / 2)
+    assert rot.length == pytest.approx(path.length, rel=1e-9)
+    f = tmp_path / "p.json"
+    f.write_text(json.dumps(path.to_json()))
+    again = load_curve(f)
+    assert np.allclose(again.control_points, path.control_points)
+    line = Path.line((1.0, 2.0), 0.3, 5.0, n_intervals=3)
+    u = np.linspace(0, 5, 11)
+    assert np.allclose(line.point(u), np.array([1.0, 2.0]) + np.outer(u, [np.sin(0.3), np.cos(0.3)]))
+
+
+@pytest.mark.parametrize("spec, length", [
+    ("line:length=10", 10.0), ("circle:radius=4", 2 * np.pi * 4), ("arc:radius=5,angle=-90", 2.5 * np.pi),
+    ("figure8:radius=3", 4 * np.pi * 3), ("sine:length=20,amplitude=1,wavelength=10", None),
+    ("spiral:r0=2,r1=6,turns=2", None), ("wander:length=50,seed=3", 50.0),
+])
+def test_curve_specs(spec, length):
+    p = load_curve(spec)
+    h0 = p.heading(np.array([p.domain[0]]))[0]
+    assert np.allclose(p.point(np.array([p.domain[0]]))[0], 0.0, atol=0.02)
+    if not spec.startswith(("sine", "spiral")):
+        assert abs(h0) < 0.05  # starts heading +Z
+    if length is not None:
+        assert p.length == pytest.approx(length, rel=0.01)
+
+
+def test_circle_turns_left():
+    p = load_curve("circle:radius=4")
+    # a quarter of the way round, a left (counter-clockwise from above) circle is at +X
+    q = p.point(p.param_at_length(np.array([p.length / 4])))[0]
+    assert q[0] == pytest.approx(4.0, abs=0.05) and q[1] == pytest.approx(4.0, abs=0.05)
+
+
+@pytest.mark.parametrize("content, suffix, pattern", [
+    ('{"points": []}', ".json", "no points"),
+    ('{"points": [[1, 2]]}', ".json", "only one point"),
+    ('{"points": [[0, 0], [NaN, 1]]}', ".json", "NaN or infinite"),
+    ('{"points": [[0, 0], [Infinity, 1]]}', ".json", "NaN or infinite"),
+    ('{"points": [[1, 1], [1, 1], [1, 1]]}', ".json", "all equal"),
+    ('{"points": [[0, 0], [1, "a"]]}', ".json", "must be numbers"),
+    ('{"pts": [[0, 0], [1, 1]]}', ".json", 'no "points"'),
+    ("not json", ".json", "not JSON"),
+    ("x,z\n0,0\n1,abc\n", ".csv", "expected x,z"),
+    ("x,z\n", ".csv", "no points"),
+])
+def test_bad_curve_files(tmp_path, content, suffix, pattern):
+    f = tmp_path / f"c{suffix}"
+    f.write_text(content)
+    with pytest.raises(CurveError, match=pattern):
+        load_curve(f)
+
+
+@pytest.mark.parametrize("spec", ["circle:radius=0", "circle", "blob:size=3", "arc:radius=3",
+                                  "line:length=nan", "sine:length=5,amplitude=1,wavelength=x",
+                                  "no-such-file.json"])
+def test_bad_curve_specs(spec):
+    with pytest.raises(CurveError):
+        load_curve(spec)
+
+
+def test_csv_curve(tmp_path):
+    f = tmp_path / "c.csv"
+    f.write_text("x,z\n0,0\n0,5\n5,5\n")
+    p = load_curve(f)
+    assert 9.0 < p.length < 10.1  # the corner is rounded
