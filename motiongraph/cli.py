@@ -159,7 +159,26 @@ def cmd_edit(args) -> int:
 
 def _edit_with_constraints(f, new, args):
     from .edit import apply_path
-    return apply_path(f, new, timing=args.timing, offset=args.offset)
+    if args.no_constraints:
+        return apply_path(f, new, timing=args.timing, offset=args.offset)
+    from .constraints import footplants_for
+    from .solve import edit_with_constraints
+    fp = footplants_for(f.motion, args.input)
+    return edit_with_constraints(f, new, timing=args.timing, offset=args.offset, instant=args.plant_time,
+                                 footplants=fp).motion
+
+
+def cmd_plants(args) -> int:
+    from .constraints import detect_footplants, save_footplants
+    m = _read(args.input, args)
+    fp = detect_footplants(m)
+    out = _out_path(args.out) if args.out else Path(args.input).with_suffix(".plants.json")
+    save_footplants(fp, out, skeleton=m.skeleton)
+    plants = fp.plants()
+    print(f"wrote {out}: {len(plants)} footplants "
+          f"({sum(p.leg == 'left' for p in plants)} left, {sum(p.leg == 'right' for p in plants)} right); "
+          "edit it and it is used for this clip")
+    return 0
 
 
 def _register_path_commands(sub):
@@ -179,8 +198,17 @@ def _register_path_commands(sub):
     s.add_argument("--offset", type=float, default=0.0, help="slide the motion along the path, metres")
     s.add_argument("--knots", type=int, default=None)
     s.add_argument("--units", choices=["m", "cm", "mm", "in", "cmu"], default=None)
+    s.add_argument("--no-constraints", action="store_true", help="the raw edit, footplants not cleaned")
+    s.add_argument("--plant-time", choices=["begin", "middle", "end"], default="middle",
+                   help="the instant of each footplant whose path transform moves it")
     _add_read_options(s)
     s.set_defaults(func=cmd_edit)
+
+    s = sub.add_parser("plants", help="detect footplants and write them for correction by hand")
+    s.add_argument("input")
+    s.add_argument("--out", default=None, help="default: next to the clip, CLIP.plants.json")
+    _add_read_options(s)
+    s.set_defaults(func=cmd_plants)
 
 
 _EXTRA_COMMANDS: list = [_register_path_commands]

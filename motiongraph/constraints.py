@@ -1,0 +1,297 @@
+"""Footplants and other end-effector constraints (Gleicher 2001, section 5).
+
+Footplants are found automatically per foot, for the heel (ankle) and toe joints, from
+each joint's height above its own lowest level and its speed, with hysteresis (a plant
+starts under the strict thresholds and lasts while the loose ones hold), a minimum
+duration and short gaps filled. They are stored as a contact mask (T, F) over the
+constrained joints ``[left ankle, left toe, right ankle, right toe]``; a *plant* of a
+foot is a run of frames in which its heel or toe is in contact.
+
+Plants can be corrected by hand in a small JSON file next to a clip
+(``clip.plants.json``, written by :func:`save_footplants`), as the paper does
+(semi-automatic constraint identification).
+
+Constraint kinds:
+
+- **relative footplants**: the foot stays put during the plant, but where it is planted
+  moves with the path. After a path edit, the whole plant is transformed by the edit
+  transform of one instant (``"begin"``, ``"middle"`` or ``"end"`` of the plant), heel and
+  toe together, so the foot stays rigid (:func:`edit_targets`, seed figure 6);
+- **absolute positions**: a joint held at a world position over a frame range
+  (:func:`add_absolute`).
+
+Targets are (T, F, 3) arrays in metres with NaN where a joint is free; the solver in
+:mod:`motiongraph.solve` re-establishes them.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path as FilePath
+from typing import NamedTuple
+
+import numpy as np
+
+from .errors import MotionGraphError
+from .util import atomic_write_text
+
+__all__ = ["Footplants", "Plant", "detect_footplants", "plant_targets", "planted_position", "edit_targets", "add_absolute",
+           "save_footplants", "load_footplants", "footplants_for", "INSTANTS", "runs"]
+
+INSTANTS = ("begin", "middle", "end")
+_ROLES = ("ankle", "toe")
+
+
+class Plant(NamedTuple):
+    """A footplant: ``leg`` ("left"/"right") in contact over frames ``start <= t < stop``."""
+
+    leg: str
+    start: int
+    stop: int
+
+
+def runs(mask: np.ndarray) -> np.ndarray:
+    """Start and stop (exclusive) of the runs of True in a 1-D mask, as an (R, 2) array."""
+    m = np.r_[False, np.asarray(mask, dtype=bool), False]
+    d = np.diff(m.astype(np.int8))
+    return np.stack([np.flatnonzero(d == 1), np.flatnonzero(d == -1)], axis=-1)
+
+
+@dataclass(frozen=True, eq=False)
+class Footplants:
+    """Contacts (T, F) of the constrained joints ``joints`` (F,) with ``legs``/``roles`` names."""
+
+    joints: np.ndarray
+    legs: tuple
+    roles: tuple
+    contacts: np.ndarray
+    fps: float
+
+    def __post_init__(self):
+        c = np.asarray(self.contacts, dtype=bool)
+        if c.ndim != 2 or c.shape[1] != len(self.joints):
+            raise MotionGraphError(f"contacts: expected (T, {len(self.joints)}), got {c.shape}")
+        c = c.copy()
+        c.setflags(write=False)
+        object.__setattr__(self, "contacts", c)
+        object.__setattr__(self, "joints", np.asarray(self.joints, dtype=int))
+
+    @property
+    def num_frames(self) -> int:
+        return self.contacts.shape[0]
+
+    def columns(self, leg: str) -> list[int]:
+        return [i for i, l in enumerate(self.legs) if l == leg]
+
+    def plants(self) -> list[Plant]:
+        """Runs in which a foot's heel or toe is in contact, in time order."""
+        out = []
+        for leg in dict.fromkeys(self.legs):
+            any_contact = self.contacts[:, self.columns(leg)].any(axis=1)
+            out.extend(Plant(leg, int(a), int(b)) for a, b in runs(any_contact))
+        return sorted(out, key=lambda p: (p.start, p.leg))
+
+    def __getitem__(self, frames: slice) -> "Footplants":
+        return Footplants(self.joints, self.legs, self.roles, self.contacts[frames], self.fps)
+
+    def with_contacts(self, contacts) -> "Footplants":
+        return Footplants(self.joints, self.legs, self.roles, contacts, self.fps)
+
+
+def _constrained_joints(skeleton):
+    legs = skeleton.legs
+    joints, leg_names, roles = [], [], []
+    for leg in ("left", "right"):
+        for role in _ROLES:
+            joints.append(getattr(legs[leg], role))
+            leg_names.append(leg)
+            roles.append(role)
+    return np.array(joints), tuple(leg_names), tuple(roles)
+
+
+def _speed(p: np.ndarray, fps: float) -> np.ndarray:
+    """Speed (T, F) in m/s from positions (T, F, 3), central differences."""
+    if len(p) < 2:
+        return np.zeros(p.shape[:2])
+    return np.linalg.norm(np.gradient(p, axis=0), axis=-1) * fps
+
+
+def _hysteresis(strict: np.ndarray, loose: np.ndarray) -> np.ndarray:
+    """Runs of ``loose`` that contain at least one ``strict`` frame (per column)."""
+    out = np.zeros_like(loose)
+    for f in range(loose.shape[1]):
+        for a, b in runs(loose[:, f]):
+            if strict[a:b, f].any():
+                out[a:b, f] = True
+    return out
+
+
+def _clean_runs(mask: np.ndarray, min_len: int, max_gap: int) -> np.ndarray:
+    out = mask.copy()
+    for f in range(mask.shape[1]):
+        # fill short gaps between contacts, then drop short contacts
+        for a, b in runs(~out[:, f]):
+            if 0 < a and b < len(out) and b - a <= max_gap:
+                out[a:b, f] = True
+        for a, b in runs(out[:, f]):
+            if b - a < min_len:
+                out[a:b, f] = False
+    return out
+
+
+def detect_footplants(motion, *, height: float = 0.05, speed: float = 0.25, loose: float = 1.6,
+                      min_duration: float = 0.1, max_gap: float = 0.07, settle: float = 0.015) -> Footplants:
+    """Find heel and toe contacts of both feet.
+
+    Parameters
+    ----------
+    height : metres above the joint's own lowest level (its 2nd percentile height) to count
+        as touching the ground.
+    speed : m/s below which a touching joint is planted.
+    loose : factor on both thresholds while a plant lasts (hysteresis).
+    min_duration, max_gap : seconds; shorter plants are dropped, shorter gaps filled.
+    settle : metres; each plant keeps the frames within this distance of where the joint
+        rests (:func:`planted_position`), so a rolling heel is released as it lifts.
+    """
+    joints, legs, roles = _constrained_joints(motion.skeleton)
+    p = motion.positions[:, joints]
+    h = p[..., 1] - np.percentile(p[..., 1], 2, axis=0)
+    v = _speed(p, motion.fps)
+    strict = (h < height) & (v < speed)
+    loose_m = (h < height * loose) & (v < speed * loose)
+    c = _hysteresis(strict, loose_m)
+    min_len = max(2, int(round(min_duration * motion.fps)))
+    c = _clean_runs(c, min_len, int(round(max_gap * motion.fps)))
+    c = _settled(c, p, settle)
+    c = _clean_runs(c, min_len, 0)
+    return Footplants(joints, legs, roles, c, motion.fps)
+
+
+def _settled(contacts: np.ndarray, p: np.ndarray, settle: float) -> np.ndarray:
+    """Trim each contact run to the frames within ``settle`` metres of where the joint is
+    planted (landing and take-off frames of a rolling foot are not part of the plant)."""
+    out = np.zeros_like(contacts)
+    for f in range(contacts.shape[1]):
+        for a, b in runs(contacts[:, f]):
+            seg = p[a:b, f]
+            dist = np.linalg.norm(seg - planted_position(seg), axis=-1)
+            near = runs(dist <= settle)
+            if len(near) == 0:
+                continue
+            best = near[np.argmax(near[:, 1] - near[:, 0])]
+            out[a + best[0]:a + best[1], f] = True
+    return out
+
+
+def _instant(plant: Plant, instant: str) -> int:
+    if instant == "begin":
+        return plant.start
+    if instant == "end":
+        return plant.stop - 1
+    if instant == "middle":
+        return (plant.start + plant.stop - 1) // 2
+    raise MotionGraphError(f"plant instant must be one of {', '.join(INSTANTS)}, got {instant!r}")
+
+
+def planted_position(p: np.ndarray) -> np.ndarray:
+    """Where a joint is planted during a contact run of positions (N, 3): the mean over the
+    slower half of the run, so a heel still settling at heel strike or rolling off at
+    push-off does not pull the plant away from where the foot rests."""
+    if len(p) < 3:
+        return p.mean(axis=0)
+    v = np.linalg.norm(np.gradient(p, axis=0), axis=-1)
+    slow = v <= np.median(v)
+    return p[slow].mean(axis=0)
+
+
+def plant_targets(motion, footplants: Footplants) -> np.ndarray:
+    """Cleanup targets (T, F, 3): each contact run of each joint held where the joint is
+    planted (:func:`planted_position`), NaN where free."""
+    p = motion.positions[:, footplants.joints]
+    out = np.full(p.shape, np.nan)
+    for f in range(len(footplants.joints)):
+        for a, b in runs(footplants.contacts[:, f]):
+            out[a:b, f] = planted_position(p[a:b, f])
+    return out
+
+
+def edit_targets(original, footplants: Footplants, transform, *, instant: str = "middle") -> np.ndarray:
+    """Targets (T, F, 3) for a path-edited motion: each plant of the ``original`` motion
+    moved by the edit ``transform`` (an :class:`~motiongraph.edit.EditTransform`) of one
+    instant of the plant, heel and toe together (relative footplants)."""
+    from . import quat
+    p = original.positions[:, footplants.joints]
+    out = np.full(p.shape, np.nan)
+    for plant in footplants.plants():
+        k = _instant(plant, instant)
+        for f in footplants.columns(plant.leg):
+            sel = np.flatnonzero(footplants.contacts[plant.start:plant.stop, f]) + plant.start
+            if len(sel) == 0:
+                continue
+            planted = planted_position(p[sel, f])
+            moved = quat.yaw_rotate(transform.angle[k], planted) + transform.translation[k]
+            out[sel, f] = moved
+    return out
+
+
+def add_absolute(targets: np.ndarray, footplants: Footplants, joint: int, start: int, stop: int,
+                 position) -> np.ndarray:
+    """A copy of ``targets`` with ``joint`` (one of the constrained joints) held at the world
+    ``position`` over frames ``start <= t < stop`` (an absolute constraint)."""
+    cols = np.flatnonzero(footplants.joints == joint)
+    if len(cols) == 0:
+        raise MotionGraphError(f"joint {joint} is not one of the constrained joints {footplants.joints.tolist()}")
+    position = np.asarray(position, dtype=float)
+    if position.shape != (3,) or not np.all(np.isfinite(position)):
+        raise MotionGraphError("absolute constraint position must be three finite numbers")
+    out = np.array(targets)
+    out[start:stop, cols[0]] = position
+    return out
+
+
+# -- annotation files ---------------------------------------------------------------
+def save_footplants(footplants: Footplants, path, *, skeleton=None) -> FilePath:
+    """Write plants as editable JSON: one entry per contact run of each heel/toe joint."""
+    entries = []
+    for f, (leg, role) in enumerate(zip(footplants.legs, footplants.roles)):
+        for a, b in runs(footplants.contacts[:, f]):
+            entries.append({"leg": leg, "joint": role, "start": int(a), "stop": int(b)})
+    data = {"format": "motiongraph-footplants", "version": 1, "frames": footplants.num_frames,
+            "fps": footplants.fps, "plants": entries}
+    if skeleton is not None:
+        data["joints"] = {f"{l}_{r}": skeleton.names[j]
+                          for l, r, j in zip(footplants.legs, footplants.roles, footplants.joints)}
+    return atomic_write_text(path, json.dumps(data, indent=1) + "\n")
+
+
+def load_footplants(path, motion) -> Footplants:
+    """Read an annotation file for ``motion``; ``MotionGraphError`` if it does not fit."""
+    path = FilePath(path)
+    try:
+        data = json.loads(path.read_text())
+        if data.get("format") != "motiongraph-footplants":
+            raise ValueError("not a motiongraph footplants file")
+        T = int(data["frames"])
+        if T != motion.num_frames:
+            raise ValueError(f"made for {T} frames, the clip has {motion.num_frames}")
+        joints, legs, roles = _constrained_joints(motion.skeleton)
+        c = np.zeros((T, len(joints)), dtype=bool)
+        for e in data["plants"]:
+            col = [i for i, (l, r) in enumerate(zip(legs, roles)) if l == e["leg"] and r == e["joint"]]
+            a, b = int(e["start"]), int(e["stop"])
+            if not col or not 0 <= a < b <= T:
+                raise ValueError(f"bad entry {e}")
+            c[a:b, col[0]] = True
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise MotionGraphError(f"{path}: {e}") from None
+    return Footplants(joints, legs, roles, c, motion.fps)
+
+
+def footplants_for(motion, clip_path=None, **detect_options) -> Footplants:
+    """The hand-corrected plants next to ``clip_path`` (``X.plants.json``) if there are any,
+    else the detected ones."""
+    if clip_path is not None:
+        ann = FilePath(clip_path).with_suffix(".plants.json")
+        if ann.is_file():
+            return load_footplants(ann, motion)
+    return detect_footplants(motion, **detect_options)

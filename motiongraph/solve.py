@@ -1,0 +1,341 @@
+"""The constraint solver: per-frame IK plus filtering (Gleicher 2001 section 5.1, after
+Lee and Shin 1999), with the footskate-cleanup steps of Kovar, Schreiner and Gleicher 2002.
+
+For every frame with a constrained heel or toe:
+
+1. the root is lowered where a leg cannot reach its target (the drop is dilated and
+   smoothed over time, so the pelvis never bobs);
+2. analytic two-bone IK puts the ankle on its target (or, when only the toe is planted,
+   where the toe lands with the foot's original orientation); the ankle keeps its world
+   orientation, turned by the shortest arc that puts the toe on its target when both are
+   planted (a rigid foot);
+3. the corrections, as rotation-vector displacements of hip, knee and ankle, are eased
+   into the neighbouring free frames with a smoothstep over ``blend`` seconds (bridged
+   across gaps shorter than two blends), so nothing snaps when a constraint switches on
+   or off, and frames farther than ``blend`` from any constraint are untouched.
+
+Constrained frames end exactly on their targets (up to the reach of the leg). Optional
+spacetime refinement (:func:`refine`) smooths the result with
+``scipy.optimize.least_squares`` and a sparse Jacobian.
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from scipy.ndimage import gaussian_filter1d, maximum_filter1d
+
+from . import quat
+from .constraints import Footplants, detect_footplants, edit_targets, plant_targets
+from .errors import MotionGraphError
+from .ik import hinge_axis, two_bone
+from .kinematics import local_from_world_root, root_world
+
+__all__ = ["SolveResult", "solve", "cleanup", "edit_with_constraints", "ease_weights", "refine"]
+
+
+class SolveResult(NamedTuple):
+    """The solved motion, the largest constraint error (m) and the per-(frame, joint) errors."""
+
+    motion: object
+    max_error: float
+    errors: np.ndarray
+
+
+def _smoothstep(x):
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+def ease_weights(active: np.ndarray, blend: int):
+    """For a mask of constrained frames (T,), each frame's neighbours and weights.
+
+    Returns ``(left, right, wl, wr)``: indices of the nearest constrained frame at or before
+    and at or after each frame (-1 where none) and the weights of their displacements, so
+    ``d(t) = wl d(left) + wr d(right)``: 1 on constrained frames, a smoothstep to 0 over
+    ``blend`` frames away from a constraint, an interpolation across short gaps.
+    """
+    T = len(active)
+    idx = np.arange(T)
+    left = np.where(active, idx, -1)
+    left = np.maximum.accumulate(left)
+    right = np.where(active, idx, T)
+    right = np.minimum.accumulate(right[::-1])[::-1]
+    has_l, has_r = left >= 0, right < T
+    dl = np.where(has_l, idx - left, np.inf)
+    dr = np.where(has_r, right - idx, np.inf)
+    bridge = has_l & has_r & ((right - left) <= 2 * blend + 1) & ~active
+    wl = np.where(has_l, 1.0 - _smoothstep(dl / max(blend, 1)), 0.0)
+    wr = np.where(has_r, 1.0 - _smoothstep(dr / max(blend, 1)), 0.0)
+    span = np.maximum(right - left, 1)
+    x = _smoothstep((idx - left) / span)
+    wl = np.where(bridge, 1.0 - x, wl)
+    wr = np.where(bridge, x, wr)
+    wl = np.where(active, 1.0, wl)
+    wr = np.where(active, 0.0, wr)
+    left = np.where(has_l, left, 0)
+    right = np.where(has_r, right, 0)
+    return left, right, wl, wr
+
+
+def _ease(values: np.ndarray, active: np.ndarray, blend: int) -> np.ndarray:
+    """Displacements (T, ...) known on ``active`` frames, eased into the others.
+
+    Cubic Hermite curves continue each constrained run's value *and slope* into the free
+    frames and reach zero (with zero slope) ``blend`` frames away, or join the next run
+    across a gap shorter than two blends, so a correction that is changing when its
+    constraint ends does not kink. Slopes are clamped so the curve cannot overshoot far.
+    """
+    if not np.any(active):
+        return np.zeros_like(values)
+    T = len(active)
+    left, right, wl, wr = ease_weights(active, blend)
+    idx = np.arange(T)
+    prev_ok = np.r_[False, active[:-1]] & active
+    next_ok = np.r_[active[1:], False] & active
+    slope_in = np.zeros_like(values)      # v[t] - v[t-1] on active frames inside a run
+    slope_in[1:][prev_ok[1:]] = values[1:][prev_ok[1:]] - values[:-1][prev_ok[1:]]
+    slope_out = np.zeros_like(values)     # v[t+1] - v[t]
+    slope_out[:-1][next_ok[:-1]] = values[1:][next_ok[:-1]] - values[:-1][next_ok[:-1]]
+    shape = (-1,) + (1,) * (values.ndim - 1)
+    vl, vr = values[left], values[right]
+    free = ~active
+    has_l = free & (wl > 0) & (left <= idx)
+    has_r = free & (wr > 0) & (right >= idx)
+    bridge = has_l & has_r
+    out = np.where(active.reshape(shape), values, 0.0)
+
+    def clamp(m, v):
+        lim = 3.0 * np.abs(v) + 1e-12
+        return np.clip(m, -lim, lim)
+
+    # one-sided ease out after a run / in before a run
+    only_l = has_l & ~bridge
+    if only_l.any():
+        x = ((idx - left) / blend)[only_l].reshape(shape)
+        v = vl[only_l]
+        m = clamp(slope_in[left[only_l]] * blend, v)
+        out[only_l] = v * (2 * x**3 - 3 * x**2 + 1) + m * (x**3 - 2 * x**2 + x)
+    only_r = has_r & ~bridge
+    if only_r.any():
+        x = ((right - idx) / blend)[only_r].reshape(shape)
+        v = vr[only_r]
+        m = clamp(-slope_out[right[only_r]] * blend, v)
+        out[only_r] = v * (2 * x**3 - 3 * x**2 + 1) + m * (x**3 - 2 * x**2 + x)
+    if bridge.any():
+        span = (right - left)[bridge].astype(float)
+        x = ((idx - left)[bridge] / span).reshape(shape)
+        sp = span.reshape(shape)
+        v0, v1 = vl[bridge], vr[bridge]
+        m0 = clamp(slope_in[left[bridge]] * sp, np.abs(v0) + np.abs(v1))
+        m1 = clamp(slope_out[right[bridge]] * sp, np.abs(v0) + np.abs(v1))
+        out[bridge] = (v0 * (2 * x**3 - 3 * x**2 + 1) + m0 * (x**3 - 2 * x**2 + x)
+                       + v1 * (-2 * x**3 + 3 * x**2) + m1 * (x**3 - x**2))
+    return out
+
+
+def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: float = 0.97,
+          tolerance: float = 0.005) -> SolveResult:
+    """Re-establish position targets of heel/toe joints (per-frame IK on eased targets).
+
+    On constrained frames each foot's offset from where it is (the ankle's displacement,
+    and the foot's turn that puts the toe on its target when heel and toe are planted)
+    is known exactly; it is eased to zero over ``blend`` seconds into the free frames
+    (bridged across gaps shorter than two blends). The pelvis is lowered where a leg
+    cannot reach (the drop dilated and smoothed over time). Then every frame where an
+    offset or a drop is present is solved with analytic two-bone IK for the ankle at
+    ``where it was + eased offset`` (so a free foot keeps its height when the pelvis
+    drops) with the foot turned by its eased turn. Frames beyond two ``blend`` from any
+    constraint are untouched (one where the pelvis is not lowered), and nothing snaps
+    when a constraint switches.
+
+    Parameters
+    ----------
+    motion : Motion
+    joints : (F,) joint indices, each an ankle or toe of the skeleton's legs.
+    targets : (T, F, 3) world positions in metres, NaN where the joint is free.
+    blend : seconds over which corrections ease in and out.
+    reach : share of the full leg length the IK may use before the root is lowered
+        (never less than the captured pose itself reaches).
+    tolerance : metres of reach the pelvis is not lowered for.
+    """
+    joints = np.asarray(joints, dtype=int)
+    targets = np.asarray(targets, dtype=float)
+    T = motion.num_frames
+    if targets.shape != (T, len(joints), 3):
+        raise MotionGraphError(f"targets: expected ({T}, {len(joints)}, 3), got {targets.shape}")
+    sk = motion.skeleton
+    legs = sk.legs if legs is None else legs
+    has = np.all(np.isfinite(targets), axis=-1)
+    if not has.any():
+        return SolveResult(motion, 0.0, np.full(has.shape, np.nan))
+    nblend = max(1, int(round(blend * motion.fps)))
+    g = motion.fk()
+    P, G = g.positions, g.rotations
+
+    # 1. Eased offsets of each constrained leg.
+    plan = []
+    for leg in legs.values():
+        cols_a = np.flatnonzero(joints == leg.ankle)
+        cols_t = np.flatnonzero(joints == leg.toe)
+        ha = has[:, cols_a[0]] if len(cols_a) else np.zeros(T, bool)
+        ht = has[:, cols_t[0]] if len(cols_t) else np.zeros(T, bool)
+        active = ha | ht
+        if not active.any():
+            continue
+        both = ha & ht
+        foot_vec = P[:, leg.toe] - P[:, leg.ankle]
+        turn_vec = np.zeros((T, 3))
+        if both.any():
+            want = targets[both, cols_t[0]] - targets[both, cols_a[0]]
+            turn_vec[both] = quat.log(quat.between(foot_vec[both], want))
+            turn_vec = _ease(turn_vec, both, nblend)
+        turn = quat.exp(turn_vec)
+        offset = np.zeros((T, 3))
+        if len(cols_t):
+            offset[ht] = targets[ht, cols_t[0]] - quat.mul_vec(turn[ht], foot_vec[ht]) - P[ht, leg.ankle]
+        if len(cols_a):
+            offset[ha] = targets[ha, cols_a[0]] - P[ha, leg.ankle]
+        offset = _ease(offset, active, nblend)
+        _, _, wl, wr = ease_weights(active, nblend)
+        support = (wl + wr) > 0
+        plan.append((leg, support, P[:, leg.ankle] + offset, turn))
+
+    # 2. Pelvis drop where a leg cannot reach its ankle target.
+    drop = np.zeros(T)
+    for leg, support, ank_t, _ in plan:
+        H = P[:, leg.hip]
+        L = _reach_limit(sk, leg, P, reach)
+        d = ank_t - H
+        dh2 = d[:, 0] ** 2 + d[:, 2] ** 2
+        need = np.where(support, -d[:, 1] - np.sqrt(np.maximum(L * L - dh2, 0.0)), 0.0)
+        # the pelvis is not lowered for the last few millimetres: at the edge of reach
+        # the IK leaves them (a captured foot rolls there anyway)
+        drop = np.maximum(drop, np.maximum(need - tolerance, 0.0))
+    root_tr = motion.root_translation
+    if drop.max() > 1e-6:
+        # dilate then smooth so the drop stays at about what is needed, without bobbing
+        drop = gaussian_filter1d(maximum_filter1d(drop, size=2 * nblend + 1), sigma=nblend / 3.0,
+                                 mode="nearest", truncate=3.0)
+        rq, rp = root_world(sk, motion.rotations, motion.root_translation)
+        rp = rp - drop[:, None] * np.array([0.0, 1.0, 0.0])
+        _, root_tr = local_from_world_root(sk, motion.rotations[0], rq, rp)
+        g = motion.with_(root_translation=root_tr).fk()
+        P, G = g.positions, g.rotations
+
+    # 3. Per-frame IK wherever an offset or a drop is present.
+    rot = np.array(motion.rotations)
+    lowered = drop > 1e-6
+    for leg, support, ank_t, turn in plan:
+        idx = np.flatnonzero(support | lowered)
+        hp = sk.parents[leg.hip]
+        axis = hinge_axis(G[:, leg.hip], P[:, leg.hip], P[:, leg.knee], P[:, leg.ankle])
+        sol = two_bone(G[idx, leg.hip], G[idx, leg.knee], P[idx, leg.hip], P[idx, leg.knee],
+                       P[idx, leg.ankle], ank_t[idx], axis_local=axis)
+        ga = quat.mul(turn[idx], G[idx, leg.ankle])
+        rot[idx, leg.hip] = quat.normalize(quat.inv_mul(G[idx, hp], sol.hip_rotation))
+        rot[idx, leg.knee] = quat.normalize(quat.inv_mul(sol.hip_rotation, sol.knee_rotation))
+        rot[idx, leg.ankle] = quat.normalize(quat.inv_mul(sol.knee_rotation, ga))
+    out = motion.with_(rotations=rot, root_translation=root_tr)
+    err = np.linalg.norm(out.positions[:, joints] - targets, axis=-1)
+    finite = err[np.isfinite(err)]
+    return SolveResult(out, float(finite.max()) if finite.size else 0.0, err)
+
+
+def _reach_limit(sk, leg, P, reach, slack: float = 0.01):
+    """How far (m) each frame's hip may reach: ``reach`` of the leg, or as far as the
+    captured pose itself reaches (never quite straight)."""
+    a = np.linalg.norm(sk.offsets[leg.knee])
+    b = np.linalg.norm(sk.offsets[leg.ankle])
+    own = np.linalg.norm(P[:, leg.ankle] - P[:, leg.hip], axis=-1)
+    # a centimetre-scale margin over the captured extension: targets a few millimetres
+    # off (a heel still settling at heel strike) are reached by the knee, not the pelvis
+    return np.minimum(np.maximum(reach * (a + b), own + slack * (a + b)), (a + b) * (1.0 - 1e-4))
+
+
+def cleanup(motion, footplants: Footplants | None = None, **options) -> SolveResult:
+    """Footskate cleanup: every detected (or given) plant held at its mean position."""
+    fp = detect_footplants(motion) if footplants is None else footplants
+    return solve(motion, joints=fp.joints, targets=plant_targets(motion, fp), **options)
+
+
+def edit_with_constraints(factored, new_path, *, timing: str = "arclength", offset: float = 0.0,
+                          instant: str = "middle", footplants: Footplants | None = None,
+                          **options) -> SolveResult:
+    """A path edit with footplants kept: each plant of the original is moved by the edit
+    transform of one instant (``begin``/``middle``/``end``) and re-established by :func:`solve`."""
+    from .edit import apply_path, edit_transform
+    fp = detect_footplants(factored.motion) if footplants is None else footplants
+    edited = apply_path(factored, new_path, timing=timing, offset=offset)
+    tr = edit_transform(factored, new_path, timing=timing, offset=offset)
+    targets = edit_targets(factored.motion, fp, tr, instant=instant)
+    return solve(edited, joints=fp.joints, targets=targets, **options)
+
+
+def refine(result: SolveResult, *, joints, targets, smooth: float = 0.3, iterations: int = 30) -> SolveResult:
+    """Optional spacetime refinement of a solved motion.
+
+    Minimises, over small rotation-vector offsets of hip, knee and ankle on all frames,
+    ``|constraint error|^2 + smooth * |second difference of knee, ankle and toe positions|^2``
+    (metres per frame squared), with ``scipy.optimize.least_squares`` and a sparse Jacobian
+    pattern (a residual touches the leg joints of at most three frames). It trades a little
+    constraint accuracy for smoother legs where per-frame IK leaves a kink.
+    """
+    from scipy.optimize import least_squares
+    from scipy.sparse import lil_matrix
+
+    m = result.motion
+    sk = m.skeleton
+    T = m.num_frames
+    legs = list(sk.legs.values())
+    leg_joints = [j for leg in legs for j in (leg.hip, leg.knee, leg.ankle)]
+    watch = [j for leg in legs for j in (leg.knee, leg.ankle, leg.toe)]
+    J = len(leg_joints)
+    targets = np.asarray(targets, float)
+    has = np.all(np.isfinite(targets), axis=-1)
+    base = m.rotations
+    w = np.sqrt(smooth)
+
+    def pose(x):
+        rot = np.array(base)
+        rot[:, leg_joints] = quat.mul(base[:, leg_joints], quat.exp(x.reshape(T, J, 3)))
+        return m.with_(rotations=rot)
+
+    def residuals(x):
+        p = pose(x).positions
+        e = (p[:, joints] - np.where(has[..., None], targets, 0.0)) * has[..., None]
+        q = p[:, watch]
+        acc = w * (q[2:] - 2 * q[1:-1] + q[:-2])
+        return np.r_[e.ravel(), acc.ravel()]
+
+    nF, nW = len(joints), len(watch)
+    pattern = lil_matrix((T * nF * 3 + (T - 2) * nW * 3, T * J * 3), dtype=np.int8)
+    for t in range(T):
+        pattern[t * nF * 3:(t + 1) * nF * 3, t * J * 3:(t + 1) * J * 3] = 1
+    base_row = T * nF * 3
+    for t in range(T - 2):
+        pattern[base_row + t * nW * 3:base_row + (t + 1) * nW * 3, t * J * 3:(t + 3) * J * 3] = 1
+    sol = least_squares(residuals, np.zeros(T * J * 3), jac_sparsity=pattern.tocsr(), max_nfev=iterations,
+                        method="trf")
+    out = pose(sol.x)
+    err = np.linalg.norm(out.positions[:, joints] - targets, axis=-1)
+    finite = err[np.isfinite(err)]
+    return SolveResult(out, float(finite.max()) if finite.size else 0.0, err)
+
+
+def constrained_edit_benchmark(factored, targets, rate):
+    """Rows and JSON figures for ``benchmarks/path_edit.py``: constrained edits per second
+    (every detected footplant enforced exactly), and the paper's sparse alternative."""
+    fp = detect_footplants(factored.motion)
+    errors = []
+
+    def ours(i):
+        r = edit_with_constraints(factored, targets[i % len(targets)], footplants=fp)
+        errors.append(r.max_error)
+        return r.motion.positions
+
+    ours_rate = rate(ours)
+    scalar = int(fp.contacts.sum()) * 3
+    return {"rows": [(f"constrained edit, {scalar} scalar constraints (ours)", ours_rate)],
+            "json": {"constrained_edits_per_s": round(ours_rate, 1), "scalar_constraints": scalar,
+                     "max_constraint_error_mm": round(1000 * max(errors), 3)}}

@@ -1,0 +1,251 @@
+"""Footplant detection, the constraint solver and the quality measures on real clips."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import motiongraph as mg
+from motiongraph import metrics, quat
+from motiongraph.constraints import (detect_footplants, edit_targets, footplants_for, load_footplants,
+                                     plant_targets, runs, save_footplants)
+from motiongraph.curves import load_curve
+from motiongraph.edit import apply_path, edit_transform, factor
+from motiongraph.errors import MotionGraphError
+from motiongraph.ik import two_bone
+from motiongraph.solve import edit_with_constraints, refine, solve
+
+from conftest import load
+
+WALKS = ["dataset-2_walk_normal_003", "dataset-2_walk_feminine_001", "dataset-1_walk_normal_001",
+         "dataset-2_walk_active_001"]
+
+
+def _toe_lows(m, leg):
+    """Steps from the toe height signal alone: runs of at least 0.2 s within 1.5 cm of the
+    lowest toe height of the surrounding 1.5 s (so an uneven floor does not matter)."""
+    from scipy.ndimage import minimum_filter1d
+    h = m.positions[:, m.skeleton.legs[leg].toe, 1]
+    local = h - minimum_filter1d(h, size=int(1.5 * m.fps), mode="nearest")
+    return [r for r in runs(local < 0.015) if r[1] - r[0] >= 0.2 * m.fps]
+
+
+@pytest.mark.parametrize("name", WALKS + ["12_01"])
+def test_detection_finds_every_step(name):
+    m = load(name)
+    if m.fps > 60:
+        m = m.resample(30)
+    fp = detect_footplants(m)
+    plants = fp.plants()
+    for leg in ("left", "right"):
+        mine = [p for p in plants if p.leg == leg]
+        lows = _toe_lows(m, leg)
+        assert abs(len(mine) - len(lows)) <= 1, (leg, len(mine), len(lows))
+        # every low of the toe lies inside a plant
+        for a, b in lows:
+            assert any(p.start <= (a + b) // 2 < p.stop for p in mine)
+    # no plant during swing: planted joints are low and slow; the highest toe frame of each
+    # swing is never in contact
+    p = m.positions[:, fp.joints]
+    h = p[..., 1] - np.percentile(p[..., 1], 2, axis=0)
+    v = np.linalg.norm(np.gradient(p, axis=0), axis=-1) * m.fps
+    assert h[fp.contacts].max() < 0.08 + 1e-9
+    # planted joints are slow (a filled gap of two frames may hold one faster frame)
+    assert np.mean(v[fp.contacts] < 0.4 + 1e-9) > 0.98
+    for f, leg in enumerate(fp.legs):
+        if fp.roles[f] != "toe":
+            continue
+        c = fp.contacts[:, f]
+        for a, b in runs(~c):
+            if 0 < a and b < len(c):
+                peak = a + int(np.argmax(h[a:b, f]))
+                assert not c[peak]
+
+
+def test_annotation_file_round_trip_and_override(walk, tmp_path):
+    fp = detect_footplants(walk)
+    clip = tmp_path / "clip.bvh"
+    mg.write_bvh(walk, clip)
+    save_footplants(fp, clip.with_suffix(".plants.json"), skeleton=walk.skeleton)
+    again = footplants_for(walk, clip)
+    assert np.array_equal(again.contacts, fp.contacts)
+    # a hand correction removes the first plant of the left toe
+    data = json.loads(clip.with_suffix(".plants.json").read_text())
+    first = next(e for e in data["plants"] if e["leg"] == "left" and e["joint"] == "toe")
+    data["plants"].remove(first)
+    clip.with_suffix(".plants.json").write_text(json.dumps(data))
+    corrected = footplants_for(walk, clip)
+    assert corrected.contacts.sum() == fp.contacts.sum() - (first["stop"] - first["start"])
+    bad = tmp_path / "bad.plants.json"
+    bad.write_text(json.dumps({"format": "motiongraph-footplants", "frames": 3, "plants": []}))
+    with pytest.raises(MotionGraphError, match="3 frames"):
+        load_footplants(bad, walk)
+
+
+def test_ik_reaches_reachable_targets():
+    m = load("dataset-2_walk_normal_003")
+    g = m.fk()
+    leg = m.skeleton.legs["left"]
+    rng = np.random.default_rng(1)
+    H, K, A = g.positions[:, leg.hip], g.positions[:, leg.knee], g.positions[:, leg.ankle]
+    L = np.linalg.norm(K - H, axis=1) + np.linalg.norm(A - K, axis=1)
+    direction = quat.normalize(rng.normal(size=H.shape) + np.array([0, -2.0, 0.5]))
+    target = H + direction * (L * rng.uniform(0.6, 0.95, len(H)))[:, None]
+    sol = two_bone(g.rotations[:, leg.hip], g.rotations[:, leg.knee], H, K, A, target)
+    assert np.abs(np.linalg.norm(sol.ankle_position - target, axis=1)).max() < 1e-3
+    # applying the solved rotations through FK lands the ankle there too
+    rot = np.array(m.rotations)
+    hp = m.skeleton.parents[leg.hip]
+    rot[:, leg.hip] = quat.inv_mul(g.rotations[:, hp], sol.hip_rotation)
+    rot[:, leg.knee] = quat.inv_mul(sol.hip_rotation, sol.knee_rotation)
+    solved = m.with_(rotations=rot)
+    assert np.linalg.norm(solved.positions[:, leg.ankle] - target, axis=1).max() < 1e-3
+    # the knee does not flip: it bends the same way as in the capture
+    n0 = np.cross(H - K, A - K)
+    n1 = np.cross(solved.positions[:, leg.hip] - solved.positions[:, leg.knee],
+                  solved.positions[:, leg.ankle] - solved.positions[:, leg.knee])
+    u, v = H - K, A - K
+    cos = np.sum(u * v, axis=1) / (np.linalg.norm(u, axis=1) * np.linalg.norm(v, axis=1))
+    bent = cos > np.cos(np.radians(170))
+    u1 = solved.positions[:, leg.hip] - solved.positions[:, leg.knee]
+    v1 = solved.positions[:, leg.ankle] - solved.positions[:, leg.knee]
+    cos1 = np.sum(u1 * v1, axis=1) / (np.linalg.norm(u1, axis=1) * np.linalg.norm(v1, axis=1))
+    bent &= cos1 > np.cos(np.radians(170))
+    # the bending axis, seen from the thigh, keeps its side (no flip) wherever the knee is bent
+    a0 = quat.inv_mul_vec(g.rotations[:, leg.hip], n0)
+    a1 = quat.inv_mul_vec(solved.fk().rotations[:, leg.hip], n1)
+    assert bent.sum() > 100
+    assert np.all(np.sum(a0 * a1, axis=1)[bent] > 0)
+
+
+def test_unconstrained_frames_far_from_plants_are_unchanged(walk):
+    fp = detect_footplants(walk)
+    targets = plant_targets(walk, fp)
+    targets[100:] = np.nan  # constrain only the first 100 frames
+    targets[:100] += np.array([0.02, 0.0, -0.01])  # and move those plants a little
+    r = solve(walk, joints=fp.joints, targets=targets, blend=0.25)
+    # corrections ease out over one blend; a lowered pelvis over at most two
+    far = slice(100 + 2 * int(round(0.25 * walk.fps)) + 1, None)
+    assert np.array_equal(r.motion.rotations[far], walk.rotations[far])
+    assert np.array_equal(r.motion.root_translation[far], walk.root_translation[far])
+    assert r.max_error < 2e-3
+
+
+def test_plant_instant_and_rigid_foot(walk):
+    f = factor(walk)
+    circle = load_curve("circle:radius=3")
+    fp = detect_footplants(walk)
+    tr = edit_transform(f, circle)
+    t = {k: edit_targets(walk, fp, tr, instant=k) for k in ("begin", "middle", "end")}
+    assert not np.allclose(t["begin"], t["end"], equal_nan=True)
+    # heel and toe of a plant share the instant: their distance is the captured one
+    both = np.all(np.isfinite(t["middle"][:, [0, 1]]), axis=(1, 2))
+    d_new = np.linalg.norm(t["middle"][both, 0] - t["middle"][both, 1], axis=1)
+    orig = plant_targets(walk, fp)
+    d_old = np.linalg.norm(orig[both, 0] - orig[both, 1], axis=1)
+    assert np.abs(d_new - d_old).max() < 0.01
+    with pytest.raises(MotionGraphError, match="instant"):
+        edit_targets(walk, fp, tr, instant="later")
+
+
+@pytest.mark.parametrize("name", WALKS)
+@pytest.mark.parametrize("curve", ["arc:radius=5,angle=90", "circle:radius=3", "sine:length=12,amplitude=1,wavelength=8"])
+def test_curved_edit_keeps_footplants_without_pops(name, curve):
+    m = load(name)
+    f = factor(m)
+    r = edit_with_constraints(f, load_curve(curve))
+    d = metrics.footplant_drift(r.motion)
+    assert d.mean <= 1.0 and d.p95 <= 2.0, d
+    assert metrics.pops(r.motion).max <= 1.5 * metrics.pops(m).max
+    assert r.max_error < 0.01
+
+
+def test_lengthened_walk_in_time_mode():
+    m = load("dataset-2_walk_normal_003")
+    f = factor(m)
+    longer = f.path.transformed(scale=1.5)
+    raw = apply_path(f, longer, timing="time")
+    assert metrics.footplant_drift(raw).mean > 5.0  # without cleanup the feet slide
+    r = edit_with_constraints(f, longer, timing="time")
+    d = metrics.footplant_drift(r.motion)
+    assert d.mean <= 1.0 and d.p95 <= 2.0, d
+    assert metrics.pops(r.motion).max <= 1.5 * metrics.pops(m).max
+
+
+def test_cleanup_of_a_capture_keeps_it_close(walk):
+    from motiongraph.solve import cleanup
+    r = cleanup(walk)
+    d = np.linalg.norm(r.motion.positions - walk.positions, axis=-1)
+    root = walk.skeleton.root
+    assert d[:, root].max() < 0.02           # the pelvis is lowered by under 2 cm
+    legs = walk.skeleton.leg_joints()
+    others = np.setdiff1d(np.arange(walk.skeleton.num_joints), legs)
+    assert d[:, others].max() <= d[:, root].max() + 1e-9  # the upper body only follows the pelvis
+    assert np.median(d[:, legs]) < 0.01       # most leg frames barely move
+    assert metrics.footplant_drift(r.motion).mean <= metrics.footplant_drift(walk).mean
+    assert r.max_error < 0.002
+
+
+def test_refine_smooths_the_legs():
+    m = load("dataset-2_walk_normal_003")[:120]
+    f = factor(m)
+    longer = f.path.transformed(scale=1.5)
+    fp = detect_footplants(m)
+    r = edit_with_constraints(f, longer, timing="time", footplants=fp)
+    targets = edit_targets(m, fp, edit_transform(f, longer, timing="time"))
+    r2 = refine(r, joints=fp.joints, targets=targets, iterations=15)
+    assert metrics.pops(r2.motion).max < metrics.pops(r.motion).max
+    assert r2.max_error < 0.02
+
+
+class _Case:
+    fps = 30.0
+
+
+def _synthetic(motion_like_positions, fps=30.0):
+    """A tiny stand-in exposing positions and fps, for metrics with known answers."""
+    class M:
+        pass
+    m = M()
+    m.positions = motion_like_positions
+    m.fps = fps
+    return m
+
+
+def test_metrics_known_answers(walk):
+    T, fps = 90, 30.0
+    sk = walk.skeleton
+    # a toe sliding on the ground at 0.3 m/s for the whole clip
+    p = np.zeros((T, sk.num_joints, 3))
+    p[:, :, 1] = 0.5
+    toe = sk.legs["left"].toe
+    other = sk.legs["right"].toe
+    p[:, toe, 1] = 0.0
+    p[:, toe, 2] = 0.3 * np.arange(T) / fps
+    p[:, other, 1] = 0.3  # off the ground
+    m = _synthetic(p, fps)
+    m.skeleton = sk
+    skate = metrics.foot_skate(m)
+    assert skate == pytest.approx(100 * 0.3 / 2, rel=1e-6)  # one of two toes, weight 1
+    d = metrics.footplant_drift(m, joints=[toe])
+    # middle 60% of a 3 s slide at 0.3 m/s: 0.54 m, so 27 cm either side of the median
+    assert d.mean == pytest.approx(27.0, abs=1.0)
+    assert metrics.skate_ratio(m, joints=[toe]) == 0.0  # 0.3 m/s is under the 0.5 m/s rule
+    p2 = p.copy()
+    p2[:, toe, 2] = 0.8 * np.arange(T) / fps
+    m2 = _synthetic(p2, fps)
+    m2.skeleton = sk
+    assert metrics.skate_ratio(m2, joints=[toe]) == pytest.approx(1.0)
+    # a known pop: one joint jumps 1 cm for one frame -> 2 * 0.01 * fps^2 at that frame
+    p3 = p.copy()
+    p3[45, 0, 0] += 0.01
+    m3 = _synthetic(p3, fps)
+    pp = metrics.pops(m3)
+    assert pp.max == pytest.approx(2 * 0.01 * fps ** 2, rel=1e-9) and pp.frame == 45
+
+
+def test_captured_walks_drift_as_documented():
+    for name in WALKS:
+        d = metrics.footplant_drift(load(name))
+        assert 0.1 < d.mean < 1.2
