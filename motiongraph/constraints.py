@@ -35,7 +35,7 @@ import numpy as np
 from .errors import MotionGraphError
 from .util import atomic_write_text
 
-__all__ = ["Footplants", "Plant", "detect_footplants", "plant_targets", "planted_position", "edit_targets", "add_absolute",
+__all__ = ["Footplants", "Plant", "Anchors", "plant_anchors", "detect_footplants", "plant_targets", "planted_position", "edit_targets", "add_absolute",
            "save_footplants", "load_footplants", "footplants_for", "INSTANTS", "runs"]
 
 INSTANTS = ("begin", "middle", "end")
@@ -215,22 +215,58 @@ def plant_targets(motion, footplants: Footplants) -> np.ndarray:
     return out
 
 
-def edit_targets(original, footplants: Footplants, transform, *, instant: str = "middle") -> np.ndarray:
-    """Targets (T, F, 3) for a path-edited motion: each plant of the ``original`` motion
-    moved by the edit ``transform`` (an :class:`~motiongraph.edit.EditTransform`) of one
-    instant of the plant, heel and toe together (relative footplants)."""
-    from . import quat
+class Anchors(NamedTuple):
+    """Where each contact run of the original motion is planted, for moving plants with an
+    edit: per run its planted position (K, 3), the frames and column it covers, and the
+    instant frame of its plant for ``begin``/``middle``/``end``."""
+
+    positions: np.ndarray
+    frames: np.ndarray     # (N,) frame of each constrained sample
+    columns: np.ndarray    # (N,) constrained-joint column of each sample
+    run: np.ndarray        # (N,) anchor index of each sample
+    instants: dict         # instant name -> (K,) frame of the plant's instant
+
+
+def plant_anchors(original, footplants: Footplants) -> Anchors:
+    """Compute once what :func:`edit_targets` needs from the original motion."""
     p = original.positions[:, footplants.joints]
-    out = np.full(p.shape, np.nan)
+    positions, frames, columns, run_of = [], [], [], []
+    inst = {k: [] for k in INSTANTS}
     for plant in footplants.plants():
-        k = _instant(plant, instant)
         for f in footplants.columns(plant.leg):
             sel = np.flatnonzero(footplants.contacts[plant.start:plant.stop, f]) + plant.start
             if len(sel) == 0:
                 continue
-            planted = planted_position(p[sel, f])
-            moved = quat.yaw_rotate(transform.angle[k], planted) + transform.translation[k]
-            out[sel, f] = moved
+            k = len(positions)
+            positions.append(planted_position(p[sel, f]))
+            frames.append(sel)
+            columns.append(np.full(len(sel), f))
+            run_of.append(np.full(len(sel), k))
+            for name in INSTANTS:
+                inst[name].append(_instant(plant, name))
+    if not positions:
+        e = np.zeros(0, dtype=int)
+        return Anchors(np.zeros((0, 3)), e, e, e, {k: e for k in INSTANTS})
+    return Anchors(np.array(positions), np.concatenate(frames), np.concatenate(columns),
+                   np.concatenate(run_of), {k: np.array(v) for k, v in inst.items()})
+
+
+def edit_targets(original, footplants: Footplants, transform, *, instant: str = "middle",
+                 anchors: Anchors | None = None) -> np.ndarray:
+    """Targets (T, F, 3) for a path-edited motion: each plant of the ``original`` motion
+    moved by the edit ``transform`` (an :class:`~motiongraph.edit.EditTransform`) of one
+    instant of the plant, heel and toe together (relative footplants). ``anchors`` from
+    :func:`plant_anchors` saves recomputing the original's plants on repeated edits."""
+    from . import quat
+    if instant not in INSTANTS:
+        raise MotionGraphError(f"plant instant must be one of {', '.join(INSTANTS)}, got {instant!r}")
+    a = plant_anchors(original, footplants) if anchors is None else anchors
+    out = np.full((footplants.num_frames, len(footplants.joints), 3), np.nan)
+    if len(a.positions) == 0:
+        return out
+    k = a.instants[instant]
+    moved = quat.yaw_rotate(transform.angle[k], a.positions) + transform.translation[k]
+    out[a.frames, a.columns] = moved[a.run]
     return out
 
 

@@ -21,7 +21,7 @@ initial tangent.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
@@ -57,6 +57,7 @@ class Factored:
     frame_heading: np.ndarray    # heading of R0 (T,), radians
     root_rotation: np.ndarray    # root world rotation (T, 4)
     root_position: np.ndarray    # root world position (T, 3)
+    cache: dict = field(default_factory=dict, repr=False)  # derived data reused across edits
 
 
 def factor(motion: Motion, path: Path | Fit | None = None, *, knots: int | None = None) -> Factored:

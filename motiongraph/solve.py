@@ -264,11 +264,21 @@ def edit_with_constraints(factored, new_path, *, timing: str = "arclength", offs
                           **options) -> SolveResult:
     """A path edit with footplants kept: each plant of the original is moved by the edit
     transform of one instant (``begin``/``middle``/``end``) and re-established by :func:`solve`."""
+    from .constraints import plant_anchors
     from .edit import apply_path, edit_transform
-    fp = detect_footplants(factored.motion) if footplants is None else footplants
+    cache = factored.cache
+    if footplants is None:
+        if "footplants" not in cache:
+            cache["footplants"] = detect_footplants(factored.motion)
+        footplants = cache["footplants"]
+    key = ("anchors", id(footplants))
+    if key not in cache:
+        cache[key] = (footplants, plant_anchors(factored.motion, footplants))  # keep fp alive
+    anchors = cache[key][1]
+    fp = footplants
     edited = apply_path(factored, new_path, timing=timing, offset=offset)
     tr = edit_transform(factored, new_path, timing=timing, offset=offset)
-    targets = edit_targets(factored.motion, fp, tr, instant=instant)
+    targets = edit_targets(factored.motion, fp, tr, instant=instant, anchors=anchors)
     return solve(edited, joints=fp.joints, targets=targets, **options)
 
 
