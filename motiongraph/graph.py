@@ -1,0 +1,237 @@
+"""Motion graphs: transitions between clips, and the graph of clip pieces they connect.
+
+After Kovar, Gleicher and Pighin, *Motion Graphs* (SIGGRAPH 2002), section 3.
+
+**Distance.** Frame ``i`` of clip A and frame ``j`` of clip B are compared through
+point clouds: the world positions of the joints over a window of ``k`` frames (about a
+third of a second), the ``k`` frames starting at ``A_i`` against the ``k`` frames ending at
+``B_j``, after the rigid 2D transform (a rotation ``theta`` about Y and a translation on
+the ground) that best aligns them. With each window's ground coordinates centred on their
+own centroid the optimum is closed form::
+
+    num = sum(x z' - z x'),   den = sum(x x' + z z'),   theta = atan2(num, den)
+    D   = sum (y - y')^2 + sum |q|^2 + sum |q'|^2 - 2 sqrt(num^2 + den^2)
+
+(``q`` the centred ground coordinates), and the translation maps B's centroid, rotated,
+onto A's. The sums are dot products, so a whole block of frame pairs is three matrix
+products (:func:`distance_block`). Distances are reported as RMS metres,
+``sqrt(D / points)``.
+
+**Candidates.** Local minima of each clip pair's distance image (non-maximum suppression
+over ``separation`` seconds) below a threshold: absolute (metres), or by default relative
+to the library itself, a multiple of the median over clips of each clip's best cyclic
+(self) transition, so the threshold follows the motion type.
+
+**Graph.** Nodes are frame ranges of clips cut at transition points; edges are the
+original continuations (cost 0) and the transitions (cost = distance). A transition
+``(A, i, B, j)`` plays A up to ``i - 1``, then ``k`` blended frames, then B from ``j + 1``.
+:func:`prune` keeps the largest strongly connected component (of the nodes with chosen
+categories), so no walk can reach a dead end.
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import networkx as nx
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+from scipy.ndimage import minimum_filter
+
+from .errors import LibraryError
+
+__all__ = ["Features", "Transition", "window_features", "distance_block", "alignment", "find_transitions",
+           "build_graph", "prune", "relative_threshold", "align_point_clouds"]
+
+
+class Features(NamedTuple):
+    """Window point clouds of one clip: centred ground coordinates ``xz`` (n, P, 2), heights
+    ``y`` (n, P), centroids (n, 2) and squared norms (n,); window ``w`` covers frames
+    ``w .. w + k - 1``."""
+
+    xz: np.ndarray
+    y: np.ndarray
+    centroid: np.ndarray
+    sq: np.ndarray
+    k: int
+
+
+class Transition(NamedTuple):
+    """A transition from frame ``i`` of clip ``a`` to frame ``j`` of clip ``b``: RMS cost
+    (m) and the 2D transform (``theta`` radians about Y, ``tx``, ``tz`` metres) that maps
+    B's coordinates onto A's: ``p = Ry(theta) p' + (tx, 0, tz)``."""
+
+    a: int
+    i: int
+    b: int
+    j: int
+    cost: float
+    theta: float
+    tx: float
+    tz: float
+
+
+def window_features(positions: np.ndarray, k: int, joints=None, dtype=np.float32) -> Features:
+    """Point-cloud features of every ``k``-frame window of one clip's world positions (T, J, 3)."""
+    p = positions if joints is None else positions[:, joints]
+    T = len(p)
+    if T < k:
+        raise LibraryError(f"a clip of {T} frames is shorter than the {k}-frame transition window")
+    w = sliding_window_view(p, k, axis=0)                   # (n, J, 3, k)
+    w = np.moveaxis(w, -1, 1).reshape(T - k + 1, -1, 3)    # (n, k*J, 3), frame-major
+    c = w[:, :, [0, 2]].mean(axis=1)
+    xz = (w[:, :, [0, 2]] - c[:, None]).astype(dtype)
+    y = np.ascontiguousarray(w[:, :, 1]).astype(dtype)
+    sq = (np.einsum("npc,npc->n", xz, xz, dtype=np.float64) + np.einsum("np,np->n", y, y, dtype=np.float64))
+    return Features(xz, y, c, sq, int(k))
+
+
+def distance_block(fa: Features, fb: Features) -> np.ndarray:
+    """RMS distance (m) between every window of A and every window of B, aligned: (na, nb).
+
+    Entry ``[i, w]`` compares A's frames ``i..i+k-1`` with B's frames ``w..w+k-1`` (the
+    window ending at ``j = w + k - 1``).
+    """
+    na, P = fa.y.shape
+    A = fa.xz.reshape(na, -1)
+    B = fb.xz.reshape(len(fb.xz), -1)
+    Brot = np.stack([fb.xz[:, :, 1], -fb.xz[:, :, 0]], axis=-1).reshape(len(fb.xz), -1)
+    den = A @ B.T
+    num = A @ Brot.T
+    yy = fa.y @ fb.y.T
+    D = fa.sq[:, None] + fb.sq[None, :] - 2.0 * yy - 2.0 * np.sqrt(num.astype(np.float64) ** 2 + den.astype(np.float64) ** 2)
+    return np.sqrt(np.maximum(D, 0.0) / P)
+
+
+def align_point_clouds(p: np.ndarray, q: np.ndarray, w=None):
+    """The rigid 2D transform ``(theta, x0, z0)`` minimising ``sum w |p - T q|^2`` for point
+    clouds (N, 3), ``T q = (x cos + z sin + x0, y, -x sin + z cos + z0)`` (atan2, not atan).
+    """
+    p = np.asarray(p, float).reshape(-1, 3)
+    q = np.asarray(q, float).reshape(-1, 3)
+    w = np.ones(len(p)) if w is None else np.asarray(w, float).reshape(-1)
+    W = w.sum()
+    xb, zb = (w * p[:, 0]).sum(), (w * p[:, 2]).sum()
+    xq, zq = (w * q[:, 0]).sum(), (w * q[:, 2]).sum()
+    num = (w * (p[:, 0] * q[:, 2] - q[:, 0] * p[:, 2])).sum() - (xb * zq - xq * zb) / W
+    den = (w * (p[:, 0] * q[:, 0] + p[:, 2] * q[:, 2])).sum() - (xb * xq + zb * zq) / W
+    theta = float(np.arctan2(num, den))
+    c, s = np.cos(theta), np.sin(theta)
+    x0 = (xb - xq * c - zq * s) / W
+    z0 = (zb + xq * s - zq * c) / W
+    return theta, float(x0), float(z0)
+
+
+def alignment(fa: Features, i: int, fb: Features, w: int):
+    """``(theta, tx, tz)`` mapping B's window ``w`` onto A's window ``i``."""
+    a = fa.xz[i].astype(np.float64)
+    b = fb.xz[w].astype(np.float64)
+    num = float(np.sum(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]))
+    den = float(np.sum(a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1]))
+    theta = float(np.arctan2(num, den))
+    c, s = np.cos(theta), np.sin(theta)
+    bx, bz = fb.centroid[w]
+    ax, az = fa.centroid[i]
+    return theta, float(ax - (c * bx + s * bz)), float(az - (c * bz - s * bx))
+
+
+def _minima(D: np.ndarray, size: int) -> np.ndarray:
+    finite = np.isfinite(D)
+    return finite & (D <= minimum_filter(np.where(finite, D, np.inf), size=size, mode="constant", cval=np.inf))
+
+
+def self_mask(n: int, k: int, min_gap: int) -> np.ndarray:
+    """Pairs of one clip too close in time to be a transition (``|i - w| < min_gap``)."""
+    ii, ww = np.indices((n, n))
+    return np.abs(ii - ww) < min_gap
+
+
+def relative_threshold(features: list, *, factor: float = 2.5, min_gap: int = 30) -> float:
+    """``factor`` times the median over clips of each clip's best cyclic transition (RMS m)."""
+    best = []
+    for f in features:
+        if len(f.y) <= min_gap + 2:
+            continue
+        D = distance_block(f, f)
+        D[self_mask(len(D), f.k, min_gap)] = np.inf
+        best.append(float(np.min(D)))
+    if not best:
+        raise LibraryError("clips too short to measure the library's own transition costs")
+    return factor * float(np.median(best))
+
+
+def find_transitions(features: list, *, threshold: float, separation: int = 8, min_gap: int = 30,
+                     lengths=None, pairs=None) -> list:
+    """Candidate transitions among clips.
+
+    Parameters
+    ----------
+    features : one :class:`Features` per clip (same ``k``).
+    threshold : RMS metres; only local minima below it are kept.
+    separation : frames; minima closer than this in both clips are suppressed.
+    min_gap : frames; within one clip, windows closer than this are not compared.
+    pairs : optional iterable of ``(a, b)`` clip pairs to search (default all).
+    """
+    out = []
+    k = features[0].k
+    n_clips = len(features)
+    pairs = [(a, b) for a in range(n_clips) for b in range(n_clips)] if pairs is None else pairs
+    size = 2 * separation + 1
+    for a, b in pairs:
+        fa, fb = features[a], features[b]
+        D = distance_block(fa, fb)
+        if a == b:
+            D[self_mask(len(D), k, min_gap)] = np.inf
+        # transitions leave A at i >= 1 and continue B after its window (j + 1 must exist)
+        D[0, :] = np.inf
+        D[:, -1] = np.inf
+        cand = _minima(D, size) & (D < threshold)
+        for i, w in zip(*np.nonzero(cand)):
+            j = int(w) + k - 1
+            th, tx, tz = alignment(fa, int(i), fb, int(w))
+            out.append(Transition(int(a), int(i), int(b), j, float(D[i, w]), th, tx, tz))
+    out.sort(key=lambda t: (t.a, t.i, t.b, t.j))
+    return out
+
+
+def build_graph(clip_lengths, transitions, k: int, *, categories=None) -> nx.DiGraph:
+    """Nodes ``(clip, start, stop)`` (frames ``start <= f < stop``) cut at transition points;
+    edges ``kind="continue"`` (cost 0) and ``kind="transition"`` (the transition's cost,
+    ``transition`` its record, ``blend`` k frames)."""
+    cuts = [{0, int(n)} for n in clip_lengths]
+    for t in transitions:
+        cuts[t.a].add(t.i)
+        cuts[t.b].add(t.j + 1)
+    G = nx.DiGraph()
+    starts = {}
+    for c, cs in enumerate(cuts):
+        cs = sorted(cs)
+        for s, e in zip(cs[:-1], cs[1:]):
+            if e > s:
+                node = (c, s, e)
+                G.add_node(node, clip=c, start=s, stop=e,
+                           category=None if categories is None else categories[c])
+                starts[(c, s)] = node
+        for s, m, e in zip(cs[:-2], cs[1:-1], cs[2:]):
+            G.add_edge((c, s, m), (c, m, e), kind="continue", cost=0.0, blend=0)
+    ends = {(n[0], n[2]): n for n in G.nodes}
+    for t in transitions:
+        src = ends.get((t.a, t.i))
+        dst = starts.get((t.b, t.j + 1))
+        if src is None or dst is None:
+            continue
+        if G.has_edge(src, dst) and G.edges[src, dst]["kind"] == "continue":
+            continue
+        if not G.has_edge(src, dst) or G.edges[src, dst]["cost"] > t.cost:
+            G.add_edge(src, dst, kind="transition", cost=t.cost, blend=k, transition=t)
+    return G
+
+
+def prune(G: nx.DiGraph, categories=None) -> nx.DiGraph:
+    """The largest strongly connected component, of the nodes whose category is in
+    ``categories`` (all nodes when None): a copy, so walks never reach a dead end."""
+    nodes = [n for n, d in G.nodes(data=True) if categories is None or d.get("category") in categories]
+    sub = G.subgraph(nodes)
+    if sub.number_of_nodes() == 0:
+        return nx.DiGraph()
+    comp = max(nx.strongly_connected_components(sub), key=lambda c: (sum(n[2] - n[1] for n in c), len(c)))
+    return G.subgraph(comp).copy()

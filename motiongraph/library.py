@@ -1,0 +1,370 @@
+"""Clip libraries: one skeleton's clips at one frame rate, annotated and connected.
+
+A :class:`Library` holds :class:`Clip` s (motion resampled to the library's fps, 30 by
+default; footplants; category and style; optionally mirrored copies, which turn left
+turns into right turns) and the transitions found between them
+(:mod:`motiongraph.graph`). :func:`build` makes one from BVH files or folders (the
+shipped library by default); :func:`save` / :func:`load` keep it as compact arrays
+(``arrays.npz``, no pickle) plus JSON metadata (``library.json``) recording a hash of
+the inputs and parameters, so a rebuild with nothing changed is instant, a changed clip
+is noticed, and a corrupted or truncated library is detected (checksum) and never
+half-loaded.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import bvh
+from .constraints import Footplants, detect_footplants, footplants_for
+from .errors import LibraryError, MotionGraphError
+from .graph import Transition, build_graph, find_transitions, prune, relative_threshold, window_features
+from .motion import Motion, Units
+from .resources import shipped_library_dir, shipped_manifest
+from .skeleton import Skeleton
+from .util import atomic_write_bytes, atomic_write_text
+
+__all__ = ["Clip", "Library", "build", "save", "load", "load_or_build", "collect_sources", "DEFAULT_CATEGORIES",
+           "FORMAT_VERSION"]
+
+FORMAT_VERSION = 1
+DEFAULT_CATEGORIES = ("walk", "turn-left", "turn-right")
+_MIRROR_CATEGORY = {"turn-left": "turn-right", "turn-right": "turn-left"}
+
+
+@dataclass(frozen=True, eq=False)
+class Clip:
+    """One clip of a library: its motion at the library's fps and its annotations."""
+
+    name: str
+    motion: Motion
+    footplants: Footplants
+    category: str = "unknown"
+    style: str = ""
+    source: str = ""
+    mirrored: bool = False
+
+    @property
+    def num_frames(self) -> int:
+        return self.motion.num_frames
+
+
+@dataclass(frozen=True, eq=False)
+class Library:
+    """Clips of one skeleton at one fps, the transitions among them and the build parameters."""
+
+    skeleton: Skeleton
+    fps: float
+    clips: tuple
+    transitions: tuple
+    params: dict
+    key: str = ""
+    _cache: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def window(self) -> int:
+        return int(self.params["window"])
+
+    def graph(self, categories=None):
+        """The pruned motion graph (largest strongly connected component) of the clips whose
+        category is in ``categories`` (all by default); cached."""
+        key = ("graph", tuple(sorted(categories)) if categories else None)
+        if key not in self._cache:
+            full = build_graph([c.num_frames for c in self.clips], self.transitions, self.window,
+                               categories=[c.category for c in self.clips])
+            self._cache[("full", None)] = full
+            self._cache[key] = prune(full, set(categories) if categories else None)
+        return self._cache[key]
+
+    def info(self) -> dict:
+        G = self.graph()
+        full = self._cache[("full", None)]
+        kept_frames = sum(n[2] - n[1] for n in G.nodes)
+        loops = sum(1 for t in self.transitions if t.a == t.b and t.j < t.i)
+        kept_loops = sum(1 for u, v, d in G.edges(data=True)
+                         if d["kind"] == "transition" and d["transition"].a == d["transition"].b
+                         and d["transition"].j < d["transition"].i)
+        frames = sum(c.num_frames for c in self.clips)
+        return {
+            "clips": len(self.clips), "frames": frames, "seconds": round(frames / self.fps, 2),
+            "fps": self.fps, "joints": self.skeleton.num_joints,
+            "categories": sorted({c.category for c in self.clips}),
+            "transitions": len(self.transitions), "nodes": full.number_of_nodes(),
+            "nodes_kept": G.number_of_nodes(), "frames_kept": kept_frames,
+            "transitions_kept": sum(1 for *_, d in G.edges(data=True) if d["kind"] == "transition"),
+            "cyclic_loops": loops, "cyclic_loops_kept": kept_loops,
+            "params": self.params, "key": self.key,
+        }
+
+
+# -- sources -------------------------------------------------------------------
+def _category_from_name(stem: str) -> tuple[str, str]:
+    s = stem.lower()
+    for token, cat in (("turn-left", "turn-left"), ("turn_left", "turn-left"), ("turn-right", "turn-right"),
+                       ("turn_right", "turn-right"), ("walk-back", "walk-back"), ("run", "run"),
+                       ("dash", "run"), ("walk", "walk"), ("dance", "dance"), ("jump", "jump")):
+        if token in s:
+            return cat, ""
+    return "unknown", ""
+
+
+def collect_sources(sources=None, *, categories=None) -> list[dict]:
+    """BVH files with metadata: ``[{"path", "category", "style", "source"}]``.
+
+    ``sources`` are files or folders; a folder's ``manifest.json`` (the shipped format)
+    supplies categories, otherwise they come from file names. With no sources, the
+    shipped library's Bandai Namco clips (one skeleton).
+    """
+    entries = []
+    if not sources:
+        root = shipped_library_dir()
+        for c in shipped_manifest()["clips"]:
+            if c["source"] == "bandai-namco":
+                entries.append({"path": root / c["file"], "category": c["category"], "style": c["style"],
+                                "source": c["source"]})
+    else:
+        for src in sources:
+            p = Path(src)
+            if p.is_dir():
+                man = p / "manifest.json"
+                listed = {}
+                if man.is_file():
+                    try:
+                        for c in json.loads(man.read_text())["clips"]:
+                            listed[(p / c["file"]).resolve()] = c
+                    except (ValueError, KeyError, TypeError) as e:
+                        raise LibraryError(f"{man}: unreadable manifest ({e})") from None
+                for f in sorted(p.rglob("*.bvh")):
+                    c = listed.get(f.resolve())
+                    cat, style = (c["category"], c.get("style", "")) if c else _category_from_name(f.stem)
+                    entries.append({"path": f, "category": cat, "style": style,
+                                    "source": c.get("source", p.name) if c else p.name})
+            elif p.is_file():
+                cat, style = _category_from_name(p.stem)
+                entries.append({"path": p, "category": cat, "style": style, "source": p.parent.name})
+            else:
+                raise LibraryError(f"{p}: no such file or folder")
+    if categories:
+        entries = [e for e in entries if e["category"] in set(categories)]
+    if not entries:
+        raise LibraryError("no clips to build a library from" + (f" in categories {', '.join(categories)}"
+                                                                 if categories else ""))
+    return entries
+
+
+def _file_hash(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _key(entries, params) -> str:
+    h = hashlib.sha256()
+    h.update(json.dumps({"format": FORMAT_VERSION, "params": params}, sort_keys=True).encode())
+    for e in entries:
+        h.update(json.dumps([Path(e["path"]).name, e["category"], e["style"]]).encode())
+        h.update(_file_hash(Path(e["path"])).encode())
+        ann = Path(e["path"]).with_suffix(".plants.json")
+        if ann.is_file():
+            h.update(_file_hash(ann).encode())
+    return h.hexdigest()
+
+
+# -- build -------------------------------------------------------------------------
+def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=DEFAULT_CATEGORIES,
+          window: float = 1 / 3, threshold: float | None = None, threshold_factor: float = 2.5,
+          separation: float = 0.5, min_loop: float = 1.0, entries=None) -> Library:
+    """Build a library and find its transitions.
+
+    Parameters
+    ----------
+    sources : BVH files or folders (default: the shipped library's Bandai Namco clips).
+    fps : frame rate every clip is resampled to.
+    mirror : add a left/right mirrored copy of every clip.
+    categories : keep only clips of these categories (None: all).
+    window : transition window, seconds (k frames).
+    threshold : RMS metres for a transition; default ``threshold_factor`` times the
+        median best cyclic transition of the clips (relative to the library).
+    separation : seconds between kept local minima of a distance image.
+    min_loop : seconds; within a clip, frames closer than this do not form transitions.
+    """
+    entries = collect_sources(sources, categories=categories) if entries is None else entries
+    params = {"fps": float(fps), "mirror": bool(mirror), "categories": sorted(categories) if categories else None,
+              "window_s": float(window), "threshold": threshold, "threshold_factor": float(threshold_factor),
+              "separation_s": float(separation), "min_loop_s": float(min_loop)}
+    key = _key(entries, params)
+    clips = []
+    skeleton = None
+    for e in entries:
+        m = bvh.read(e["path"])
+        if skeleton is None:
+            skeleton = m.skeleton
+        elif not (m.skeleton.names == skeleton.names and np.array_equal(m.skeleton.parents, skeleton.parents)
+                  and np.allclose(m.skeleton.offsets, skeleton.offsets, atol=0.01)):
+            raise LibraryError(f"{e['path']}: its skeleton ({m.skeleton.num_joints} joints) differs from "
+                               f"the library's ({skeleton.num_joints} joints, from {entries[0]['path']}); "
+                               "one library holds one skeleton")
+        fp_native = footplants_for(m, e["path"])
+        m = m.resample(fps) if abs(m.fps - fps) > 1e-9 else m
+        m = m.with_(skeleton=skeleton)
+        fp = fp_native if fp_native.num_frames == m.num_frames and abs(fp_native.fps - fps) < 1e-9 \
+            else detect_footplants(m)
+        name = Path(e["path"]).stem
+        clips.append(Clip(name, m, fp, e["category"], e["style"], str(e["source"]), False))
+        if mirror:
+            mm = m.mirror()
+            clips.append(Clip(name + "-mirror", mm, detect_footplants(mm), _MIRROR_CATEGORY.get(e["category"], e["category"]),
+                              e["style"], str(e["source"]), True))
+    k = max(2, int(round(window * fps)))
+    root_and_below = np.arange(skeleton.root, skeleton.num_joints)
+    feats = [window_features(c.motion.positions, k, root_and_below) for c in clips]
+    min_gap = int(round(min_loop * fps))
+    thr = threshold if threshold is not None else relative_threshold(feats, factor=threshold_factor, min_gap=min_gap)
+    params["threshold_used"] = float(thr)
+    params["window"] = k
+    trans = find_transitions(feats, threshold=thr, separation=max(1, int(round(separation * fps))), min_gap=min_gap)
+    return Library(skeleton=skeleton, fps=float(fps), clips=tuple(clips), transitions=tuple(trans), params=params,
+                   key=key)
+
+
+# -- save / load ---------------------------------------------------------------------
+def _skeleton_json(sk: Skeleton) -> dict:
+    return {"names": list(sk.names), "parents": sk.parents.tolist(), "offsets": sk.offsets.tolist(),
+            "channels": [list(c) for c in sk.channels], "end_sites": sk.end_sites.tolist(),
+            "end_parents": sk.end_parents.tolist(), "root": sk.root,
+            "legs": [list(l) for l in sk.legs_override] if sk.legs_override else None}
+
+
+def _skeleton_from(d: dict) -> Skeleton:
+    return Skeleton(names=tuple(d["names"]), parents=np.array(d["parents"]), offsets=np.array(d["offsets"]),
+                    channels=tuple(tuple(c) for c in d["channels"]), end_sites=np.array(d["end_sites"]),
+                    end_parents=np.array(d["end_parents"]), root=int(d["root"]),
+                    legs_override=tuple(tuple(l) for l in d["legs"]) if d.get("legs") else None)
+
+
+def save(library: Library, folder) -> Path:
+    """Write ``arrays.npz`` and ``library.json`` into ``folder`` (created), atomically each."""
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise LibraryError(f"cannot create {folder}: {e.strerror or e}") from None
+    import io
+    lengths = [c.num_frames for c in library.clips]
+    arrays = {
+        "rotations": np.concatenate([c.motion.rotations for c in library.clips]),
+        "root_translation": np.concatenate([c.motion.root_translation for c in library.clips]),
+        "contacts": np.concatenate([c.footplants.contacts for c in library.clips]),
+        "lengths": np.array(lengths, dtype=np.int64),
+        "transitions": np.array([list(t) for t in library.transitions], dtype=np.float64).reshape(-1, 8),
+    }
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    data = buf.getvalue()
+    meta = {
+        "format": "motiongraph-library", "version": FORMAT_VERSION, "key": library.key,
+        "arrays_sha256": hashlib.sha256(data).hexdigest(), "fps": library.fps, "params": library.params,
+        "skeleton": _skeleton_json(library.skeleton),
+        "units": list(library.clips[0].motion.units) if library.clips else ["m", 1.0],
+        "footplant_joints": library.clips[0].footplants.joints.tolist() if library.clips else [],
+        "clips": [{"name": c.name, "category": c.category, "style": c.style, "source": c.source,
+                   "mirrored": c.mirrored, "frames": c.num_frames} for c in library.clips],
+        "built": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+    atomic_write_bytes(folder / "arrays.npz", data)
+    atomic_write_text(folder / "library.json", json.dumps(meta, indent=1) + "\n")
+    return folder
+
+
+def read_meta(folder) -> dict:
+    folder = Path(folder)
+    f = folder / "library.json"
+    if not f.is_file():
+        raise LibraryError(f"{folder}: not a motiongraph library (no library.json); build one with "
+                           "'motiongraph library build --out DIR'")
+    try:
+        meta = json.loads(f.read_text())
+    except (ValueError, OSError) as e:
+        raise LibraryError(f"{f}: corrupted library metadata ({e})") from None
+    if not isinstance(meta, dict) or meta.get("format") != "motiongraph-library":
+        raise LibraryError(f"{f}: not a motiongraph library")
+    if meta.get("version") != FORMAT_VERSION:
+        raise LibraryError(f"{f}: library format {meta.get('version')}, this motiongraph reads {FORMAT_VERSION}; rebuild it")
+    return meta
+
+
+def load(folder) -> Library:
+    """Load a saved library; ``LibraryError`` if it is missing, truncated or corrupted."""
+    folder = Path(folder)
+    meta = read_meta(folder)
+    npz = folder / "arrays.npz"
+    try:
+        data = npz.read_bytes()
+    except OSError as e:
+        raise LibraryError(f"{npz}: cannot read ({e.strerror or e})") from None
+    if hashlib.sha256(data).hexdigest() != meta.get("arrays_sha256"):
+        raise LibraryError(f"{npz}: corrupted or truncated (checksum mismatch); rebuild the library")
+    import io
+    try:
+        with np.load(io.BytesIO(data), allow_pickle=False) as z:
+            arrays = {k: z[k] for k in ("rotations", "root_translation", "contacts", "lengths", "transitions")}
+        sk = _skeleton_from(meta["skeleton"])
+        fps = float(meta["fps"])
+        units = Units(str(meta["units"][0]), float(meta["units"][1]))
+        fj = np.array(meta["footplant_joints"], dtype=int)
+        offsets = np.r_[0, np.cumsum(arrays["lengths"])]
+        if offsets[-1] != len(arrays["rotations"]) or len(meta["clips"]) != len(arrays["lengths"]):
+            raise ValueError("clip lengths do not match the arrays")
+        legs_cols = ("left", "left", "right", "right")
+        roles = ("ankle", "toe", "ankle", "toe")
+        clips = []
+        for n, c in enumerate(meta["clips"]):
+            sl = slice(offsets[n], offsets[n + 1])
+            m = Motion(skeleton=sk, rotations=arrays["rotations"][sl], root_translation=arrays["root_translation"][sl],
+                       fps=fps, units=units, name=c["name"])
+            fp = Footplants(fj, legs_cols, roles, arrays["contacts"][sl], fps)
+            clips.append(Clip(c["name"], m, fp, c["category"], c.get("style", ""), c.get("source", ""),
+                              bool(c.get("mirrored", False))))
+        trans = tuple(Transition(int(t[0]), int(t[1]), int(t[2]), int(t[3]), float(t[4]), float(t[5]), float(t[6]),
+                                 float(t[7])) for t in arrays["transitions"])
+        for t in trans:
+            if not (0 <= t.a < len(clips) and 0 <= t.b < len(clips)):
+                raise ValueError("a transition names a clip that is not there")
+    except (zipfile.BadZipFile, KeyError, ValueError, TypeError, IndexError, MotionGraphError) as e:
+        raise LibraryError(f"{folder}: corrupted library ({e}); rebuild it") from None
+    return Library(skeleton=sk, fps=fps, clips=tuple(clips), transitions=trans, params=meta["params"],
+                   key=meta.get("key", ""))
+
+
+def load_or_build(folder, sources=None, *, force: bool = False, **options):
+    """``(library, rebuilt)``: the saved library in ``folder`` if its key matches the inputs
+    and parameters, else a fresh build saved there (also when the saved one is corrupted)."""
+    folder = Path(folder)
+    categories = options.get("categories", DEFAULT_CATEGORIES)
+    entries = collect_sources(sources, categories=categories)
+    if not force and (folder / "library.json").is_file():
+        probe_params = _params_for_key(options)
+        try:
+            meta = read_meta(folder)
+            if meta.get("key") == _key(entries, probe_params):
+                return load(folder), False
+        except LibraryError:
+            pass  # corrupted: rebuild below
+    lib = build(sources, entries=entries, **options)
+    save(lib, folder)
+    return lib, True
+
+
+def _params_for_key(options) -> dict:
+    import inspect
+    sig = inspect.signature(build)
+    o = {k: v.default for k, v in sig.parameters.items() if v.default is not inspect.Parameter.empty}
+    o.update(options)
+    cats = o.get("categories")
+    return {"fps": float(o["fps"]), "mirror": bool(o["mirror"]), "categories": sorted(cats) if cats else None,
+            "window_s": float(o["window"]), "threshold": o["threshold"], "threshold_factor": float(o["threshold_factor"]),
+            "separation_s": float(o["separation"]), "min_loop_s": float(o["min_loop"])}

@@ -1,0 +1,292 @@
+"""Path synthesis: find a walk through a motion graph whose path follows a target curve.
+
+Kovar, Gleicher and Pighin 2002, section 4: the error of a walk is the summed squared
+distance between the walk's path and the target at equal arc length,
+``sum_i |P'(s(e_i)) - P(s(e_i))|^2``, and the walk halts when its arc length reaches the
+target's. The search is a branch and bound over a horizon of a few seconds of motion:
+from the current clip and frame, the options are the graph's transitions leaving within
+the horizon (after a short dwell) and plain continuation; options are ranked by a
+one-level lookahead (the destination clip played on to the horizon), the best few are
+expanded one level deeper, the best walk's first transition is committed, and the
+search repeats from where it landed. Cost grows linearly with the curve's length.
+
+Only transitions of the pruned graph (its largest strongly connected component) are
+used, so the walk can always go on; each clip entering the walk is placed by composing
+the transitions' alignments, so position and heading are continuous at every seam.
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .blend import IDENTITY, Piece, Placement, compose
+from .errors import MotionGraphError
+from .path import fit_path
+
+__all__ = ["Plan", "plan"]
+
+
+class Plan(NamedTuple):
+    """The pieces of a walk, its start placement, its estimated error and arc length."""
+
+    pieces: list
+    start: Placement
+    error: float
+    length: float
+
+
+class _Clip(NamedTuple):
+    traj: np.ndarray        # (T, 2) smoothed ground trajectory, clip coordinates
+    heading: np.ndarray     # (T,) path heading
+    runs: list              # kept frame runs [(start, stop)]
+
+
+def _prepare(library, categories):
+    G = library.graph(categories)
+    if G.number_of_nodes() == 0:
+        raise MotionGraphError("the motion graph is empty for these categories; nothing can be planned")
+    kept = {}
+    for (c, s, e) in G.nodes:
+        kept.setdefault(c, []).append((s, e))
+    clips = {}
+    for c, ranges in kept.items():
+        ranges.sort()
+        runs = []
+        for s, e in ranges:  # merge consecutive kept nodes
+            if runs and runs[-1][1] == s:
+                runs[-1] = (runs[-1][0], e)
+            else:
+                runs.append((s, e))
+        m = library.clips[c].motion
+        fit = fit_path(m)
+        clips[c] = _Clip(fit.path.point(fit.u), fit.path.heading(fit.u), runs)
+    out = {}
+    for u, v, d in G.edges(data=True):
+        if d["kind"] == "transition":
+            t = d["transition"]
+            out.setdefault(t.a, []).append(t)
+    for c in out:
+        out[c].sort(key=lambda t: t.i)
+    return clips, out
+
+
+def _run_end(clip: _Clip, f: int) -> int:
+    """End of the kept run holding frame ``f`` (its end itself counts: the walk leaves there
+    by the transition the pruned graph guarantees), or -1."""
+    for s, e in clip.runs:
+        if s <= f <= e:
+            return e
+    return -1
+
+
+def _place(pl: Placement, xy: np.ndarray) -> np.ndarray:
+    c, s = np.cos(pl.theta), np.sin(pl.theta)
+    return np.stack([c * xy[:, 0] + s * xy[:, 1] + pl.tx, -s * xy[:, 0] + c * xy[:, 1] + pl.tz], axis=-1)
+
+
+class _Target:
+    """The target sampled every centimetre of arc length, optionally re-anchored: moved by
+    a rigid 2D transform about its point at some arc length (see :meth:`anchor`)."""
+
+    def __init__(self, path, step=0.01):
+        self.length = path.length
+        n = int(np.ceil(self.length / step)) + 1
+        s = np.linspace(0.0, self.length, n)
+        self.raw = path.point(path.param_at_length(s))
+        d = np.gradient(self.raw, axis=0)
+        self.heading = np.unwrap(np.arctan2(d[:, 0], d[:, 1]))
+        self.pts = self.raw
+        self.step = self.length / (n - 1)
+        self.end_dir = path.derivative(np.array([path.domain[1]]))[0]
+        self.end_dir = self.end_dir / max(np.linalg.norm(self.end_dir), 1e-12)
+
+    def index(self, s):
+        return np.clip(np.rint(np.asarray(s) / self.step).astype(int), 0, len(self.raw) - 1)
+
+    def anchor(self, s: float, point, heading: float, pull: float):
+        """Compare the walk's future with the target's future *shape*: the target is turned
+        and moved about its point at arc length ``s`` onto the walk's ``point`` and
+        ``heading``, all but ``pull`` of the way (``pull`` = 1 keeps the true target)."""
+        i = int(self.index(s))
+        origin = self.raw[i]
+        dth = (1.0 - pull) * float(np.angle(np.exp(1j * (heading - self.heading[i]))))
+        shift = (1.0 - pull) * (np.asarray(point) - origin)
+        c, sn = np.cos(dth), np.sin(dth)
+        rel = self.raw - origin
+        self.pts = np.stack([c * rel[:, 0] + sn * rel[:, 1], -sn * rel[:, 0] + c * rel[:, 1]], axis=-1) + origin + shift
+        e = self.end_dir
+        self._end = np.array([c * e[0] + sn * e[1], -sn * e[0] + c * e[1]])
+
+    def at(self, s: np.ndarray) -> np.ndarray:
+        out = self.pts[self.index(s)]
+        over = s > self.length
+        if np.any(over):
+            end = getattr(self, "_end", self.end_dir)
+            out = out + np.where(over[:, None], (s - self.length)[:, None] * end, 0.0)
+        return out
+
+
+def _segment_cost(world: np.ndarray, s0: float, prev, target: _Target):
+    """Error and arc length of a stretch of world trajectory appended to a walk whose last
+    point is ``prev`` at arc length ``s0``."""
+    d = np.linalg.norm(np.diff(np.vstack([prev[None], world]), axis=0), axis=1)
+    s = s0 + np.cumsum(d)
+    e = world - target.at(s)
+    return float(np.sum(e * e)), float(s[-1]), s
+
+
+def plan(library, target, *, categories=None, horizon: float = 3.0, window: float = 1.5, dwell: float = 0.3,
+         depth: int = 2, transition_penalty: float = 0.5, pull: float = 0.25, seed: int = 0,
+         max_frames: int | None = None) -> Plan:
+    """Plan a walk along ``target`` (a :class:`~motiongraph.path.Path`).
+
+    Parameters
+    ----------
+    categories : clip categories the walk may use (default: all in the library).
+    horizon : seconds of motion each search looks ahead.
+    window : seconds after the current frame in which a transition may be taken.
+    dwell : seconds to stay in a clip after landing before leaving it again.
+    depth : transitions per searched walk (branch and bound over all of them).
+    transition_penalty : squared metres of error a transition costs (more for a costlier
+        one), so a walk switches clips only where that clearly follows the curve better:
+        about what an RMS deviation of 7 cm over the horizon adds.
+    pull : how far (0-1) each search compares with the true target rather than with the
+        target's shape re-anchored at the walk's current point and heading. Kovar's
+        error at equal arc length alone (``pull=1``) cannot recover once a library without
+        matching turns falls behind; the path edit afterwards puts the motion on the curve,
+        so the shape is what the search must match.
+    seed : breaks ties between near-equal walks (another seed may give another walk).
+    """
+    fps = library.fps
+    k = library.window
+    clips, out = _prepare(library, categories)
+    tgt = _Target(target)
+    rng = np.random.default_rng(seed)
+    H = int(round(horizon * fps))
+    Wn = int(round(window * fps))
+    dw = max(1, int(round(dwell * fps)))
+    limit = max_frames if max_frames is not None else int(20 * fps + 3 * fps * tgt.length)
+    jitter = {}
+    penalty = transition_penalty * H / fps / 3.0
+    costs = [t.cost for ts in out.values() for t in ts]
+    cost_scale = float(np.median(costs)) if costs else 1.0
+
+    def tie(t):
+        key = (t.a, t.i, t.b, t.j)
+        if key not in jitter:
+            jitter[key] = 1.0 + 1e-6 * rng.random()
+        return jitter[key]
+
+    def stretch(c, f, pl, s0, prev, frames, run_of=None):
+        """World trajectory of clip c from f (at most ``frames``, within the kept run of
+        ``run_of``) with prefix sums of the error and the arc length."""
+        end = min(_run_end(clips[c], f if run_of is None else run_of), f + frames)
+        if end <= f:
+            return np.zeros(0), np.zeros(0), np.zeros((0, 2))
+        world = _place(pl, clips[c].traj[f:end])
+        d = np.linalg.norm(np.diff(np.vstack([prev[None], world]), axis=0), axis=1)
+        sl = s0 + np.cumsum(d)
+        e = world - tgt.at(sl)
+        return np.cumsum(np.sum(e * e, axis=1)), sl, world
+
+    def search(c, f, pl, s0, prev, remaining, levels, acc, bound, first_dwell, run_of=None):
+        """Best total error for the next ``remaining`` frames from clip c at frame f, and
+        the first transition of that walk (None: continue)."""
+        errs, sl, world = stretch(c, f if run_of is None else f, pl, s0, prev, remaining, run_of)
+        n = len(errs)
+        best, first = np.inf, None
+        start_f = f
+        run_end = _run_end(clips[c], f if run_of is None else run_of)
+        if n == remaining or n == 0 and remaining == 0:
+            best = acc + (errs[-1] if n else 0.0)
+        elif n:  # the run ends before the horizon: a transition must be taken
+            best = np.inf
+        if levels == 0 or n == 0:
+            if not np.isfinite(best) and n:
+                best = acc + errs[-1] * remaining / n  # extrapolated; forces a transition later
+            return best, None
+        lo = start_f + first_dwell
+        hi = min(start_f + Wn, start_f + n)
+        lo = min(lo, run_end)
+        for t in out.get(c, ()):
+            if t.i < lo:
+                continue
+            if t.i > max(hi, lo):
+                break
+            m = t.i - start_f            # frames of c played before the blend
+            if m > n:
+                break
+            if _run_end(clips[t.b], t.j + 1) < 0:
+                continue
+            e_here = acc + (errs[m - 1] if m > 0 else 0.0)
+            if e_here >= min(best, bound):
+                continue
+            p_here = world[m - 1] if m > 0 else prev
+            s_here = sl[m - 1] if m > 0 else s0
+            npl = compose(pl, Placement(t.theta, t.tx, t.tz))
+            sub, _ = search(t.b, t.j - k + 1, npl, s_here, p_here, remaining - m, levels - 1,
+                            e_here + penalty * (1.0 + t.cost / cost_scale), min(best, bound), dw,
+                            run_of=t.j + 1)
+            sub *= tie(t)
+            if sub < best:
+                best, first = sub, t
+        return best, first
+
+    # start: every kept clip and a frame each second of its runs, on the target's start and heading
+    start_pt = tgt.pts[0]
+    h0 = target.heading(np.array([target.domain[0]]))[0]
+    best = None
+    for c, cl in clips.items():
+        for s, e in cl.runs:
+            for f in range(s, max(s + 1, e - 1), max(1, int(fps))):
+                th = h0 - cl.heading[f]
+                cc, ss = np.cos(th), np.sin(th)
+                x, z = cl.traj[f]
+                pl = Placement(th, float(start_pt[0] - (cc * x + ss * z)), float(start_pt[1] - (-ss * x + cc * z)))
+                score, _ = search(c, f, pl, 0.0, start_pt, H, 1, 0.0, np.inf if best is None else best[0], 0)
+                if best is None or score < best[0]:
+                    best = (score, c, f, pl)
+    if best is None or not np.isfinite(best[0]):
+        raise MotionGraphError("no clip of the graph can start the walk")
+    _, c, f, pl = best
+    start_pl = pl
+    pieces = []
+    piece_start = f
+    pending = None
+    s_walk, prev, total_err, frames = 0.0, start_pt.copy(), 0.0, 0
+    first_dwell = 0
+    run_of = None
+    while s_walk < tgt.length:
+        if frames > limit:
+            raise MotionGraphError(f"planning stopped after {frames} frames without reaching the end of the "
+                                   f"{tgt.length:.1f} m curve")
+        tgt.anchor(s_walk, prev, clips[c].heading[min(f, len(clips[c].heading) - 1)] + pl.theta, pull)
+        score, t = search(c, f, pl, s_walk, prev, H, depth, 0.0, np.inf, first_dwell, run_of)
+        if t is None:
+            # continue for a second (or to the end of the curve)
+            errs, sl, world = stretch(c, f, pl, s_walk, prev, max(1, int(fps)), run_of)
+            if len(errs) == 0:
+                raise MotionGraphError(f"dead end in clip {library.clips[c].name} at frame {f}")
+            total_err += errs[-1]
+            s_walk, prev = sl[-1], world[-1]
+            f += len(errs)
+            frames += len(errs)
+            first_dwell = max(0, first_dwell - len(errs))
+            continue
+        m = t.i - f
+        errs, sl, world = stretch(c, f, pl, s_walk, prev, m, run_of) if m > 0 else (np.zeros(0), np.zeros(0), np.zeros((0, 2)))
+        if m > 0:
+            total_err += errs[-1]
+            s_walk, prev = sl[-1], world[-1]
+        pieces.append(Piece(c, piece_start, t.i, pending))
+        pl = compose(pl, Placement(t.theta, t.tx, t.tz))
+        e2, sl2, w2 = stretch(t.b, t.j - k + 1, pl, s_walk, prev, k, t.j + 1)
+        total_err += e2[-1]
+        s_walk, prev = sl2[-1], w2[-1]
+        frames += m + k
+        c, f = t.b, t.j + 1
+        piece_start, pending = f, t
+        first_dwell, run_of = dw, None
+    pieces.append(Piece(c, piece_start, max(f, piece_start + 1), pending))
+    return Plan(pieces, start_pl, total_err, s_walk)
