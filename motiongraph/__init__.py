@@ -9,10 +9,11 @@ from .errors import BVHError, CurveError, LibraryError, MotionGraphError, Skelet
 from .kinematics import fk
 from .motion import Motion, Units, concatenate
 from .skeleton import Leg, Skeleton
+from .synth import synthesize
 
 __version__ = "0.1.0"
 
 __all__ = [
     "quat", "read_bvh", "write_bvh", "fk", "Motion", "Units", "concatenate", "Skeleton", "Leg",
-    "BVHError", "CurveError", "LibraryError", "MotionGraphError", "SkeletonError",
+    "BVHError", "CurveError", "LibraryError", "MotionGraphError", "SkeletonError", "synthesize",
 ]

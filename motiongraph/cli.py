@@ -211,7 +211,179 @@ def _register_path_commands(sub):
     s.set_defaults(func=cmd_plants)
 
 
-_EXTRA_COMMANDS: list = [_register_path_commands]
+def _parse_categories(text):
+    if text is None:
+        return None
+    cats = [c.strip() for c in text.split(",") if c.strip()]
+    if not cats:
+        raise _UsageError("motiongraph: --categories needs at least one name")
+    return cats
+
+
+def cmd_library_build(args) -> int:
+    from .library import DEFAULT_CATEGORIES, load_or_build
+    cats = _parse_categories(args.categories) or list(DEFAULT_CATEGORIES)
+    lib, rebuilt = load_or_build(args.out, args.sources or None, force=args.force, fps=args.fps,
+                                 mirror=args.mirror, categories=cats)
+    info = lib.info()
+    verb = "built" if rebuilt else "up to date:"
+    print(f"{verb} {args.out}: {info['clips']} clips, {info['frames']} frames ({info['seconds']:.1f} s), "
+          f"{info['transitions']} transitions; kept after pruning {info['frames_kept']} frames in "
+          f"{info['nodes_kept']} nodes, {info['cyclic_loops_kept']} cyclic loops")
+    return 0
+
+
+def cmd_library_info(args) -> int:
+    from .library import load
+    info = load(args.dir).info()
+    if args.json:
+        print(json.dumps(info, indent=1, default=str))
+    else:
+        for key in ("clips", "frames", "seconds", "fps", "joints", "categories", "transitions", "nodes",
+                    "nodes_kept", "frames_kept", "transitions_kept", "cyclic_loops", "cyclic_loops_kept"):
+            print(f"{key:18s} {info[key]}")
+        p = info["params"]
+        print(f"{'parameters':18s} fps {p['fps']:g}, mirror {p['mirror']}, window {p['window']} frames, "
+              f"threshold {p['threshold_used']:.4f} m RMS")
+    return 0
+
+
+def _library_for(args):
+    from .library import build, load
+    if args.library:
+        return load(args.library)
+    return build()
+
+
+def _synth_run(library, curve, out, *, seed, categories, units, report_path=None, picture=None):
+    from . import bvh
+    from .synth import synthesize
+    motion, report = synthesize(library, curve, seed=seed, categories=categories)
+    bvh.write(motion, out, units=units)
+    if report_path is not None:
+        from .util import atomic_write_text
+        atomic_write_text(report_path, json.dumps(report, indent=1) + "\n")
+    if picture is not None:
+        from . import viz
+        if viz.available():
+            viz.render_png(motion, picture, target=curve, title=f"{curve.length:.0f} m target, "
+                           f"{report['seconds']:.0f} s of motion")
+        else:
+            picture = None
+    return motion, report, picture
+
+
+def cmd_synth(args) -> int:
+    from .curves import load_curve
+    out = _out_path(args.out)
+    report = _out_path(args.report) if args.report else None
+    curve = load_curve(args.path)
+    library = _library_for(args)
+    _, rep, _ = _synth_run(library, curve, out, seed=args.seed, categories=_parse_categories(args.category),
+                           units=args.units, report_path=report)
+    d = rep["path_deviation_m"]
+    print(f"wrote {out}: {rep['frames']} frames ({rep['seconds']:.1f} s) along {rep['target_length_m']:.1f} m; "
+          f"deviation {100 * d['mean']:.1f} cm mean, {100 * d['p95']:.1f} cm p95; footplant drift "
+          f"{rep['footplant_drift_cm']['mean']:.2f} cm mean; {rep['time_s']['total']:.2f} s")
+    return 0
+
+
+DEMO_CURVE = "wander:length=60,seed=7"
+
+
+def cmd_demo(args) -> int:
+    from .curves import load_curve
+    from .library import build
+    folder = Path(args.out)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise MotionGraphError(f"cannot create {folder}: {e.strerror or e}") from None
+    if not folder.is_dir():
+        raise MotionGraphError(f"{folder} is not a folder")
+    curve = load_curve(args.path)
+    print(f"building the motion graph of the shipped library ...")
+    library = build()
+    info = library.info()
+    print(f"  {info['clips']} clips, {info['frames']} frames, {info['transitions']} transitions, "
+          f"{info['frames_kept']} frames in the pruned graph")
+    print(f"synthesising along {args.path} ({curve.length:.1f} m) ...")
+    out = folder / "demo.bvh"
+    _, rep, pic = _synth_run(library, curve, out, seed=args.seed, categories=None, units=None,
+                             report_path=folder / "report.json", picture=folder / "demo.png")
+    d = rep["path_deviation_m"]
+    print(f"  {rep['frames']} frames ({rep['seconds']:.1f} s of motion) from {len(rep['clips_used'])} clips, "
+          f"{len(rep['transitions'])} transitions ({rep['cyclic_repeats']} cyclic repeats)")
+    print(f"  path deviation {100 * d['mean']:.1f} cm mean, {100 * d['p95']:.1f} cm p95, "
+          f"coverage {100 * d['coverage']:.1f}%")
+    print(f"  footplant drift {rep['footplant_drift_cm']['mean']:.2f} cm mean, "
+          f"{rep['footplant_drift_cm']['p95']:.2f} cm p95; largest joint acceleration {rep['max_accel_m_s2']:.0f} m/s^2")
+    print(f"  {rep['time_s']['total']:.2f} s ({rep['output_fps_per_s']:.0f} output frames per second)")
+    print(f"wrote {out}, {folder / 'report.json'}" + (f", {pic}" if pic else " (pip install 'motiongraph[viz]' for a picture)"))
+    return 0
+
+
+def cmd_render(args) -> int:
+    from . import viz
+    from .curves import load_curve
+    out = _out_path(args.out)
+    m = _read(args.input, args)
+    target = load_curve(args.path) if args.path else None
+    suffix = out.suffix.lower()
+    if suffix == ".png":
+        viz.render_png(m, out, target=target, frames=args.frames)
+    elif suffix in (".gif", ".mp4"):
+        viz.render_gif(m, out, target=target)
+    else:
+        raise MotionGraphError(f"render writes .png, .gif or .mp4, not {suffix or 'no extension'}")
+    print(f"wrote {out}")
+    return 0
+
+
+def _register_graph_commands(sub):
+    lib = sub.add_parser("library", help="build or describe a clip library (motion graph)")
+    lsub = lib.add_subparsers(dest="library_command", parser_class=_Parser)
+    lsub.required = True
+    s = lsub.add_parser("build", help="build a library from BVH files or folders (default: the shipped one)")
+    s.add_argument("sources", nargs="*")
+    s.add_argument("--out", required=True)
+    s.add_argument("--fps", type=float, default=30.0)
+    s.add_argument("--mirror", action="store_true", help="add mirrored copies (left turns become right turns)")
+    s.add_argument("--categories", default=None, help="comma list, default walk,turn-left,turn-right")
+    s.add_argument("--force", action="store_true", help="rebuild even if the saved library is up to date")
+    s.set_defaults(func=cmd_library_build)
+    s = lsub.add_parser("info", help="describe a saved library")
+    s.add_argument("dir")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_library_info)
+
+    s = sub.add_parser("synth", help="synthesise motion along a target curve")
+    s.add_argument("--path", required=True, help="curve file (JSON/CSV) or spec, e.g. circle:radius=5")
+    s.add_argument("--out", required=True)
+    s.add_argument("--library", default=None, help="a library built with 'motiongraph library build' "
+                   "(default: the shipped one, built on the fly)")
+    s.add_argument("--category", default=None, help="comma list of clip categories the walk may use")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--report", default=None, help="write a JSON report here")
+    s.add_argument("--units", choices=["m", "cm"], default=None, help="units of the BVH (default: the library's)")
+    s.set_defaults(func=cmd_synth)
+
+    s = sub.add_parser("demo", help="synthesise a long walk on the shipped library and report on it")
+    s.add_argument("--out", default="motiongraph-demo", help="output folder (default ./motiongraph-demo)")
+    s.add_argument("--path", default=DEMO_CURVE, help=f"curve (default {DEMO_CURVE})")
+    s.add_argument("--seed", type=int, default=0)
+    s.set_defaults(func=cmd_demo)
+
+    s = sub.add_parser("render", help="draw a clip: top-down path and poses (.png) or an animation (.gif)")
+    s.add_argument("input")
+    s.add_argument("--out", required=True)
+    s.add_argument("--path", default=None, help="a target curve to draw")
+    s.add_argument("--frames", type=int, default=8, help="poses in the strip")
+    _add_read_options(s)
+    s.set_defaults(func=cmd_render)
+
+
+_EXTRA_COMMANDS: list = [_register_path_commands, _register_graph_commands]
 
 
 def main(argv=None) -> int:

@@ -70,7 +70,7 @@ class Transition(NamedTuple):
     tz: float
 
 
-def window_features(positions: np.ndarray, k: int, joints=None, dtype=np.float32) -> Features:
+def window_features(positions: np.ndarray, k: int, joints=None, dtype=np.float64) -> Features:
     """Point-cloud features of every ``k``-frame window of one clip's world positions (T, J, 3)."""
     p = positions if joints is None else positions[:, joints]
     T = len(p)

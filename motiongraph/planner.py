@@ -136,8 +136,23 @@ def _segment_cost(world: np.ndarray, s0: float, prev, target: _Target):
     return float(np.sum(e * e)), float(s[-1]), s
 
 
+class _Out(NamedTuple):
+    """Transitions leaving one clip, sorted by departure frame, as arrays."""
+
+    items: list
+    i: np.ndarray
+    b: np.ndarray
+    start: np.ndarray      # j - k + 1: where the blend enters B
+    land: np.ndarray       # j + 1
+    land_end: np.ndarray   # end of the kept run B lands in
+    theta: np.ndarray
+    tx: np.ndarray
+    tz: np.ndarray
+    cost: np.ndarray
+
+
 def plan(library, target, *, categories=None, horizon: float = 3.0, window: float = 1.5, dwell: float = 0.3,
-         depth: int = 2, transition_penalty: float = 0.5, pull: float = 0.25, seed: int = 0,
+         transition_penalty: float = 0.5, pull: float = 0.25, seed: int = 0,
          max_frames: int | None = None) -> Plan:
     """Plan a walk along ``target`` (a :class:`~motiongraph.path.Path`).
 
@@ -147,7 +162,6 @@ def plan(library, target, *, categories=None, horizon: float = 3.0, window: floa
     horizon : seconds of motion each search looks ahead.
     window : seconds after the current frame in which a transition may be taken.
     dwell : seconds to stay in a clip after landing before leaving it again.
-    depth : transitions per searched walk (branch and bound over all of them).
     transition_penalty : squared metres of error a transition costs (more for a costlier
         one), so a walk switches clips only where that clearly follows the curve better:
         about what an RMS deviation of 7 cm over the horizon adds.
@@ -157,30 +171,50 @@ def plan(library, target, *, categories=None, horizon: float = 3.0, window: floa
         matching turns falls behind; the path edit afterwards puts the motion on the curve,
         so the shape is what the search must match.
     seed : breaks ties between near-equal walks (another seed may give another walk).
+
+    The search is a branch and bound over walks of up to two transitions within the
+    horizon: every transition leaving in the window, then every transition leaving the
+    clip it lands in, each walk played on to the horizon; the bound skips a branch whose
+    error so far already exceeds the best complete walk. The leaves of one branch are
+    evaluated together, vectorised.
     """
     fps = library.fps
     k = library.window
-    clips, out = _prepare(library, categories)
+    clips, out_lists = _prepare(library, categories)
     tgt = _Target(target)
     rng = np.random.default_rng(seed)
     H = int(round(horizon * fps))
     Wn = int(round(window * fps))
     dw = max(1, int(round(dwell * fps)))
     limit = max_frames if max_frames is not None else int(20 * fps + 3 * fps * tgt.length)
-    jitter = {}
     penalty = transition_penalty * H / fps / 3.0
-    costs = [t.cost for ts in out.values() for t in ts]
+    costs = [t.cost for ts in out_lists.values() for t in ts]
     cost_scale = float(np.median(costs)) if costs else 1.0
 
-    def tie(t):
-        key = (t.a, t.i, t.b, t.j)
-        if key not in jitter:
-            jitter[key] = 1.0 + 1e-6 * rng.random()
-        return jitter[key]
+    # all clip trajectories in one padded array for vectorised gathers
+    ids = sorted(clips)
+    slot = {c: n for n, c in enumerate(ids)}
+    Tmax = max(len(clips[c].traj) for c in ids)
+    TRAJ = np.zeros((len(ids), Tmax + H + 1, 2))
+    for c in ids:
+        tr = clips[c].traj
+        TRAJ[slot[c], :len(tr)] = tr
+        TRAJ[slot[c], len(tr):] = tr[-1]
+    out = {}
+    for c, ts in out_lists.items():
+        keep = [t for t in ts if t.b in clips and _run_end(clips[t.b], t.j + 1) >= 0]
+        if not keep:
+            continue
+        arr = lambda f: np.array([f(t) for t in keep])
+        pen = penalty * (1.0 + arr(lambda t: t.cost) / cost_scale)
+        pen = pen * (1.0 + 1e-6 * rng.random(len(keep)))  # seeded tie-breaking
+        out[c] = _Out(keep, arr(lambda t: t.i), arr(lambda t: slot[t.b]), arr(lambda t: t.j - k + 1),
+                      arr(lambda t: t.j + 1), arr(lambda t: _run_end(clips[t.b], t.j + 1)),
+                      arr(lambda t: t.theta), arr(lambda t: t.tx), arr(lambda t: t.tz), pen)
+    ar = np.arange(H)
 
     def stretch(c, f, pl, s0, prev, frames, run_of=None):
-        """World trajectory of clip c from f (at most ``frames``, within the kept run of
-        ``run_of``) with prefix sums of the error and the arc length."""
+        """Prefix errors, arc lengths and world points of clip c played from frame f."""
         end = min(_run_end(clips[c], f if run_of is None else run_of), f + frames)
         if end <= f:
             return np.zeros(0), np.zeros(0), np.zeros((0, 2))
@@ -190,45 +224,77 @@ def plan(library, target, *, categories=None, horizon: float = 3.0, window: floa
         e = world - tgt.at(sl)
         return np.cumsum(np.sum(e * e, axis=1)), sl, world
 
-    def search(c, f, pl, s0, prev, remaining, levels, acc, bound, first_dwell, run_of=None):
-        """Best total error for the next ``remaining`` frames from clip c at frame f, and
-        the first transition of that walk (None: continue)."""
-        errs, sl, world = stretch(c, f if run_of is None else f, pl, s0, prev, remaining, run_of)
+    def leaves(o: _Out, sel, pl: Placement, s0, prev, remaining):
+        """Errors of the walks taking transitions ``o[sel]`` after ``m`` frames and playing
+        their destination on to the horizon (vectorised). ``s0``/``prev``/``remaining``
+        are per leaf; a destination run that ends early is extrapolated."""
+        c, sn = np.cos(pl.theta), np.sin(pl.theta)
+        th = pl.theta + o.theta[sel]
+        tx = c * o.tx[sel] + sn * o.tz[sel] + pl.tx
+        tz = -sn * o.tx[sel] + c * o.tz[sel] + pl.tz
+        n = np.minimum(o.land_end[sel] - o.start[sel], remaining)
+        idx = o.start[sel][:, None] + ar[None, :]
+        xy = TRAJ[o.b[sel][:, None], idx]                         # (L, H, 2)
+        cc, ss = np.cos(th)[:, None], np.sin(th)[:, None]
+        w = np.stack([cc * xy[..., 0] + ss * xy[..., 1] + tx[:, None],
+                      -ss * xy[..., 0] + cc * xy[..., 1] + tz[:, None]], axis=-1)
+        mask = ar[None, :] < n[:, None]
+        d = np.linalg.norm(np.diff(np.concatenate([prev[:, None], w], axis=1), axis=1), axis=-1) * mask
+        sl = s0[:, None] + np.cumsum(d, axis=1)
+        e = np.sum((w - tgt.at(sl.ravel()).reshape(sl.shape + (2,))) ** 2, axis=-1) * mask
+        tot = e.sum(axis=1)
+        short = n < remaining
+        tot = np.where(short, tot * remaining / np.maximum(n, 1), tot)
+        return tot, n
+
+    def candidates(c, f, first_dwell, n, run_end):
+        o = out.get(c)
+        if o is None:
+            return None, np.zeros(0, dtype=int)
+        lo = min(f + first_dwell, run_end)
+        hi = max(min(f + Wn, f + n, run_end), lo)
+        a, b = np.searchsorted(o.i, [lo, hi + 1])
+        return o, np.arange(a, b)
+
+    def search(c, f, pl, s0, prev, remaining, first_dwell, run_of=None):
+        """Best error over the horizon and the first transition (None: continue)."""
+        errs, sl, world = stretch(c, f, pl, s0, prev, remaining, run_of)
         n = len(errs)
-        best, first = np.inf, None
-        start_f = f
         run_end = _run_end(clips[c], f if run_of is None else run_of)
-        if n == remaining or n == 0 and remaining == 0:
-            best = acc + (errs[-1] if n else 0.0)
-        elif n:  # the run ends before the horizon: a transition must be taken
-            best = np.inf
-        if levels == 0 or n == 0:
-            if not np.isfinite(best) and n:
-                best = acc + errs[-1] * remaining / n  # extrapolated; forces a transition later
-            return best, None
-        lo = start_f + first_dwell
-        hi = min(start_f + Wn, start_f + n)
-        lo = min(lo, run_end)
-        for t in out.get(c, ()):
-            if t.i < lo:
-                continue
-            if t.i > max(hi, lo):
-                break
-            m = t.i - start_f            # frames of c played before the blend
+        best = errs[-1] if n == remaining and n else np.inf
+        first = None
+        o, sel1 = candidates(c, f, first_dwell, n, run_end)
+        for q in sel1:
+            m = int(o.i[q] - f)
             if m > n:
                 break
-            if _run_end(clips[t.b], t.j + 1) < 0:
-                continue
-            e_here = acc + (errs[m - 1] if m > 0 else 0.0)
-            if e_here >= min(best, bound):
+            e_here = (errs[m - 1] if m > 0 else 0.0) + o.cost[q]
+            if e_here >= best:
                 continue
             p_here = world[m - 1] if m > 0 else prev
             s_here = sl[m - 1] if m > 0 else s0
+            t = o.items[q]
             npl = compose(pl, Placement(t.theta, t.tx, t.tz))
-            sub, _ = search(t.b, t.j - k + 1, npl, s_here, p_here, remaining - m, levels - 1,
-                            e_here + penalty * (1.0 + t.cost / cost_scale), min(best, bound), dw,
-                            run_of=t.j + 1)
-            sub *= tie(t)
+            # second level: the destination played on, or left again within its window
+            rem = remaining - m
+            e2, sl2, w2 = stretch(t.b, t.j - k + 1, npl, s_here, p_here, rem, t.j + 1)
+            n2 = len(e2)
+            if n2 == 0:
+                continue
+            sub = e_here + (e2[-1] if n2 == rem else e2[-1] * rem / n2)
+            o2, sel2 = candidates(t.b, t.j - k + 1, k + dw, n2, _run_end(clips[t.b], t.j + 1))
+            if len(sel2):
+                m2 = o2.i[sel2] - (t.j - k + 1)
+                ok = (m2 > 0) & (m2 <= n2)
+                sel2, m2 = sel2[ok], m2[ok]
+            if len(sel2):
+                acc = e_here + e2[m2 - 1] + o2.cost[sel2]
+                live = acc < min(best, sub)
+                if np.any(live):
+                    sel2, m2, acc = sel2[live], m2[live], acc[live]
+                    tot, _ = leaves(o2, sel2, npl, sl2[m2 - 1], w2[m2 - 1], rem - m2)
+                    cand = acc + tot
+                    sub = min(sub, float(cand.min()))
             if sub < best:
                 best, first = sub, t
         return best, first
@@ -244,10 +310,13 @@ def plan(library, target, *, categories=None, horizon: float = 3.0, window: floa
                 cc, ss = np.cos(th), np.sin(th)
                 x, z = cl.traj[f]
                 pl = Placement(th, float(start_pt[0] - (cc * x + ss * z)), float(start_pt[1] - (-ss * x + cc * z)))
-                score, _ = search(c, f, pl, 0.0, start_pt, H, 1, 0.0, np.inf if best is None else best[0], 0)
+                errs, _, _ = stretch(c, f, pl, 0.0, start_pt, H)
+                if len(errs) == 0:
+                    continue
+                score = errs[-1] / len(errs)
                 if best is None or score < best[0]:
                     best = (score, c, f, pl)
-    if best is None or not np.isfinite(best[0]):
+    if best is None:
         raise MotionGraphError("no clip of the graph can start the walk")
     _, c, f, pl = best
     start_pl = pl
@@ -256,16 +325,15 @@ def plan(library, target, *, categories=None, horizon: float = 3.0, window: floa
     pending = None
     s_walk, prev, total_err, frames = 0.0, start_pt.copy(), 0.0, 0
     first_dwell = 0
-    run_of = None
     while s_walk < tgt.length:
         if frames > limit:
             raise MotionGraphError(f"planning stopped after {frames} frames without reaching the end of the "
                                    f"{tgt.length:.1f} m curve")
         tgt.anchor(s_walk, prev, clips[c].heading[min(f, len(clips[c].heading) - 1)] + pl.theta, pull)
-        score, t = search(c, f, pl, s_walk, prev, H, depth, 0.0, np.inf, first_dwell, run_of)
+        score, t = search(c, f, pl, s_walk, prev, H, first_dwell)
         if t is None:
             # continue for a second (or to the end of the curve)
-            errs, sl, world = stretch(c, f, pl, s_walk, prev, max(1, int(fps)), run_of)
+            errs, sl, world = stretch(c, f, pl, s_walk, prev, max(1, int(fps)))
             if len(errs) == 0:
                 raise MotionGraphError(f"dead end in clip {library.clips[c].name} at frame {f}")
             total_err += errs[-1]
@@ -275,8 +343,8 @@ def plan(library, target, *, categories=None, horizon: float = 3.0, window: floa
             first_dwell = max(0, first_dwell - len(errs))
             continue
         m = t.i - f
-        errs, sl, world = stretch(c, f, pl, s_walk, prev, m, run_of) if m > 0 else (np.zeros(0), np.zeros(0), np.zeros((0, 2)))
         if m > 0:
+            errs, sl, world = stretch(c, f, pl, s_walk, prev, m)
             total_err += errs[-1]
             s_walk, prev = sl[-1], world[-1]
         pieces.append(Piece(c, piece_start, t.i, pending))
@@ -287,6 +355,6 @@ def plan(library, target, *, categories=None, horizon: float = 3.0, window: floa
         frames += m + k
         c, f = t.b, t.j + 1
         piece_start, pending = f, t
-        first_dwell, run_of = dw, None
+        first_dwell = dw
     pieces.append(Piece(c, piece_start, max(f, piece_start + 1), pending))
     return Plan(pieces, start_pl, total_err, s_walk)

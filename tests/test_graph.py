@@ -1,0 +1,181 @@
+"""Motion graph: alignment, distance, candidates, pruning, blending and saved libraries."""
+from __future__ import annotations
+
+import json
+
+import networkx as nx
+import numpy as np
+import pytest
+
+import motiongraph as mg
+from motiongraph import metrics, quat
+from motiongraph.blend import Piece, alpha, assemble
+from motiongraph.errors import LibraryError
+from motiongraph.graph import align_point_clouds, alignment, distance_block, find_transitions, window_features
+from motiongraph.library import build, load, load_or_build, save
+from motiongraph.resources import shipped_clip
+
+from conftest import load as load_clip
+
+SMALL = ["dataset-2_walk_normal_001", "dataset-2_walk_normal_003", "dataset-2_walk-turn-left_normal_001",
+         "dataset-2_walk-turn-right_normal_001"]
+
+
+@pytest.fixture(scope="module")
+def small_library():
+    return build([shipped_clip(n) for n in SMALL])
+
+
+def test_alignment_recovers_known_transform():
+    rng = np.random.default_rng(3)
+    q = rng.normal(size=(200, 3))
+    theta, x0, z0 = 2.5, 1.3, -0.7  # beyond +-pi/2: atan would land in the wrong quadrant
+    p = quat.yaw_rotate(theta, q) + np.array([x0, 0.0, z0])
+    th, tx, tz = align_point_clouds(p, q)
+    assert th == pytest.approx(theta, abs=1e-12)
+    assert (tx, tz) == pytest.approx((x0, z0), abs=1e-12)
+    # the batched closed form agrees on windows of a real clip moved by a known transform
+    m = load_clip("dataset-2_walk_normal_003")
+    P = m.positions[:, m.skeleton.root:]
+    moved = quat.yaw_rotate(theta, P) + np.array([x0, 0.0, z0])
+    fa, fb = window_features(moved, 10), window_features(P, 10)
+    th2, tx2, tz2 = alignment(fa, 40, fb, 40)
+    assert th2 == pytest.approx(theta - 2 * np.pi if theta > np.pi else theta, abs=1e-5)
+    assert (tx2, tz2) == pytest.approx((x0, z0), abs=1e-4)
+    assert distance_block(fa, fb)[40, 40] < 1e-3
+
+
+def test_distance_zero_to_itself_and_symmetric():
+    m = load_clip("dataset-2_walk_normal_003")
+    f = window_features(m.positions[:, m.skeleton.root:], 10)
+    D = distance_block(f, f)
+    assert np.abs(np.diag(D)).max() < 1e-5
+    assert np.allclose(D, D.T, atol=1e-6)
+    other = load_clip("dataset-2_walk_normal_001")
+    g = window_features(other.positions[:, other.skeleton.root:], 10)
+    assert np.allclose(distance_block(f, g), distance_block(g, f).T, atol=1e-6)
+
+
+def test_transitions_are_local_minima_below_threshold(small_library):
+    lib = small_library
+    thr = lib.params["threshold_used"]
+    k = lib.window
+    feats = [window_features(c.motion.positions, k, np.arange(lib.skeleton.root, lib.skeleton.num_joints))
+             for c in lib.clips]
+    sep = int(round(lib.params["separation_s"] * lib.fps))
+    assert len(lib.transitions) > 0
+    for t in lib.transitions:
+        assert t.cost < thr
+        D = distance_block(feats[t.a], feats[t.b])
+        D[0, :] = np.inf   # transitions leave after the first frame ...
+        D[:, -1] = np.inf  # ... and land before the last
+        w = t.j - k + 1
+        assert D[t.i, w] == pytest.approx(t.cost, abs=1e-6)
+        win = D[max(0, t.i - sep):t.i + sep + 1, max(0, w - sep):w + sep + 1]
+        if t.a == t.b:
+            continue  # the masked diagonal makes the neighbourhood differ
+        assert D[t.i, w] <= win.min() + 1e-9
+    # cyclic repeats exist: a clip jumping back to an earlier frame of itself
+    assert any(t.a == t.b and t.j < t.i for t in lib.transitions)
+
+
+def test_pruned_graph_is_strongly_connected(small_library):
+    G = small_library.graph()
+    assert G.number_of_nodes() > 10
+    assert nx.is_strongly_connected(G)
+    # every node can reach every other (checked from a few nodes)
+    nodes = list(G.nodes)
+    for n in nodes[:: max(1, len(nodes) // 5)]:
+        assert len(nx.descendants(G, n)) == len(nodes) - 1
+
+
+def test_blended_transition_is_smooth_and_clean(small_library):
+    lib = small_library
+    k = lib.window
+    rng = np.random.default_rng(0)
+    ts = [t for t in lib.transitions if t.a != t.b]
+    picks = [ts[i] for i in rng.choice(len(ts), size=min(8, len(ts)), replace=False)]
+    own = max(metrics.pops(c.motion).max for c in lib.clips)
+    from motiongraph.constraints import Footplants
+    from motiongraph.edit import factor
+    from motiongraph.solve import cleanup
+    for t in picks:
+        a, b = lib.clips[t.a], lib.clips[t.b]
+        s0 = max(0, t.i - 45)
+        e1 = min(b.num_frames, t.j + 1 + 45)
+        asm = assemble(lib.clips, [Piece(t.a, s0, t.i), Piece(t.b, t.j + 1, e1, t)], k=k)
+        fp0 = a.footplants
+        fp = Footplants(fp0.joints, fp0.legs, fp0.roles, asm.contacts, lib.fps)
+        clean = cleanup(asm.motion, fp).motion
+        assert metrics.pops(clean).max <= 1.5 * own
+        # plants that span the seam stay put (the others are the clips' own, tested elsewhere)
+        d = metrics.footplant_drift(clean)
+        seam = (t.i - s0, t.i - s0 + k)
+        at_seam = np.array([v for v, (_, a0, a1) in zip(d.values, d.plants) if a0 < seam[1] and a1 > seam[0]])
+        if len(at_seam):
+            assert at_seam.mean() <= 1.0 and at_seam.max() <= 2.0, at_seam
+        # the seam is continuous: the root does not jump between frames
+        r = clean.positions[:, lib.skeleton.root]
+        assert np.linalg.norm(np.diff(r, axis=0), axis=1).max() < 0.1
+
+
+def test_blend_weights():
+    w = alpha(10)
+    assert w[-1] == pytest.approx(0.0) and 0.99 > w[0] > 0.95
+    assert np.all(np.diff(w) < 0)
+
+
+def test_saved_library_round_trip_and_corruption(small_library, tmp_path):
+    d = save(small_library, tmp_path / "lib")
+    again = load(d)
+    assert len(again.clips) == len(small_library.clips)
+    assert again.transitions == small_library.transitions
+    for a, b in zip(again.clips, small_library.clips):
+        assert np.array_equal(a.motion.rotations, b.motion.rotations)
+        assert np.array_equal(a.footplants.contacts, b.footplants.contacts)
+        assert a.category == b.category
+    assert again.info()["nodes_kept"] == small_library.info()["nodes_kept"]
+    # truncated arrays: refused, never half-loaded
+    arr = d / "arrays.npz"
+    data = arr.read_bytes()
+    arr.write_bytes(data[: len(data) // 2])
+    with pytest.raises(LibraryError, match="corrupted|truncated"):
+        load(d)
+    arr.write_bytes(data)
+    (d / "library.json").write_text("{not json")
+    with pytest.raises(LibraryError, match="corrupted"):
+        load(d)
+    with pytest.raises(LibraryError, match="not a motiongraph library"):
+        load(tmp_path / "nowhere")
+
+
+def test_rebuild_is_keyed_by_inputs(tmp_path):
+    src = tmp_path / "clips"
+    src.mkdir()
+    for n in SMALL[:2]:
+        (src / f"{n}.bvh").write_bytes(shipped_clip(n).read_bytes())
+    lib, rebuilt = load_or_build(tmp_path / "lib", [src])
+    assert rebuilt
+    _, rebuilt = load_or_build(tmp_path / "lib", [src])
+    assert not rebuilt  # nothing changed: loaded, not rebuilt
+    # a changed clip is noticed
+    m = mg.read_bvh(src / f"{SMALL[0]}.bvh")
+    mg.write_bvh(m[:200], src / f"{SMALL[0]}.bvh")
+    lib2, rebuilt = load_or_build(tmp_path / "lib", [src])
+    assert rebuilt and lib2.clips[0].num_frames == 200
+    # a corrupted saved library is rebuilt
+    (tmp_path / "lib" / "arrays.npz").write_bytes(b"garbage")
+    _, rebuilt = load_or_build(tmp_path / "lib", [src])
+    assert rebuilt
+
+
+def test_other_skeleton_is_refused(tmp_path):
+    with pytest.raises(LibraryError, match="skeleton"):
+        build([shipped_clip("dataset-2_walk_normal_001"), shipped_clip("12_01")], categories=None)
+
+
+def test_mirrored_library_swaps_turns():
+    lib = build([shipped_clip("dataset-2_walk-turn-left_normal_001"), shipped_clip("dataset-2_walk_normal_001")],
+                mirror=True)
+    cats = {c.name: c.category for c in lib.clips}
+    assert cats["dataset-2_walk-turn-left_normal_001-mirror"] == "turn-right"

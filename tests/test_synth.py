@@ -1,0 +1,99 @@
+"""Synthesis along target curves on the real shipped library, and the CLI around it."""
+from __future__ import annotations
+
+import hashlib
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from motiongraph import bvh, metrics
+from motiongraph.curves import load_curve
+from motiongraph.library import build, save
+from motiongraph.synth import synthesize
+
+
+@pytest.fixture(scope="module")
+def library():
+    return build()
+
+
+@pytest.mark.parametrize("spec", ["circle:radius=4", "sine:length=25,amplitude=2,wavelength=12",
+                                  "figure8:radius=5", "wander:length=80,seed=2", "spiral:r0=4,r1=7,turns=1"])
+def test_synthesis_follows_and_stays_clean(library, spec):
+    curve = load_curve(spec)
+    motion, report = synthesize(library, curve, seed=0)
+    f = metrics.path_following(motion, curve)
+    assert f.mean <= 0.05 and f.p95 <= 0.15, f
+    assert f.coverage >= 0.98 and f.fallback < 0.05
+    d = metrics.footplant_drift(motion)
+    assert d.mean <= 1.0 and d.p95 <= 2.5, d
+    assert metrics.pops(motion).max <= 100.0
+    assert report["frames"] == motion.num_frames
+    assert report["path_deviation_m"]["mean"] == pytest.approx(f.mean, abs=1e-4)
+
+
+def test_synthesis_is_deterministic(library):
+    curve = load_curve("sine:length=20,amplitude=1.5,wavelength=10")
+    a = bvh.dumps(synthesize(library, curve, seed=5)[0])
+    b = bvh.dumps(synthesize(library, curve, seed=5)[0])
+    assert hashlib.sha256(a.encode()).digest() == hashlib.sha256(b.encode()).digest()
+
+
+def test_impossible_curves_still_get_a_walk(library):
+    # corners far sharper than any turn in the library, and a loop tighter than a step
+    zigzag = load_curve("circle:radius=0.3")
+    motion, report = synthesize(library, zigzag)
+    assert motion.num_frames > 0 and np.all(np.isfinite(motion.positions))
+    assert "path_deviation_m" in report
+
+
+def run(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "motiongraph", *map(str, args)], capture_output=True, text=True,
+                          cwd=cwd)
+
+
+def test_cli_synth_and_library(tmp_path, library):
+    libdir = tmp_path / "lib"
+    r = run("library", "build", "--out", libdir)
+    assert r.returncode == 0, r.stderr
+    r = run("library", "info", libdir, "--json")
+    info = json.loads(r.stdout)
+    assert info["clips"] == 20 and info["transitions"] > 0 and info["frames_kept"] > 1000
+    out = tmp_path / "walk.bvh"
+    rep = tmp_path / "walk.json"
+    r = run("synth", "--path", "circle:radius=5", "--library", libdir, "--out", out, "--report", rep, "--units", "m")
+    assert r.returncode == 0, r.stderr
+    m = bvh.read(out)
+    assert m.units.name == "m" and m.num_frames > 100
+    assert json.loads(rep.read_text())["frames"] == m.num_frames
+
+
+def test_cli_synth_refuses_bad_input(tmp_path):
+    bad_json = tmp_path / "bad.json"
+    bad_json.write_text('{"points": [[0, 0], [NaN, 2]]}')
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    (broken / "library.json").write_text("{}")
+    cases = [
+        ("--path", bad_json, "--out", tmp_path / "a.bvh"),
+        ("--path", "circle:radius=-2", "--out", tmp_path / "a.bvh"),
+        ("--path", tmp_path / "missing.json", "--out", tmp_path / "a.bvh"),
+        ("--path", "circle:radius=4", "--library", tmp_path / "nolib", "--out", tmp_path / "a.bvh"),
+        ("--path", "circle:radius=4", "--library", broken, "--out", tmp_path / "a.bvh"),
+        ("--path", "circle:radius=4", "--out", tmp_path / "no" / "such" / "dir.bvh"),
+    ]
+    for args in cases:
+        r = run("synth", *args)
+        assert r.returncode == 2, (args, r.stderr)
+        assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr, r.stderr
+    assert not (tmp_path / "a.bvh").exists()
+
+
+def test_demo_from_another_folder(tmp_path):
+    r = run("demo", "--out", tmp_path / "demo", "--path", "sine:length=15,amplitude=1,wavelength=8", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "demo" / "demo.bvh").is_file() and (tmp_path / "demo" / "report.json").is_file()
+    assert "path deviation" in r.stdout
