@@ -30,7 +30,7 @@ from .resources import shipped_library_dir, shipped_manifest
 from .skeleton import Skeleton
 from .util import atomic_write_bytes, atomic_write_text
 
-__all__ = ["Clip", "Library", "build", "save", "load", "load_or_build", "collect_sources", "DEFAULT_CATEGORIES",
+__all__ = ["Clip", "Library", "build", "from_clips", "save", "load", "load_or_build", "collect_sources", "DEFAULT_CATEGORIES",
            "FORMAT_VERSION"]
 
 FORMAT_VERSION = 1
@@ -219,16 +219,34 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
             mm = m.mirror()
             clips.append(Clip(name + "-mirror", mm, detect_footplants(mm), _MIRROR_CATEGORY.get(e["category"], e["category"]),
                               e["style"], str(e["source"]), True))
-    k = max(2, int(round(window * fps)))
+    return from_clips(clips, params=params, key=key)
+
+
+def from_clips(clips, *, params: dict | None = None, key: str = "") -> Library:
+    """Find the transitions among ready :class:`Clip` s (one skeleton and fps) and make a
+    :class:`Library`. ``params`` as :func:`build` records them (defaults filled in)."""
+    clips = tuple(clips)
+    if not clips:
+        raise LibraryError("a library needs at least one clip")
+    skeleton = clips[0].motion.skeleton
+    fps = clips[0].motion.fps
+    for c in clips:
+        if not c.motion.skeleton.is_compatible(skeleton, atol=0.01) or abs(c.motion.fps - fps) > 1e-9:
+            raise LibraryError(f"clip {c.name}: another skeleton or frame rate than {clips[0].name}")
+    p = {"fps": float(fps), "mirror": any(c.mirrored for c in clips), "categories": None, "window_s": 1 / 3,
+         "threshold": None, "threshold_factor": 2.5, "separation_s": 0.5, "min_loop_s": 1.0}
+    p.update(params or {})
+    k = max(2, int(round(p["window_s"] * fps)))
     root_and_below = np.arange(skeleton.root, skeleton.num_joints)
     feats = [window_features(c.motion.positions, k, root_and_below) for c in clips]
-    min_gap = int(round(min_loop * fps))
-    thr = threshold if threshold is not None else relative_threshold(feats, factor=threshold_factor, min_gap=min_gap)
-    params["threshold_used"] = float(thr)
-    params["window"] = k
-    trans = find_transitions(feats, threshold=thr, separation=max(1, int(round(separation * fps))), min_gap=min_gap)
-    return Library(skeleton=skeleton, fps=float(fps), clips=tuple(clips), transitions=tuple(trans), params=params,
-                   key=key)
+    min_gap = int(round(p["min_loop_s"] * fps))
+    thr = p["threshold"] if p["threshold"] is not None else relative_threshold(
+        feats, factor=p["threshold_factor"], min_gap=min_gap)
+    p["threshold_used"] = float(thr)
+    p["window"] = k
+    trans = find_transitions(feats, threshold=thr, separation=max(1, int(round(p["separation_s"] * fps))),
+                             min_gap=min_gap)
+    return Library(skeleton=skeleton, fps=float(fps), clips=clips, transitions=tuple(trans), params=p, key=key)
 
 
 # -- save / load ---------------------------------------------------------------------
