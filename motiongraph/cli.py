@@ -340,6 +340,24 @@ def cmd_render(args) -> int:
     return 0
 
 
+def cmd_bench(args) -> int:
+    from . import bench
+    from .library import build, load
+    lib = load(args.library) if args.library else build(args.sources or None)
+    trans = bench.read_transition_csv(lib, args.transitions) if args.transitions else None
+    result = bench.run(lib, transitions=trans, quick=args.quick)
+    files = bench.write_report(result, args.out)
+    s = result["summary"]
+    print(f"{len(result['transitions'])} transitions, {len(bench.METHODS)} methods")
+    print(f"{'method':18s} {'drift cm':>9s} {'accel/p99':>10s} {'root dv':>8s} {'L2Q':>7s} {'L2P':>7s} {'ms/trans':>9s}")
+    for name in bench.METHODS:
+        r = s[name]
+        print(f"{name:18s} {r['drift_mean_cm']:9.3f} {r['accel_over_p99']:10.3f} {r['root_dv_m_s']:8.3f} "
+              f"{r['l2q']:7.3f} {r['l2p']:7.3f} {r['ms_per_transition']:9.2f}")
+    print(f"wrote {files['report']}, {files['json']}" + "".join(f", {p}" for p in files["plots"]))
+    return 0
+
+
 def _register_graph_commands(sub):
     lib = sub.add_parser("library", help="build or describe a clip library (motion graph)")
     lsub = lib.add_subparsers(dest="library_command", parser_class=_Parser)
@@ -373,6 +391,14 @@ def _register_graph_commands(sub):
     s.add_argument("--path", default=DEMO_CURVE, help=f"curve (default {DEMO_CURVE})")
     s.add_argument("--seed", type=int, default=0)
     s.set_defaults(func=cmd_demo)
+
+    s = sub.add_parser("bench", help="transition-quality benchmark: methods compared, Markdown + JSON + plots")
+    s.add_argument("sources", nargs="*", help="BVH files or folders for the library (default: the shipped one)")
+    s.add_argument("--library", default=None, help="a saved library instead of sources")
+    s.add_argument("--transitions", default=None, help="CSV of clip,frame,clip,frame to benchmark")
+    s.add_argument("--quick", action="store_true", help="fewer transitions and curves (under a minute)")
+    s.add_argument("--out", default="motiongraph-bench")
+    s.set_defaults(func=cmd_bench)
 
     s = sub.add_parser("render", help="draw a clip: top-down path and poses (.png) or an animation (.gif)")
     s.add_argument("input")
