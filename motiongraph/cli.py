@@ -309,8 +309,10 @@ def cmd_demo(args) -> int:
           f"{info['frames_kept']} frames in the pruned graph")
     print(f"synthesising along {args.path} ({curve.length:.1f} m) ...")
     out = folder / "demo.bvh"
-    _, rep, pic = _synth_run(library, curve, out, seed=args.seed, categories=None, units=None,
-                             report_path=folder / "report.json", picture=folder / "demo.png")
+    motion, rep, pic = _synth_run(library, curve, out, seed=args.seed, categories=None, units=None,
+                                  report_path=folder / "report.json", picture=folder / "demo.png")
+    from . import viz
+    viz.write_viewer(motion, folder / "demo.html", target=curve)
     d = rep["path_deviation_m"]
     print(f"  {rep['frames']} frames ({rep['seconds']:.1f} s of motion) from {len(rep['clips_used'])} clips, "
           f"{len(rep['transitions'])} transitions ({rep['cyclic_repeats']} cyclic repeats)")
@@ -319,7 +321,8 @@ def cmd_demo(args) -> int:
     print(f"  footplant drift {rep['footplant_drift_cm']['mean']:.2f} cm mean, "
           f"{rep['footplant_drift_cm']['p95']:.2f} cm p95; largest joint acceleration {rep['max_accel_m_s2']:.0f} m/s^2")
     print(f"  {rep['time_s']['total']:.2f} s ({rep['output_fps_per_s']:.0f} output frames per second)")
-    print(f"wrote {out}, {folder / 'report.json'}" + (f", {pic}" if pic else " (pip install 'motiongraph[viz]' for a picture)"))
+    print(f"wrote {out}, {folder / 'report.json'}, {folder / 'demo.html'} (open in a browser)"
+          + (f", {pic}" if pic else " (pip install 'motiongraph[viz]' for a picture)"))
     return 0
 
 
@@ -355,6 +358,17 @@ def cmd_bench(args) -> int:
         print(f"{name:18s} {r['drift_mean_cm']:9.3f} {r['accel_over_p99']:10.3f} {r['root_dv_m_s']:8.3f} "
               f"{r['l2q']:7.3f} {r['l2p']:7.3f} {r['ms_per_transition']:9.2f}")
     print(f"wrote {files['report']}, {files['json']}" + "".join(f", {p}" for p in files["plots"]))
+    return 0
+
+
+def cmd_view(args) -> int:
+    from . import viz
+    from .curves import load_curve
+    out = _out_path(args.out)
+    m = _read(args.input, args)
+    target = load_curve(args.path) if args.path else None
+    viz.write_viewer(m, out, target=target)
+    print(f"wrote {out}: open it in any browser (works offline)")
     return 0
 
 
@@ -399,6 +413,13 @@ def _register_graph_commands(sub):
     s.add_argument("--quick", action="store_true", help="fewer transitions and curves (under a minute)")
     s.add_argument("--out", default="motiongraph-bench")
     s.set_defaults(func=cmd_bench)
+
+    s = sub.add_parser("view", help="write a self-contained HTML viewer of a clip")
+    s.add_argument("input")
+    s.add_argument("--out", required=True)
+    s.add_argument("--path", default=None, help="a target curve to draw")
+    _add_read_options(s)
+    s.set_defaults(func=cmd_view)
 
     s = sub.add_parser("render", help="draw a clip: top-down path and poses (.png) or an animation (.gif)")
     s.add_argument("input")

@@ -13,7 +13,7 @@ import numpy as np
 from .errors import MotionGraphError
 from .util import atomic_write_bytes
 
-__all__ = ["available", "render_png", "render_gif"]
+__all__ = ["available", "render_png", "render_gif", "viewer_html", "write_viewer"]
 
 
 def available() -> bool:
@@ -153,3 +153,40 @@ def render_gif(motion, out, *, target=None, fps: float = 15.0, size=(480, 360), 
             anim.save(tmp, writer=animation.FFMpegWriter(fps=fps))
         plt.close(fig)
         return atomic_write_bytes(out, tmp.read_bytes())
+
+
+def viewer_html(motion, *, target=None, footplants=None) -> str:
+    """A self-contained HTML page (no network, everything inlined) playing the motion as a
+    3D stick figure on a canvas: orbit camera, play/pause, time slider, ground path and
+    footplants."""
+    import base64
+    import json as _json
+    from importlib import resources
+    from .constraints import detect_footplants
+    fp = detect_footplants(motion) if footplants is None else footplants
+    P = np.asarray(motion.positions, dtype=np.float32)
+    planted = [[int(j) for j in fp.joints[fp.contacts[t]]] for t in range(motion.num_frames)]
+    marks = []
+    for f in range(len(fp.joints)):
+        if fp.roles[f] != "toe":
+            continue
+        from .constraints import runs
+        for a, b in runs(fp.contacts[:, f]):
+            marks.append([int((a + b) // 2), int(fp.joints[f])])
+    marks.sort()
+    data = {
+        "name": motion.name or "motion", "frames": motion.num_frames, "joints": motion.skeleton.num_joints,
+        "fps": motion.fps, "parents": [int(p) for p in motion.skeleton.parents], "root": motion.skeleton.root,
+        "positions": base64.b64encode(P.tobytes()).decode("ascii"), "contacts": planted, "plant_marks": marks,
+        "plants": len(fp.plants()), "centre": [float(v) for v in P[:, motion.skeleton.root].mean(axis=0)],
+        "target": target.sample(0.1).round(4).tolist() if target is not None else None,
+    }
+    template = resources.files("motiongraph").joinpath("static/viewer.html").read_text()
+    payload = _json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
+    return template.replace("__DATA__", payload)
+
+
+def write_viewer(motion, out, *, target=None, footplants=None) -> Path:
+    """Write :func:`viewer_html` to ``out`` atomically."""
+    from .util import atomic_write_text
+    return atomic_write_text(out, viewer_html(motion, target=target, footplants=footplants))
