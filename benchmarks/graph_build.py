@@ -2,7 +2,10 @@
 larger libraries (mirrored clips, then time-stretched repeats standing in for more
 takes), against a straightforward per-pair loop of the same distance in the same run.
 
-Usage: python benchmarks/graph_build.py [--sizes 1,2,4,8]
+Usage: python benchmarks/graph_build.py [--sizes 1,2,4,8] [--workers 1,2]
+With --workers, the transition search of the 8x library also runs on local Dask clusters
+of those sizes (speed-up of 2 workers over 1; target 1.6x on 2 cores) and the measured
+per-block cost is projected to a million-frame library.
 Each size is built in its own process so its peak memory is its own. Prints a table,
 then a JSON line: frames, seconds, speedup_vs_loop, peak_mb and the growth exponent.
 Targets: shipped library under 10 s; at least 50x faster than the loop; 8x under 2 GB.
@@ -52,6 +55,37 @@ def one(scale: int) -> dict:
             "transitions": len(lib.transitions), "nodes_kept": G.number_of_nodes()}
 
 
+def dask_scaling(scale: int, workers_list) -> dict:
+    """Search time of the ``scale``x library on local Dask clusters of each size."""
+    from motiongraph.distributed import client_for, search
+    from motiongraph.graph import relative_threshold, window_features
+    clips = clips_for(scale)
+    sk = clips[0].motion.skeleton
+    k = 10
+    feats = [window_features(c.motion.positions, k, np.arange(sk.root, sk.num_joints)) for c in clips]
+    thr = relative_threshold(feats, min_gap=30)
+    out = {}
+    ref = None
+    for w in workers_list:
+        client, cluster = client_for(workers=w)
+        try:
+            client.wait_for_workers(w)
+            stats = {}
+            trans = search(feats, threshold=thr, separation=15, min_gap=30, client=client, stats=stats)
+        finally:
+            client.close()
+            cluster.close()
+        ref = trans if ref is None else ref
+        out[w] = {"seconds": stats["seconds"], "blocks": stats["blocks"], "same_result": trans == ref}
+    frames = sum(c.num_frames for c in clips)
+    w1 = out[min(out)]
+    # each block is one clip against the library: cost ~ frames_clip * frames_total
+    per_pair_frame = w1["seconds"] / (frames * frames)
+    out["projection"] = {"frames": frames, "million_frames_s_one_worker": per_pair_frame * 1e12,
+                         "million_frames_h_one_worker": per_pair_frame * 1e12 / 3600}
+    return out
+
+
 def loop_baseline(sample: int = 3000) -> dict:
     """The same aligned point-cloud distance computed pair by pair (numpy per pair), on a
     random sample of frame pairs of the shipped library, extrapolated to all pairs."""
@@ -81,6 +115,7 @@ def loop_baseline(sample: int = 3000) -> dict:
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--sizes", default="1,2,4,8")
+    ap.add_argument("--workers", default=None, help="e.g. 1,2: Dask local clusters on the largest size")
     ap.add_argument("--one", type=int, default=None, help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.one is not None:
@@ -102,7 +137,24 @@ def main():
     print(f"per-pair loop: {base['per_pair_us']:.1f} us a pair, {base['windows']}^2 pairs -> "
           f"{base['all_pairs_s']:.0f} s for the {rows[0]['scale']}x library (extrapolated from a sample)")
     print(f"speed-up of the batched build over the loop: {speedup:.0f}x; time grows as frames^{growth:.2f}")
-    print(json.dumps({"frames": rows[0]["frames"], "seconds": round(rows[0]["seconds"], 3),
+    extra = {}
+    if a.workers:
+        ws = [int(x) for x in a.workers.split(",")]
+        big = max(int(x) for x in a.sizes.split(","))
+        d = dask_scaling(big, ws)
+        print(f"Dask local clusters on the {big}x library ({d['projection']['frames']} frames):")
+        for w in ws:
+            print(f"  {w} worker(s): {d[w]['seconds']:.2f} s for {d[w]['blocks']} blocks, "
+                  f"same result as the first: {d[w]['same_result']}")
+        if len(ws) > 1:
+            sp = d[ws[0]]["seconds"] / d[ws[-1]]["seconds"]
+            print(f"  speed-up of {ws[-1]} workers over {ws[0]}: {sp:.2f}x")
+            extra["dask_speedup"] = round(sp, 3)
+        pr = d["projection"]
+        print(f"  projected search of a million-frame library on one worker: {pr['million_frames_h_one_worker']:.1f} h "
+              f"(quadratic in frames; divide by the workers)")
+        extra["million_frames_h_one_worker"] = round(pr["million_frames_h_one_worker"], 2)
+    print(json.dumps({**extra, "frames": rows[0]["frames"], "seconds": round(rows[0]["seconds"], 3),
                       "speedup_vs_loop": round(speedup, 1), "peak_mb": round(max(r["peak_mb"] for r in rows), 1),
                       "peak_mb_by_size": {f"{r['scale']}x": round(r["peak_mb"], 1) for r in rows},
                       "growth_exponent": round(growth, 3)}))

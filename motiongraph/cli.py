@@ -223,8 +223,11 @@ def _parse_categories(text):
 def cmd_library_build(args) -> int:
     from .library import DEFAULT_CATEGORIES, load_or_build
     cats = _parse_categories(args.categories) or list(DEFAULT_CATEGORIES)
+    if args.scheduler and args.workers:
+        raise _UsageError("motiongraph library build: give --scheduler or --workers, not both")
     lib, rebuilt = load_or_build(args.out, args.sources or None, force=args.force, fps=args.fps,
-                                 mirror=args.mirror, categories=cats)
+                                 mirror=args.mirror, categories=cats, scheduler=args.scheduler,
+                                 workers=args.workers)
     info = lib.info()
     verb = "built" if rebuilt else "up to date:"
     print(f"{verb} {args.out}: {info['clips']} clips, {info['frames']} frames ({info['seconds']:.1f} s), "
@@ -383,6 +386,8 @@ def _register_graph_commands(sub):
     s.add_argument("--mirror", action="store_true", help="add mirrored copies (left turns become right turns)")
     s.add_argument("--categories", default=None, help="comma list, default walk,turn-left,turn-right")
     s.add_argument("--force", action="store_true", help="rebuild even if the saved library is up to date")
+    s.add_argument("--scheduler", default=None, help="address of a Dask scheduler to run the search on")
+    s.add_argument("--workers", type=int, default=None, help="start a local Dask cluster of N worker processes")
     s.set_defaults(func=cmd_library_build)
     s = lsub.add_parser("info", help="describe a saved library")
     s.add_argument("dir")

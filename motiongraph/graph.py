@@ -121,6 +121,17 @@ def align_point_clouds(p: np.ndarray, q: np.ndarray, w=None):
     return theta, float(x0), float(z0)
 
 
+def exact_distance(fa: Features, i: int, fb: Features, w: int) -> float:
+    """RMS distance of one window pair with numpy's own (pairwise) sums, not BLAS: the same
+    bits in any process and with any number of BLAS threads."""
+    a, b = fa.xz[i].astype(np.float64), fb.xz[w].astype(np.float64)
+    num = np.sum(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
+    den = np.sum(a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1])
+    ya, yb = fa.y[i].astype(np.float64), fb.y[w].astype(np.float64)
+    D = np.sum(a * a) + np.sum(b * b) + np.sum((ya - yb) ** 2) - 2.0 * np.sqrt(num * num + den * den)
+    return float(np.sqrt(max(D, 0.0) / len(ya)))
+
+
 def alignment(fa: Features, i: int, fb: Features, w: int):
     """``(theta, tx, tz)`` mapping B's window ``w`` onto A's window ``i``."""
     a = fa.xz[i].astype(np.float64)
@@ -188,7 +199,7 @@ def find_transitions(features: list, *, threshold: float, separation: int = 8, m
         for i, w in zip(*np.nonzero(cand)):
             j = int(w) + k - 1
             th, tx, tz = alignment(fa, int(i), fb, int(w))
-            out.append(Transition(int(a), int(i), int(b), j, float(D[i, w]), th, tx, tz))
+            out.append(Transition(int(a), int(i), int(b), j, exact_distance(fa, int(i), fb, int(w)), th, tx, tz))
     out.sort(key=lambda t: (t.a, t.i, t.b, t.j))
     return out
 

@@ -177,7 +177,8 @@ def _key(entries, params) -> str:
 # -- build -------------------------------------------------------------------------
 def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=DEFAULT_CATEGORIES,
           window: float = 1 / 3, threshold: float | None = None, threshold_factor: float = 2.5,
-          separation: float = 0.5, min_loop: float = 1.0, entries=None) -> Library:
+          separation: float = 0.5, min_loop: float = 1.0, entries=None, scheduler: str | None = None,
+          workers: int | None = None) -> Library:
     """Build a library and find its transitions.
 
     Parameters
@@ -191,6 +192,9 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
         median best cyclic transition of the clips (relative to the library).
     separation : seconds between kept local minima of a distance image.
     min_loop : seconds; within a clip, frames closer than this do not form transitions.
+    scheduler, workers : run the transition search on Dask, on an existing cluster (its
+        address) or a local one of ``workers`` processes; serial by default. The result
+        is the same either way.
     """
     entries = collect_sources(sources, categories=categories) if entries is None else entries
     params = {"fps": float(fps), "mirror": bool(mirror), "categories": sorted(categories) if categories else None,
@@ -219,10 +223,11 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
             mm = m.mirror()
             clips.append(Clip(name + "-mirror", mm, detect_footplants(mm), _MIRROR_CATEGORY.get(e["category"], e["category"]),
                               e["style"], str(e["source"]), True))
-    return from_clips(clips, params=params, key=key)
+    return from_clips(clips, params=params, key=key, scheduler=scheduler, workers=workers)
 
 
-def from_clips(clips, *, params: dict | None = None, key: str = "") -> Library:
+def from_clips(clips, *, params: dict | None = None, key: str = "", scheduler: str | None = None,
+               workers: int | None = None, client=None) -> Library:
     """Find the transitions among ready :class:`Clip` s (one skeleton and fps) and make a
     :class:`Library`. ``params`` as :func:`build` records them (defaults filled in)."""
     clips = tuple(clips)
@@ -244,8 +249,13 @@ def from_clips(clips, *, params: dict | None = None, key: str = "") -> Library:
         feats, factor=p["threshold_factor"], min_gap=min_gap)
     p["threshold_used"] = float(thr)
     p["window"] = k
-    trans = find_transitions(feats, threshold=thr, separation=max(1, int(round(p["separation_s"] * fps))),
-                             min_gap=min_gap)
+    sep = max(1, int(round(p["separation_s"] * fps)))
+    if scheduler or workers or client is not None:
+        from .distributed import search
+        trans = search(feats, threshold=thr, separation=sep, min_gap=min_gap, scheduler=scheduler,
+                       workers=workers, client=client)
+    else:
+        trans = find_transitions(feats, threshold=thr, separation=sep, min_gap=min_gap)
     return Library(skeleton=skeleton, fps=float(fps), clips=clips, transitions=tuple(trans), params=p, key=key)
 
 
@@ -358,7 +368,7 @@ def load(folder) -> Library:
                    key=meta.get("key", ""))
 
 
-def load_or_build(folder, sources=None, *, force: bool = False, **options):
+def load_or_build(folder, sources=None, *, force: bool = False, scheduler=None, workers=None, **options):
     """``(library, rebuilt)``: the saved library in ``folder`` if its key matches the inputs
     and parameters, else a fresh build saved there (also when the saved one is corrupted)."""
     folder = Path(folder)
@@ -372,7 +382,7 @@ def load_or_build(folder, sources=None, *, force: bool = False, **options):
                 return load(folder), False
         except LibraryError:
             pass  # corrupted: rebuild below
-    lib = build(sources, entries=entries, **options)
+    lib = build(sources, entries=entries, scheduler=scheduler, workers=workers, **options)
     save(lib, folder)
     return lib, True
 

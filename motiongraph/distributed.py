@@ -1,0 +1,72 @@
+"""Scale-out of the transition search on Dask (``pip install 'motiongraph[dask]'``).
+
+The search splits into blocks, one per source clip: clip ``a`` against every clip of the
+library, a pure function of the clips' feature arrays (:func:`search_block`). The blocks
+run on a ``dask.distributed`` cluster (an existing one by address, or a local one
+started for the run); results are sorted, so the transitions and their costs are the same
+whichever way the search ran. A worker lost mid-build has its tasks rescheduled by Dask
+(tasks are pure, so a rerun gives the same block).
+"""
+from __future__ import annotations
+
+import time
+
+from .errors import MotionGraphError
+from .graph import find_transitions
+
+__all__ = ["search_block", "search", "client_for"]
+
+
+def search_block(features, a: int, threshold: float, separation: int, min_gap: int) -> list:
+    """Transitions from clip ``a`` to every clip (a pure function of its arguments)."""
+    return find_transitions(features, threshold=threshold, separation=separation, min_gap=min_gap,
+                            pairs=[(a, b) for b in range(len(features))])
+
+
+def client_for(*, scheduler: str | None = None, workers: int | None = None):
+    """A ``(client, cluster)`` pair: connected to ``scheduler``, or a local cluster of
+    ``workers`` single-threaded worker processes (``cluster`` None for an existing one)."""
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        raise MotionGraphError("distributed builds need Dask: pip install 'motiongraph[dask]'") from None
+    if scheduler:
+        try:
+            return Client(scheduler, timeout="20s"), None
+        except (OSError, TimeoutError) as e:
+            raise MotionGraphError(f"cannot reach the Dask scheduler at {scheduler}: {e}") from None
+    if not workers or workers < 1:
+        raise MotionGraphError(f"workers must be at least 1, got {workers}")
+    cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
+                           dashboard_address=None, silence_logs=40)
+    return Client(cluster), cluster
+
+
+def search(features, *, threshold: float, separation: int, min_gap: int, scheduler: str | None = None,
+           workers: int | None = None, client=None, retries: int = 3, stats: dict | None = None,
+           block=search_block) -> list:
+    """All transitions, block by block on Dask; identical to the serial search.
+
+    ``block`` is the function run per block (``search_block``; a test can wrap it)."""
+    own = client is None
+    cluster = None
+    if own:
+        client, cluster = client_for(scheduler=scheduler, workers=workers)
+    try:
+        t0 = time.perf_counter()
+        feats = client.scatter(list(features), broadcast=True)
+        futures = [client.submit(block, feats, a, threshold, separation, min_gap, pure=True,
+                                 retries=retries, key=f"motiongraph-block-{a}-{threshold:.9f}")
+                   for a in range(len(features))]
+        blocks = client.gather(futures)
+        if stats is not None:
+            stats["seconds"] = time.perf_counter() - t0
+            stats["blocks"] = len(futures)
+    finally:
+        if own:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    out = [t for b in blocks for t in b]
+    out.sort(key=lambda t: (t.a, t.i, t.b, t.j))
+    return out

@@ -1,0 +1,73 @@
+"""Transition search on Dask: the same graph as serial, and survival of a lost worker."""
+from __future__ import annotations
+
+import os
+import sys
+
+import pytest
+
+distributed = pytest.importorskip("dask.distributed", reason="Dask is not installed (the dask extra)")
+
+from motiongraph.library import build  # noqa: E402
+from motiongraph.resources import shipped_clip  # noqa: E402
+
+CLIPS = [shipped_clip(n) for n in ("dataset-2_walk_normal_001", "dataset-2_walk_normal_003",
+                                   "dataset-2_walk-turn-left_normal_001", "dataset-2_walk-turn-right_normal_002",
+                                   "dataset-2_walk_feminine_001", "dataset-2_walk_exhausted_001")]
+
+
+@pytest.fixture(scope="module")
+def serial():
+    return build(CLIPS)
+
+
+def _edges(lib):
+    G = lib.graph()
+    return sorted(G.nodes), sorted((u, v, d["cost"]) for u, v, d in G.edges(data=True))
+
+
+def test_local_cluster_gives_the_same_graph(serial):
+    par = build(CLIPS, workers=2)
+    assert par.transitions == serial.transitions
+    assert _edges(par) == _edges(serial)
+
+
+def _dies_once(flag, features, a, *args):
+    """Run a block, but the first time (while ``flag`` exists) kill this worker process."""
+    from motiongraph.distributed import search_block
+    if a == 2 and os.path.exists(flag):
+        os.remove(flag)
+        os._exit(1)  # the worker is lost mid-build
+    return search_block(features, a, *args)
+
+
+def test_lost_worker_is_retried(serial, tmp_path):
+    import functools
+
+    import cloudpickle
+    from dask.distributed import Client, LocalCluster
+    from motiongraph.distributed import search
+    from motiongraph.graph import window_features
+    import numpy as np
+
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    flag = tmp_path / "kill-once"
+    flag.write_text("x")
+    lib = serial
+    k = lib.window
+    feats = [window_features(c.motion.positions, k, np.arange(lib.skeleton.root, lib.skeleton.num_joints))
+             for c in lib.clips]
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                           silence_logs=50)
+    client = Client(cluster)
+    try:
+        client.wait_for_workers(2, timeout=60)
+        trans = search(feats, threshold=lib.params["threshold_used"],
+                       separation=int(round(lib.params["separation_s"] * lib.fps)),
+                       min_gap=int(round(lib.params["min_loop_s"] * lib.fps)), client=client,
+                       block=functools.partial(_dies_once, str(flag)))
+    finally:
+        client.close()
+        cluster.close()
+    assert not flag.exists()  # a worker really died
+    assert tuple(trans) == lib.transitions
