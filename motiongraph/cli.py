@@ -375,6 +375,31 @@ def cmd_view(args) -> int:
     return 0
 
 
+def cmd_studio(args) -> int:
+    from .studio import Studio, serve
+    for c in args.clips:
+        if not Path(c).is_file():
+            raise MotionGraphError(f"{c}: no such clip")
+    if args.host not in ("127.0.0.1", "localhost", "::1") and not args.allow_remote:
+        raise _UsageError("motiongraph studio: binding to another interface needs --allow-remote")
+    library = None
+    if args.library:
+        from .library import load
+        library = load(args.library)
+    roots = list(args.folder or [])
+    for r in roots:
+        if not Path(r).is_dir():
+            raise MotionGraphError(f"{r}: not a folder")
+    out = args.out or (roots[0] if roots else (str(Path(args.clips[0]).parent) if args.clips else "."))
+    Path(out).mkdir(parents=True, exist_ok=True)
+    studio = Studio(args.clips, roots=roots, out_dir=out, library=library)
+    try:
+        serve(studio, host=args.host, port=args.port, open_browser=not args.no_browser)
+    except OSError as e:
+        raise MotionGraphError(f"cannot serve on {args.host}:{args.port}: {e.strerror or e}") from None
+    return 0
+
+
 def _register_graph_commands(sub):
     lib = sub.add_parser("library", help="build or describe a clip library (motion graph)")
     lsub = lib.add_subparsers(dest="library_command", parser_class=_Parser)
@@ -418,6 +443,17 @@ def _register_graph_commands(sub):
     s.add_argument("--quick", action="store_true", help="fewer transitions and curves (under a minute)")
     s.add_argument("--out", default="motiongraph-bench")
     s.set_defaults(func=cmd_bench)
+
+    s = sub.add_parser("studio", help="interactive path editing in the browser (needs the studio extra)")
+    s.add_argument("clips", nargs="*", help="BVH clips to edit (their folders become readable)")
+    s.add_argument("--folder", action="append", help="another folder of clips (repeatable)")
+    s.add_argument("--out", default=None, help="folder exports are saved into (default: the first folder)")
+    s.add_argument("--library", default=None, help="a saved library for follow mode (default: the shipped one)")
+    s.add_argument("--port", type=int, default=8765)
+    s.add_argument("--host", default="127.0.0.1")
+    s.add_argument("--allow-remote", action="store_true", help="allow binding to a non-loopback interface")
+    s.add_argument("--no-browser", action="store_true")
+    s.set_defaults(func=cmd_studio)
 
     s = sub.add_parser("view", help="write a self-contained HTML viewer of a clip")
     s.add_argument("input")
