@@ -35,7 +35,7 @@ from .errors import LibraryError, MotionGraphError
 from .graph import Transition, alignment, window_features
 from .kinematics import local_from_world_root, root_world
 from .solve import cleanup
-from .util import atomic_write_text
+from .util import atomic_write_text, make_folder
 
 __all__ = ["METHODS", "select_transitions", "read_transition_csv", "run", "write_report"]
 
@@ -362,11 +362,7 @@ def _table(summary, cols):
 
 def write_report(result: dict, folder) -> dict:
     """``report.md``, ``results.json`` and PNG plots (when matplotlib is installed) in ``folder``."""
-    folder = Path(folder)
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise MotionGraphError(f"cannot create {folder}: {e.strerror or e}") from None
+    folder = make_folder(folder)
     s = result["summary"]
     md = ["# Transition quality", "",
           f"{len(result['transitions'])} transitions of a {result['library']['clips']}-clip library "

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import MotionGraphError
+from .util import make_folder
 
 __all__ = ["main"]
 
@@ -297,13 +298,7 @@ DEMO_CURVE = "wander:length=60,seed=7"
 def cmd_demo(args) -> int:
     from .curves import load_curve
     from .library import build
-    folder = Path(args.out)
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise MotionGraphError(f"cannot create {folder}: {e.strerror or e}") from None
-    if not folder.is_dir():
-        raise MotionGraphError(f"{folder} is not a folder")
+    folder = make_folder(args.out)
     curve = load_curve(args.path)
     print(f"building the motion graph of the shipped library ...")
     library = build()
@@ -391,7 +386,7 @@ def cmd_studio(args) -> int:
         if not Path(r).is_dir():
             raise MotionGraphError(f"{r}: not a folder")
     out = args.out or (roots[0] if roots else (str(Path(args.clips[0]).parent) if args.clips else "."))
-    Path(out).mkdir(parents=True, exist_ok=True)
+    make_folder(out)
     studio = Studio(args.clips, roots=roots, out_dir=out, library=library)
     try:
         serve(studio, host=args.host, port=args.port, open_browser=not args.no_browser)

@@ -28,7 +28,7 @@ from .graph import Transition, build_graph, find_transitions, prune, relative_th
 from .motion import Motion, Units
 from .resources import shipped_library_dir, shipped_manifest
 from .skeleton import Skeleton
-from .util import atomic_write_bytes, atomic_write_text
+from .util import atomic_write_bytes, atomic_write_text, make_folder
 
 __all__ = ["Clip", "Library", "build", "from_clips", "save", "load", "load_or_build", "collect_sources", "DEFAULT_CATEGORIES",
            "FORMAT_VERSION"]
@@ -276,11 +276,7 @@ def _skeleton_from(d: dict) -> Skeleton:
 
 def save(library: Library, folder) -> Path:
     """Write ``arrays.npz`` and ``library.json`` into ``folder`` (created), atomically each."""
-    folder = Path(folder)
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise LibraryError(f"cannot create {folder}: {e.strerror or e}") from None
+    folder = make_folder(folder)
     import io
     lengths = [c.num_frames for c in library.clips]
     arrays = {

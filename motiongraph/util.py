@@ -5,7 +5,7 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["atomic_write_text", "atomic_write_bytes"]
+__all__ = ["atomic_write_text", "atomic_write_bytes", "make_folder"]
 
 
 def atomic_write_bytes(path, data: bytes) -> Path:
@@ -32,3 +32,16 @@ def atomic_write_bytes(path, data: bytes) -> Path:
 
 def atomic_write_text(path, text: str) -> Path:
     return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def make_folder(folder) -> Path:
+    """``folder`` created if needed; a one-line ``MotionGraphError`` if it cannot be."""
+    from .errors import MotionGraphError
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise MotionGraphError(f"cannot create {folder}: {e.strerror or e}") from None
+    if not folder.is_dir():
+        raise MotionGraphError(f"{folder} is not a folder")
+    return folder
