@@ -96,10 +96,11 @@ class _Target:
         self.raw = path.point(path.param_at_length(s))
         d = np.gradient(self.raw, axis=0)
         self.heading = np.unwrap(np.arctan2(d[:, 0], d[:, 1]))
-        self.pts = self.raw
+        self._origin = None
         self.step = self.length / (n - 1)
         self.end_dir = path.derivative(np.array([path.domain[1]]))[0]
         self.end_dir = self.end_dir / max(np.linalg.norm(self.end_dir), 1e-12)
+        self._end = self.end_dir
 
     def index(self, s):
         return np.clip(np.rint(np.asarray(s) / self.step).astype(int), 0, len(self.raw) - 1)
@@ -107,33 +108,26 @@ class _Target:
     def anchor(self, s: float, point, heading: float, pull: float):
         """Compare the walk's future with the target's future *shape*: the target is turned
         and moved about its point at arc length ``s`` onto the walk's ``point`` and
-        ``heading``, all but ``pull`` of the way (``pull`` = 1 keeps the true target)."""
+        ``heading``, all but ``pull`` of the way (``pull`` = 1 keeps the true target).
+        The transform is applied lazily, to the points :meth:`at` looks up."""
         i = int(self.index(s))
-        origin = self.raw[i]
+        self._origin = self.raw[i]
         dth = (1.0 - pull) * float(np.angle(np.exp(1j * (heading - self.heading[i]))))
-        shift = (1.0 - pull) * (np.asarray(point) - origin)
-        c, sn = np.cos(dth), np.sin(dth)
-        rel = self.raw - origin
-        self.pts = np.stack([c * rel[:, 0] + sn * rel[:, 1], -sn * rel[:, 0] + c * rel[:, 1]], axis=-1) + origin + shift
+        self._shift = (1.0 - pull) * (np.asarray(point) - self._origin)
+        self._c, self._s = np.cos(dth), np.sin(dth)
         e = self.end_dir
-        self._end = np.array([c * e[0] + sn * e[1], -sn * e[0] + c * e[1]])
+        self._end = np.array([self._c * e[0] + self._s * e[1], -self._s * e[0] + self._c * e[1]])
 
     def at(self, s: np.ndarray) -> np.ndarray:
-        out = self.pts[self.index(s)]
+        out = self.raw[self.index(s)]
+        if self._origin is not None:
+            rel = out - self._origin
+            out = np.stack([self._c * rel[..., 0] + self._s * rel[..., 1],
+                            -self._s * rel[..., 0] + self._c * rel[..., 1]], axis=-1) + self._origin + self._shift
         over = s > self.length
         if np.any(over):
-            end = getattr(self, "_end", self.end_dir)
-            out = out + np.where(over[:, None], (s - self.length)[:, None] * end, 0.0)
+            out = out + np.where(over[..., None], (s - self.length)[..., None] * self._end, 0.0)
         return out
-
-
-def _segment_cost(world: np.ndarray, s0: float, prev, target: _Target):
-    """Error and arc length of a stretch of world trajectory appended to a walk whose last
-    point is ``prev`` at arc length ``s0``."""
-    d = np.linalg.norm(np.diff(np.vstack([prev[None], world]), axis=0), axis=1)
-    s = s0 + np.cumsum(d)
-    e = world - target.at(s)
-    return float(np.sum(e * e)), float(s[-1]), s
 
 
 class _Out(NamedTuple):
@@ -211,7 +205,7 @@ def plan(library, target, *, categories=None, horizon: float = 3.0, window: floa
         out[c] = _Out(keep, arr(lambda t: t.i), arr(lambda t: slot[t.b]), arr(lambda t: t.j - k + 1),
                       arr(lambda t: t.j + 1), arr(lambda t: _run_end(clips[t.b], t.j + 1)),
                       arr(lambda t: t.theta), arr(lambda t: t.tx), arr(lambda t: t.tz), pen)
-    ar = np.arange(H)
+    ar2 = np.arange(0, H, 2)
 
     def stretch(c, f, pl, s0, prev, frames, run_of=None):
         """Prefix errors, arc lengths and world points of clip c played from frame f."""
@@ -233,16 +227,16 @@ def plan(library, target, *, categories=None, horizon: float = 3.0, window: floa
         tx = c * o.tx[sel] + sn * o.tz[sel] + pl.tx
         tz = -sn * o.tx[sel] + c * o.tz[sel] + pl.tz
         n = np.minimum(o.land_end[sel] - o.start[sel], remaining)
-        idx = o.start[sel][:, None] + ar[None, :]
-        xy = TRAJ[o.b[sel][:, None], idx]                         # (L, H, 2)
+        idx = o.start[sel][:, None] + ar2[None, :]
+        xy = TRAJ[o.b[sel][:, None], idx]                         # (L, H/2, 2): every second frame
         cc, ss = np.cos(th)[:, None], np.sin(th)[:, None]
         w = np.stack([cc * xy[..., 0] + ss * xy[..., 1] + tx[:, None],
                       -ss * xy[..., 0] + cc * xy[..., 1] + tz[:, None]], axis=-1)
-        mask = ar[None, :] < n[:, None]
+        mask = ar2[None, :] < n[:, None]
         d = np.linalg.norm(np.diff(np.concatenate([prev[:, None], w], axis=1), axis=1), axis=-1) * mask
         sl = s0[:, None] + np.cumsum(d, axis=1)
         e = np.sum((w - tgt.at(sl.ravel()).reshape(sl.shape + (2,))) ** 2, axis=-1) * mask
-        tot = e.sum(axis=1)
+        tot = 2.0 * e.sum(axis=1)  # each sample stands for two frames
         short = n < remaining
         tot = np.where(short, tot * remaining / np.maximum(n, 1), tot)
         return tot, n
@@ -300,7 +294,7 @@ def plan(library, target, *, categories=None, horizon: float = 3.0, window: floa
         return best, first
 
     # start: every kept clip and a frame each second of its runs, on the target's start and heading
-    start_pt = tgt.pts[0]
+    start_pt = tgt.raw[0]
     h0 = target.heading(np.array([target.domain[0]]))[0]
     best = None
     for c, cl in clips.items():
