@@ -162,11 +162,15 @@ def _edit_with_constraints(f, new, args):
     from .edit import apply_path
     if args.no_constraints:
         return apply_path(f, new, timing=args.timing, offset=args.offset)
-    from .constraints import footplants_for
-    from .solve import edit_with_constraints
+    from .constraints import edit_targets, footplants_for
+    from .edit import edit_transform
+    from .solve import edit_with_constraints, refine
     fp = footplants_for(f.motion, args.input)
-    return edit_with_constraints(f, new, timing=args.timing, offset=args.offset, instant=args.plant_time,
-                                 footplants=fp).motion
+    r = edit_with_constraints(f, new, timing=args.timing, offset=args.offset, instant=args.plant_time, footplants=fp)
+    if args.refine:
+        tr = edit_transform(f, new, timing=args.timing, offset=args.offset)
+        r = refine(r, joints=fp.joints, targets=edit_targets(f.motion, fp, tr, instant=args.plant_time))
+    return r.motion
 
 
 def cmd_plants(args) -> int:
@@ -202,6 +206,8 @@ def _register_path_commands(sub):
     s.add_argument("--no-constraints", action="store_true", help="the raw edit, footplants not cleaned")
     s.add_argument("--plant-time", choices=["begin", "middle", "end"], default="middle",
                    help="the instant of each footplant whose path transform moves it")
+    s.add_argument("--refine", action="store_true",
+                   help="spacetime refinement after the per-frame solve (smoother legs, slower)")
     _add_read_options(s)
     s.set_defaults(func=cmd_edit)
 
@@ -334,7 +340,7 @@ def cmd_render(args) -> int:
     if suffix == ".png":
         viz.render_png(m, out, target=target, frames=args.frames)
     elif suffix in (".gif", ".mp4"):
-        viz.render_gif(m, out, target=target)
+        viz.render_gif(m, out, target=target, max_seconds=args.seconds)
     else:
         raise MotionGraphError(f"render writes .png, .gif or .mp4, not {suffix or 'no extension'}")
     print(f"wrote {out}")
@@ -462,6 +468,7 @@ def _register_graph_commands(sub):
     s.add_argument("--out", required=True)
     s.add_argument("--path", default=None, help="a target curve to draw")
     s.add_argument("--frames", type=int, default=8, help="poses in the strip")
+    s.add_argument("--seconds", type=float, default=None, help="animate only the first SECONDS")
     _add_read_options(s)
     s.set_defaults(func=cmd_render)
 

@@ -96,9 +96,22 @@ def render_png(motion, out, *, target=None, footplants=None, frames: int = 8, si
 
 
 def render_gif(motion, out, *, target=None, fps: float = 15.0, size=(480, 360), max_seconds: float | None = None) -> Path:
-    """A stick-figure animation with a ground grid and the path trail (Pillow writer)."""
-    plt = _plt()
-    from matplotlib import animation
+    """A stick-figure animation with a ground grid and the path trail.
+
+    Frames are drawn with Pillow (a matplotlib dependency) directly, a few milliseconds
+    each; ``.gif`` is written by Pillow, ``.mp4`` by piping the frames to ``ffmpeg`` when it
+    is installed.
+    """
+    try:
+        from PIL import Image, ImageDraw
+    except ImportError:
+        raise MotionGraphError("animations need Pillow: pip install 'motiongraph[viz]'") from None
+    suffix = Path(out).suffix.lower()
+    if suffix not in (".gif", ".mp4"):
+        raise MotionGraphError(f"animations are .gif or .mp4, not {suffix or 'no extension'}")
+    import shutil
+    if suffix == ".mp4" and shutil.which("ffmpeg") is None:
+        raise MotionGraphError("mp4 needs ffmpeg on the PATH; write a .gif instead")
     P = motion.positions
     root = motion.skeleton.root
     step = max(1, int(round(motion.fps / fps)))
@@ -106,52 +119,51 @@ def render_gif(motion, out, *, target=None, fps: float = 15.0, size=(480, 360), 
     if max_seconds is not None:
         idx = idx[idx < max_seconds * motion.fps]
     bones = _bones(motion.skeleton)
-    dpi = 80
-    fig = plt.figure(figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi)
-    ax = fig.add_axes([0, 0, 1, 1])
-    ax.set_axis_off()
-    lines = [ax.plot([], [], color="#222222", lw=2)[0] for _ in bones]
-    trail, = ax.plot([], [], color="#1f5fbf", lw=1)
-    grid = [ax.plot([], [], color="#cccccc", lw=0.6)[0] for _ in range(22)]
-    tline = None
-    if target is not None:
-        tline, = ax.plot([], [], color="#999999", lw=2, alpha=0.7)
-    ax.set_xlim(-2.4, 2.4)
-    ax.set_ylim(-1.2, 2.4)
+    W, H = size
+    scale = min(W, H) / 2.2
 
-    def draw(t):
+    def to_px(q):
+        return np.stack([W / 2 + q[..., 0] * scale, H * 0.8 - q[..., 1] * scale], axis=-1)
+
+    g = np.arange(-5, 6, 1.0)
+    tp = target.sample(0.1) if target is not None else None
+    frames = []
+    for t in idx:
         centre = np.array([P[t, root, 0], 0.0, P[t, root, 2]])
-        q = _project(P[t] - centre, eye_yaw=0.6)
-        for ln, (a, b) in zip(lines, bones):
-            ln.set_data(q[[a, b], 0], q[[a, b], 1])
-        tr = P[:t + 1, root] * np.array([1, 0, 1]) - centre
-        tq = _project(tr, eye_yaw=0.6)
-        trail.set_data(tq[:, 0], tq[:, 1])
-        g = np.arange(-5, 6, 1.0)
-        for n, v in enumerate(g):
-            a = np.array([[v - centre[0] % 1, 0, -5], [v - centre[0] % 1, 0, 5]])
-            b = np.array([[-5, 0, v - centre[2] % 1], [5, 0, v - centre[2] % 1]])
-            grid[2 * n].set_data(*_project(a, 0.6).T)
-            grid[2 * n + 1].set_data(*_project(b, 0.6).T)
-        if tline is not None:
-            tp = target.sample(0.1)
-            tp3 = np.stack([tp[:, 0], np.zeros(len(tp)), tp[:, 1]], -1) - centre
-            tline.set_data(*_project(tp3, 0.6).T)
-        return lines
-
-    anim = animation.FuncAnimation(fig, draw, frames=list(idx), blit=False)
-    suffix = Path(out).suffix.lower()
+        img = Image.new("RGB", (W, H), (246, 246, 242))
+        d = ImageDraw.Draw(img)
+        off = centre[[0, 2]] % 1.0
+        for v in g:
+            for a, b in (([v - off[0], 0, -5], [v - off[0], 0, 5]), ([-5, 0, v - off[1]], [5, 0, v - off[1]])):
+                seg = to_px(_project(np.array([a, b]), 0.6))
+                d.line([tuple(seg[0]), tuple(seg[1])], fill=(210, 210, 204), width=1)
+        if tp is not None:
+            tq = to_px(_project(np.stack([tp[:, 0], np.zeros(len(tp)), tp[:, 1]], -1) - centre, 0.6))
+            d.line([tuple(p) for p in tq], fill=(160, 160, 160), width=3)
+        trail = P[:t + 1:max(1, step), root] * np.array([1, 0, 1]) - centre
+        if len(trail) > 1:
+            d.line([tuple(p) for p in to_px(_project(trail, 0.6))], fill=(31, 95, 191), width=2)
+        q = to_px(_project(P[t] - centre, 0.6))
+        for a, b in bones:
+            d.line([tuple(q[a]), tuple(q[b])], fill=(30, 30, 30), width=3)
+        frames.append(img)
+    if not frames:
+        raise MotionGraphError("no frames to animate")
+    import io
+    if suffix == ".gif":
+        buf = io.BytesIO()
+        frames[0].save(buf, format="GIF", save_all=True, append_images=frames[1:], duration=int(round(1000 / fps)),
+                       loop=0, optimize=False)
+        return atomic_write_bytes(out, buf.getvalue())
+    import subprocess
     import tempfile
-    with tempfile.TemporaryDirectory() as d:
-        tmp = Path(d) / f"anim{suffix}"
-        if suffix == ".gif":
-            anim.save(tmp, writer=animation.PillowWriter(fps=fps))
-        else:
-            if not animation.writers.is_available("ffmpeg"):
-                plt.close(fig)
-                raise MotionGraphError("mp4 needs ffmpeg; write a .gif instead")
-            anim.save(tmp, writer=animation.FFMpegWriter(fps=fps))
-        plt.close(fig)
+    with tempfile.TemporaryDirectory() as tmpdir:
+        tmp = Path(tmpdir) / "anim.mp4"
+        cmd = ["ffmpeg", "-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{W}x{H}",
+               "-r", f"{fps:g}", "-i", "-", "-pix_fmt", "yuv420p", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", str(tmp)]
+        proc = subprocess.run(cmd, input=b"".join(f.tobytes() for f in frames), capture_output=True)
+        if proc.returncode != 0:
+            raise MotionGraphError(f"ffmpeg failed: {proc.stderr.decode(errors='replace').strip()[:200]}")
         return atomic_write_bytes(out, tmp.read_bytes())
 
 
