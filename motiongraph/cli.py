@@ -265,10 +265,10 @@ def _library_for(args):
     return build()
 
 
-def _synth_run(library, curve, out, *, seed, categories, units, report_path=None, picture=None):
+def _synth_run(library, curve, out, *, seed, categories, units, report_path=None, picture=None, **plan_options):
     from . import bvh
     from .synth import synthesize
-    motion, report = synthesize(library, curve, seed=seed, categories=categories)
+    motion, report = synthesize(library, curve, seed=seed, categories=categories, **plan_options)
     bvh.write(motion, out, units=units)
     if report_path is not None:
         from .util import atomic_write_text
@@ -289,8 +289,10 @@ def cmd_synth(args) -> int:
     report = _out_path(args.report) if args.report else None
     curve = load_curve(args.path)
     library = _library_for(args)
+    facing = {k: np.radians(v) for k, v in (("start_facing", args.start_facing), ("end_facing", args.end_facing))
+              if v is not None}
     _, rep, _ = _synth_run(library, curve, out, seed=args.seed, categories=_parse_categories(args.category),
-                           units=args.units, report_path=report)
+                           units=args.units, report_path=report, **facing)
     d = rep["path_deviation_m"]
     print(f"wrote {out}: {rep['frames']} frames ({rep['seconds']:.1f} s) along {rep['target_length_m']:.1f} m; "
           f"deviation {100 * d['mean']:.1f} cm mean, {100 * d['p95']:.1f} cm p95; footplant drift "
@@ -429,6 +431,9 @@ def _register_graph_commands(sub):
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--report", default=None, help="write a JSON report here")
     s.add_argument("--units", choices=["m", "cm"], default=None, help="units of the BVH (default: the library's)")
+    s.add_argument("--start-facing", type=float, default=None, metavar="DEG",
+                   help="heading the body faces at the start (degrees, 0 = +Z, positive to the left)")
+    s.add_argument("--end-facing", type=float, default=None, metavar="DEG", help="heading faced at the end")
     s.set_defaults(func=cmd_synth)
 
     s = sub.add_parser("demo", help="synthesise a long walk on the shipped library and report on it")

@@ -40,6 +40,7 @@ class _Clip(NamedTuple):
     traj: np.ndarray        # (T, 2) smoothed ground trajectory, clip coordinates
     heading: np.ndarray     # (T,) path heading
     runs: list              # kept frame runs [(start, stop)]
+    facing: np.ndarray      # (T,) where the body faces, relative to the path heading (radians)
 
 
 def _prepare(library, categories):
@@ -60,7 +61,8 @@ def _prepare(library, categories):
                 runs.append((s, e))
         m = library.clips[c].motion
         fit = fit_path(m)
-        clips[c] = _Clip(fit.path.point(fit.u), fit.path.heading(fit.u), runs)
+        heading = fit.path.heading(fit.u)
+        clips[c] = _Clip(fit.path.point(fit.u), heading, runs, _facing(m, heading) - heading)
     out = {}
     for u, v, d in G.edges(data=True):
         if d["kind"] == "transition":
@@ -69,6 +71,24 @@ def _prepare(library, categories):
     for c in out:
         out[c].sort(key=lambda t: t.i)
     return clips, out
+
+
+def _facing(motion, heading) -> np.ndarray:
+    """Heading the body faces per frame (radians): the root's forward axis, found as the mean
+    direction of travel in the root's own frame, turned by the root's rotation."""
+    from . import quat
+    from .kinematics import root_world
+    rq, _ = root_world(motion.skeleton, motion.rotations, motion.root_translation)
+    travel = np.stack([np.sin(heading), np.zeros(len(heading)), np.cos(heading)], axis=-1)
+    fwd = quat.inv_mul_vec(rq, travel).mean(axis=0)
+    fwd = fwd / max(np.linalg.norm(fwd), 1e-12)
+    f = quat.mul_vec(rq, np.broadcast_to(fwd, rq.shape[:-1] + (3,)))
+    face = np.arctan2(f[:, 0], f[:, 2])
+    return heading + np.angle(np.exp(1j * (face - heading)))
+
+
+def _angle(a):
+    return np.angle(np.exp(1j * np.asarray(a)))
 
 
 def _run_end(clip: _Clip, f: int) -> int:
@@ -147,6 +167,7 @@ class _Out(NamedTuple):
 
 def plan(library, target, *, categories=None, horizon: float = 3.0, window: float = 1.5, dwell: float = 0.3,
          transition_penalty: float = 0.5, pull: float = 0.25, seed: int = 0,
+         start_facing: float | None = None, end_facing: float | None = None, facing_weight: float = 20.0,
          max_frames: int | None = None) -> Plan:
     """Plan a walk along ``target`` (a :class:`~motiongraph.path.Path`).
 
@@ -165,6 +186,11 @@ def plan(library, target, *, categories=None, horizon: float = 3.0, window: floa
         matching turns falls behind; the path edit afterwards puts the motion on the curve,
         so the shape is what the search must match.
     seed : breaks ties between near-equal walks (another seed may give another walk).
+    start_facing, end_facing : optional headings (radians, 0 = +Z, positive to the left)
+        the body should face at the first and last frame of the result; soft conditions,
+        ``facing_weight`` squared metres of error per squared radian of mismatch. After the
+        path edit the body faces the target's tangent plus the clip's own facing relative
+        to its path, so a walking library reaches only facings close to the tangent.
 
     The search is a branch and bound over walks of up to two transitions within the
     horizon: every transition leaving in the window, then every transition leaving the
@@ -190,10 +216,13 @@ def plan(library, target, *, categories=None, horizon: float = 3.0, window: floa
     slot = {c: n for n, c in enumerate(ids)}
     Tmax = max(len(clips[c].traj) for c in ids)
     TRAJ = np.zeros((len(ids), Tmax + H + 1, 2))
+    FACE = np.zeros((len(ids), Tmax + H + 1))
     for c in ids:
         tr = clips[c].traj
         TRAJ[slot[c], :len(tr)] = tr
         TRAJ[slot[c], len(tr):] = tr[-1]
+        FACE[slot[c], :len(tr)] = clips[c].facing
+        FACE[slot[c], len(tr):] = clips[c].facing[-1]
     out = {}
     for c, ts in out_lists.items():
         keep = [t for t in ts if t.b in clips and _run_end(clips[t.b], t.j + 1) >= 0]
@@ -207,6 +236,12 @@ def plan(library, target, *, categories=None, horizon: float = 3.0, window: floa
                       arr(lambda t: t.theta), arr(lambda t: t.tx), arr(lambda t: t.tz), pen)
     ar2 = np.arange(0, H, 2)
 
+    h_end = float(tgt.heading[-1])
+
+    def end_cost(face_rel):
+        """Soft end condition: the body's facing where the walk crosses the curve's end."""
+        return facing_weight * _angle(face_rel + h_end - end_facing) ** 2
+
     def stretch(c, f, pl, s0, prev, frames, run_of=None):
         """Prefix errors, arc lengths and world points of clip c played from frame f."""
         end = min(_run_end(clips[c], f if run_of is None else run_of), f + frames)
@@ -216,7 +251,11 @@ def plan(library, target, *, categories=None, horizon: float = 3.0, window: floa
         d = np.linalg.norm(np.diff(np.vstack([prev[None], world]), axis=0), axis=1)
         sl = s0 + np.cumsum(d)
         e = world - tgt.at(sl)
-        return np.cumsum(np.sum(e * e, axis=1)), sl, world
+        errs = np.cumsum(np.sum(e * e, axis=1))
+        if end_facing is not None and s0 < tgt.length <= sl[-1]:
+            cross = int(np.searchsorted(sl, tgt.length))
+            errs[cross:] += end_cost(clips[c].facing[f + cross])
+        return errs, sl, world
 
     def leaves(o: _Out, sel, pl: Placement, s0, prev, remaining):
         """Errors of the walks taking transitions ``o[sel]`` after ``m`` frames and playing
@@ -237,6 +276,12 @@ def plan(library, target, *, categories=None, horizon: float = 3.0, window: floa
         sl = s0[:, None] + np.cumsum(d, axis=1)
         e = np.sum((w - tgt.at(sl.ravel()).reshape(sl.shape + (2,))) ** 2, axis=-1) * mask
         tot = 2.0 * e.sum(axis=1)  # each sample stands for two frames
+        if end_facing is not None:
+            crossed = (s0 < tgt.length) & (sl[:, -1] >= tgt.length)
+            if np.any(crossed):
+                at = np.argmax(sl >= tgt.length, axis=1)
+                fr = np.clip(o.start[sel] + ar2[at], 0, FACE.shape[1] - 1)
+                tot = tot + np.where(crossed, end_cost(FACE[o.b[sel], fr]), 0.0)
         short = n < remaining
         tot = np.where(short, tot * remaining / np.maximum(n, 1), tot)
         return tot, n
@@ -308,6 +353,8 @@ def plan(library, target, *, categories=None, horizon: float = 3.0, window: floa
                 if len(errs) == 0:
                     continue
                 score = errs[-1] / len(errs)
+                if start_facing is not None:
+                    score += facing_weight * _angle(cl.facing[f] + h0 - start_facing) ** 2 / len(errs)
                 if best is None or score < best[0]:
                     best = (score, c, f, pl)
     if best is None:

@@ -59,6 +59,15 @@ def synthesize(library, curve, *, seed: int = 0, categories=None, clean: bool = 
     transitions = [{"from": library.clips[pc.transition.a].name, "frame": pc.transition.i,
                     "to": library.clips[pc.transition.b].name, "to_frame": pc.transition.j,
                     "cost_m": round(pc.transition.cost, 4)} for pc in p.pieces if pc.transition is not None]
+    from .planner import _facing
+    from .path import fit_path
+    out_fit = fit_path(motion)
+    face = _facing(motion, out_fit.path.heading(out_fit.u))
+    facings = {"start_deg": round(float(np.degrees(face[0])), 2), "end_deg": round(float(np.degrees(face[-1])), 2)}
+    for key, want in (("start", plan_options.get("start_facing")), ("end", plan_options.get("end_facing"))):
+        if want is not None:
+            facings[f"{key}_error_deg"] = round(float(np.degrees(np.angle(np.exp(1j * (face[0 if key == 'start' else -1]
+                                                                                    - want))))), 2)
     report = {
         "frames": motion.num_frames, "seconds": round(motion.duration, 3), "fps": motion.fps,
         "target_length_m": round(curve.length, 3), "walk_length_m": round(p.length, 3),
@@ -71,6 +80,7 @@ def synthesize(library, curve, *, seed: int = 0, categories=None, clean: bool = 
         "foot_skate_cm_s": round(metrics.foot_skate(motion), 3), "skate_ratio": round(metrics.skate_ratio(motion), 4),
         "max_accel_m_s2": round(pops.max, 2), "max_accel_frame": pops.frame,
         "constraint_error_mm": round(1000 * cerr, 3) if np.isfinite(cerr) else None,
+        "facing": facings,
         "seed": seed, "time_s": {"total": round(elapsed, 3), "plan": round(t_plan, 3), "edit_and_clean": round(t_edit, 3)},
         "output_fps_per_s": round(motion.num_frames / max(elapsed, 1e-9), 1),
     }

@@ -97,3 +97,13 @@ def test_demo_from_another_folder(tmp_path):
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "demo" / "demo.bvh").is_file() and (tmp_path / "demo" / "report.json").is_file()
     assert "path deviation" in r.stdout
+
+
+def test_facing_conditions_are_reported(library):
+    curve = load_curve("line:length=8")
+    motion, report = synthesize(library, curve, start_facing=np.radians(20), end_facing=np.radians(-20))
+    f = report["facing"]
+    assert {"start_deg", "end_deg", "start_error_deg", "end_error_deg"} <= set(f)
+    assert abs(f["start_error_deg"]) <= 180 and abs(f["end_error_deg"]) <= 180
+    # the walk still follows and stays clean with the soft conditions
+    assert report["path_deviation_m"]["mean"] < 0.05 and report["footplant_drift_cm"]["mean"] < 1.0
