@@ -74,7 +74,8 @@ def render_png(motion, out, *, target=None, footplants=None, frames: int = 8, si
         pts = P[c, fp.joints[f]]
         ax.scatter(pts[:, 0], pts[:, 2], s=4, color=colours[leg], label=f"{leg} toe planted")
     ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("x (m)")
+    ax.invert_xaxis()  # seen from above (Y up, right-handed): +X points left when +Z is up
+    ax.set_xlabel("x (m), seen from above")
     ax.set_ylabel("z (m)")
     ax.legend(loc="best", fontsize=8)
     ax.set_title(title or motion.name or "motion")
