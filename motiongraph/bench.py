@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from . import metrics, quat
-from .blend import IDENTITY, Piece, Placement, apply_2d, assemble
+from .blend import Piece, Placement, apply_2d, assemble
 from .constraints import Footplants
 from .errors import LibraryError, MotionGraphError
 from .graph import Transition, alignment, window_features
@@ -48,7 +48,6 @@ def select_transitions(library, n: int = 40, cyclic: int = 10) -> list:
     of the pruned graph, with a second of context on both sides."""
     G = library.graph()
     ctx = int(library.fps)
-    k = library.window
     ts = [d["transition"] for *_, d in G.edges(data=True) if d["kind"] == "transition"]
     ok = [t for t in ts if t.i >= ctx and t.j + 1 + ctx <= library.clips[t.b].num_frames]
     cross = sorted((t for t in ok if t.a != t.b), key=lambda t: (t.cost, t.a, t.i, t.b, t.j))
@@ -62,7 +61,6 @@ def select_transitions(library, n: int = 40, cyclic: int = 10) -> list:
             per_pair[key] = per_pair.get(key, 0) + 1
         if len(picked) >= n:
             break
-    del k
     return picked + loops[:cyclic]
 
 

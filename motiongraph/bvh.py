@@ -16,7 +16,6 @@ Every problem with a file raises :class:`BVHError` naming the file and line.
 """
 from __future__ import annotations
 
-import os
 import re
 from pathlib import Path
 

@@ -308,7 +308,7 @@ def cmd_demo(args) -> int:
     from .library import build
     folder = make_folder(args.out)
     curve = load_curve(args.path)
-    print(f"building the motion graph of the shipped library ...")
+    print("building the motion graph of the shipped library ...")
     library = build()
     info = library.info()
     print(f"  {info['clips']} clips, {info['frames']} frames, {info['transitions']} transitions, "

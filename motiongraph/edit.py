@@ -30,7 +30,7 @@ from . import quat
 from .errors import MotionGraphError
 from .kinematics import GlobalPose, local_from_world_root, root_world
 from .motion import Motion
-from .path import Fit, Path, fit_path
+from .path import Fit, Path, fit_path, travel_parameter
 
 __all__ = ["Factored", "factor", "apply_path", "edit", "EditTransform", "edit_transform", "TIMINGS"]
 
@@ -80,9 +80,7 @@ def factor(motion: Motion, path: Path | Fit | None = None, *, knots: int | None 
 def _params_for(motion: Motion, path: Path) -> Fit:
     """Frame parameters on a given path: the root's distance travelled, mapped onto the
     path's domain proportionally (the parameterisation :func:`fit_path` uses)."""
-    g = motion.positions[:, motion.skeleton.root][:, [0, 2]]
-    step = np.linalg.norm(np.diff(g, axis=0), axis=1)
-    u = np.r_[0.0, np.cumsum(step + 0.05 / motion.fps)]
+    u = travel_parameter(motion.positions[:, motion.skeleton.root][:, [0, 2]], motion.fps)
     u0, u1 = path.domain
     return Fit(path, u0 + u * (u1 - u0) / max(u[-1], 1e-12))
 

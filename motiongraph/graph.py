@@ -150,7 +150,7 @@ def _minima(D: np.ndarray, size: int) -> np.ndarray:
     return finite & (D <= minimum_filter(np.where(finite, D, np.inf), size=size, mode="constant", cval=np.inf))
 
 
-def self_mask(n: int, k: int, min_gap: int) -> np.ndarray:
+def self_mask(n: int, min_gap: int) -> np.ndarray:
     """Pairs of one clip too close in time to be a transition (``|i - w| < min_gap``)."""
     ii, ww = np.indices((n, n))
     return np.abs(ii - ww) < min_gap
@@ -163,7 +163,7 @@ def relative_threshold(features: list, *, factor: float = 2.5, min_gap: int = 30
         if len(f.y) <= min_gap + 2:
             continue
         D = distance_block(f, f)
-        D[self_mask(len(D), f.k, min_gap)] = np.inf
+        D[self_mask(len(D), min_gap)] = np.inf
         best.append(float(np.min(D)))
     if not best:
         raise LibraryError("clips too short to measure the library's own transition costs")
@@ -191,7 +191,7 @@ def find_transitions(features: list, *, threshold: float, separation: int = 8, m
         fa, fb = features[a], features[b]
         D = distance_block(fa, fb)
         if a == b:
-            D[self_mask(len(D), k, min_gap)] = np.inf
+            D[self_mask(len(D), min_gap)] = np.inf
         # transitions leave A at i >= 1 and continue B after its window (j + 1 must exist)
         D[0, :] = np.inf
         D[:, -1] = np.inf

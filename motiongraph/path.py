@@ -25,7 +25,7 @@ from scipy.interpolate import BSpline, make_lsq_spline
 from . import quat
 from .errors import CurveError
 
-__all__ = ["Path", "Fit", "fit_path", "default_knot_count"]
+__all__ = ["Path", "Fit", "fit_path", "default_knot_count", "travel_parameter"]
 
 DEGREE = 3
 _HOLD_SPEED = 0.25  # |dP/du| below this (u is ~metres travelled) holds the heading
@@ -329,6 +329,13 @@ class Fit(NamedTuple):
     u: np.ndarray
 
 
+def travel_parameter(ground: np.ndarray, fps: float) -> np.ndarray:
+    """The path parameter of each frame (T,): distance travelled on the ground (metres)
+    plus 5 cm per second, so a character standing still still has an increasing parameter."""
+    step = np.linalg.norm(np.diff(ground, axis=0), axis=1)
+    return np.r_[0.0, np.cumsum(step + 0.05 / fps)]
+
+
 def fit_path(motion, *, knots: int | None = None, source: str = "root", knot_spacing: float = 1.5) -> Fit:
     """Fit a path to a motion (seed section 3).
 
@@ -348,9 +355,8 @@ def fit_path(motion, *, knots: int | None = None, source: str = "root", knot_spa
     g = np.ascontiguousarray(g)
     if motion.num_frames < 2:
         raise CurveError("cannot fit a path to a single frame")
-    step = np.linalg.norm(np.diff(g, axis=0), axis=1)
-    u = np.r_[0.0, np.cumsum(step + 0.05 / motion.fps)]
-    dist = float(np.sum(step))
+    u = travel_parameter(g, motion.fps)
+    dist = float(np.sum(np.linalg.norm(np.diff(g, axis=0), axis=1)))
     n = default_knot_count(dist, knot_spacing) if knots is None else int(knots)
     if n < 1:
         raise CurveError(f"knots must be at least 1, got {knots}")

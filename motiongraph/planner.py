@@ -20,7 +20,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .blend import IDENTITY, Piece, Placement, compose
+from .blend import Piece, Placement, compose
 from .errors import MotionGraphError
 from .path import fit_path
 

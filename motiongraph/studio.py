@@ -117,10 +117,8 @@ class Studio:
             except (OSError, RuntimeError):
                 continue
             if real.is_relative_to(root) and (not must_exist or real.is_file()):
-                if must_exist and cand.is_symlink() and not real.is_relative_to(root):
-                    raise StudioError(f"{name!r}: a link out of the allowed folders is refused", 403)
                 return real
-            if cand.exists() or cand.is_symlink():
+            if cand.exists() or cand.is_symlink():  # a link (or ..) that resolves outside
                 raise StudioError(f"{name!r}: leaves the allowed folders", 403)
         raise StudioError(f"{name!r}: no such file in the allowed folders", 404)
 

@@ -20,7 +20,6 @@ from . import metrics
 from .blend import assemble
 from .constraints import Footplants
 from .edit import factor
-from .errors import MotionGraphError
 from .planner import plan
 from .solve import edit_with_constraints
 

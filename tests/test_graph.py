@@ -1,7 +1,6 @@
 """Motion graph: alignment, distance, candidates, pruning, blending and saved libraries."""
 from __future__ import annotations
 
-import json
 
 import networkx as nx
 import numpy as np
@@ -11,7 +10,7 @@ import motiongraph as mg
 from motiongraph import metrics, quat
 from motiongraph.blend import Piece, alpha, assemble
 from motiongraph.errors import LibraryError
-from motiongraph.graph import align_point_clouds, alignment, distance_block, find_transitions, window_features
+from motiongraph.graph import align_point_clouds, alignment, distance_block, window_features
 from motiongraph.library import build, load, load_or_build, save
 from motiongraph.resources import shipped_clip
 
@@ -97,7 +96,6 @@ def test_blended_transition_is_smooth_and_clean(small_library):
     picks = [ts[i] for i in rng.choice(len(ts), size=min(8, len(ts)), replace=False)]
     own = max(metrics.pops(c.motion).max for c in lib.clips)
     from motiongraph.constraints import Footplants
-    from motiongraph.edit import factor
     from motiongraph.solve import cleanup
     for t in picks:
         a, b = lib.clips[t.a], lib.clips[t.b]

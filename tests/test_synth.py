@@ -11,7 +11,7 @@ import pytest
 
 from motiongraph import bvh, metrics
 from motiongraph.curves import load_curve
-from motiongraph.library import build, save
+from motiongraph.library import build
 from motiongraph.synth import synthesize
 
 
