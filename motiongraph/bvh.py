@@ -421,7 +421,9 @@ def dumps(motion: Motion, *, units: str | float | None = None) -> str:
     for j in range(sk.num_joints):
         order = sk.rotation_order(j)
         if order:
-            euler[j] = quat.to_euler(order, motion.rotations[:, j], degrees=True)
+            # continuous curves for animation editors: adding 360 degrees to one Euler angle
+            # leaves the rotation as it is, so each channel is unwrapped over time
+            euler[j] = np.unwrap(quat.to_euler(order, motion.rotations[:, j], degrees=True), period=360.0, axis=0)
     for j in range(sk.num_joints):
         order = sk.rotation_order(j)
         for c in sk.channels[j]:

@@ -174,3 +174,20 @@ def test_corrupted_real_file_raises_only_bvherror(cut, pos, char, mode):
         assert str(e).startswith("fuzz.bvh")
         return
     assert np.all(np.isfinite(m.positions))
+
+
+def test_written_euler_curves_are_continuous(tmp_path):
+    # the root spinning three full turns about the first axis of its Euler order (Z for
+    # these files): the written channel must not wrap at +-180 (a switch between the two
+    # Euler solutions, when the middle angle passes 90 degrees, is not removed)
+    m = mg.read_bvh([p for p in CLIPS if p.name == "dataset-2_walk_normal_003.bvh"][0])
+    from motiongraph import quat
+    assert m.skeleton.rotation_order(m.skeleton.root) == "ZXY"
+    spin = quat.from_axis_angle(np.array([0.0, 0.0, 1.0]), np.linspace(0, 6 * np.pi, m.num_frames))
+    rot = np.array(m.rotations)
+    rot[:, m.skeleton.root] = quat.mul(spin, rot[:, m.skeleton.root])
+    spun = m.with_(rotations=rot)
+    text = bvh.dumps(spun)
+    values = np.array([[float(v) for v in line.split()] for line in text.split("Frame Time:")[1].splitlines()[1:]])
+    assert np.abs(np.diff(values, axis=0)).max() < 90.0
+    assert np.abs(bvh.loads(text).positions - spun.positions).max() < 1e-5
