@@ -250,7 +250,8 @@ def cmd_library_info(args) -> int:
         print(json.dumps(info, indent=1, default=str))
     else:
         for key in ("clips", "frames", "seconds", "fps", "joints", "categories", "transitions", "nodes",
-                    "nodes_kept", "frames_kept", "transitions_kept", "cyclic_loops", "cyclic_loops_kept"):
+                    "nodes_kept", "frames_kept", "transitions_kept", "cyclic_loops", "cyclic_loops_kept",
+                    "frames_kept_by_style"):
             print(f"{key:18s} {info[key]}")
         p = info["params"]
         print(f"{'parameters':18s} fps {p['fps']:g}, mirror {p['mirror']}, window {p['window']} frames, "
@@ -291,6 +292,8 @@ def cmd_synth(args) -> int:
     library = _library_for(args)
     facing = {k: np.radians(v) for k, v in (("start_facing", args.start_facing), ("end_facing", args.end_facing))
               if v is not None}
+    if args.style:
+        facing["styles"] = _parse_categories(args.style)
     _, rep, _ = _synth_run(library, curve, out, seed=args.seed, categories=_parse_categories(args.category),
                            units=args.units, report_path=report, **facing)
     d = rep["path_deviation_m"]
@@ -428,6 +431,7 @@ def _register_graph_commands(sub):
     s.add_argument("--library", default=None, help="a library built with 'motiongraph library build' "
                    "(default: the shipped one, built on the fly)")
     s.add_argument("--category", default=None, help="comma list of clip categories the walk may use")
+    s.add_argument("--style", default=None, help="comma list of clip styles (e.g. giant, chimpira)")
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--report", default=None, help="write a JSON report here")
     s.add_argument("--units", choices=["m", "cm"], default=None, help="units of the BVH (default: the library's)")

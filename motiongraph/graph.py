@@ -204,7 +204,7 @@ def find_transitions(features: list, *, threshold: float, separation: int = 8, m
     return out
 
 
-def build_graph(clip_lengths, transitions, k: int, *, categories=None) -> nx.DiGraph:
+def build_graph(clip_lengths, transitions, k: int, *, categories=None, styles=None) -> nx.DiGraph:
     """Nodes ``(clip, start, stop)`` (frames ``start <= f < stop``) cut at transition points;
     edges ``kind="continue"`` (cost 0) and ``kind="transition"`` (the transition's cost,
     ``transition`` its record, ``blend`` k frames)."""
@@ -220,7 +220,8 @@ def build_graph(clip_lengths, transitions, k: int, *, categories=None) -> nx.DiG
             if e > s:
                 node = (c, s, e)
                 G.add_node(node, clip=c, start=s, stop=e,
-                           category=None if categories is None else categories[c])
+                           category=None if categories is None else categories[c],
+                           style=None if styles is None else styles[c])
                 starts[(c, s)] = node
         for s, m, e in zip(cs[:-2], cs[1:-1], cs[2:]):
             G.add_edge((c, s, m), (c, m, e), kind="continue", cost=0.0, blend=0)
@@ -237,10 +238,12 @@ def build_graph(clip_lengths, transitions, k: int, *, categories=None) -> nx.DiG
     return G
 
 
-def prune(G: nx.DiGraph, categories=None) -> nx.DiGraph:
-    """The largest strongly connected component, of the nodes whose category is in
-    ``categories`` (all nodes when None): a copy, so walks never reach a dead end."""
-    nodes = [n for n, d in G.nodes(data=True) if categories is None or d.get("category") in categories]
+def prune(G: nx.DiGraph, categories=None, styles=None) -> nx.DiGraph:
+    """The largest strongly connected component of the nodes whose category is in
+    ``categories`` and style in ``styles`` (all when None): a copy, so walks never reach
+    a dead end. Styles rarely connect to each other, so choosing one keeps its clips."""
+    nodes = [n for n, d in G.nodes(data=True) if (categories is None or d.get("category") in categories)
+             and (styles is None or d.get("style") in styles)]
     sub = G.subgraph(nodes)
     if sub.number_of_nodes() == 0:
         return nx.DiGraph()

@@ -71,20 +71,27 @@ class Library:
     def window(self) -> int:
         return int(self.params["window"])
 
-    def graph(self, categories=None):
+    def graph(self, categories=None, styles=None):
         """The pruned motion graph (largest strongly connected component) of the clips whose
-        category is in ``categories`` (all by default); cached."""
-        key = ("graph", tuple(sorted(categories)) if categories else None)
+        category is in ``categories`` and style in ``styles`` (all by default); cached."""
+        key = ("graph", tuple(sorted(categories)) if categories else None, tuple(sorted(styles)) if styles else None)
         if key not in self._cache:
-            full = build_graph([c.num_frames for c in self.clips], self.transitions, self.window,
-                               categories=[c.category for c in self.clips])
-            self._cache[("full", None)] = full
-            self._cache[key] = prune(full, set(categories) if categories else None)
+            if ("full", None) not in self._cache:
+                self._cache[("full", None)] = build_graph(
+                    [c.num_frames for c in self.clips], self.transitions, self.window,
+                    categories=[c.category for c in self.clips], styles=[c.style for c in self.clips])
+            self._cache[key] = prune(self._cache[("full", None)], set(categories) if categories else None,
+                                     set(styles) if styles else None)
         return self._cache[key]
+
+    @property
+    def styles(self) -> list:
+        return sorted({c.style for c in self.clips})
 
     def info(self) -> dict:
         G = self.graph()
         full = self._cache[("full", None)]
+        by_style = {s: sum(n[2] - n[1] for n in self.graph(styles=[s]).nodes) for s in self.styles}
         kept_frames = sum(n[2] - n[1] for n in G.nodes)
         loops = sum(1 for t in self.transitions if t.a == t.b and t.j < t.i)
         kept_loops = sum(1 for u, v, d in G.edges(data=True)
@@ -99,6 +106,7 @@ class Library:
             "nodes_kept": G.number_of_nodes(), "frames_kept": kept_frames,
             "transitions_kept": sum(1 for *_, d in G.edges(data=True) if d["kind"] == "transition"),
             "cyclic_loops": loops, "cyclic_loops_kept": kept_loops,
+            "styles": self.styles, "frames_kept_by_style": by_style,
             "params": self.params, "key": self.key,
         }
 

@@ -43,8 +43,8 @@ class _Clip(NamedTuple):
     facing: np.ndarray      # (T,) where the body faces, relative to the path heading (radians)
 
 
-def _prepare(library, categories):
-    G = library.graph(categories)
+def _prepare(library, categories, styles=None):
+    G = library.graph(categories, styles)
     if G.number_of_nodes() == 0:
         raise MotionGraphError("the motion graph is empty for these categories; nothing can be planned")
     kept = {}
@@ -168,12 +168,13 @@ class _Out(NamedTuple):
 def plan(library, target, *, categories=None, horizon: float = 3.0, window: float = 1.5, dwell: float = 0.3,
          transition_penalty: float = 0.5, pull: float = 0.25, seed: int = 0,
          start_facing: float | None = None, end_facing: float | None = None, facing_weight: float = 20.0,
-         max_frames: int | None = None) -> Plan:
+         styles=None, max_frames: int | None = None) -> Plan:
     """Plan a walk along ``target`` (a :class:`~motiongraph.path.Path`).
 
     Parameters
     ----------
     categories : clip categories the walk may use (default: all in the library).
+    styles : clip styles the walk may use (default: all; the largest connected group wins).
     horizon : seconds of motion each search looks ahead.
     window : seconds after the current frame in which a transition may be taken.
     dwell : seconds to stay in a clip after landing before leaving it again.
@@ -200,7 +201,7 @@ def plan(library, target, *, categories=None, horizon: float = 3.0, window: floa
     """
     fps = library.fps
     k = library.window
-    clips, out_lists = _prepare(library, categories)
+    clips, out_lists = _prepare(library, categories, styles)
     tgt = _Target(target)
     rng = np.random.default_rng(seed)
     H = int(round(horizon * fps))

@@ -107,3 +107,13 @@ def test_facing_conditions_are_reported(library):
     assert abs(f["start_error_deg"]) <= 180 and abs(f["end_error_deg"]) <= 180
     # the walk still follows and stays clean with the soft conditions
     assert report["path_deviation_m"]["mean"] < 0.05 and report["footplant_drift_cm"]["mean"] < 1.0
+
+
+def test_a_style_of_its_own(library):
+    # stylised takes form their own strongly connected components; choosing the style keeps them
+    info = library.info()
+    assert info["frames_kept_by_style"]["giant"] > 100
+    motion, report = synthesize(library, load_curve("sine:length=15,amplitude=1,wavelength=8"), styles=["giant"])
+    assert set(report["clips_used"]) == {"dataset-1_walk_giant_001"}
+    assert report["cyclic_repeats"] >= 1
+    assert report["path_deviation_m"]["mean"] < 0.05
