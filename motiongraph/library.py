@@ -258,12 +258,26 @@ def from_clips(clips, *, params: dict | None = None, key: str = "", scheduler: s
     p["threshold_used"] = float(thr)
     p["window"] = k
     sep = max(1, int(round(p["separation_s"] * fps)))
+    # Mirrored clips are exact as poses, but on a skeleton whose rest frames are not
+    # left/right symmetric (Maya-style joint orients, as in the Bandai files) their local
+    # rotations follow another convention, and blends between mirrored and unmirrored clips
+    # swing the limbs. There, mirrored clips connect only among themselves.
+    mixing = True
+    if any(c.mirrored for c in clips) and any(not c.mirrored for c in clips):
+        from .motion import _mirror_corrections
+        C = _mirror_corrections(skeleton)
+        mixing = float(np.degrees(2 * np.arccos(np.clip(np.abs(C[:, 3]), 0, 1))).max()) < 5.0
+    p["mirror_mixing"] = mixing
+    pairs = None if mixing else [(a, b) for a in range(len(clips)) for b in range(len(clips))
+                                 if clips[a].mirrored == clips[b].mirrored]
     if scheduler or workers or client is not None:
         from .distributed import search
         trans = search(feats, threshold=thr, separation=sep, min_gap=min_gap, scheduler=scheduler,
                        workers=workers, client=client)
+        if pairs is not None:
+            trans = [t for t in trans if clips[t.a].mirrored == clips[t.b].mirrored]
     else:
-        trans = find_transitions(feats, threshold=thr, separation=sep, min_gap=min_gap)
+        trans = find_transitions(feats, threshold=thr, separation=sep, min_gap=min_gap, pairs=pairs)
     return Library(skeleton=skeleton, fps=float(fps), clips=clips, transitions=tuple(trans), params=p, key=key)
 
 

@@ -177,33 +177,41 @@ class Motion:
 
 
 def _mirror_corrections(sk) -> np.ndarray:
-    """Per joint the rotation C with C o_c = S o_m(c) for its children's offsets."""
+    """Per joint a constant rotation C with C o_c = S o_m(c) for its children's offsets.
+
+    Chosen consistently along each chain: a joint starts from its parent's correction and
+    adds the smallest rotation its own children need, so the twist about a bone agrees
+    from joint to joint. (Shortest arcs chosen per joint alone disagree in twist; the
+    mirrored poses are still right, but blending them with unmirrored clips then swings
+    the limbs.)
+    """
     mm = sk.mirror_map
     S = np.array([-1.0, 1.0, 1.0])
     C = np.tile(quat.identity(), (sk.num_joints, 1))
     for j in range(sk.num_joints):
+        p = sk.parents[j]
+        base = C[p] if p >= 0 else quat.identity()
         src, dst = [], []
         for c in sk.children(j):
             src.append(sk.offsets[c])
             dst.append(S * sk.offsets[mm[c]])
         for e in np.flatnonzero(sk.end_parents == j):
             src.append(sk.end_sites[e])
-            # the counterpart's end site (same ordinal under the mirrored joint)
             me = np.flatnonzero(sk.end_parents == mm[j])
             dst.append(S * sk.end_sites[me[0]] if len(me) else S * sk.end_sites[e])
         src = np.array(src).reshape(-1, 3)
         dst = np.array(dst).reshape(-1, 3)
         keep = (np.linalg.norm(src, axis=1) > 1e-9) & (np.linalg.norm(dst, axis=1) > 1e-9)
-        src, dst = src[keep], dst[keep]
+        src, dst = quat.mul_vec(base, src[keep]), dst[keep]
         if len(src) == 0 or np.allclose(src, dst, atol=1e-9):
-            continue
-        if len(src) == 1:
-            C[j] = quat.between(src[0], dst[0])
+            C[j] = base
+        elif len(src) == 1:
+            C[j] = quat.mul(quat.between(src[0], dst[0]), base)
         else:
             import warnings
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)
-                C[j] = Rotation.align_vectors(dst, src)[0].as_quat()
+                C[j] = quat.mul(Rotation.align_vectors(dst, src)[0].as_quat(), base)
     return C
 
 

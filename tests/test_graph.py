@@ -177,3 +177,11 @@ def test_mirrored_library_swaps_turns():
                 mirror=True)
     cats = {c.name: c.category for c in lib.clips}
     assert cats["dataset-2_walk-turn-left_normal_001-mirror"] == "turn-right"
+    # the Bandai rest frames are not symmetric: mirrored clips connect only among themselves,
+    # and a walk through the mirrored group stays free of pops
+    assert lib.params["mirror_mixing"] is False
+    assert all(lib.clips[t.a].mirrored == lib.clips[t.b].mirrored for t in lib.transitions)
+    from motiongraph.synth import synthesize
+    from motiongraph.curves import load_curve
+    motion, report = synthesize(lib, load_curve("circle:radius=5"))
+    assert report["max_accel_m_s2"] < 100
