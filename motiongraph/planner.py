@@ -199,76 +199,92 @@ def plan(library, target, *, categories=None, horizon: float = 3.0, window: floa
     error so far already exceeds the best complete walk. The leaves of one branch are
     evaluated together, vectorised.
     """
-    fps = library.fps
-    k = library.window
-    clips, out_lists = _prepare(library, categories, styles)
-    tgt = _Target(target)
-    rng = np.random.default_rng(seed)
-    H = int(round(horizon * fps))
-    Wn = int(round(window * fps))
-    dw = max(1, int(round(dwell * fps)))
-    limit = max_frames if max_frames is not None else int(20 * fps + 3 * fps * tgt.length)
-    penalty = transition_penalty * H / fps / 3.0
-    costs = [t.cost for ts in out_lists.values() for t in ts]
-    cost_scale = float(np.median(costs)) if costs else 1.0
+    search = _Search(library, target, categories=categories, styles=styles, horizon=horizon, window=window,
+                     dwell=dwell, transition_penalty=transition_penalty, seed=seed, end_facing=end_facing,
+                     facing_weight=facing_weight)
+    return search.walk(pull=pull, start_facing=start_facing, max_frames=max_frames)
 
-    # all clip trajectories in one padded array for vectorised gathers
-    ids = sorted(clips)
-    slot = {c: n for n, c in enumerate(ids)}
-    Tmax = max(len(clips[c].traj) for c in ids)
-    TRAJ = np.zeros((len(ids), Tmax + H + 1, 2))
-    FACE = np.zeros((len(ids), Tmax + H + 1))
-    for c in ids:
-        tr = clips[c].traj
-        TRAJ[slot[c], :len(tr)] = tr
-        TRAJ[slot[c], len(tr):] = tr[-1]
-        FACE[slot[c], :len(tr)] = clips[c].facing
-        FACE[slot[c], len(tr):] = clips[c].facing[-1]
-    out = {}
-    for c, ts in out_lists.items():
-        keep = [t for t in ts if t.b in clips and _run_end(clips[t.b], t.j + 1) >= 0]
-        if not keep:
-            continue
-        arr = lambda f: np.array([f(t) for t in keep])
-        pen = penalty * (1.0 + arr(lambda t: t.cost) / cost_scale)
-        pen = pen * (1.0 + 1e-6 * rng.random(len(keep)))  # seeded tie-breaking
-        out[c] = _Out(keep, arr(lambda t: t.i), arr(lambda t: slot[t.b]), arr(lambda t: t.j - k + 1),
-                      arr(lambda t: t.j + 1), arr(lambda t: _run_end(clips[t.b], t.j + 1)),
-                      arr(lambda t: t.theta), arr(lambda t: t.tx), arr(lambda t: t.tz), pen)
-    ar2 = np.arange(0, H, 2)
 
-    h_end = float(tgt.heading[-1])
+class _Search:
+    """The planner's state: the pruned graph's clips as padded arrays, the target, and the
+    branch-and-bound search over them (see :func:`plan`)."""
 
-    def end_cost(face_rel):
+    def __init__(self, library, target, *, categories, styles, horizon, window, dwell, transition_penalty, seed,
+                 end_facing, facing_weight):
+        self.library, self.target = library, target
+        self.fps = fps = library.fps
+        self.k = k = library.window
+        self.clips, out_lists = _prepare(library, categories, styles)
+        self.tgt = _Target(target)
+        rng = np.random.default_rng(seed)
+        self.H = H = int(round(horizon * fps))
+        self.Wn = int(round(window * fps))
+        self.dw = max(1, int(round(dwell * fps)))
+        self.end_facing, self.facing_weight = end_facing, facing_weight
+        self.h_end = float(self.tgt.heading[-1])
+        penalty = transition_penalty * H / fps / 3.0
+        costs = [t.cost for ts in out_lists.values() for t in ts]
+        cost_scale = float(np.median(costs)) if costs else 1.0
+        clips = self.clips
+        # all clip trajectories in one padded array for vectorised gathers
+        ids = sorted(clips)
+        slot = {c: n for n, c in enumerate(ids)}
+        Tmax = max(len(clips[c].traj) for c in ids)
+        self.TRAJ = np.zeros((len(ids), Tmax + H + 1, 2))
+        self.FACE = np.zeros((len(ids), Tmax + H + 1))
+        for c in ids:
+            tr = clips[c].traj
+            self.TRAJ[slot[c], :len(tr)] = tr
+            self.TRAJ[slot[c], len(tr):] = tr[-1]
+            self.FACE[slot[c], :len(tr)] = clips[c].facing
+            self.FACE[slot[c], len(tr):] = clips[c].facing[-1]
+        self.out = {}
+        for c, ts in out_lists.items():
+            keep = [t for t in ts if t.b in clips and _run_end(clips[t.b], t.j + 1) >= 0]
+            if not keep:
+                continue
+
+            def arr(f, keep=keep):
+                return np.array([f(t) for t in keep])
+            pen = penalty * (1.0 + arr(lambda t: t.cost) / cost_scale)
+            pen = pen * (1.0 + 1e-6 * rng.random(len(keep)))  # seeded tie-breaking
+            self.out[c] = _Out(keep, arr(lambda t: t.i), arr(lambda t: slot[t.b]), arr(lambda t: t.j - k + 1),
+                               arr(lambda t: t.j + 1), arr(lambda t: _run_end(clips[t.b], t.j + 1)),
+                               arr(lambda t: t.theta), arr(lambda t: t.tx), arr(lambda t: t.tz), pen)
+        self.ar2 = np.arange(0, H, 2)
+
+    def end_cost(self, face_rel):
         """Soft end condition: the body's facing where the walk crosses the curve's end."""
-        return facing_weight * _angle(face_rel + h_end - end_facing) ** 2
+        return self.facing_weight * _angle(face_rel + self.h_end - self.end_facing) ** 2
 
-    def stretch(c, f, pl, s0, prev, frames, run_of=None):
+    def stretch(self, c, f, pl, s0, prev, frames, run_of=None):
         """Prefix errors, arc lengths and world points of clip c played from frame f."""
-        end = min(_run_end(clips[c], f if run_of is None else run_of), f + frames)
+        clip, tgt = self.clips[c], self.tgt
+        end = min(_run_end(clip, f if run_of is None else run_of), f + frames)
         if end <= f:
             return np.zeros(0), np.zeros(0), np.zeros((0, 2))
-        world = _place(pl, clips[c].traj[f:end])
+        world = _place(pl, clip.traj[f:end])
         d = np.linalg.norm(np.diff(np.vstack([prev[None], world]), axis=0), axis=1)
         sl = s0 + np.cumsum(d)
         e = world - tgt.at(sl)
         errs = np.cumsum(np.sum(e * e, axis=1))
-        if end_facing is not None and s0 < tgt.length <= sl[-1]:
+        if self.end_facing is not None and s0 < tgt.length <= sl[-1]:
             cross = int(np.searchsorted(sl, tgt.length))
-            errs[cross:] += end_cost(clips[c].facing[f + cross])
+            errs[cross:] += self.end_cost(clip.facing[f + cross])
         return errs, sl, world
 
-    def leaves(o: _Out, sel, pl: Placement, s0, prev, remaining):
-        """Errors of the walks taking transitions ``o[sel]`` after ``m`` frames and playing
-        their destination on to the horizon (vectorised). ``s0``/``prev``/``remaining``
-        are per leaf; a destination run that ends early is extrapolated."""
+    def leaves(self, o: _Out, sel, pl: Placement, s0, prev, remaining):
+        """Errors of the walks taking transitions ``o[sel]`` and playing their destination on
+        to the horizon (vectorised, every second frame). ``s0``/``prev``/``remaining`` are
+        per leaf; a destination run that ends early is extrapolated."""
+        tgt, ar2 = self.tgt, self.ar2
         c, sn = np.cos(pl.theta), np.sin(pl.theta)
         th = pl.theta + o.theta[sel]
         tx = c * o.tx[sel] + sn * o.tz[sel] + pl.tx
         tz = -sn * o.tx[sel] + c * o.tz[sel] + pl.tz
         n = np.minimum(o.land_end[sel] - o.start[sel], remaining)
         idx = o.start[sel][:, None] + ar2[None, :]
-        xy = TRAJ[o.b[sel][:, None], idx]                         # (L, H/2, 2): every second frame
+        xy = self.TRAJ[o.b[sel][:, None], idx]                     # (L, H/2, 2)
         cc, ss = np.cos(th)[:, None], np.sin(th)[:, None]
         w = np.stack([cc * xy[..., 0] + ss * xy[..., 1] + tx[:, None],
                       -ss * xy[..., 0] + cc * xy[..., 1] + tz[:, None]], axis=-1)
@@ -277,52 +293,54 @@ def plan(library, target, *, categories=None, horizon: float = 3.0, window: floa
         sl = s0[:, None] + np.cumsum(d, axis=1)
         e = np.sum((w - tgt.at(sl.ravel()).reshape(sl.shape + (2,))) ** 2, axis=-1) * mask
         tot = 2.0 * e.sum(axis=1)  # each sample stands for two frames
-        if end_facing is not None:
+        if self.end_facing is not None:
             crossed = (s0 < tgt.length) & (sl[:, -1] >= tgt.length)
             if np.any(crossed):
                 at = np.argmax(sl >= tgt.length, axis=1)
-                fr = np.clip(o.start[sel] + ar2[at], 0, FACE.shape[1] - 1)
-                tot = tot + np.where(crossed, end_cost(FACE[o.b[sel], fr]), 0.0)
+                fr = np.clip(o.start[sel] + ar2[at], 0, self.FACE.shape[1] - 1)
+                tot = tot + np.where(crossed, self.end_cost(self.FACE[o.b[sel], fr]), 0.0)
         short = n < remaining
         tot = np.where(short, tot * remaining / np.maximum(n, 1), tot)
         return tot, n
 
-    def candidates(c, f, first_dwell, n, run_end):
-        o = out.get(c)
+    def candidates(self, c, f, first_dwell, n, run_end):
+        """Transitions leaving clip c in the window after frame f (indices into its _Out)."""
+        o = self.out.get(c)
         if o is None:
             return None, np.zeros(0, dtype=int)
         lo = min(f + first_dwell, run_end)
-        hi = max(min(f + Wn, f + n, run_end), lo)
+        hi = max(min(f + self.Wn, f + n, run_end), lo)
         a, b = np.searchsorted(o.i, [lo, hi + 1])
         return o, np.arange(a, b)
 
-    def search(c, f, pl, s0, prev, remaining, first_dwell, run_of=None):
-        """Best error over the horizon and the first transition (None: continue)."""
-        errs, sl, world = stretch(c, f, pl, s0, prev, remaining, run_of)
+    def search(self, c, f, pl, s0, prev, remaining, first_dwell, run_of=None):
+        """Best error over the horizon and the first transition of that walk (None: continue)."""
+        k = self.k
+        errs, sl, world = self.stretch(c, f, pl, s0, prev, remaining, run_of)
         n = len(errs)
-        run_end = _run_end(clips[c], f if run_of is None else run_of)
+        run_end = _run_end(self.clips[c], f if run_of is None else run_of)
         best = errs[-1] if n == remaining and n else np.inf
         first = None
-        o, sel1 = candidates(c, f, first_dwell, n, run_end)
+        o, sel1 = self.candidates(c, f, first_dwell, n, run_end)
         for q in sel1:
             m = int(o.i[q] - f)
             if m > n:
                 break
             e_here = (errs[m - 1] if m > 0 else 0.0) + o.cost[q]
             if e_here >= best:
-                continue
+                continue  # bound: this branch already costs more than the best walk
             p_here = world[m - 1] if m > 0 else prev
             s_here = sl[m - 1] if m > 0 else s0
             t = o.items[q]
             npl = compose(pl, Placement(t.theta, t.tx, t.tz))
             # second level: the destination played on, or left again within its window
             rem = remaining - m
-            e2, sl2, w2 = stretch(t.b, t.j - k + 1, npl, s_here, p_here, rem, t.j + 1)
+            e2, sl2, w2 = self.stretch(t.b, t.j - k + 1, npl, s_here, p_here, rem, t.j + 1)
             n2 = len(e2)
             if n2 == 0:
                 continue
             sub = e_here + (e2[-1] if n2 == rem else e2[-1] * rem / n2)
-            o2, sel2 = candidates(t.b, t.j - k + 1, k + dw, n2, _run_end(clips[t.b], t.j + 1))
+            o2, sel2 = self.candidates(t.b, t.j - k + 1, k + self.dw, n2, _run_end(self.clips[t.b], t.j + 1))
             if len(sel2):
                 m2 = o2.i[sel2] - (t.j - k + 1)
                 ok = (m2 > 0) & (m2 <= n2)
@@ -332,71 +350,82 @@ def plan(library, target, *, categories=None, horizon: float = 3.0, window: floa
                 live = acc < min(best, sub)
                 if np.any(live):
                     sel2, m2, acc = sel2[live], m2[live], acc[live]
-                    tot, _ = leaves(o2, sel2, npl, sl2[m2 - 1], w2[m2 - 1], rem - m2)
-                    cand = acc + tot
-                    sub = min(sub, float(cand.min()))
+                    tot, _ = self.leaves(o2, sel2, npl, sl2[m2 - 1], w2[m2 - 1], rem - m2)
+                    sub = min(sub, float((acc + tot).min()))
             if sub < best:
                 best, first = sub, t
         return best, first
 
-    # start: every kept clip and a frame each second of its runs, on the target's start and heading
-    start_pt = tgt.raw[0]
-    h0 = target.heading(np.array([target.domain[0]]))[0]
-    best = None
-    for c, cl in clips.items():
-        for s, e in cl.runs:
-            for f in range(s, max(s + 1, e - 1), max(1, int(fps))):
-                th = h0 - cl.heading[f]
-                cc, ss = np.cos(th), np.sin(th)
-                x, z = cl.traj[f]
-                pl = Placement(th, float(start_pt[0] - (cc * x + ss * z)), float(start_pt[1] - (-ss * x + cc * z)))
-                errs, _, _ = stretch(c, f, pl, 0.0, start_pt, H)
+    def start(self, start_facing):
+        """The best first clip and frame, placed on the target's start along its tangent:
+        every kept clip at a frame each second of its runs, scored over the horizon."""
+        tgt, target, H = self.tgt, self.target, self.H
+        start_pt = tgt.raw[0]
+        h0 = target.heading(np.array([target.domain[0]]))[0]
+        best = None
+        for c, cl in self.clips.items():
+            for s, e in cl.runs:
+                for f in range(s, max(s + 1, e - 1), max(1, int(self.fps))):
+                    th = h0 - cl.heading[f]
+                    cc, ss = np.cos(th), np.sin(th)
+                    x, z = cl.traj[f]
+                    pl = Placement(th, float(start_pt[0] - (cc * x + ss * z)),
+                                   float(start_pt[1] - (-ss * x + cc * z)))
+                    errs, _, _ = self.stretch(c, f, pl, 0.0, start_pt, H)
+                    if len(errs) == 0:
+                        continue
+                    score = errs[-1] / len(errs)
+                    if start_facing is not None:
+                        score += self.facing_weight * _angle(cl.facing[f] + h0 - start_facing) ** 2 / len(errs)
+                    if best is None or score < best[0]:
+                        best = (score, c, f, pl)
+        if best is None:
+            raise MotionGraphError("no clip of the graph can start the walk")
+        return best[1:]
+
+    def walk(self, *, pull, start_facing, max_frames) -> Plan:
+        """Search, commit the first transition of the best walk, repeat until the walk's arc
+        length reaches the target's."""
+        tgt, k, fps = self.tgt, self.k, self.fps
+        limit = max_frames if max_frames is not None else int(20 * fps + 3 * fps * tgt.length)
+        c, f, pl = self.start(start_facing)
+        start_pl = pl
+        pieces = []
+        piece_start = f
+        pending = None
+        s_walk, prev, total_err, frames = 0.0, tgt.raw[0].copy(), 0.0, 0
+        first_dwell = 0
+        while s_walk < tgt.length:
+            if frames > limit:
+                raise MotionGraphError(f"planning stopped after {frames} frames without reaching the end of the "
+                                       f"{tgt.length:.1f} m curve")
+            clip = self.clips[c]
+            tgt.anchor(s_walk, prev, clip.heading[min(f, len(clip.heading) - 1)] + pl.theta, pull)
+            _, t = self.search(c, f, pl, s_walk, prev, self.H, first_dwell)
+            if t is None:
+                # continue for a second (or to the end of the curve)
+                errs, sl, world = self.stretch(c, f, pl, s_walk, prev, max(1, int(fps)))
                 if len(errs) == 0:
-                    continue
-                score = errs[-1] / len(errs)
-                if start_facing is not None:
-                    score += facing_weight * _angle(cl.facing[f] + h0 - start_facing) ** 2 / len(errs)
-                if best is None or score < best[0]:
-                    best = (score, c, f, pl)
-    if best is None:
-        raise MotionGraphError("no clip of the graph can start the walk")
-    _, c, f, pl = best
-    start_pl = pl
-    pieces = []
-    piece_start = f
-    pending = None
-    s_walk, prev, total_err, frames = 0.0, start_pt.copy(), 0.0, 0
-    first_dwell = 0
-    while s_walk < tgt.length:
-        if frames > limit:
-            raise MotionGraphError(f"planning stopped after {frames} frames without reaching the end of the "
-                                   f"{tgt.length:.1f} m curve")
-        tgt.anchor(s_walk, prev, clips[c].heading[min(f, len(clips[c].heading) - 1)] + pl.theta, pull)
-        score, t = search(c, f, pl, s_walk, prev, H, first_dwell)
-        if t is None:
-            # continue for a second (or to the end of the curve)
-            errs, sl, world = stretch(c, f, pl, s_walk, prev, max(1, int(fps)))
-            if len(errs) == 0:
-                raise MotionGraphError(f"dead end in clip {library.clips[c].name} at frame {f}")
-            total_err += errs[-1]
-            s_walk, prev = sl[-1], world[-1]
-            f += len(errs)
-            frames += len(errs)
-            first_dwell = max(0, first_dwell - len(errs))
-            continue
-        m = t.i - f
-        if m > 0:
-            errs, sl, world = stretch(c, f, pl, s_walk, prev, m)
-            total_err += errs[-1]
-            s_walk, prev = sl[-1], world[-1]
-        pieces.append(Piece(c, piece_start, t.i, pending))
-        pl = compose(pl, Placement(t.theta, t.tx, t.tz))
-        e2, sl2, w2 = stretch(t.b, t.j - k + 1, pl, s_walk, prev, k, t.j + 1)
-        total_err += e2[-1]
-        s_walk, prev = sl2[-1], w2[-1]
-        frames += m + k
-        c, f = t.b, t.j + 1
-        piece_start, pending = f, t
-        first_dwell = dw
-    pieces.append(Piece(c, piece_start, max(f, piece_start + 1), pending))
-    return Plan(pieces, start_pl, total_err, s_walk)
+                    raise MotionGraphError(f"dead end in clip {self.library.clips[c].name} at frame {f}")
+                total_err += errs[-1]
+                s_walk, prev = sl[-1], world[-1]
+                f += len(errs)
+                frames += len(errs)
+                first_dwell = max(0, first_dwell - len(errs))
+                continue
+            m = t.i - f
+            if m > 0:
+                errs, sl, world = self.stretch(c, f, pl, s_walk, prev, m)
+                total_err += errs[-1]
+                s_walk, prev = sl[-1], world[-1]
+            pieces.append(Piece(c, piece_start, t.i, pending))
+            pl = compose(pl, Placement(t.theta, t.tx, t.tz))
+            e2, sl2, w2 = self.stretch(t.b, t.j - k + 1, pl, s_walk, prev, k, t.j + 1)
+            total_err += e2[-1]
+            s_walk, prev = sl2[-1], w2[-1]
+            frames += m + k
+            c, f = t.b, t.j + 1
+            piece_start, pending = f, t
+            first_dwell = self.dw
+        pieces.append(Piece(c, piece_start, max(f, piece_start + 1), pending))
+        return Plan(pieces, start_pl, total_err, s_walk)
