@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import json
 import sys
-import time
 
 import numpy as np
 
 import motiongraph as mg
+from _timing import best_of
 from motiongraph import quat
 from motiongraph.resources import shipped_clip
 
@@ -39,13 +39,6 @@ def per_frame(sk, rot, tr):
     return np.array(out)
 
 
-def best(fn, repeat=5):
-    b = float("inf")
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        b = min(b, time.perf_counter() - t)
-    return b
 
 
 def main():
@@ -55,10 +48,10 @@ def main():
     rot = np.tile(m.rotations, (reps, 1, 1))[:n]
     tr = np.tile(m.root_translation, (reps, 1))[:n]
     sk = m.skeleton
-    ours = best(lambda: mg.fk(sk, rot, tr))
-    gen = best(lambda: generic(sk, rot, tr))
+    ours = best_of(lambda: mg.fk(sk, rot, tr), 5)
+    gen = best_of(lambda: generic(sk, rot, tr), 5)
     sample = 500
-    loop = best(lambda: per_frame(sk, rot[:sample], tr[:sample]), repeat=2) * n / sample
+    loop = best_of(lambda: per_frame(sk, rot[:sample], tr[:sample]), repeat=2) * n / sample
     assert np.allclose(mg.fk(sk, rot[:100], tr[:100]).positions, generic(sk, rot[:100], tr[:100]))
     print(f"{n} frames x {sk.num_joints} joints")
     print(f"{'method':44s} {'ms':>9s} {'x ours':>8s}")
