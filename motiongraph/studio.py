@@ -312,13 +312,16 @@ def make_app(studio: Studio, *, host: str = "127.0.0.1", port: int = 8765):
                                                                 "style-src 'unsafe-inline'; connect-src 'self'",
                                      "X-Frame-Options": "DENY"})
 
+    async def no_icon(request):
+        return web.Response(status=204)
+
     async def clips(request):
         return web.json_response({"clips": studio.list_clips(), "out": str(studio.out_dir)})
 
     app = web.Application(middlewares=[guard], client_max_size=MAX_BODY)
     app.router.add_get("/", index)
     app.router.add_get("/api/clips", clips)
-    app.router.add_get("/favicon.ico", lambda request: web.Response(status=204))
+    app.router.add_get("/favicon.ico", no_icon)
     app.router.add_post("/api/open", endpoint(studio.open))
     app.router.add_post("/api/edit", endpoint(studio.edit))
     app.router.add_post("/api/synth", endpoint(studio.synth))
