@@ -71,6 +71,7 @@ def read_transition_csv(library, path) -> list:
     k = library.window
     root_and_below = np.arange(library.skeleton.root, library.skeleton.num_joints)
     out = []
+    feats = {}  # window features of each clip named, computed once
     try:
         rows = list(csv.reader(Path(path).read_text().splitlines()))
     except OSError as e:
@@ -93,8 +94,10 @@ def read_transition_csv(library, path) -> list:
         na, nb = library.clips[a].num_frames, library.clips[b].num_frames
         if not (1 <= i <= na - k and k - 1 <= j <= nb - 2):
             raise MotionGraphError(f"{path}:{n + 1}: frames out of range (1..{na - k} and {k - 1}..{nb - 2})")
-        fa = window_features(library.clips[a].motion.positions, k, root_and_below)
-        fb = window_features(library.clips[b].motion.positions, k, root_and_below)
+        for c in (a, b):
+            if c not in feats:
+                feats[c] = window_features(library.clips[c].motion.positions, k, root_and_below)
+        fa, fb = feats[a], feats[b]
         th, tx, tz = alignment(fa, i, fb, j - k + 1)
         from .graph import distance_block
         cost = float(distance_block(fa, fb)[i, j - k + 1])

@@ -30,7 +30,7 @@ from .resources import shipped_library_dir, shipped_manifest
 from .skeleton import Skeleton
 from .util import atomic_write_bytes, atomic_write_text, make_folder
 
-__all__ = ["Clip", "Library", "build", "from_clips", "save", "load", "load_or_build", "collect_sources", "DEFAULT_CATEGORIES",
+__all__ = ["Clip", "Library", "build", "build_params", "from_clips", "save", "load", "load_or_build", "collect_sources", "DEFAULT_CATEGORIES",
            "FORMAT_VERSION"]
 
 FORMAT_VERSION = 1
@@ -183,6 +183,16 @@ def _key(entries, params) -> str:
 
 
 # -- build -------------------------------------------------------------------------
+def build_params(*, fps: float = 30.0, mirror: bool = False, categories=DEFAULT_CATEGORIES, window: float = 1 / 3,
+                 threshold: float | None = None, threshold_factor: float = 2.5, separation: float = 0.5,
+                 min_loop: float = 1.0) -> dict:
+    """The build parameters as a library records them (and hashes them into its key);
+    the same defaults as :func:`build`."""
+    return {"fps": float(fps), "mirror": bool(mirror), "categories": sorted(categories) if categories else None,
+            "window_s": float(window), "threshold": threshold, "threshold_factor": float(threshold_factor),
+            "separation_s": float(separation), "min_loop_s": float(min_loop)}
+
+
 def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=DEFAULT_CATEGORIES,
           window: float = 1 / 3, threshold: float | None = None, threshold_factor: float = 2.5,
           separation: float = 0.5, min_loop: float = 1.0, entries=None, scheduler: str | None = None,
@@ -205,9 +215,8 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
         is the same either way.
     """
     entries = collect_sources(sources, categories=categories) if entries is None else entries
-    params = {"fps": float(fps), "mirror": bool(mirror), "categories": sorted(categories) if categories else None,
-              "window_s": float(window), "threshold": threshold, "threshold_factor": float(threshold_factor),
-              "separation_s": float(separation), "min_loop_s": float(min_loop)}
+    params = build_params(fps=fps, mirror=mirror, categories=categories, window=window, threshold=threshold,
+                          threshold_factor=threshold_factor, separation=separation, min_loop=min_loop)
     key = _key(entries, params)
     clips = []
     skeleton = None
@@ -246,8 +255,7 @@ def from_clips(clips, *, params: dict | None = None, key: str = "", scheduler: s
     for c in clips:
         if not c.motion.skeleton.is_compatible(skeleton, atol=0.01) or abs(c.motion.fps - fps) > 1e-9:
             raise LibraryError(f"clip {c.name}: another skeleton or frame rate than {clips[0].name}")
-    p = {"fps": float(fps), "mirror": any(c.mirrored for c in clips), "categories": None, "window_s": 1 / 3,
-         "threshold": None, "threshold_factor": 2.5, "separation_s": 0.5, "min_loop_s": 1.0}
+    p = build_params(fps=fps, mirror=any(c.mirrored for c in clips), categories=None)
     p.update(params or {})
     k = max(2, int(round(p["window_s"] * fps)))
     root_and_below = np.arange(skeleton.root, skeleton.num_joints)
@@ -393,24 +401,12 @@ def load_or_build(folder, sources=None, *, force: bool = False, scheduler=None, 
     categories = options.get("categories", DEFAULT_CATEGORIES)
     entries = collect_sources(sources, categories=categories)
     if not force and (folder / "library.json").is_file():
-        probe_params = _params_for_key(options)
         try:
             meta = read_meta(folder)
-            if meta.get("key") == _key(entries, probe_params):
+            if meta.get("key") == _key(entries, build_params(**options)):
                 return load(folder), False
         except LibraryError:
             pass  # corrupted: rebuild below
     lib = build(sources, entries=entries, scheduler=scheduler, workers=workers, **options)
     save(lib, folder)
     return lib, True
-
-
-def _params_for_key(options) -> dict:
-    import inspect
-    sig = inspect.signature(build)
-    o = {k: v.default for k, v in sig.parameters.items() if v.default is not inspect.Parameter.empty}
-    o.update(options)
-    cats = o.get("categories")
-    return {"fps": float(o["fps"]), "mirror": bool(o["mirror"]), "categories": sorted(cats) if cats else None,
-            "window_s": float(o["window"]), "threshold": o["threshold"], "threshold_factor": float(o["threshold_factor"]),
-            "separation_s": float(o["separation"]), "min_loop_s": float(o["min_loop"])}

@@ -152,7 +152,6 @@ def path_following(motion, target, *, smooth: float = 1.0, window: float = 3.0) 
     s = np.linspace(0.0, target.length, n)
     pts = target.point(target.param_at_length(s))
     w = int(np.ceil(window / step))
-    # sub-sample the track (every ~2 cm of travel is plenty) for speed
     cur = 0
     idx = np.empty(len(g), dtype=int)
     dist = np.empty(len(g))

@@ -44,6 +44,15 @@ class _Clip(NamedTuple):
 
 
 def _prepare(library, categories, styles=None):
+    """The kept clips (fitted trajectories, runs, facings) and transitions of the pruned
+    graph, computed once per library and selection."""
+    key = ("planner", tuple(sorted(categories)) if categories else None, tuple(sorted(styles)) if styles else None)
+    if key not in library._cache:
+        library._cache[key] = _prepare_uncached(library, categories, styles)
+    return library._cache[key]
+
+
+def _prepare_uncached(library, categories, styles):
     G = library.graph(categories, styles)
     if G.number_of_nodes() == 0:
         raise MotionGraphError("the motion graph is empty for these categories; nothing can be planned")

@@ -185,3 +185,11 @@ def test_mirrored_library_swaps_turns():
     from motiongraph.curves import load_curve
     motion, report = synthesize(lib, load_curve("circle:radius=5"))
     assert report["max_accel_m_s2"] < 100
+
+
+def test_build_and_build_params_share_defaults():
+    import inspect
+    from motiongraph.library import build_params
+    b = inspect.signature(build).parameters
+    for name, p in inspect.signature(build_params).parameters.items():
+        assert b[name].default == p.default, name
