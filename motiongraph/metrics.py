@@ -12,6 +12,14 @@ Definitions (the project's DESIGN notes):
 - **pops**: largest joint acceleration (second difference times fps squared), m/s^2.
 - **path following**: the root's ground track smoothed over 1 s, matched to the target in
   order; mean and 95th percentile distance, coverage and largest fall-back.
+- **plan quality** (the walk the planner chose, before any path edit; DESIGN "Measures per
+  stage"): walk and target resampled every 5 cm, the walk's ground track smoothed over 1 s
+  and the target over the same distance, compared at equal fractions of their arc lengths:
+  deviation, *local shape deviation* (RMS after the best rigid 2D alignment of each 5 m
+  window, stepping 1 m), *bend* (mean |target turning - walk turning|, turning = change of
+  heading per metre over 1 m windows: what the path edit must add), *turn agreement* (share
+  of the target's clear turns, |turning| >= 0.1 rad/m, that the walk takes the same way),
+  and the *end gap* (distance of the walk's last ground point from the target's end).
 """
 from __future__ import annotations
 
@@ -23,7 +31,8 @@ from scipy.ndimage import uniform_filter1d
 from .constraints import runs
 
 __all__ = ["Drift", "footplant_drift", "foot_skate", "skate_ratio", "pops", "Pops", "constraint_error",
-           "PathFollowing", "path_following", "toe_joints", "summary"]
+           "PathFollowing", "path_following", "PlanQuality", "plan_quality", "turning_per_metre", "end_gap",
+           "toe_joints", "summary"]
 
 
 def toe_joints(skeleton) -> list[int]:
@@ -166,6 +175,104 @@ def path_following(motion, target, *, smooth: float = 1.0, window: float = 3.0) 
     fallback = float(np.max(reached - s[idx]))
     return PathFollowing(float(dist.mean()), float(np.percentile(dist, 95)), float(dist.max()),
                          float(reached[-1] / max(target.length, 1e-9)), fallback)
+
+
+class PlanQuality(NamedTuple):
+    """How a planned walk's own ground path follows a target (see the module docstring).
+
+    Distances in metres, bend in degrees per metre, ``turn_agreement`` a share (NaN when the
+    target has no clear turns), ``length_ratio`` walk length over target length."""
+
+    deviation_mean: float
+    deviation_p95: float
+    shape_mean: float
+    shape_max: float
+    bend_deg_per_m: float
+    target_turning_deg_per_m: float
+    turn_agreement: float
+    length_ratio: float
+    end_gap: float
+
+    def as_dict(self) -> dict:
+        return {"deviation_m": {"mean": round(self.deviation_mean, 4), "p95": round(self.deviation_p95, 4)},
+                "shape_deviation_m": {"mean": round(self.shape_mean, 4), "max": round(self.shape_max, 4)},
+                "bend_deg_per_m": round(self.bend_deg_per_m, 3),
+                "target_turning_deg_per_m": round(self.target_turning_deg_per_m, 3),
+                "turn_agreement": None if not np.isfinite(self.turn_agreement) else round(self.turn_agreement, 4),
+                "length_ratio": round(self.length_ratio, 4), "end_gap_m": round(self.end_gap, 4)}
+
+
+def _resample_by_length(points: np.ndarray, n: int) -> tuple[np.ndarray, float]:
+    """Points (N, 2) resampled to ``n`` samples equally spaced in arc length, and the length."""
+    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))]
+    if s[-1] <= 1e-9:
+        return np.repeat(points[:1], n, axis=0), 0.0
+    u = np.linspace(0.0, s[-1], n)
+    keep = np.r_[True, np.diff(s) > 1e-12]
+    return np.stack([np.interp(u, s[keep], points[keep, i]) for i in range(2)], axis=-1), float(s[-1])
+
+
+def turning_per_metre(points: np.ndarray, step: float, window: float = 1.0) -> np.ndarray:
+    """Change of heading per metre (radians/m, positive = left) over ``window`` metres at each of
+    ``points`` (N, 2), samples ``step`` metres apart (edges use shorter, one-sided windows)."""
+    d = np.gradient(points, axis=0)
+    h = np.unwrap(np.arctan2(d[:, 0], d[:, 1]))
+    half = max(1, int(round(window / (2 * step))))
+    i = np.arange(len(h))
+    lo, hi = np.clip(i - half, 0, len(h) - 1), np.clip(i + half, 0, len(h) - 1)
+    return (h[hi] - h[lo]) / np.maximum((hi - lo) * step, 1e-9)
+
+
+def _rigid_rms(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """RMS distance after the best rigid 2D transform of each window ``a[w]`` onto ``b[w]``
+    (W, n, 2), closed form (Procrustes without scaling)."""
+    a0 = a - a.mean(axis=1, keepdims=True)
+    b0 = b - b.mean(axis=1, keepdims=True)
+    num = np.sum(a0[..., 0] * b0[..., 1] - a0[..., 1] * b0[..., 0], axis=1)
+    den = np.sum(a0[..., 0] * b0[..., 0] + a0[..., 1] * b0[..., 1], axis=1)
+    D = np.sum(a0 ** 2, axis=(1, 2)) + np.sum(b0 ** 2, axis=(1, 2)) - 2.0 * np.hypot(num, den)
+    return np.sqrt(np.maximum(D, 0.0) / a.shape[1])
+
+
+def end_gap(motion, target) -> float:
+    """Ground distance (m) of the root's last position from the target's end point."""
+    g = motion.positions[-1, motion.skeleton.root][[0, 2]]
+    end = target.point(np.array([target.domain[1]]))[0]
+    return float(np.linalg.norm(g - end))
+
+
+def plan_quality(motion, target, *, step: float = 0.05, smooth: float = 1.0, window: float = 5.0,
+                 window_step: float = 1.0, turn_window: float = 1.0, clear_turn: float = 0.1) -> PlanQuality:
+    """Measure a planned walk (before any path edit) against ``target`` (a Path); see the
+    module docstring. ``motion`` starts at the target's start, facing along its heading."""
+    g = motion.positions[:, motion.skeleton.root][:, [0, 2]]
+    k = max(1, int(round(smooth * motion.fps)))
+    gs = uniform_filter1d(g, size=k, axis=0, mode="nearest")
+    L = float(target.length)
+    n = max(8, int(np.ceil(L / step)) + 1)
+    tgt = target.point(target.param_at_length(np.linspace(0.0, L, n)))
+    walk_len = float(np.sum(np.linalg.norm(np.diff(g, axis=0), axis=1)))
+    speed = walk_len / max(motion.duration, 1e-9)
+    ts = uniform_filter1d(tgt, size=max(1, int(round(speed * smooth / step))), axis=0, mode="nearest")
+    w, ws_len = _resample_by_length(gs, n)
+    ds_t = L / (n - 1)
+    ds_w = max(ws_len, 1e-9) / (n - 1)
+    dev = np.linalg.norm(w - tgt, axis=1)
+    tt = turning_per_metre(ts, ds_t, turn_window)
+    wt = turning_per_metre(w, ds_w, turn_window)
+    bend = float(np.degrees(np.mean(np.abs(tt - wt))))
+    clear = np.abs(tt) >= clear_turn
+    agree = float(np.mean(np.sign(wt[clear]) == np.sign(tt[clear]))) if np.any(clear) else float("nan")
+    m = max(2, int(round(window / ds_t)))
+    if n > m:
+        starts = np.arange(0, n - m + 1, max(1, int(round(window_step / ds_t))))
+        idx = starts[:, None] + np.arange(m)[None, :]
+        shape = _rigid_rms(w[idx], tgt[idx])
+    else:
+        shape = _rigid_rms(w[None], tgt[None])
+    return PlanQuality(float(dev.mean()), float(np.percentile(dev, 95)), float(shape.mean()), float(shape.max()),
+                       bend, float(np.degrees(np.mean(np.abs(tt)))), agree, walk_len / max(L, 1e-9),
+                       end_gap(motion, target))
 
 
 def summary(motion) -> dict:
