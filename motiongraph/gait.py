@@ -8,23 +8,29 @@ cut into gait cycles, registered to a common phase, and blended at equal phase:
 1. **Cycles.** A cycle runs from one left-foot plant onset to the next, with exactly one
    right-foot onset between (footplants from :mod:`motiongraph.constraints`). Cycles far
    from the family's typical duration or length (stumbles, starts, stops) are left out.
-2. **Registration.** Time is warped piecewise linearly so the left onset is phase 0, the
-   right onset phase 0.5 and the next left onset phase 1; each cycle is sampled at ``P``
-   equal phase steps. The root is factored as in Gleicher 2001 (equation 1): the fitted
-   path's heading ``psi`` (a rotation about Y) and, in that moving frame, the root's ground
-   velocity per unit phase, its height and its rotation; joint rotations stay local.
-   Each cycle is *loop-closed*: the small mismatch between its first and last pose is spread
-   over the cycle, so a cycle can follow itself or any other cycle without a jump.
+2. **Registration.** Time is warped piecewise linearly between the cycle's contact events,
+   left plant onset (phase 0), left heel lift-off, right onset, right heel lift-off and the
+   next left onset (phase 1), the inner events at the family's median phases, so the
+   takes' strikes and lift-offs coincide. Each cycle is sampled at ``P`` equal phase steps
+   per cycle, and beyond its ends into the captured frames around it (``margin`` cycles
+   each side), so a cycle can be played a little past its end and entered a little before
+   its start. The root is factored as in Gleicher 2001 (equation 1): the fitted path's
+   heading ``psi`` (a rotation about Y) and, in that moving frame, the root's ground
+   displacement, its height and its rotation; joint rotations stay local.
 3. **Blending.** A walk is a sequence of *slots*, one cycle long each, with weights over
-   cycles (two, bracketing a wanted turning rate, or one captured cycle). Weights change
-   smoothly across slot boundaries (a ramp of ``ramp`` cycles on each side), joint
-   rotations are blended at equal phase (normalised weighted quaternion sums, signs aligned),
-   and the root's heading rate and frame-relative velocity are blended and integrated.
-   Durations are blended too, so speed follows the weights.
+   cycles (two, bracketing a wanted turning rate, or one captured cycle). Around each slot
+   boundary the weights cross over smoothly during ``ramp`` cycles each side; meanwhile the
+   outgoing cycles play on past their end and the incoming ones start before their start,
+   each along its own captured frames, so the pose never jumps and a chain of captured
+   successors plays back exactly. Joint rotations are blended at equal phase (normalised
+   weighted quaternion sums, signs aligned); the root's heading change and frame-relative
+   displacement are blended over the slot's own cycles and integrated, so the path turns
+   exactly as the slot's weights say. Durations are blended too, so speed follows.
 
 Everything is batched over frames; :meth:`GaitFamily.render` has no Python loop over
-frames. Shapes: ``C`` cycles, ``P`` phase samples, ``J`` joints, ``F`` = 4 constrained
-joints (left ankle, left toe, right ankle, right toe).
+frames. Shapes: ``C`` cycles, ``P`` phase steps per cycle, ``E`` extra steps each side
+(``S = P + 2E + 1`` samples), ``J`` joints, 4 constrained joints (left ankle, left toe,
+right ankle, right toe).
 
 References: L. Kovar and M. Gleicher, *Flexible automatic motion blending with registration
 curves*, SCA 2003; R. Heck and M. Gleicher, *Parametric motion graphs*, I3D 2007;
@@ -54,171 +60,9 @@ def _rot2(theta, v):
     return np.stack([c * v[..., 0] + s * v[..., 1], -s * v[..., 0] + c * v[..., 1]], axis=-1)
 
 
-@dataclass(frozen=True, eq=False)
-class GaitFamily:
-    """Registered gait cycles of one skeleton, fps and style (see the module docstring).
-
-    Arrays: ``rotations`` (C, P+1, J, 4) local joint rotations with the root's entry
-    replaced by its rotation relative to the path heading; ``height`` (C, P+1) root height
-    (m); ``step`` (C, P, 2) root ground displacement over each phase interval in the path
-    frame (m); ``turn`` (C, P) change of path heading over each interval (rad);
-    ``contacts`` (C, P+1, 4); ``duration`` (C,) s; ``length`` (C,) m; ``rate`` (C,) rad/m
-    (left positive); ``clip``, ``start``, ``stop`` (C,) source clip and frames;
-    ``successor`` (C,) the cycle that follows in the same clip, or -1.
-    """
-
-    skeleton: object
-    fps: float
-    units: object
-    style: str
-    rotations: np.ndarray
-    height: np.ndarray
-    step: np.ndarray
-    turn: np.ndarray
-    contacts: np.ndarray
-    duration: np.ndarray
-    length: np.ndarray
-    rate: np.ndarray
-    clip: np.ndarray
-    start: np.ndarray
-    stop: np.ndarray
-    successor: np.ndarray
-    ramp: float = 0.2
-
-    @property
-    def num_cycles(self) -> int:
-        return len(self.duration)
-
-    @property
-    def phases(self) -> int:
-        return self.step.shape[1]
-
-    def relative_track(self, samples: int) -> np.ndarray:
-        """Each cycle's path point and heading relative to its start frame at ``samples``
-        equal phase steps after the start (the last at phase 1): (C, samples, 3) as
-        ``(x, z, psi)``."""
-        psi = np.cumsum(self.turn, axis=1)                               # heading after each interval
-        mid = psi - 0.5 * self.turn
-        xy = np.cumsum(_rot2(mid, self.step), axis=1)
-        idx = np.round(np.linspace(0, self.phases, samples + 1)[1:]).astype(int) - 1
-        return np.concatenate([xy[:, idx], psi[:, idx, None]], axis=-1)
-
-    def _mix(self, cycles: np.ndarray, weights: np.ndarray, t: np.ndarray):
-        """Per frame time ``t`` (s from the first slot's start): slot ``n``, phase ``u``, the
-        mixed cycles ``idx`` (nf, 2K) and weights ``w`` (nf, 2K), and the slot durations."""
-        N = len(cycles)
-        D = np.sum(weights * self.duration[cycles], axis=1)
-        T0 = np.r_[0.0, np.cumsum(D)]
-        n = np.clip(np.searchsorted(T0, t, side="right") - 1, 0, N - 1)
-        u = np.clip((t - T0[n]) / D[n], 0.0, 1.0)
-        # weight ramps across slot boundaries: 1/2 at the boundary, all to the slot at `ramp`
-        r = self.ramp
-        x_in = np.clip(u / r, 0.0, 1.0)
-        x_out = np.clip((1.0 - u) / r, 0.0, 1.0)
-        own_in = 0.5 + 0.5 * (3 * x_in ** 2 - 2 * x_in ** 3)
-        own_out = 0.5 + 0.5 * (3 * x_out ** 2 - 2 * x_out ** 3)
-        use_prev = (u < r) & (n > 0)
-        use_next = (u > 1 - r) & (n < N - 1)
-        own = np.where(use_prev, own_in, np.where(use_next, own_out, 1.0))
-        other = np.where(use_prev, n - 1, np.where(use_next, n + 1, n))
-        idx = np.concatenate([cycles[n], cycles[other]], axis=1)
-        w = np.concatenate([weights[n] * own[:, None], weights[other] * (1.0 - own)[:, None]], axis=1)
-        return n, u, idx, w, D, T0
-
-    def _cum(self, table: np.ndarray, idx: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Cumulative per-phase ``table`` (C, P+1, ...) of cycles ``idx`` (nf, M) at phases
-        ``u`` (nf,), extended periodically outside 0..1 (one cycle's total per wrap)."""
-        P = self.phases
-        wrap = np.floor(u)
-        up = (u - wrap) * P
-        p0 = np.minimum(np.floor(up).astype(int), P - 1)
-        fr = up - p0
-        a, b = table[idx, p0[:, None]], table[idx, p0[:, None] + 1]
-        extra = (1,) * (table.ndim - 2)
-        fr = fr.reshape((-1, 1) + extra)
-        return (1 - fr) * a + fr * b + wrap.reshape((-1, 1) + extra) * table[idx, P]
-
-    def _increments(self, n, u, idx, w, D):
-        """Per frame the change of path heading (rad) and the root's ground step in the path
-        frame (m) since the previous frame, from the cumulative phase tables."""
-        du = 1.0 / (self.fps * D[n])
-        ct, cs = self._tables()
-        turn = np.sum(w * (self._cum(ct, idx, u) - self._cum(ct, idx, u - du)), axis=1)
-        step = np.sum(w[..., None] * (self._cum(cs, idx, u) - self._cum(cs, idx, u - du)), axis=1)
-        return turn, step
-
-    def _tables(self):
-        z = np.zeros((self.num_cycles, 1))
-        return (np.concatenate([z, np.cumsum(self.turn, axis=1)], axis=1),
-                np.concatenate([np.zeros((self.num_cycles, 1, 2)), np.cumsum(self.step, axis=1)], axis=1))
-
-    def advance(self, cycles, weights, slot: int, state):
-        """Integrate the frames of slot ``slot`` exactly as :meth:`render` does, from
-        ``state = (frame, x, z, psi)`` (the first frame of the slot not yet integrated and
-        the root's path frame after the frame before it). Needs the slots around ``slot``
-        (the weights ramp across boundaries); returns the state at the next slot's start."""
-        f0, x, z, psi = state
-        D = np.sum(weights * self.duration[cycles], axis=1)
-        T1 = float(np.sum(D[:slot + 1]))
-        f1 = int(np.floor(T1 * self.fps - 1e-9)) + 1
-        if f1 <= f0:
-            return state
-        t = np.arange(f0, f1) / self.fps
-        n, u, idx, w, D, _ = self._mix(cycles, weights, t)
-        turn, step = self._increments(n, u, idx, w, D)
-        if f0 == 0:
-            turn[0], step[0] = 0.0, 0.0
-        ps = psi + np.cumsum(turn)
-        g = np.sum(_rot2(ps - 0.5 * turn, step), axis=0)
-        return (f1, x + float(g[0]), z + float(g[1]), float(ps[-1]))
-
-    def render(self, cycles: np.ndarray, weights: np.ndarray, *, start=(0.0, 0.0), heading: float = 0.0,
-               name: str = "gait") -> "Rendered":
-        """The motion of a sequence of slots: ``cycles``/``weights`` (N, K) cycle indices and
-        weights per slot (rows sum to 1), the first slot's path frame at ground point
-        ``start`` facing ``heading`` (radians, 0 = +Z, positive to the left)."""
-        cycles = np.asarray(cycles, dtype=int)
-        weights = np.asarray(weights, dtype=float)
-        if cycles.ndim != 2 or cycles.shape != weights.shape or len(cycles) == 0:
-            raise MotionGraphError(f"render: cycles and weights must be equal (N, K) arrays, got "
-                                   f"{cycles.shape} and {weights.shape}")
-        if cycles.min() < 0 or cycles.max() >= self.num_cycles:
-            raise MotionGraphError(f"render: cycle indices must lie in 0..{self.num_cycles - 1}")
-        P = self.phases
-        D = np.sum(weights * self.duration[cycles], axis=1)
-        nf = int(np.floor(np.sum(D) * self.fps)) + 1
-        t = np.arange(nf) / self.fps
-        n, u, idx, w, D, _ = self._mix(cycles, weights, t)
-        # root: heading rate and frame-relative step, blended and integrated
-        turn, step = self._increments(n, u, idx, w, D)
-        turn[0], step[0] = 0.0, 0.0
-        psi = heading + np.cumsum(turn)
-        ground = np.asarray(start, float)[None, :] + np.cumsum(_rot2(psi - 0.5 * turn, step), axis=0)
-        # periodic quantities, interpolated in phase then blended across cycles
-        up = u * P
-        p0 = np.minimum(np.floor(up).astype(int), P - 1)
-        fr = (up - p0)[:, None]
-        height = np.sum(w * ((1 - fr) * self.height[idx, p0[:, None]] + fr * self.height[idx, p0[:, None] + 1]),
-                        axis=1)
-        qa = self.rotations[idx, p0[:, None]]                             # (nf, 2K, J, 4)
-        qb = self.rotations[idx, p0[:, None] + 1]
-        qb = np.where(np.sum(qa * qb, axis=-1, keepdims=True) < 0, -qb, qb)
-        q = (1 - fr)[..., None, None] * qa + fr[..., None, None] * qb
-        q = np.where(np.sum(q * q[:, :1], axis=-1, keepdims=True) < 0, -q, q)
-        rot = quat.normalize(np.sum(w[..., None, None] * q, axis=1))
-        sk = self.skeleton
-        root_q = quat.yaw_mul(psi, rot[:, sk.root])
-        root_p = np.stack([ground[:, 0], height, ground[:, 1]], axis=-1)
-        lq, lp = local_from_world_root(sk, rot[0], root_q, root_p)
-        rot[:, sk.root] = lq
-        from .motion import Motion
-        motion = Motion(skeleton=sk, rotations=quat.normalize(rot), root_translation=lp, fps=self.fps,
-                        units=self.units, name=name)
-        dom = np.argmax(w, axis=1)
-        cdom = idx[np.arange(nf), dom]
-        contacts = self.contacts[cdom, np.rint(u * P).astype(int)]
-        single = np.max(w, axis=1) >= 0.99
-        return Rendered(motion, contacts, n, u, cdom, single)
+def _smoothstep(x):
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
 
 
 class Rendered(NamedTuple):
@@ -233,36 +77,264 @@ class Rendered(NamedTuple):
     single: np.ndarray
 
 
-def _warp_times(a: int, r: int, b: int, P: int) -> np.ndarray:
-    """Source frame times (P+1,) of phases 0..1: left onset at 0, right at 0.5, left at 1."""
-    ph = np.linspace(0.0, 1.0, P + 1)
-    return np.where(ph <= 0.5, a + (r - a) * 2 * ph, r + (b - r) * (2 * ph - 1))
+@dataclass(frozen=True, eq=False)
+class GaitFamily:
+    """Registered gait cycles of one skeleton, fps and style (see the module docstring).
+
+    Arrays over ``S = P + 2E + 1`` phase samples from ``-E/P`` to ``1 + E/P``:
+    ``rotations`` (C, S, J, 4) local joint rotations with the root's entry replaced by its
+    rotation relative to the path heading; ``height`` (C, S) root height (m); ``contacts``
+    (C, S, 4); over the ``S - 1`` intervals: ``step`` (C, S-1, 2) root ground displacement
+    in the path frame (m) and ``turn`` (C, S-1) change of path heading (rad). Per cycle:
+    ``duration`` (s), ``length`` (m, of the path, without the root's sway), ``rate`` (rad/m, left positive), source ``clip`` and
+    frames ``start``/``stop``, and ``successor``, the cycle that follows in the same take
+    (-1 if none).
+    """
+
+    skeleton: object
+    fps: float
+    units: object
+    style: str
+    steps_per_cycle: int
+    margin_steps: int
+    rotations: np.ndarray
+    height: np.ndarray
+    step: np.ndarray
+    turn: np.ndarray
+    contacts: np.ndarray
+    duration: np.ndarray
+    length: np.ndarray
+    rate: np.ndarray
+    clip: np.ndarray
+    start: np.ndarray
+    stop: np.ndarray
+    successor: np.ndarray
+    ramp: float = 0.2
+
+    def __post_init__(self):
+        if not 0.0 < self.ramp <= self.margin_steps / self.steps_per_cycle:
+            raise MotionGraphError(f"ramp must lie in (0, {self.margin_steps / self.steps_per_cycle:.3f}] "
+                                   f"cycles (the sampled margin), got {self.ramp}")
+
+    @property
+    def num_cycles(self) -> int:
+        return len(self.duration)
+
+    def relative_track(self, samples: int) -> np.ndarray:
+        """Each cycle's path point and heading relative to its start frame at ``samples``
+        equal phase steps after the start (the last at phase 1): (C, samples, 3) as
+        ``(x, z, psi)``."""
+        P, E = self.steps_per_cycle, self.margin_steps
+        turn, step = self.turn[:, E:E + P], self.step[:, E:E + P]
+        psi = np.cumsum(turn, axis=1)
+        xy = np.cumsum(_rot2(psi - 0.5 * turn, step), axis=1)
+        idx = np.round(np.linspace(0, P, samples + 1)[1:]).astype(int) - 1
+        return np.concatenate([xy[:, idx], psi[:, idx, None]], axis=-1)
+
+    # -- per-frame mixing -------------------------------------------------------------
+    def _mix(self, cycles: np.ndarray, weights: np.ndarray, t: np.ndarray):
+        """For frame times ``t`` (s from the first slot's start): slot ``n`` and phase ``u``,
+        the mixed cycles ``idx`` (nf, 2K), their phases ``uu`` (nf, 2K; a neighbour slot's
+        cycles run past 0..1), their phase advance per frame ``du`` (nf, 2K) and their
+        weights ``w`` (nf, 2K)."""
+        N = len(cycles)
+        D = np.sum(weights * self.duration[cycles], axis=1)
+        T0 = np.r_[0.0, np.cumsum(D)]
+        n = np.clip(np.searchsorted(T0, t, side="right") - 1, 0, N - 1)
+        u = np.clip((t - T0[n]) / D[n], 0.0, 1.0)
+        r = self.ramp
+        use_prev = (u < r) & (n > 0)
+        use_next = (u > 1 - r) & (n < N - 1)
+        own = np.where(use_prev, 0.5 + 0.5 * _smoothstep(u / r),
+                       np.where(use_next, 0.5 + 0.5 * _smoothstep((1.0 - u) / r), 1.0))
+        other = np.where(use_prev, n - 1, np.where(use_next, n + 1, n))
+        # the neighbour's phase: the previous slot plays on past 1, the next starts before 0,
+        # each at its own duration
+        u_other = np.where(use_prev, 1.0 + u * D[n] / D[other],
+                           np.where(use_next, (u - 1.0) * D[n] / D[other], u))
+        K = cycles.shape[1]
+        idx = np.concatenate([cycles[n], cycles[other]], axis=1)
+        uu = np.concatenate([np.repeat(u[:, None], K, 1), np.repeat(u_other[:, None], K, 1)], axis=1)
+        w = np.concatenate([weights[n] * own[:, None], weights[other] * (1.0 - own)[:, None]], axis=1)
+        du = np.concatenate([np.repeat((1.0 / (self.fps * D[n]))[:, None], K, 1),
+                             np.repeat((1.0 / (self.fps * D[other]))[:, None], K, 1)], axis=1)
+        return n, u, idx, uu, du, w
+
+    def _pos(self, uu: np.ndarray):
+        """Sample index and fraction of phases ``uu`` (clipped to the sampled margin)."""
+        P, E = self.steps_per_cycle, self.margin_steps
+        x = np.clip(uu * P + E, 0.0, P + 2 * E)
+        p0 = np.minimum(np.floor(x).astype(int), P + 2 * E - 1)
+        return p0, x - p0
+
+    def _tables(self):
+        C = self.num_cycles
+        return (np.concatenate([np.zeros((C, 1)), np.cumsum(self.turn, axis=1)], axis=1),
+                np.concatenate([np.zeros((C, 1, 2)), np.cumsum(self.step, axis=1)], axis=1))
+
+    def _lerp(self, table, idx, uu):
+        p0, fr = self._pos(uu)
+        fr = fr.reshape(fr.shape + (1,) * (table.ndim - 2))
+        return (1 - fr) * table[idx, p0] + fr * table[idx, p0 + 1]
+
+    def _increments(self, idx, uu, du, w):
+        """Per frame the change of path heading (rad) and the root's ground step in the path
+        frame (m) since the previous frame, from the cumulative phase tables. The path
+        follows the slot's own cycles only (the first half of the entries, with their slot
+        weights), so it turns exactly as the planner chose; poses still cross-fade."""
+        K = idx.shape[1] // 2
+        idx, uu, du = idx[:, :K], uu[:, :K], du[:, :K]
+        w = w[:, :K] / np.maximum(w[:, :K].sum(axis=1, keepdims=True), 1e-12)
+        ct, cs = self._tables()
+        turn = np.sum(w * (self._lerp(ct, idx, uu) - self._lerp(ct, idx, uu - du)), axis=1)
+        step = np.sum(w[..., None] * (self._lerp(cs, idx, uu) - self._lerp(cs, idx, uu - du)), axis=1)
+        return turn, step
+
+    def advance(self, cycles, weights, slot: int, state):
+        """Integrate the frames of slot ``slot`` exactly as :meth:`render` does, from
+        ``state = (frame, x, z, psi)`` (the first frame not yet integrated, and the root's
+        path frame after the frame before it). Needs the slots around ``slot`` (weights ramp
+        across boundaries); returns the state at the next slot's first frame."""
+        f0, x, z, psi = state
+        D = np.sum(weights * self.duration[cycles], axis=1)
+        f1 = int(np.floor(float(np.sum(D[:slot + 1])) * self.fps - 1e-9)) + 1
+        if f1 <= f0:
+            return state
+        t = np.arange(f0, f1) / self.fps
+        _, _, idx, uu, du, w = self._mix(cycles, weights, t)
+        turn, step = self._increments(idx, uu, du, w)
+        if f0 == 0:
+            turn[0], step[0] = 0.0, 0.0
+        ps = psi + np.cumsum(turn)
+        g = np.sum(_rot2(ps - 0.5 * turn, step), axis=0)
+        return (f1, x + float(g[0]), z + float(g[1]), float(ps[-1]))
+
+    def render(self, cycles: np.ndarray, weights: np.ndarray, *, start=(0.0, 0.0), heading: float = 0.0,
+               name: str = "gait") -> Rendered:
+        """The motion of a sequence of slots: ``cycles``/``weights`` (N, K) cycle indices and
+        weights per slot (rows sum to 1), the first slot's path frame at ground point
+        ``start`` facing ``heading`` (radians, 0 = +Z, positive to the left)."""
+        cycles = np.asarray(cycles, dtype=int)
+        weights = np.asarray(weights, dtype=float)
+        if cycles.ndim != 2 or cycles.shape != weights.shape or len(cycles) == 0:
+            raise MotionGraphError(f"render: cycles and weights must be equal (N, K) arrays, got "
+                                   f"{cycles.shape} and {weights.shape}")
+        if cycles.min() < 0 or cycles.max() >= self.num_cycles:
+            raise MotionGraphError(f"render: cycle indices must lie in 0..{self.num_cycles - 1}, got "
+                                   f"{cycles.min()}..{cycles.max()}")
+        if not np.all(np.isfinite(weights)) or np.any(weights < 0) or \
+                not np.allclose(weights.sum(axis=1), 1.0, atol=1e-6):
+            raise MotionGraphError("render: weights must be non-negative and sum to 1 per slot")
+        D = np.sum(weights * self.duration[cycles], axis=1)
+        nf = int(np.floor(np.sum(D) * self.fps)) + 1
+        t = np.arange(nf) / self.fps
+        n, u, idx, uu, du, w = self._mix(cycles, weights, t)
+        turn, step = self._increments(idx, uu, du, w)
+        turn[0], step[0] = 0.0, 0.0
+        psi = heading + np.cumsum(turn)
+        ground = np.asarray(start, float)[None, :] + np.cumsum(_rot2(psi - 0.5 * turn, step), axis=0)
+        # poses at each entry's phase, blended across entries
+        p0, fr = self._pos(uu)                                             # (nf, 2K)
+        height = np.sum(w * ((1 - fr) * self.height[idx, p0] + fr * self.height[idx, p0 + 1]), axis=1)
+        qa = self.rotations[idx, p0]                                       # (nf, 2K, J, 4)
+        qb = self.rotations[idx, p0 + 1]
+        qb = np.where(np.sum(qa * qb, axis=-1, keepdims=True) < 0, -qb, qb)
+        q = (1 - fr)[..., None, None] * qa + fr[..., None, None] * qb
+        q = np.where(np.sum(q * q[:, :1], axis=-1, keepdims=True) < 0, -q, q)
+        rot = quat.normalize(np.sum(w[..., None, None] * q, axis=1))
+        sk = self.skeleton
+        root_q = quat.yaw_mul(psi, rot[:, sk.root])
+        root_p = np.stack([ground[:, 0], height, ground[:, 1]], axis=-1)
+        lq, lp = local_from_world_root(sk, rot[0], root_q, root_p)
+        rot[:, sk.root] = lq
+        from .motion import Motion
+        motion = Motion(skeleton=sk, rotations=quat.normalize(rot), root_translation=lp, fps=self.fps,
+                        units=self.units, name=name)
+        dom = np.argmax(w, axis=1)
+        rows = np.arange(nf)
+        cdom = idx[rows, dom]
+        pd, fd = p0[rows, dom], fr[rows, dom]
+        contacts = self.contacts[cdom, pd + (fd >= 0.5)]
+        single = np.max(w, axis=1) >= 0.99
+        return Rendered(motion, contacts, n, u, cdom, single)
+
+
+def _warp(events: np.ndarray, keys: np.ndarray, ph: np.ndarray) -> np.ndarray:
+    """Source frame times of phases ``ph`` in 0..1, piecewise linear through the known
+    (non-NaN) contact ``events`` at the canonical phases ``keys``."""
+    have = ~np.isnan(events)
+    return np.interp(ph, keys[have], events[have])
+
+
+def _warp_times(events: np.ndarray, keys: np.ndarray, P: int, E: int, before=None, after=None) -> np.ndarray:
+    """Source frame times (P + 2E + 1,) of phases ``-E/P .. 1 + E/P`` for a cycle with
+    contact ``events`` at canonical ``keys``; beyond its ends through the events of the
+    cycles ``before`` and ``after`` it in the same take where there are such, else at the
+    end segments' rates."""
+    ph = np.arange(-E, P + E + 1) / P
+    t = _warp(events, keys, np.clip(ph, 0.0, 1.0))
+    ev = events[~np.isnan(events)]
+    k = keys[~np.isnan(events)]
+    lo = (ev[1] - ev[0]) / (k[1] - k[0])
+    hi = (ev[-1] - ev[-2]) / (k[-1] - k[-2])
+    t_lo = _warp(before, keys, np.clip(1.0 + ph, 0.0, 1.0)) if before is not None else events[0] + ph * lo
+    t_hi = _warp(after, keys, np.clip(ph - 1.0, 0.0, 1.0)) if after is not None else events[-1] + (ph - 1) * hi
+    return np.where(ph < 0, t_lo, np.where(ph > 1, t_hi, t))
 
 
 def _sample(x: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Linear interpolation of per-frame values x (T, ...) at fractional frame times t."""
+    """Linear interpolation of per-frame values x (T, ...) at fractional frame times t
+    (clamped to the clip)."""
+    t = np.clip(t, 0.0, len(x) - 1.0)
     i0 = np.clip(np.floor(t).astype(int), 0, len(x) - 2)
     f = (t - i0).reshape((-1,) + (1,) * (x.ndim - 1))
     return (1 - f) * x[i0] + f * x[i0 + 1]
 
 
 def _slerp_frames(q: np.ndarray, t: np.ndarray) -> np.ndarray:
+    t = np.clip(t, 0.0, len(q) - 1.0)
     i0 = np.clip(np.floor(t).astype(int), 0, len(q) - 2)
     f = (t - i0).reshape((-1,) + (1,) * (q.ndim - 2))
     return quat.slerp(q[i0], q[i0 + 1], f)
 
 
-def family_from_clips(clips, *, style: str | None = None, categories=WALKING_CATEGORIES, phases: int = 48,
-                      tolerance: float = 0.3, min_speed: float = 0.4, ramp: float = 0.2) -> GaitFamily:
-    """The gait family of library ``clips`` (objects with ``.motion``, ``.footplants``,
-    ``.category``, ``.style``) of one ``style`` (default: the walking style with the most
-    frames) and ``categories``.
+def _cycle_events(contacts: np.ndarray) -> list:
+    """Contact events (frames) of every regular gait cycle in a clip's contacts (T, 4):
+    ``[left onset, left heel off, right onset, right heel off, next left onset]``, the heel
+    lift-offs NaN where the heel contacts do not give them in order."""
+    left = runs(contacts[:, 0] | contacts[:, 1])
+    right = runs(contacts[:, 2] | contacts[:, 3])
+    heel_l, heel_r = runs(contacts[:, 0]), runs(contacts[:, 2])
+    out = []
+    for (a, _), (b, _) in zip(left[:-1], left[1:]):
+        on = right[(right[:, 0] > a) & (right[:, 0] < b)]
+        if len(on) != 1 or b - a < 4:
+            continue
+        r = on[0, 0]
+        hl = heel_l[(heel_l[:, 0] >= a) & (heel_l[:, 0] < r)]
+        hr = heel_r[(heel_r[:, 0] >= r) & (heel_r[:, 0] < b)]
+        ev = np.array([a, hl[0, 1] if len(hl) else np.nan, r, hr[0, 1] if len(hr) else np.nan, b], dtype=float)
+        if np.any(np.isnan(ev)) or not np.all(np.diff(ev) > 0):
+            ev = np.array([a, np.nan, r, np.nan, b], dtype=float)
+        out.append(ev)
+    return out
 
-    ``phases`` samples per cycle; cycles whose duration or length differs from the family's
-    median by more than ``tolerance`` (a share), or slower than ``min_speed`` m/s, are left
-    out. Raises :class:`MotionGraphError` when no cycles are found.
+
+def family_from_clips(clips, *, style: str | None = None, categories=WALKING_CATEGORIES, steps: int = 48,
+                      margin: float = 0.25, ramp: float = 0.2, tolerance: float = 0.3,
+                      min_speed: float = 0.4, mirrored: bool | None = None) -> GaitFamily:
+    """The gait family of library ``clips`` (objects with ``.motion``, ``.footplants``,
+    ``.category``, ``.style``, ``.num_frames``) of one ``style`` (default: the walking style
+    with the most frames) and ``categories``.
+
+    ``steps`` phase samples per cycle, ``margin`` cycles sampled beyond each end, ``ramp``
+    cycles of cross-over each side of a slot boundary (at most ``margin``). Cycles whose
+    duration or length differs from the family's median by more than ``tolerance`` (a
+    share), or slower than ``min_speed`` m/s, are left out. Raises
+    :class:`MotionGraphError` when no cycles are found.
     """
-    cand = [n for n, c in enumerate(clips) if c.category in categories]
+    cand = [n for n, c in enumerate(clips) if c.category in categories
+            and (mirrored is None or bool(getattr(c, "mirrored", False)) == mirrored)]
     if style is None:
         frames = {}
         for n in cand:
@@ -273,72 +345,72 @@ def family_from_clips(clips, *, style: str | None = None, categories=WALKING_CAT
     cand = [n for n in cand if clips[n].style == style]
     if not cand:
         raise MotionGraphError(f"no walking clips of style {style!r} to make a gait family from")
-    P = int(phases)
-    recs = []
+    P = int(steps)
+    E = int(np.ceil(margin * P))
+    recs, events_of = [], {}
     for n in cand:
         c = clips[n]
-        m = c.motion
-        con = c.footplants.contacts
-        left = runs(con[:, 0] | con[:, 1])[:, 0]
-        right = runs(con[:, 2] | con[:, 3])[:, 0]
-        if len(left) < 2 or m.num_frames < 4:
+        if c.num_frames < 4:
             continue
-        fit = fit_path(m)
-        psi = np.unwrap(fit.path.heading(fit.u))
-        rq, rp = root_world(m.skeleton, m.rotations, m.root_translation)
-        ground = rp[:, [0, 2]]
-        for a, b in zip(left[:-1], left[1:]):
-            rs = right[(right > a) & (right < b)]
-            if len(rs) != 1 or b - a < 4:
-                continue
-            recs.append((n, int(a), int(rs[0]), int(b), m, con, psi, rq, rp, ground))
+        events_of[n] = _cycle_events(c.footplants.contacts)
+        for ev in events_of[n]:
+            recs.append((n, ev))
     if not recs:
         raise MotionGraphError(f"no gait cycles found in the {style!r} walking clips (no regular footplants)")
-    dur = np.array([(b - a) / clips[0].motion.fps for (_, a, _, b, *_) in recs])
-    lens = np.array([np.sum(np.linalg.norm(np.diff(g[a:b + 1], axis=0), axis=1)) for (_, a, _, b, *_, g) in recs])
-    net = np.array([np.linalg.norm(g[b] - g[a]) for (_, a, _, b, *_, g) in recs])
+    fps = float(clips[recs[0][0]].motion.fps)
+    ev_all = np.array([e for _, e in recs])
+    dur = (ev_all[:, -1] - ev_all[:, 0]) / fps
+    roots = {n: root_world(clips[n].motion.skeleton, clips[n].motion.rotations, clips[n].motion.root_translation)
+             for n in {n for n, _ in recs}}
+    net = np.array([np.linalg.norm(roots[n][1][int(e[-1]), [0, 2]] - roots[n][1][int(e[0]), [0, 2]])
+                    for n, e in recs])
     md, ml = np.median(dur), np.median(net)
     ok = (np.abs(dur / md - 1) <= tolerance) & (np.abs(net / ml - 1) <= tolerance) & (net / dur >= min_speed)
     recs = [r for r, k in zip(recs, ok) if k]
     if not recs:
         raise MotionGraphError(f"no regular gait cycles in the {style!r} walking clips")
+    ev_all = np.array([e for _, e in recs])
+    keys = np.nanmedian((ev_all - ev_all[:, :1]) / (ev_all[:, -1:] - ev_all[:, :1]), axis=0)
+    keys = np.where(np.isnan(keys), np.array([0.0, 0.25, 0.5, 0.75, 1.0]), keys)
+    keys[0], keys[-1] = 0.0, 1.0
     sk = clips[recs[0][0]].motion.skeleton
-    rot_l, h_l, step_l, turn_l, con_l = [], [], [], [], []
-    info = []
-    for (n, a, r, b, m, con, psi, rq, rp, ground) in recs:
-        t = _warp_times(a, r, b, P)
-        q = _slerp_frames(m.rotations, t)                                  # (P+1, J, 4)
+    paths = {}
+    rot_l, h_l, step_l, turn_l, con_l, info = [], [], [], [], [], []
+    for n, ev in recs:
+        m = clips[n].motion
+        if n not in paths:
+            fit = fit_path(m)
+            paths[n] = np.unwrap(fit.path.heading(fit.u))
+        psi = paths[n]
+        rq, rp = roots[n]
+        # the neighbouring cycles of the same take, where they join this one
+        around = events_of[n]
+        before = next((e for e in around if e[-1] == ev[0]), None)
+        after = next((e for e in around if e[0] == ev[-1]), None)
+        t = _warp_times(ev, keys, P, E, before, after)
+        q = _slerp_frames(m.rotations, t)                                  # (S, J, 4)
         ps = _sample(psi, t)
-        q_res = quat.yaw_mul(-ps, _slerp_frames(rq, t))
-        q[:, sk.root] = q_res
-        g = _sample(ground, t)
-        h = _sample(rp[:, 1], t)
-        mid = 0.5 * (ps[1:] + ps[:-1])
-        step = _rot2(-mid, np.diff(g, axis=0))
-        turn = np.diff(ps)
-        # loop closure: spread the first/last mismatch over the cycle
-        ph = np.linspace(0.0, 1.0, P + 1)
-        q = quat.unroll(q, axis=0)
-        corr = quat.exp(ph[:, None, None] * quat.log(quat.inv_mul(q[-1], q[0]))[None])
-        q = quat.normalize(quat.mul(q, corr))
-        h = h - ph * (h[-1] - h[0])
-        cons = con[np.clip(np.rint(t).astype(int), 0, len(con) - 1)]
-        rot_l.append(q)
-        h_l.append(h)
-        step_l.append(step)
-        turn_l.append(turn)
-        con_l.append(cons)
-        info.append((n, a, b))
+        q[:, sk.root] = quat.yaw_mul(-ps, _slerp_frames(rq, t))
+        g = _sample(rp[:, [0, 2]], t)
+        rot_l.append(quat.unroll(q, axis=0))
+        h_l.append(_sample(rp[:, 1], t))
+        step_l.append(_rot2(-0.5 * (ps[1:] + ps[:-1]), np.diff(g, axis=0)))
+        turn_l.append(np.diff(ps))
+        con = clips[n].footplants.contacts
+        con_l.append(con[np.clip(np.rint(t).astype(int), 0, len(con) - 1)])
+        info.append((n, int(ev[0]), int(ev[-1])))
     info = np.array(info)
-    step = np.array(step_l)
-    turn = np.array(turn_l)
-    length = np.linalg.norm(step, axis=-1).sum(axis=1)
-    succ = np.full(len(info), -1)
+    step, turn = np.array(step_l), np.array(turn_l)
+    # the path's length over the cycle, without the root's sway: the chord, corrected for
+    # the turn (an arc of angle a is longer than its chord by about a^2/24)
+    core = turn[:, E:E + P].sum(axis=1)
+    chord = np.linalg.norm(step[:, E:E + P].sum(axis=1), axis=-1)
+    length = chord * (1.0 + core ** 2 / 24.0)
     where = {(int(n), int(a)): i for i, (n, a, _) in enumerate(info)}
-    for i, (n, _, b) in enumerate(info):
-        succ[i] = where.get((int(n), int(b)), -1)
-    return GaitFamily(skeleton=sk, fps=float(clips[recs[0][0]].motion.fps), units=clips[recs[0][0]].motion.units,
-                      style=style, rotations=np.array(rot_l), height=np.array(h_l), step=step, turn=turn,
-                      contacts=np.array(con_l, dtype=bool), duration=np.array([(b - a) for (_, a, b) in info]) /
-                      clips[recs[0][0]].motion.fps, length=length, rate=turn.sum(axis=1) / np.maximum(length, 1e-9),
+    succ = np.array([where.get((int(n), int(b)), -1) for (n, _, b) in info])
+    return GaitFamily(skeleton=sk, fps=fps, units=clips[recs[0][0]].motion.units, style=style,
+                      steps_per_cycle=P, margin_steps=E, rotations=np.array(rot_l), height=np.array(h_l),
+                      step=step, turn=turn, contacts=np.array(con_l, dtype=bool),
+                      duration=(info[:, 2] - info[:, 1]) / fps, length=length,
+                      rate=turn[:, E:E + P].sum(axis=1) / np.maximum(length, 1e-9),
                       clip=info[:, 0], start=info[:, 1], stop=info[:, 2], successor=succ, ramp=float(ramp))

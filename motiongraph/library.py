@@ -84,6 +84,25 @@ class Library:
                                      set(styles) if styles else None)
         return self._cache[key]
 
+    def family(self, style: str | None = None, categories=None):
+        """The gait family (:mod:`motiongraph.gait`) of this library's walking clips of one
+        ``style`` (default: the walking style with the most frames), or None when the clips
+        have no regular gait cycles; cached. Where mirrored clips may not be mixed with the
+        originals, it holds the original clips only."""
+        from .gait import WALKING_CATEGORIES, family_from_clips
+        cats = tuple(c for c in WALKING_CATEGORIES if not categories or c in set(categories))
+        key = ("family", style, cats)
+        if key not in self._cache:
+            # where mirrored clips may not be blended with the originals (asymmetric rest
+            # frames), the family is made of the original clips only
+            mix = bool(self.params.get("mirror_mixing", True))
+            try:
+                self._cache[key] = family_from_clips(self.clips, style=style, categories=cats,
+                                                     mirrored=None if mix else False) if cats else None
+            except MotionGraphError:
+                self._cache[key] = None
+        return self._cache[key]
+
     @property
     def styles(self) -> list:
         return sorted({c.style for c in self.clips})

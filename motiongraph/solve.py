@@ -12,7 +12,12 @@ For every frame with a constrained heel or toe:
 3. the corrections, as rotation-vector displacements of hip, knee and ankle, are eased
    into the neighbouring free frames with a smoothstep over ``blend`` seconds (bridged
    across gaps shorter than two blends), so nothing snaps when a constraint switches on
-   or off, and frames farther than ``blend`` from any constraint are untouched.
+   or off, and frames farther than ``blend`` from any constraint are untouched;
+4. a free foot is kept as high as the input had it, up to a clearance above its plant
+   level (cleanup never makes a swinging foot scuff), and
+5. the displacements of frames without a constraint are low-passed (displacement-map
+   filtering after Lee and Shin 1999), which removes single-frame knee snaps near full
+   extension; constrained frames stay exact.
 
 Constrained frames end exactly on their targets (up to the reach of the leg). Optional
 spacetime refinement (:func:`refine`) smooths the result with
@@ -134,8 +139,53 @@ def _ease(values: np.ndarray, active: np.ndarray, blend: int) -> np.ndarray:
     return out
 
 
+def _filter_displacements(original, solved, constrained, leg, *, sigma: float):
+    """Displacement-map filtering (Lee and Shin 1999): the rotation-vector displacements of
+    ``leg``'s hip, knee and ankle from the original pose, low-passed over time (a Gaussian
+    of ``sigma`` frames) on the frames without a constraint, where the IK only eases a
+    correction in or out, and kept exact on constrained frames, with a two-sigma ramp
+    between the two. Removes single-frame knee snaps near full extension."""
+    out = np.array(solved)
+    T = len(out)
+    # weight of the filtered value: 0 on constrained frames, rising over two sigma
+    dist = np.full(T, np.inf)
+    if constrained.any():
+        idx = np.arange(T)
+        on = np.flatnonzero(constrained)
+        pos = np.clip(np.searchsorted(on, idx), 1, len(on)) - 1
+        nxt = np.clip(pos + 1, 0, len(on) - 1)
+        dist = np.minimum(np.abs(idx - on[pos]), np.abs(on[nxt] - idx))
+    w = _smoothstep(dist / max(2.0 * sigma, 1.0))[:, None]
+    touched = np.any(solved[:, [leg.hip, leg.knee, leg.ankle]] != original[:, [leg.hip, leg.knee, leg.ankle]],
+                     axis=(1, 2))
+    if not touched.any():
+        return out
+    for j in (leg.hip, leg.knee, leg.ankle):
+        d = quat.log(quat.inv_mul(original[:, j], solved[:, j]))
+        ds = gaussian_filter1d(d, sigma=max(sigma, 1e-3), axis=0, mode="nearest")
+        q = quat.normalize(quat.mul(original[:, j], quat.exp(d + w * (ds - d))))
+        out[touched, j] = q[touched]   # frames the solver left alone keep their exact values
+    return out
+
+
+def _leg_ik(rot, sk, leg, G, P, idx, ankle_target, ankle_world):
+    """Analytic two-bone IK of one leg on frames ``idx`` (in place on the local rotations
+    ``rot``): the ankle onto ``ankle_target`` (N, 3) with world orientation ``ankle_world``
+    (N, 4), the knee in the plane of its current bend; ``G``/``P`` the pose's world
+    rotations and positions."""
+    if len(idx) == 0:
+        return
+    hp = sk.parents[leg.hip]
+    axis = hinge_axis(G[:, leg.hip], P[:, leg.hip], P[:, leg.knee], P[:, leg.ankle])
+    sol = two_bone(G[idx, leg.hip], G[idx, leg.knee], P[idx, leg.hip], P[idx, leg.knee],
+                   P[idx, leg.ankle], ankle_target, axis_local=axis)
+    rot[idx, leg.hip] = quat.normalize(quat.inv_mul(G[idx, hp], sol.hip_rotation))
+    rot[idx, leg.knee] = quat.normalize(quat.inv_mul(sol.hip_rotation, sol.knee_rotation))
+    rot[idx, leg.ankle] = quat.normalize(quat.inv_mul(sol.knee_rotation, ankle_world))
+
+
 def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: float = 0.97,
-          tolerance: float = 0.005) -> SolveResult:
+          tolerance: float = 0.005, smooth: float = 0.05, clearance: float | None = 0.03) -> SolveResult:
     """Re-establish position targets of heel/toe joints (per-frame IK on eased targets).
 
     On constrained frames each foot's offset from where it is (the ankle's displacement,
@@ -158,6 +208,10 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     reach : share of the full leg length the IK may use before the root is lowered
         (never less than the captured pose itself reaches).
     tolerance : metres of reach the pelvis is not lowered for.
+    smooth : seconds (Gaussian sigma) over which the joint displacements of frames without a
+        constraint are filtered (0: per-frame IK only).
+    clearance : metres; off its plants a heel or toe is kept at least as high as in the input
+        motion, up to this much above its leg's plant level (None: no such guard).
     """
     joints = np.asarray(joints, dtype=int)
     targets = np.asarray(targets, dtype=float)
@@ -199,11 +253,11 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
         offset = _ease(offset, active, nblend)
         _, _, wl, wr = ease_weights(active, nblend)
         support = (wl + wr) > 0
-        plan.append((leg, support, P[:, leg.ankle] + offset, turn))
+        plan.append((leg, support, P[:, leg.ankle] + offset, turn, active))
 
     # 2. Pelvis drop where a leg cannot reach its ankle target.
     drop = np.zeros(T)
-    for leg, support, ank_t, _ in plan:
+    for leg, support, ank_t, *_ in plan:
         H = P[:, leg.hip]
         L = _reach_limit(sk, leg, P, reach)
         d = ank_t - H
@@ -226,16 +280,40 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     # 3. Per-frame IK wherever an offset or a drop is present.
     rot = np.array(motion.rotations)
     lowered = drop > 1e-6
-    for leg, support, ank_t, turn in plan:
+    for leg, support, ank_t, turn, _ in plan:
         idx = np.flatnonzero(support | lowered)
-        hp = sk.parents[leg.hip]
-        axis = hinge_axis(G[:, leg.hip], P[:, leg.hip], P[:, leg.knee], P[:, leg.ankle])
-        sol = two_bone(G[idx, leg.hip], G[idx, leg.knee], P[idx, leg.hip], P[idx, leg.knee],
-                       P[idx, leg.ankle], ank_t[idx], axis_local=axis)
-        ga = quat.mul(turn[idx], G[idx, leg.ankle])
-        rot[idx, leg.hip] = quat.normalize(quat.inv_mul(G[idx, hp], sol.hip_rotation))
-        rot[idx, leg.knee] = quat.normalize(quat.inv_mul(sol.hip_rotation, sol.knee_rotation))
-        rot[idx, leg.ankle] = quat.normalize(quat.inv_mul(sol.knee_rotation, ga))
+        _leg_ik(rot, sk, leg, G, P, idx, ank_t[idx], quat.mul(turn[idx], G[idx, leg.ankle]))
+    # 3b. Floor: cleanup must not make a free foot scuff. Off its plants, each heel and toe
+    # stays at least as high as the input had it, up to ``clearance`` above the leg's plant
+    # level; where it would be lower its ankle is raised by the deficit (dilated, smoothed
+    # and faded in from the plant's edge, so it cannot pop) and the leg solved again.
+    if clearance is not None and plan:
+        g2 = motion.with_(rotations=rot, root_translation=root_tr).fk()
+        P2, G2 = g2.positions, g2.rotations
+        P0 = motion.positions
+        for leg, support, _, _, active in plan:
+            cols = [c for c in range(len(joints)) if joints[c] in (leg.ankle, leg.toe)]
+            deficit = np.zeros(T)
+            for c in cols:
+                j = joints[c]
+                if not np.isfinite(targets[:, c, 1]).any():
+                    continue
+                want = np.minimum(P0[:, j, 1], np.nanmin(targets[:, c, 1]) + clearance)
+                deficit = np.maximum(deficit, want - P2[:, j, 1])
+            deficit = np.where(active, 0.0, np.maximum(deficit, 0.0))
+            if deficit.max() <= 1e-4:
+                continue
+            lift = gaussian_filter1d(maximum_filter1d(deficit, size=nblend // 2 * 2 + 1), sigma=nblend / 4.0,
+                                     mode="nearest", truncate=3.0)
+            _, _, wl, wr = ease_weights(active, max(1, nblend // 3))
+            lift = lift * (1.0 - np.clip(wl + wr, 0.0, 1.0))
+            idx = np.flatnonzero(lift > 1e-5)
+            want = P2[idx, leg.ankle] + lift[idx, None] * np.array([0.0, 1.0, 0.0])
+            _leg_ik(rot, sk, leg, G2, P2, idx, want, G2[idx, leg.ankle])
+    # 4. Filter: the free (eased) frames' displacements low-passed, constrained frames exact.
+    if smooth > 0:
+        for leg, *_, active in plan:
+            rot = _filter_displacements(motion.rotations, rot, active, leg, sigma=smooth * motion.fps)
     out = motion.with_(rotations=rot, root_translation=root_tr)
     err = np.linalg.norm(out.positions[:, joints] - targets, axis=-1)
     finite = err[np.isfinite(err)]

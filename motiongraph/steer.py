@@ -18,8 +18,9 @@ the walk by a full cycle (no loop can trap it). The error of a sequence is
   + switch_penalty * number of slots that leave the captured successor
 
 with positions in metres, headings in radians and rates in radians per metre. The walk
-halts when its arc length reaches the target's; :func:`cut_at_length` trims the rendered
-motion there, so the walk ends where the curve ends.
+is planned ``overrun`` metres past the target's end; :func:`trim_to_length` trims the
+rendered motion so that its fitted path is as long as the target, and a path edit in
+arc-length timing then ends it where the curve ends.
 """
 from __future__ import annotations
 
@@ -27,12 +28,11 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from scipy.ndimage import uniform_filter1d
 
 from .errors import MotionGraphError
 from .gait import GaitFamily, _rot2
 
-__all__ = ["Planner", "GaitPlan", "cut_at_length", "DEFAULT_RATES_DEG"]
+__all__ = ["Planner", "GaitPlan", "trim_to_length", "DEFAULT_RATES_DEG"]
 
 # turning rates offered (degrees per metre, left positive): dense where curves live
 DEFAULT_RATES_DEG = (0.0, 2.5, 5.0, 8.0, 12.0, 17.0, 23.0, 30.0, 40.0, 52.0)
@@ -86,6 +86,8 @@ class Planner:
     heading_weight : squared metres of error per squared radian of heading error at a slot end.
     rate_weight : squared metres per squared (radian per metre) of change between slots.
     switch_penalty : squared metres for a slot that is not the captured successor.
+    overrun : metres planned past the target's end (along its end tangent), so the walk
+        can be trimmed to end exactly where the curve ends.
     """
 
     horizon: int = 3
@@ -94,6 +96,7 @@ class Planner:
     heading_weight: float = 0.5
     rate_weight: float = 2.0
     switch_penalty: float = 0.01
+    overrun: float = 1.0
 
     def options(self, family: GaitFamily):
         """The rate options: cycles and weights (R, 2) and the offered rates (R,) rad/m."""
@@ -128,14 +131,14 @@ class Planner:
         rng = np.random.default_rng(seed)
         switch = self.switch_penalty * (1.0 + 1e-6 * rng.random(R))     # seeded tie-breaking
         frac = (np.arange(S) + 1.0) / S
-        limit = max_slots if max_slots is not None else int(10 + 3 * tgt.length / max(family.length.min(), 0.2))
+        limit = max_slots if max_slots is not None else int(10 + 3 * (tgt.length + self.overrun) / max(family.length.min(), 0.2))
 
         x, z, psi, s = float(tgt.pts[0, 0]), float(tgt.pts[0, 1]), float(tgt.head[0]), 0.0
         start, heading0 = (x, z), psi
         exact = (0, x, z, psi)              # the rendered walk's state at the start of slot `done`
         done, s_done = 0, 0.0
         cur, chosen, total = -1, [], 0.0
-        while s < tgt.length:
+        while s < tgt.length + self.overrun:
             if len(chosen) >= limit:
                 raise MotionGraphError(f"planning stopped after {len(chosen)} cycles without reaching the end "
                                        f"of the {tgt.length:.1f} m curve")
@@ -211,10 +214,17 @@ class Planner:
         return first, float(first_cost[np.flatnonzero(level1 == first)[0]])
 
 
-def cut_at_length(motion, length: float, *, smooth: float = 1.0) -> int:
-    """The number of frames after which the root's ground track, smoothed over ``smooth``
-    seconds, has travelled ``length`` metres (all frames if it never does)."""
-    g = motion.positions[:, motion.skeleton.root][:, [0, 2]]
-    gs = uniform_filter1d(g, size=max(1, int(round(smooth * motion.fps))), axis=0, mode="nearest")
-    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(gs, axis=0), axis=1))]
-    return int(min(len(s), np.searchsorted(s, length) + 1))
+def trim_to_length(motion, length: float) -> int:
+    """The number of frames to keep so that the motion's fitted path (the one a path edit
+    factors it by, :func:`motiongraph.path.fit_path`) is ``length`` metres long: in
+    arc-length timing the last frame then lands on the target's end. All frames if the
+    path is shorter."""
+    from .path import fit_path
+    n = motion.num_frames
+    for _ in range(3):  # the fit of the trimmed motion differs a little near its end
+        fit = fit_path(motion[:n])
+        s = fit.path.arclength(fit.u)
+        if s[-1] <= length + 0.01:
+            break
+        n = max(2, int(np.searchsorted(s, length)) + 1)
+    return n

@@ -1,13 +1,25 @@
 """Synthesis along a target curve: plan, assemble, path-edit onto the curve, clean up.
 
-1. :func:`motiongraph.planner.plan` finds a walk through the library's pruned graph whose
-   path follows the target (Kovar et al. 2002, section 4);
-2. :func:`motiongraph.blend.assemble` places each clip by path alignment and blends the
-   transitions;
-3. the result is path-edited onto the target in arc-length timing (Gleicher 2001,
-   equation 1), and
-4. every footplant, including those across seams, is re-established by the constraint
-   solver (each plant moved at one instant, heel and toe together).
+1. **Plan.** Two planners, chosen per library (``planner="auto"``):
+
+   - ``"gait"`` (:mod:`motiongraph.steer`): where the library's walking clips of one style
+     form a gait family that turns both ways (:mod:`motiongraph.gait`), a turning rate is
+     chosen for every gait cycle by a bounded search against the target, and the cycles
+     are blended at equal phase;
+   - ``"graph"`` (:mod:`motiongraph.planner`): Kovar, Gleicher and Pighin's search over the
+     pruned motion graph's transitions (section 4), for libraries without a turning family.
+
+2. **Assemble.** Clips (or cycles) are placed by path alignment from the target's start,
+   along its initial heading, and blended at the seams; the walk stops where its arc
+   length reaches the target's. With ``raw=True`` this walk is returned as planned, its
+   seams cleaned by the footplant solver but without a path edit, so it can be laid over
+   the curve and judged on its own.
+3. **Path edit** onto the target in arc-length timing (Gleicher 2001, equation 1), and
+4. **cleanup**: every footplant is re-established by the constraint solver (each plant
+   moved at one instant, heel and toe together).
+
+Every report has a ``plan`` section measuring the walk as planned (before the path edit)
+against the target (:func:`motiongraph.metrics.plan_quality`).
 """
 from __future__ import annotations
 
@@ -20,61 +32,134 @@ from . import metrics
 from .blend import assemble
 from .constraints import Footplants
 from .edit import factor
-from .planner import plan
-from .solve import edit_with_constraints
+from .errors import MotionGraphError
+from .solve import cleanup, edit_with_constraints
 
-__all__ = ["synthesize"]
+__all__ = ["synthesize", "PLANNERS"]
+
+PLANNERS = ("auto", "gait", "graph")
+_FAMILY_MIN_TURN = np.radians(10.0)   # rad/m each way for the gait planner to be chosen
+
+
+def _gait_family(library, categories, styles):
+    if styles is not None and len(styles) != 1:
+        return None
+    fam = library.family(styles[0] if styles else None, categories)
+    if fam is None or fam.rate.min() > -_FAMILY_MIN_TURN or fam.rate.max() < _FAMILY_MIN_TURN:
+        return None
+    return fam
+
+
+def _plan_gait(library, fam, curve, seed, planner_options):
+    from .steer import Planner, trim_to_length
+    planner = Planner(**planner_options)
+    p = planner.plan(fam, curve, seed=seed)
+    r = fam.render(p.cycles, p.weights, start=p.start, heading=p.heading, name="synthesized")
+    n = trim_to_length(r.motion, curve.length)
+    m = r.motion[:n]
+    slots = r.slot[:n]
+    used_slots = int(slots.max()) + 1
+    captured = p.captured[:used_slots]
+    switches = int(np.sum(~captured[1:]))
+    src = Counter(library.clips[fam.clip[c]].name for c in np.unique(r.cycle[:n]))
+    info = {"planner": "gait", "style": fam.style, "family_cycles": fam.num_cycles,
+            "turning_range_deg_per_m": [round(float(np.degrees(fam.rate.min())), 1),
+                                        round(float(np.degrees(fam.rate.max())), 1)],
+            "slots": used_slots, "captured_slots": int(captured.sum()), "family_switches": switches,
+            "seconds_between_switches": round(m.duration / max(switches, 1), 3),
+            "single_cycle_frame_share": round(float(r.single[:n].mean()), 4),
+            "pieces": 1, "seconds_per_piece": round(m.duration, 3), "transition_blend_frame_share": 0.0}
+    return m, r.contacts[:n], dict(src), [], info, p.length
+
+
+def _plan_graph(library, curve, seed, categories, plan_options):
+    from .planner import plan
+    p = plan(library, curve, categories=categories, seed=seed, **plan_options)
+    asm = assemble(library.clips, p.pieces, k=library.window, start=p.start, name="synthesized")
+    used = Counter(library.clips[pc.clip].name for pc in p.pieces)
+    transitions = [{"from": library.clips[pc.transition.a].name, "frame": pc.transition.i,
+                    "to": library.clips[pc.transition.b].name, "to_frame": pc.transition.j,
+                    "cost_m": round(pc.transition.cost, 4)} for pc in p.pieces if pc.transition is not None]
+    m = asm.motion
+    info = {"planner": "graph", "pieces": len(p.pieces), "seconds_per_piece": round(m.duration / len(p.pieces), 3),
+            "transition_blend_frame_share": round(float(asm.blended.mean()), 4)}
+    return m, asm.contacts, dict(used), transitions, info, p.length
 
 
 def synthesize(library, curve, *, seed: int = 0, categories=None, clean: bool = True, instant: str = "middle",
-               **plan_options):
+               planner: str = "auto", raw: bool = False, planner_options: dict | None = None, **plan_options):
     """A motion following ``curve`` (a :class:`~motiongraph.path.Path`, e.g. from
     :func:`motiongraph.curves.load_curve`) built from ``library``.
 
+    ``planner`` is ``"auto"`` (the gait planner where the library has a walking family
+    turning both ways and no facing conditions are asked, else the graph planner),
+    ``"gait"`` or ``"graph"``; ``planner_options`` are parameters of
+    :class:`motiongraph.steer.Planner`, other keywords go to
+    :func:`motiongraph.planner.plan`. ``raw=True`` returns the walk as planned (seams
+    cleaned, no path edit).
+
     Returns ``(motion, report)``; the report (a dict) lists the clips and transitions
-    used, the path deviation, footplant drift, pops, frames and time taken.
+    used, the plan's own measures, the path deviation, footplant drift, pops, the end gap,
+    frames and time taken.
     """
+    if planner not in PLANNERS:
+        raise MotionGraphError(f"planner must be one of {', '.join(PLANNERS)}, got {planner!r}")
     t0 = time.perf_counter()
-    p = plan(library, curve, categories=categories, seed=seed, **plan_options)
+    styles = plan_options.get("styles")
+    fam = None
+    if planner != "graph":
+        faced = plan_options.get("start_facing") is not None or plan_options.get("end_facing") is not None
+        fam = None if (faced and planner == "auto") else _gait_family(library, categories, styles)
+        if fam is None and planner == "gait":
+            raise MotionGraphError("the library has no gait family that turns both ways (walks and left and "
+                                   "right turns of one style); use planner 'graph'")
+    if fam is not None:
+        planned, contacts, used, transitions, info, walk_len = _plan_gait(library, fam, curve, seed,
+                                                                          planner_options or {})
+    else:
+        planned, contacts, used, transitions, info, walk_len = _plan_graph(library, curve, seed, categories,
+                                                                           plan_options)
     t_plan = time.perf_counter() - t0
-    asm = assemble(library.clips, p.pieces, k=library.window, start=p.start, name="synthesized")
     fp0 = library.clips[0].footplants
-    fp = Footplants(fp0.joints, fp0.legs, fp0.roles, asm.contacts, library.fps)
-    f = factor(asm.motion)
+    fp = Footplants(fp0.joints, fp0.legs, fp0.roles, contacts, library.fps)
+    plan_q = metrics.plan_quality(planned, curve)
     t1 = time.perf_counter()
-    if clean:
-        res = edit_with_constraints(f, curve, timing="arclength", instant=instant, footplants=fp)
+    if raw:
+        res = cleanup(planned, fp) if clean else None
+        motion = res.motion if res is not None else planned
+        cerr = res.max_error if res is not None else float("nan")
+    elif clean:
+        res = edit_with_constraints(factor(planned), curve, timing="arclength", instant=instant, footplants=fp)
         motion, cerr = res.motion, res.max_error
     else:
         from .edit import apply_path
-        motion, cerr = apply_path(f, curve, timing="arclength"), float("nan")
+        motion, cerr = apply_path(factor(planned), curve, timing="arclength"), float("nan")
     t_edit = time.perf_counter() - t1
     elapsed = time.perf_counter() - t0
     follow = metrics.path_following(motion, curve)
     drift = metrics.footplant_drift(motion)
     pops = metrics.pops(motion)
-    raw_follow = metrics.path_following(asm.motion, curve)
-    used = Counter(library.clips[pc.clip].name for pc in p.pieces)
-    transitions = [{"from": library.clips[pc.transition.a].name, "frame": pc.transition.i,
-                    "to": library.clips[pc.transition.b].name, "to_frame": pc.transition.j,
-                    "cost_m": round(pc.transition.cost, 4)} for pc in p.pieces if pc.transition is not None]
-    from .planner import _facing
     from .path import fit_path
+    from .planner import _facing
     out_fit = fit_path(motion)
     face = _facing(motion, out_fit.path.heading(out_fit.u))
     facings = {"start_deg": round(float(np.degrees(face[0])), 2), "end_deg": round(float(np.degrees(face[-1])), 2)}
     for key, want in (("start", plan_options.get("start_facing")), ("end", plan_options.get("end_facing"))):
         if want is not None:
-            facings[f"{key}_error_deg"] = round(float(np.degrees(np.angle(np.exp(1j * (face[0 if key == 'start' else -1]
-                                                                                    - want))))), 2)
+            got = face[0 if key == "start" else -1]
+            facings[f"{key}_error_deg"] = round(float(np.degrees(np.angle(np.exp(1j * (got - want))))), 2)
+    plan_section = {**plan_q.as_dict(), **info, "seconds": round(planned.duration, 3)}
     report = {
         "frames": motion.num_frames, "seconds": round(motion.duration, 3), "fps": motion.fps,
-        "target_length_m": round(curve.length, 3), "walk_length_m": round(p.length, 3),
-        "clips_used": dict(used), "pieces": len(p.pieces), "transitions": transitions,
+        "raw": bool(raw), "planner": info["planner"],
+        "target_length_m": round(curve.length, 3), "walk_length_m": round(walk_len, 3),
+        "clips_used": used, "pieces": info["pieces"], "transitions": transitions,
         "cyclic_repeats": sum(1 for tr in transitions if tr["from"] == tr["to"]),
+        "plan": plan_section,
         "path_deviation_m": {"mean": round(follow.mean, 4), "p95": round(follow.p95, 4), "max": round(follow.max, 4),
                              "coverage": round(follow.coverage, 4), "fallback_m": round(follow.fallback, 4)},
-        "planned_deviation_m": {"mean": round(raw_follow.mean, 4), "p95": round(raw_follow.p95, 4)},
+        "end_gap_m": round(metrics.end_gap(motion, curve), 4),
+        "planned_deviation_m": plan_section["deviation_m"],
         "footplant_drift_cm": {"mean": round(drift.mean, 3), "p95": round(drift.p95, 3), "plants": len(drift.values)},
         "foot_skate_cm_s": round(metrics.foot_skate(motion), 3), "skate_ratio": round(metrics.skate_ratio(motion), 4),
         "max_accel_m_s2": round(pops.max, 2), "max_accel_frame": pops.frame,
