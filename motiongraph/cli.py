@@ -295,12 +295,24 @@ def cmd_synth(args) -> int:
     if args.style:
         facing["styles"] = _parse_categories(args.style)
     _, rep, _ = _synth_run(library, curve, out, seed=args.seed, categories=_parse_categories(args.category),
-                           units=args.units, report_path=report, **facing)
+                           units=args.units, report_path=report, planner=args.planner, raw=args.raw, **facing)
     d = rep["path_deviation_m"]
-    print(f"wrote {out}: {rep['frames']} frames ({rep['seconds']:.1f} s) along {rep['target_length_m']:.1f} m; "
-          f"deviation {100 * d['mean']:.1f} cm mean, {100 * d['p95']:.1f} cm p95; footplant drift "
-          f"{rep['footplant_drift_cm']['mean']:.2f} cm mean; {rep['time_s']['total']:.2f} s")
+    what = "as planned (no path edit)" if args.raw else "path-edited onto the curve"
+    print(f"wrote {out}: {rep['frames']} frames ({rep['seconds']:.1f} s) along {rep['target_length_m']:.1f} m, "
+          f"{what}; deviation {100 * d['mean']:.1f} cm mean, {100 * d['p95']:.1f} cm p95, end gap "
+          f"{100 * rep['end_gap_m']:.0f} cm; footplant drift {rep['footplant_drift_cm']['mean']:.2f} cm mean; "
+          f"{rep['time_s']['total']:.2f} s")
+    print(_plan_line(rep))
     return 0
+
+
+def _plan_line(rep) -> str:
+    p = rep["plan"]
+    agree = "n/a" if p["turn_agreement"] is None else f"{100 * p['turn_agreement']:.0f}%"
+    return (f"  plan ({p['planner']} planner, before the path edit): turns with the curve on {agree} of its "
+            f"clear turns, residual bend {p['bend_deg_per_m']:.1f} deg/m (curve {p['target_turning_deg_per_m']:.1f}), "
+            f"shape deviation {100 * p['shape_deviation_m']['mean']:.1f} cm, deviation "
+            f"{100 * p['deviation_m']['mean']:.0f} cm mean")
 
 
 DEMO_CURVE = "wander:length=60,seed=7"
@@ -323,10 +335,17 @@ def cmd_demo(args) -> int:
     from . import viz
     viz.write_viewer(motion, folder / "demo.html", target=curve)
     d = rep["path_deviation_m"]
-    print(f"  {rep['frames']} frames ({rep['seconds']:.1f} s of motion) from {len(rep['clips_used'])} clips, "
-          f"{len(rep['transitions'])} transitions ({rep['cyclic_repeats']} cyclic repeats)")
+    p = rep["plan"]
+    if p["planner"] == "gait":
+        print(f"  {rep['frames']} frames ({rep['seconds']:.1f} s of motion): {p['slots']} gait cycles from "
+              f"{len(rep['clips_used'])} captured walks and turns, turning rates {p['turning_range_deg_per_m'][0]:g} "
+              f"to {p['turning_range_deg_per_m'][1]:g} deg/m")
+    else:
+        print(f"  {rep['frames']} frames ({rep['seconds']:.1f} s of motion) from {len(rep['clips_used'])} clips, "
+              f"{len(rep['transitions'])} transitions ({rep['cyclic_repeats']} cyclic repeats)")
+    print(_plan_line(rep))
     print(f"  path deviation {100 * d['mean']:.1f} cm mean, {100 * d['p95']:.1f} cm p95, "
-          f"coverage {100 * d['coverage']:.1f}%")
+          f"coverage {100 * d['coverage']:.1f}%, end gap {100 * rep['end_gap_m']:.0f} cm")
     print(f"  footplant drift {rep['footplant_drift_cm']['mean']:.2f} cm mean, "
           f"{rep['footplant_drift_cm']['p95']:.2f} cm p95; largest joint acceleration {rep['max_accel_m_s2']:.0f} m/s^2")
     print(f"  {rep['time_s']['total']:.2f} s ({rep['output_fps_per_s']:.0f} output frames per second)")
@@ -438,6 +457,12 @@ def _register_graph_commands(sub):
     s.add_argument("--start-facing", type=float, default=None, metavar="DEG",
                    help="heading the body faces at the start (degrees, 0 = +Z, positive to the left)")
     s.add_argument("--end-facing", type=float, default=None, metavar="DEG", help="heading faced at the end")
+    s.add_argument("--planner", choices=["auto", "gait", "graph"], default="auto",
+                   help="gait: a turning rate per gait cycle (walks and turns of one style); graph: transitions "
+                   "of the motion graph; auto (default): gait where the library can turn both ways")
+    s.add_argument("--raw", action="store_true",
+                   help="write the walk as planned: placed from the curve's start along its heading, seams "
+                   "cleaned, no path edit (to lay over the curve and judge the planner)")
     s.set_defaults(func=cmd_synth)
 
     s = sub.add_parser("demo", help="synthesise a long walk on the shipped library and report on it")

@@ -14,6 +14,8 @@ Built-in specs start at the origin heading +Z; positive angles turn left (toward
 - ``figure8:radius=R``                 (a left circle, then a right circle)
 - ``spiral:r0=R0,r1=R1,turns=N``       (radius from R0 to R1, to the left)
 - ``wander:length=L,seed=S``           (a smooth random walk; optional ``turn=R`` minimum radius)
+- ``zigzag:length=L,amplitude=A,wavelength=W``  (straight legs meeting at corners, a
+  triangle wave of peak ``A`` across the forward direction)
 """
 from __future__ import annotations
 
@@ -115,8 +117,16 @@ def _wander(p):
     return np.stack([x, z], axis=-1)
 
 
+def _zigzag(p):
+    L, A, W = _pos(p, "length"), _pos(p, "amplitude"), _pos(p, "wavelength")
+    corners = np.arange(0.0, L + W / 4 - 1e-9, W / 4)
+    corners = np.r_[corners[corners < L], L]
+    x = A * np.interp(corners % W, [0, W / 4, 3 * W / 4, W], [0.0, 1.0, -1.0, 0.0])
+    return np.stack([x, corners], axis=-1)
+
+
 SPECS = {"line": _line, "arc": _arc, "circle": _circle, "sine": _sine, "figure8": _figure8,
-         "spiral": _spiral, "wander": _wander}
+         "spiral": _spiral, "wander": _wander, "zigzag": _zigzag}
 
 
 def _parse_spec(spec: str):

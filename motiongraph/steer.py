@@ -3,17 +3,20 @@
 The walk is a sequence of slots, one gait cycle each (:mod:`motiongraph.gait`). At every
 slot the planner may play the *captured successor* of the cycle it is playing (the next
 cycle of the same take: captured motion, no blend) or any *rate option*: a blend of the two
-family cycles that bracket one of the offered turning rates.
+family cycles that bracket one of the offered turning rates, or a captured cycle alone
+where the family has one at that rate.
 
-The search is Kovar, Gleicher and Pighin's (2002, section 4) scheme made complete: every
-sequence of options over ``horizon`` slots is scored (exhaustively, vectorised: ``(R+1)**H``
-sequences for R rates), the first slot of the best sequence is committed, and the search
-repeats from there, so the cost is linear in the curve's length and every slot advances
+The search is Kovar, Gleicher and Pighin's (2002, section 4) scheme made complete: the
+best of all ``(R+1)**H`` sequences of options over ``horizon`` slots (R rates) is found by
+an exact, vectorised branch and bound, the first slot of the best sequence is committed,
+and the search repeats from there, so the cost is linear in the curve's length and every slot advances
 the walk by a full cycle (no loop can trap it). The error of a sequence is
 
     sum over sample points   |p_walk(s) - p_target(s)|^2                (Kovar's error at
                                                                          equal arc length)
   + heading_weight * sum over slot ends   angle(psi_walk - psi_target)^2
+  + turn_weight * sum over slots   (turn_walk - turn_target)^2           (turn where the
+                                                                         target turns)
   + rate_weight * sum over slots   (rate_n - rate_{n-1})^2               (steady turning)
   + switch_penalty * number of slots that leave the captured successor
 
@@ -35,7 +38,7 @@ from .gait import GaitFamily, _rot2
 __all__ = ["Planner", "GaitPlan", "trim_to_length", "DEFAULT_RATES_DEG"]
 
 # turning rates offered (degrees per metre, left positive): dense where curves live
-DEFAULT_RATES_DEG = (0.0, 2.5, 5.0, 8.0, 12.0, 17.0, 23.0, 30.0, 40.0, 52.0)
+DEFAULT_RATES_DEG = (0.0, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 14.0, 17.0, 20.0, 24.0, 29.0, 35.0, 43.0, 52.0)
 
 
 class GaitPlan(NamedTuple):
@@ -84,19 +87,28 @@ class Planner:
         to what the family holds.
     samples : points per slot compared with the target.
     heading_weight : squared metres of error per squared radian of heading error at a slot end.
+    turn_weight : squared metres per squared radian of difference between a slot's heading
+        change and the target's over the same arc (keeps the walk from cutting corners).
     rate_weight : squared metres per squared (radian per metre) of change between slots.
     switch_penalty : squared metres for a slot that is not the captured successor.
     overrun : metres planned past the target's end (along its end tangent), so the walk
         can be trimmed to end exactly where the curve ends.
+    beam : sequences in the dive that bounds the exact search (speed only: the result is
+        the exhaustive search's).
+    snap_deg : degrees per metre; a rate option with a captured cycle this close plays that
+        cycle alone (captured motion) rather than a blend.
     """
 
     horizon: int = 3
     rates_deg: tuple = DEFAULT_RATES_DEG
     samples: int = 6
-    heading_weight: float = 0.5
-    rate_weight: float = 2.0
+    heading_weight: float = 2.0
+    turn_weight: float = 20.0
+    rate_weight: float = 0.5
     switch_penalty: float = 0.01
     overrun: float = 1.0
+    beam: int = 4
+    snap_deg: float = 1.5
 
     def options(self, family: GaitFamily):
         """The rate options: cycles and weights (R, 2) and the offered rates (R,) rad/m."""
@@ -112,6 +124,11 @@ class Planner:
         w_hi = np.where(span > 1e-9, np.clip((want - r[lo]) / np.where(span > 1e-9, span, 1.0), 0, 1), 1.0)
         cyc = np.stack([order[lo], order[hi]], axis=1)
         wts = np.stack([1.0 - w_hi, w_hi], axis=1)
+        # where a captured cycle has (nearly) the wanted rate, it plays alone
+        near = np.argmin(np.abs(r[None, :] - want[:, None]), axis=1)
+        snap = np.abs(r[near] - want) <= np.radians(self.snap_deg)
+        cyc = np.where(snap[:, None], np.stack([order[near], order[near]], axis=1), cyc)
+        wts = np.where(snap[:, None], np.array([1.0, 0.0]), wts)
         return cyc, wts, want
 
     def plan(self, family: GaitFamily, target, *, seed: int = 0, max_slots: int | None = None) -> GaitPlan:
@@ -176,42 +193,63 @@ class Planner:
         return cycles, weights
 
     def _search(self, x, z, psi, s, cur, track, length, rate, succ, switch, R, frac, tgt):
-        """The first option of the best sequence over the horizon, and its first-slot cost."""
-        opts = np.arange(R)
-        seq = np.r_[opts, succ[cur]] if cur >= 0 and succ[cur] >= 0 else opts
-        level1 = seq
-        seq = seq[:, None]
-        state = np.tile([[x, z, psi, s]], (len(seq), 1))
-        prev = np.full(len(seq), cur)
-        cost = np.zeros(len(seq))
-        first_cost = None
-        for d in range(self.horizon):
-            if d > 0:  # expand: every rate option and each sequence's captured successor
-                last = seq[:, -1]
-                nxt = np.concatenate([np.broadcast_to(opts, (len(seq), R)), succ[last][:, None]], axis=1)
-                valid = nxt >= 0
-                rows = np.repeat(np.arange(len(seq)), valid.sum(axis=1))
-                seq = np.concatenate([seq[rows], nxt[valid][:, None]], axis=1)
-                state, prev, cost = state[rows], last[rows], cost[rows]
-            u = seq[:, -1]
-            tk = track[u]                                                # (L, S, 3)
-            xy = state[:, None, :2] + _rot2(state[:, None, 2], tk[..., :2])
-            sl = state[:, None, 3] + length[u][:, None] * frac[None, :]
-            p_t, h_t = tgt.at(sl)
-            c = np.sum((xy - p_t) ** 2, axis=(1, 2))
-            h_end = state[:, 2] + tk[:, -1, 2]
-            c += self.heading_weight * np.angle(np.exp(1j * (h_end - h_t[:, -1]))) ** 2
-            has_prev = prev >= 0
-            c += np.where(has_prev, self.rate_weight * (rate[u] - rate[np.maximum(prev, 0)]) ** 2, 0.0)
-            is_succ = has_prev & (succ[np.maximum(prev, 0)] == u)
-            c += np.where(is_succ, 0.0, np.where(u < R, switch[np.minimum(u, R - 1)], self.switch_penalty))
-            cost = cost + c
-            if d == 0:
-                first_cost = c
-            state = np.stack([xy[:, -1, 0], xy[:, -1, 1], h_end, sl[:, -1]], axis=1)
+        """The first option of the best sequence over the horizon, and its first-slot cost.
+
+        Branch and bound, exact: a beam of a few sequences dives to the horizon first and
+        gives an upper bound; the full level-by-level expansion then drops every partial
+        sequence already costlier than it (costs are sums of non-negative terms)."""
+        level1 = np.r_[np.arange(R), succ[cur]] if cur >= 0 and succ[cur] >= 0 else np.arange(R)
+        ctx = (track, length, rate, succ, switch, R, frac, tgt)
+        root = (level1[:, None], np.tile([[x, z, psi, s]], (len(level1), 1)), np.full(len(level1), cur),
+                np.zeros(len(level1)))
+        # upper bound: a narrow beam to the horizon
+        rows = self._score(*root, ctx)
+        for _ in range(1, self.horizon):
+            keep = np.argsort(rows[3], kind="stable")[:self.beam]
+            rows = self._score(*self._expand(*(a[keep] for a in rows), ctx), ctx)
+        bound = float(rows[3].min())
+        # exact search below the bound
+        rows = self._score(*root, ctx)
+        first_cost = rows[3].copy()
+        for _ in range(1, self.horizon):
+            keep = np.flatnonzero(rows[3] <= bound * (1 + 1e-12) + 1e-15)
+            rows = self._score(*self._expand(*(a[keep] for a in rows), ctx), ctx)
+        seq, _, _, cost = rows
         best = int(np.argmin(cost))
         first = int(seq[best, 0])
         return first, float(first_cost[np.flatnonzero(level1 == first)[0]])
+
+    @staticmethod
+    def _expand(seq, state, prev, cost, ctx):
+        """Every child of each partial sequence: each rate option and its captured successor."""
+        R, succ = ctx[5], ctx[3]
+        last = seq[:, -1]
+        nxt = np.concatenate([np.broadcast_to(np.arange(R), (len(seq), R)), succ[last][:, None]], axis=1)
+        valid = nxt >= 0
+        rows = np.repeat(np.arange(len(seq)), valid.sum(axis=1))
+        return np.concatenate([seq[rows], nxt[valid][:, None]], axis=1), state[rows], last[rows], cost[rows]
+
+    def _score(self, seq, state, prev, cost, ctx):
+        """Add the cost of each sequence's last slot; advance its state to the slot's end."""
+        track, length, rate, succ, switch, R, frac, tgt = ctx
+        u = seq[:, -1]
+        tk = track[u]                                                    # (L, S, 3)
+        xy = state[:, None, :2] + _rot2(state[:, None, 2], tk[..., :2])
+        sl = state[:, None, 3] + length[u][:, None] * frac[None, :]
+        p_t, h_t = tgt.at(sl)
+        c = np.sum((xy - p_t) ** 2, axis=(1, 2))
+        h_end = state[:, 2] + tk[:, -1, 2]
+        c += self.heading_weight * np.angle(np.exp(1j * (h_end - h_t[:, -1]))) ** 2
+        if self.turn_weight:
+            _, h_s = tgt.at(state[:, 3])
+            c += self.turn_weight * (tk[:, -1, 2] - (h_t[:, -1] - h_s)) ** 2
+        has_prev = prev >= 0
+        pv = np.maximum(prev, 0)
+        c += np.where(has_prev, self.rate_weight * (rate[u] - rate[pv]) ** 2, 0.0)
+        is_succ = has_prev & (succ[pv] == u)
+        c += np.where(is_succ, 0.0, np.where(u < R, switch[np.minimum(u, R - 1)], self.switch_penalty))
+        state = np.stack([xy[:, -1, 0], xy[:, -1, 1], h_end, sl[:, -1]], axis=1)
+        return seq, state, prev, cost + c
 
 
 def trim_to_length(motion, length: float) -> int:

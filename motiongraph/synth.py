@@ -74,16 +74,18 @@ def _plan_gait(library, fam, curve, seed, planner_options):
 
 def _plan_graph(library, curve, seed, categories, plan_options):
     from .planner import plan
+    from .steer import trim_to_length
     p = plan(library, curve, categories=categories, seed=seed, **plan_options)
     asm = assemble(library.clips, p.pieces, k=library.window, start=p.start, name="synthesized")
     used = Counter(library.clips[pc.clip].name for pc in p.pieces)
     transitions = [{"from": library.clips[pc.transition.a].name, "frame": pc.transition.i,
                     "to": library.clips[pc.transition.b].name, "to_frame": pc.transition.j,
                     "cost_m": round(pc.transition.cost, 4)} for pc in p.pieces if pc.transition is not None]
-    m = asm.motion
+    n = trim_to_length(asm.motion, curve.length)
+    m, contacts, blended = asm.motion[:n], asm.contacts[:n], asm.blended[:n]
     info = {"planner": "graph", "pieces": len(p.pieces), "seconds_per_piece": round(m.duration / len(p.pieces), 3),
-            "transition_blend_frame_share": round(float(asm.blended.mean()), 4)}
-    return m, asm.contacts, dict(used), transitions, info, p.length
+            "transition_blend_frame_share": round(float(blended.mean()), 4)}
+    return m, contacts, dict(used), transitions, info, p.length
 
 
 def synthesize(library, curve, *, seed: int = 0, categories=None, clean: bool = True, instant: str = "middle",
