@@ -337,7 +337,7 @@ def cmd_demo(args) -> int:
     d = rep["path_deviation_m"]
     p = rep["plan"]
     if p["planner"] == "gait":
-        print(f"  {rep['frames']} frames ({rep['seconds']:.1f} s of motion): {p['slots']} gait cycles from "
+        print(f"  {rep['frames']} frames ({rep['seconds']:.1f} s of motion): {p['steps']} steps from "
               f"{len(rep['clips_used'])} captured walks and turns, turning rates {p['turning_range_deg_per_m'][0]:g} "
               f"to {p['turning_range_deg_per_m'][1]:g} deg/m")
     else:

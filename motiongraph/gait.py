@@ -8,17 +8,20 @@ cut into gait cycles, registered to a common phase, and blended at equal phase:
 1. **Cycles.** A cycle runs from one left-foot plant onset to the next, with exactly one
    right-foot onset between (footplants from :mod:`motiongraph.constraints`). Cycles far
    from the family's typical duration or length (stumbles, starts, stops) are left out.
-2. **Registration.** Time is warped piecewise linearly between the cycle's contact events,
+2. **Registration.** Time is warped (monotone, C1: PCHIP) through the cycle's contact events,
    left plant onset (phase 0), left heel lift-off, right onset, right heel lift-off and the
    next left onset (phase 1), the inner events at the family's median phases, so the
-   takes' strikes and lift-offs coincide. Each cycle is sampled at ``P`` equal phase steps
+   takes' strikes and lift-offs coincide (playback follows the blended warp, so each take
+   keeps its own timing and a captured cycle plays at its captured speed). Each cycle is
+   sampled at ``P`` equal phase steps
    per cycle, and beyond its ends into the captured frames around it (``margin`` cycles
    each side), so a cycle can be played a little past its end and entered a little before
    its start. The root is factored as in Gleicher 2001 (equation 1): the fitted path's
    heading ``psi`` (a rotation about Y) and, in that moving frame, the root's ground
    displacement, its height and its rotation; joint rotations stay local.
-3. **Blending.** A walk is a sequence of *slots*, one cycle long each, with weights over
-   cycles (two, bracketing a wanted turning rate, or one captured cycle). Around each slot
+3. **Blending.** A walk is a sequence of *slots*, one step (half a cycle, split at the
+   right onset) each, alternating first and second halves, with weights over cycles (two,
+   bracketing a wanted turning rate, or one captured cycle). Around each slot
    boundary the weights cross over smoothly during ``ramp`` cycles each side; meanwhile the
    outgoing cycles play on past their end and the incoming ones start before their start,
    each along its own captured frames, so the pose never jumps and a chain of captured
@@ -42,6 +45,8 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+
+from scipy.interpolate import PchipInterpolator
 
 from . import quat
 from .constraints import runs
@@ -86,9 +91,11 @@ class GaitFamily:
     rotation relative to the path heading; ``height`` (C, S) root height (m); ``contacts``
     (C, S, 4); over the ``S - 1`` intervals: ``step`` (C, S-1, 2) root ground displacement
     in the path frame (m) and ``turn`` (C, S-1) change of path heading (rad). Per cycle:
-    ``duration`` (s), ``length`` (m, of the path, without the root's sway), ``rate`` (rad/m, left positive), source ``clip`` and
-    frames ``start``/``stop``, and ``successor``, the cycle that follows in the same take
-    (-1 if none).
+    ``duration`` (s), source ``clip`` and frames ``start``/``stop``, and ``successor``, the
+    cycle that follows in the same take (-1 if none); ``time`` (C, S), the source time (s,
+    from the cycle's start) of each phase sample: the registration's time warp, which
+    playback follows, so a captured cycle plays at its captured speed. ``split_step`` is the
+    phase sample of the right-foot onset, where a cycle's second half (step) begins.
     """
 
     skeleton: object
@@ -97,14 +104,13 @@ class GaitFamily:
     style: str
     steps_per_cycle: int
     margin_steps: int
+    split_step: int
     rotations: np.ndarray
     height: np.ndarray
     step: np.ndarray
     turn: np.ndarray
     contacts: np.ndarray
-    duration: np.ndarray
-    length: np.ndarray
-    rate: np.ndarray
+    time: np.ndarray
     clip: np.ndarray
     start: np.ndarray
     stop: np.ndarray
@@ -112,53 +118,131 @@ class GaitFamily:
     ramp: float = 0.2
 
     def __post_init__(self):
-        if not 0.0 < self.ramp <= self.margin_steps / self.steps_per_cycle:
-            raise MotionGraphError(f"ramp must lie in (0, {self.margin_steps / self.steps_per_cycle:.3f}] "
-                                   f"cycles (the sampled margin), got {self.ramp}")
+        P = self.steps_per_cycle
+        if not 0 < self.split_step < P:
+            raise MotionGraphError(f"split_step must lie in 1..{P - 1}, got {self.split_step}")
+        half = min(self.split_step, P - self.split_step) / P
+        if not 0.0 < self.ramp <= min(self.margin_steps / P, half / 2):
+            raise MotionGraphError(f"ramp must lie in (0, {min(self.margin_steps / P, half / 2):.3f}] cycles "
+                                   f"(the sampled margin and half a step), got {self.ramp}")
 
     @property
     def num_cycles(self) -> int:
-        return len(self.duration)
+        return len(self.time)
 
-    def relative_track(self, samples: int) -> np.ndarray:
-        """Each cycle's path point and heading relative to its start frame at ``samples``
-        equal phase steps after the start (the last at phase 1): (C, samples, 3) as
-        ``(x, z, psi)``."""
+    @property
+    def duration(self) -> np.ndarray:
+        """Seconds of each cycle, as captured."""
         P, E = self.steps_per_cycle, self.margin_steps
-        turn, step = self.turn[:, E:E + P], self.step[:, E:E + P]
+        return self.time[:, E + P] - self.time[:, E]
+
+    @property
+    def split(self) -> float:
+        """Canonical phase of the right-foot onset: cycles are played a step (half) at a time."""
+        return self.split_step / self.steps_per_cycle
+
+    def _half_range(self, half: int):
+        P, E, k = self.steps_per_cycle, self.margin_steps, self.split_step
+        return (E, E + k) if half == 0 else (E + k, E + P)
+
+    def half_length(self, half: int) -> np.ndarray:
+        """Path length (m) of each cycle's first (0) or second (1) step, without the root's
+        sway: the chord, corrected for the turn (an arc of angle a exceeds its chord by
+        about a^2/24)."""
+        a, b = self._half_range(half)
+        turn = self.turn[:, a:b].sum(axis=1)
+        chord = np.linalg.norm(self.step[:, a:b].sum(axis=1), axis=-1)
+        return chord * (1.0 + turn ** 2 / 24.0)
+
+    def half_rate(self, half: int) -> np.ndarray:
+        """Turning (rad/m, left positive) of each cycle's first (0) or second (1) step."""
+        a, b = self._half_range(half)
+        return self.turn[:, a:b].sum(axis=1) / np.maximum(self.half_length(half), 1e-9)
+
+    @property
+    def length(self) -> np.ndarray:
+        """Path length (m) of each cycle."""
+        return self.half_length(0) + self.half_length(1)
+
+    @property
+    def rate(self) -> np.ndarray:
+        """Turning of each cycle (rad/m, left positive)."""
+        P, E = self.steps_per_cycle, self.margin_steps
+        return self.turn[:, E:E + P].sum(axis=1) / np.maximum(self.length, 1e-9)
+
+    def relative_track(self, samples: int, half: int) -> np.ndarray:
+        """Each cycle's path point and heading relative to the start of its first (0) or
+        second (1) step, at ``samples`` equal phase steps through it (the last at its end):
+        (C, samples, 3) as ``(x, z, psi)``."""
+        a, b = self._half_range(half)
+        turn, step = self.turn[:, a:b], self.step[:, a:b]
         psi = np.cumsum(turn, axis=1)
         xy = np.cumsum(_rot2(psi - 0.5 * turn, step), axis=1)
-        idx = np.round(np.linspace(0, P, samples + 1)[1:]).astype(int) - 1
+        idx = np.round(np.linspace(0, b - a, samples + 1)[1:]).astype(int) - 1
         return np.concatenate([xy[:, idx], psi[:, idx, None]], axis=-1)
 
     # -- per-frame mixing -------------------------------------------------------------
-    def _mix(self, cycles: np.ndarray, weights: np.ndarray, t: np.ndarray):
-        """For frame times ``t`` (s from the first slot's start): slot ``n`` and phase ``u``,
-        the mixed cycles ``idx`` (nf, 2K), their phases ``uu`` (nf, 2K; a neighbour slot's
-        cycles run past 0..1), their phase advance per frame ``du`` (nf, 2K) and their
-        weights ``w`` (nf, 2K)."""
+    def _slots(self, cycles, weights):
+        """Per slot (one step each, alternating first and second halves from the first): the
+        blended time warp ``Tb`` (N, S) (seconds at each phase sample), the sample indices
+        where the slot's step begins and ends, and its duration."""
         N = len(cycles)
-        D = np.sum(weights * self.duration[cycles], axis=1)
+        P, E, k = self.steps_per_cycle, self.margin_steps, self.split_step
+        Tb = np.einsum("nk,nks->ns", weights, self.time[cycles])
+        h = np.arange(N) % 2
+        lo = np.where(h == 0, E, E + k)
+        hi = np.where(h == 0, E + k, E + P)
+        rows = np.arange(N)
+        return Tb, lo, hi, Tb[rows, hi] - Tb[rows, lo]
+
+    def _phase_at(self, Tb, rows, x):
+        """Phase of slot ``rows`` (nf,) whose blended warp ``Tb`` reaches time ``x`` (nf,):
+        the inverse of the monotone warp, linear between phase samples (clipped to the
+        sampled margin)."""
+        vals = Tb[rows]                                                    # (nf, S)
+        S = vals.shape[1]
+        j = np.clip(np.sum(vals <= x[:, None], axis=1) - 1, 0, S - 2)
+        r = np.arange(len(rows))
+        a, b = vals[r, j], vals[r, j + 1]
+        fr = np.clip((x - a) / np.maximum(b - a, 1e-12), 0.0, 1.0)
+        return (j + fr - self.margin_steps) / self.steps_per_cycle
+
+    def _mix(self, cycles: np.ndarray, weights: np.ndarray, t: np.ndarray):
+        """For frame times ``t`` (s from the first slot's start): slot ``n`` and its cycle
+        phase ``phi``, the mixed cycles ``idx`` (nf, 2K), their phases ``uu`` (nf, 2K; a
+        neighbour slot's cycles play on past, or start before, their own step), their phase
+        advance since the previous frame ``du`` (nf, 2K) and their weights ``w`` (nf, 2K).
+        Time follows each slot's blended warp, so speed is the blend of captured speeds."""
+        N, K = cycles.shape
+        Tb, lo, hi, D = self._slots(cycles, weights)
         T0 = np.r_[0.0, np.cumsum(D)]
         n = np.clip(np.searchsorted(T0, t, side="right") - 1, 0, N - 1)
-        u = np.clip((t - T0[n]) / D[n], 0.0, 1.0)
-        r = self.ramp
-        use_prev = (u < r) & (n > 0)
-        use_next = (u > 1 - r) & (n < N - 1)
-        own = np.where(use_prev, 0.5 + 0.5 * _smoothstep(u / r),
-                       np.where(use_next, 0.5 + 0.5 * _smoothstep((1.0 - u) / r), 1.0))
+        since = np.clip(t - T0[n], 0.0, D[n])           # time since the slot began
+        until = D[n] - since                           # time to its end
+        rows = np.arange(len(t))
+        Pn, En = self.steps_per_cycle, self.margin_steps
+        r = self.ramp * (Tb[n, En + Pn] - Tb[n, En])    # ramp half-width in seconds
+        use_prev = (since < r) & (n > 0)
+        use_next = (until < r) & (n < N - 1) & ~use_prev
+        own = np.where(use_prev, 0.5 + 0.5 * _smoothstep(since / r),
+                       np.where(use_next, 0.5 + 0.5 * _smoothstep(until / r), 1.0))
         other = np.where(use_prev, n - 1, np.where(use_next, n + 1, n))
-        # the neighbour's phase: the previous slot plays on past 1, the next starts before 0,
-        # each at its own duration
-        u_other = np.where(use_prev, 1.0 + u * D[n] / D[other],
-                           np.where(use_next, (u - 1.0) * D[n] / D[other], u))
-        K = cycles.shape[1]
+        # times on each slot's own warp: the own slot from its step's start, the previous
+        # one on past its end, the next one before its start
+        x_own = Tb[n, lo[n]] + since
+        x_oth = np.where(use_prev, Tb[other, hi[other]] + since,
+                         np.where(use_next, Tb[other, lo[other]] - until, x_own))
+        dt = 1.0 / self.fps
+        phi = self._phase_at(Tb, n, x_own)
+        phi_o = self._phase_at(Tb, other, x_oth)
+        du_own = phi - self._phase_at(Tb, n, x_own - dt)
+        du_oth = phi_o - self._phase_at(Tb, other, x_oth - dt)
+        del rows
         idx = np.concatenate([cycles[n], cycles[other]], axis=1)
-        uu = np.concatenate([np.repeat(u[:, None], K, 1), np.repeat(u_other[:, None], K, 1)], axis=1)
+        uu = np.concatenate([np.repeat(phi[:, None], K, 1), np.repeat(phi_o[:, None], K, 1)], axis=1)
         w = np.concatenate([weights[n] * own[:, None], weights[other] * (1.0 - own)[:, None]], axis=1)
-        du = np.concatenate([np.repeat((1.0 / (self.fps * D[n]))[:, None], K, 1),
-                             np.repeat((1.0 / (self.fps * D[other]))[:, None], K, 1)], axis=1)
-        return n, u, idx, uu, du, w
+        du = np.concatenate([np.repeat(du_own[:, None], K, 1), np.repeat(du_oth[:, None], K, 1)], axis=1)
+        return n, phi, idx, uu, du, w
 
     def _pos(self, uu: np.ndarray):
         """Sample index and fraction of phases ``uu`` (clipped to the sampled margin)."""
@@ -190,13 +274,19 @@ class GaitFamily:
         step = np.sum(w[..., None] * (self._lerp(cs, idx, uu) - self._lerp(cs, idx, uu - du)), axis=1)
         return turn, step
 
+    def num_frames(self, cycles, weights) -> int:
+        """Frames :meth:`render` makes of these slots."""
+        return int(np.floor(np.sum(self._slots(np.asarray(cycles, int), np.asarray(weights, float))[3])
+                            * self.fps)) + 1
+
     def advance(self, cycles, weights, slot: int, state):
         """Integrate the frames of slot ``slot`` exactly as :meth:`render` does, from
         ``state = (frame, x, z, psi)`` (the first frame not yet integrated, and the root's
         path frame after the frame before it). Needs the slots around ``slot`` (weights ramp
         across boundaries); returns the state at the next slot's first frame."""
         f0, x, z, psi = state
-        D = np.sum(weights * self.duration[cycles], axis=1)
+        cycles, weights = np.asarray(cycles, int), np.asarray(weights, float)
+        D = self._slots(cycles, weights)[3]
         f1 = int(np.floor(float(np.sum(D[:slot + 1])) * self.fps - 1e-9)) + 1
         if f1 <= f0:
             return state
@@ -211,7 +301,8 @@ class GaitFamily:
 
     def render(self, cycles: np.ndarray, weights: np.ndarray, *, start=(0.0, 0.0), heading: float = 0.0,
                name: str = "gait") -> Rendered:
-        """The motion of a sequence of slots: ``cycles``/``weights`` (N, K) cycle indices and
+        """The motion of a sequence of slots, one step each, alternating first and second
+        halves of cycles from a first half: ``cycles``/``weights`` (N, K) cycle indices and
         weights per slot (rows sum to 1), the first slot's path frame at ground point
         ``start`` facing ``heading`` (radians, 0 = +Z, positive to the left)."""
         cycles = np.asarray(cycles, dtype=int)
@@ -225,10 +316,9 @@ class GaitFamily:
         if not np.all(np.isfinite(weights)) or np.any(weights < 0) or \
                 not np.allclose(weights.sum(axis=1), 1.0, atol=1e-6):
             raise MotionGraphError("render: weights must be non-negative and sum to 1 per slot")
-        D = np.sum(weights * self.duration[cycles], axis=1)
-        nf = int(np.floor(np.sum(D) * self.fps)) + 1
+        nf = self.num_frames(cycles, weights)
         t = np.arange(nf) / self.fps
-        n, u, idx, uu, du, w = self._mix(cycles, weights, t)
+        n, phi, idx, uu, du, w = self._mix(cycles, weights, t)
         turn, step = self._increments(idx, uu, du, w)
         turn[0], step[0] = 0.0, 0.0
         psi = heading + np.cumsum(turn)
@@ -256,30 +346,39 @@ class GaitFamily:
         pd, fd = p0[rows, dom], fr[rows, dom]
         contacts = self.contacts[cdom, pd + (fd >= 0.5)]
         single = np.max(w, axis=1) >= 0.99
-        return Rendered(motion, contacts, n, u, cdom, single)
-
-
-def _warp(events: np.ndarray, keys: np.ndarray, ph: np.ndarray) -> np.ndarray:
-    """Source frame times of phases ``ph`` in 0..1, piecewise linear through the known
-    (non-NaN) contact ``events`` at the canonical phases ``keys``."""
-    have = ~np.isnan(events)
-    return np.interp(ph, keys[have], events[have])
+        return Rendered(motion, contacts, n, phi, cdom, single)
 
 
 def _warp_times(events: np.ndarray, keys: np.ndarray, P: int, E: int, before=None, after=None) -> np.ndarray:
     """Source frame times (P + 2E + 1,) of phases ``-E/P .. 1 + E/P`` for a cycle with
-    contact ``events`` at canonical ``keys``; beyond its ends through the events of the
-    cycles ``before`` and ``after`` it in the same take where there are such, else at the
-    end segments' rates."""
+    contact ``events`` (frames, NaN where unknown) at the canonical phases ``keys``.
+
+    The warp is monotone and C1 (PCHIP through the events), so playback speed never jumps
+    at a contact event; beyond the cycle's ends it runs through the events of the cycles
+    ``before`` and ``after`` it in the same take where there are such (one curve over all
+    three), else on at the end segments' rates."""
+    def known(ev, shift):
+        have = ~np.isnan(ev)
+        return keys[have] + shift, ev[have]
+    k, e = known(events, 0.0)
+    ks, es = [k], [e]
+    if before is not None:
+        kb, eb = known(before, -1.0)
+        ks.insert(0, kb[:-1])
+        es.insert(0, eb[:-1])
+    else:
+        ks.insert(0, [-1.0])
+        es.insert(0, [e[0] - (e[1] - e[0]) / (k[1] - k[0])])
+    if after is not None:
+        ka, ea = known(after, 1.0)
+        ks.append(ka[1:])
+        es.append(ea[1:])
+    else:
+        ks.append([2.0])
+        es.append([e[-1] + (e[-1] - e[-2]) / (k[-1] - k[-2])])
+    kk, ee = np.concatenate(ks), np.concatenate(es)
     ph = np.arange(-E, P + E + 1) / P
-    t = _warp(events, keys, np.clip(ph, 0.0, 1.0))
-    ev = events[~np.isnan(events)]
-    k = keys[~np.isnan(events)]
-    lo = (ev[1] - ev[0]) / (k[1] - k[0])
-    hi = (ev[-1] - ev[-2]) / (k[-1] - k[-2])
-    t_lo = _warp(before, keys, np.clip(1.0 + ph, 0.0, 1.0)) if before is not None else events[0] + ph * lo
-    t_hi = _warp(after, keys, np.clip(ph - 1.0, 0.0, 1.0)) if after is not None else events[-1] + (ph - 1) * hi
-    return np.where(ph < 0, t_lo, np.where(ph > 1, t_hi, t))
+    return PchipInterpolator(kk, ee, extrapolate=True)(ph)
 
 
 def _sample(x: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -328,7 +427,7 @@ def family_from_clips(clips, *, style: str | None = None, categories=WALKING_CAT
     with the most frames) and ``categories``.
 
     ``steps`` phase samples per cycle, ``margin`` cycles sampled beyond each end, ``ramp``
-    cycles of cross-over each side of a slot boundary (at most ``margin``). Cycles whose
+    cycles of cross-over each side of a slot boundary (at most ``margin`` and a quarter of a step). Cycles whose
     duration or length differs from the family's median by more than ``tolerance`` (a
     share), or slower than ``min_speed`` m/s, are left out. Raises
     :class:`MotionGraphError` when no cycles are found.
@@ -373,9 +472,13 @@ def family_from_clips(clips, *, style: str | None = None, categories=WALKING_CAT
     keys = np.nanmedian((ev_all - ev_all[:, :1]) / (ev_all[:, -1:] - ev_all[:, :1]), axis=0)
     keys = np.where(np.isnan(keys), np.array([0.0, 0.25, 0.5, 0.75, 1.0]), keys)
     keys[0], keys[-1] = 0.0, 1.0
+    ks = int(np.clip(np.rint(keys[2] * P), 2, P - 2))      # the right onset on a phase sample
+    keys[2] = ks / P
+    keys[1] = np.clip(keys[1], 0.5 / P, keys[2] - 0.5 / P)
+    keys[3] = np.clip(keys[3], keys[2] + 0.5 / P, 1.0 - 0.5 / P)
     sk = clips[recs[0][0]].motion.skeleton
     paths = {}
-    rot_l, h_l, step_l, turn_l, con_l, info = [], [], [], [], [], []
+    rot_l, h_l, step_l, turn_l, con_l, time_l, info = [], [], [], [], [], [], []
     for n, ev in recs:
         m = clips[n].motion
         if n not in paths:
@@ -398,19 +501,14 @@ def family_from_clips(clips, *, style: str | None = None, categories=WALKING_CAT
         turn_l.append(np.diff(ps))
         con = clips[n].footplants.contacts
         con_l.append(con[np.clip(np.rint(t).astype(int), 0, len(con) - 1)])
+        time_l.append((t - t[E]) / fps)
         info.append((n, int(ev[0]), int(ev[-1])))
     info = np.array(info)
     step, turn = np.array(step_l), np.array(turn_l)
-    # the path's length over the cycle, without the root's sway: the chord, corrected for
-    # the turn (an arc of angle a is longer than its chord by about a^2/24)
-    core = turn[:, E:E + P].sum(axis=1)
-    chord = np.linalg.norm(step[:, E:E + P].sum(axis=1), axis=-1)
-    length = chord * (1.0 + core ** 2 / 24.0)
     where = {(int(n), int(a)): i for i, (n, a, _) in enumerate(info)}
     succ = np.array([where.get((int(n), int(b)), -1) for (n, _, b) in info])
     return GaitFamily(skeleton=sk, fps=fps, units=clips[recs[0][0]].motion.units, style=style,
-                      steps_per_cycle=P, margin_steps=E, rotations=np.array(rot_l), height=np.array(h_l),
-                      step=step, turn=turn, contacts=np.array(con_l, dtype=bool),
-                      duration=(info[:, 2] - info[:, 1]) / fps, length=length,
-                      rate=turn[:, E:E + P].sum(axis=1) / np.maximum(length, 1e-9),
-                      clip=info[:, 0], start=info[:, 1], stop=info[:, 2], successor=succ, ramp=float(ramp))
+                      steps_per_cycle=P, margin_steps=E, split_step=ks, rotations=np.array(rot_l),
+                      height=np.array(h_l), step=step, turn=turn, contacts=np.array(con_l, dtype=bool),
+                      time=np.array(time_l), clip=info[:, 0], start=info[:, 1],
+                      stop=info[:, 2], successor=succ, ramp=float(ramp))

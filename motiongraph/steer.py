@@ -1,16 +1,18 @@
-"""Steering a gait family along a target curve: a turning rate for every gait cycle.
+"""Steering a gait family along a target curve: a turning rate for every step.
 
-The walk is a sequence of slots, one gait cycle each (:mod:`motiongraph.gait`). At every
-slot the planner may play the *captured successor* of the cycle it is playing (the next
-cycle of the same take: captured motion, no blend) or any *rate option*: a blend of the two
-family cycles that bracket one of the offered turning rates, or a captured cycle alone
-where the family has one at that rate.
+The walk is a sequence of slots, one step (half a gait cycle) each, alternating the first
+and second halves of cycles (:mod:`motiongraph.gait`). At every slot the planner may play
+the *captured continuation* of what it is playing (the second half of the same cycle, or
+the next cycle of the same take: captured motion, no blend) or any *rate option*: a blend
+of the two family cycles whose steps bracket one of the offered turning rates, or a
+captured cycle alone where the family has one at that rate.
 
-The search is Kovar, Gleicher and Pighin's (2002, section 4) scheme made complete: the
-best of all ``(R+1)**H`` sequences of options over ``horizon`` slots (R rates) is found by
-an exact, vectorised branch and bound, the first slot of the best sequence is committed,
-and the search repeats from there, so the cost is linear in the curve's length and every slot advances
-the walk by a full cycle (no loop can trap it). The error of a sequence is
+The search is Kovar, Gleicher and Pighin's (2002, section 4) scheme made complete and
+bounded: the best of the ``(R+1)**H`` sequences of options over ``horizon`` slots (R rates)
+is found by a vectorised branch and bound that keeps at most ``width`` partial sequences a
+level (a beam), the first slot of the best sequence is committed,
+and the search repeats from there, so the cost is linear in the curve's length and every
+slot advances the walk by a full step (no loop can trap it). The error of a sequence is
 
     sum over sample points   |p_walk(s) - p_target(s)|^2                (Kovar's error at
                                                                          equal arc length)
@@ -18,12 +20,14 @@ the walk by a full cycle (no loop can trap it). The error of a sequence is
   + turn_weight * sum over slots   (turn_walk - turn_target)^2           (turn where the
                                                                          target turns)
   + rate_weight * sum over slots   (rate_n - rate_{n-1})^2               (steady turning)
-  + switch_penalty * number of slots that leave the captured successor
+  + switch_penalty * number of slots that leave the captured continuation
 
-with positions in metres, headings in radians and rates in radians per metre. The walk
-is planned ``overrun`` metres past the target's end; :func:`trim_to_length` trims the
-rendered motion so that its fitted path is as long as the target, and a path edit in
-arc-length timing then ends it where the curve ends.
+with positions in metres, headings in radians and rates in radians per metre. The
+planner's state is the rendered walk's own (each committed slot is integrated exactly as
+:meth:`~motiongraph.gait.GaitFamily.render` will play it), so errors do not accumulate
+over hundreds of metres. The walk is planned ``overrun`` metres past the target's end;
+:func:`trim_to_length` trims the rendered motion so that its fitted path is as long as the
+target, and a path edit in arc-length timing then ends it where the curve ends.
 """
 from __future__ import annotations
 
@@ -42,9 +46,9 @@ DEFAULT_RATES_DEG = (0.0, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 14.0, 17.0, 20.0, 24.0
 
 
 class GaitPlan(NamedTuple):
-    """A planned gait walk: per slot the family cycles and weights (N, K), whether the slot
-    plays the captured successor of the previous one, the start point and heading, and the
-    planner's own estimate of its error and arc length."""
+    """A planned gait walk: per slot (step) the family cycles and weights (N, K), whether
+    the slot is the captured continuation of the previous one, the start point and heading,
+    and the planner's own estimate of its error and arc length."""
 
     cycles: np.ndarray
     weights: np.ndarray
@@ -76,13 +80,28 @@ class _Target:
         return self.pts[i] + over[..., None] * self.end_dir, self.head[i]
 
 
+class _Half(NamedTuple):
+    """The option table of one parity (first or second steps): R rate options, then the C
+    captured cycles; ``cont[u]`` is the captured continuation in this parity of option
+    ``u`` of the other parity (-1 where the take ends)."""
+
+    cycles: np.ndarray      # (R, 2) rate options' cycles
+    weights: np.ndarray     # (R, 2)
+    track: np.ndarray       # (R + C, S, 3) relative (x, z, psi) samples through the step
+    length: np.ndarray      # (R + C,)
+    rate: np.ndarray        # (R + C,)
+    dom: np.ndarray         # (R + C,) dominant cycle
+    cont: np.ndarray        # (R + C of the other parity,)
+    switch: np.ndarray      # (R + C,) penalty for leaving the continuation
+
+
 @dataclass(frozen=True)
 class Planner:
-    """Bounded search over turning rates per gait cycle (see the module docstring).
+    """Bounded search over turning rates per step (see the module docstring).
 
     Parameters
     ----------
-    horizon : slots (gait cycles, about 1.1 s each) every search looks ahead.
+    horizon : slots (steps, about 0.55 s each) every search looks ahead.
     rates_deg : turning rates offered, degrees per metre; mirrored to both sides and clipped
         to what the family holds.
     samples : points per slot compared with the target.
@@ -90,30 +109,33 @@ class Planner:
     turn_weight : squared metres per squared radian of difference between a slot's heading
         change and the target's over the same arc (keeps the walk from cutting corners).
     rate_weight : squared metres per squared (radian per metre) of change between slots.
-    switch_penalty : squared metres for a slot that is not the captured successor.
+    switch_penalty : squared metres for a slot that is not the captured continuation.
     overrun : metres planned past the target's end (along its end tangent), so the walk
         can be trimmed to end exactly where the curve ends.
-    beam : sequences in the dive that bounds the exact search (speed only: the result is
-        the exhaustive search's).
-    snap_deg : degrees per metre; a rate option with a captured cycle this close plays that
+    beam : sequences in the dive that bounds the search.
+    width : most partial sequences kept at each level of the search (a beam: exact while
+        fewer than this survive the bound; bounds the time per step).
+    snap_deg : degrees per metre; a rate option with a captured step this close plays that
         cycle alone (captured motion) rather than a blend.
     """
 
-    horizon: int = 3
+    horizon: int = 4
     rates_deg: tuple = DEFAULT_RATES_DEG
-    samples: int = 6
+    samples: int = 4
     heading_weight: float = 2.0
     turn_weight: float = 20.0
     rate_weight: float = 0.5
-    switch_penalty: float = 0.01
+    switch_penalty: float = 0.005
     overrun: float = 1.0
     beam: int = 4
+    width: int = 512
     snap_deg: float = 1.5
 
-    def options(self, family: GaitFamily):
-        """The rate options: cycles and weights (R, 2) and the offered rates (R,) rad/m."""
-        order = np.argsort(family.rate, kind="stable")
-        r = family.rate[order]
+    def options(self, family: GaitFamily, half: int):
+        """The rate options of one parity: cycles and weights (R, 2) and the rates (R,) rad/m."""
+        hr = family.half_rate(half)
+        order = np.argsort(hr, kind="stable")
+        r = hr[order]
         want = np.radians(np.unique(np.r_[-np.asarray(self.rates_deg, float), np.asarray(self.rates_deg, float)]))
         want = want[(want >= r[0] - 1e-9) & (want <= r[-1] + 1e-9)]
         if len(want) == 0:
@@ -124,118 +146,153 @@ class Planner:
         w_hi = np.where(span > 1e-9, np.clip((want - r[lo]) / np.where(span > 1e-9, span, 1.0), 0, 1), 1.0)
         cyc = np.stack([order[lo], order[hi]], axis=1)
         wts = np.stack([1.0 - w_hi, w_hi], axis=1)
-        # where a captured cycle has (nearly) the wanted rate, it plays alone
+        # where a captured step has (nearly) the wanted rate, its cycle plays alone
         near = np.argmin(np.abs(r[None, :] - want[:, None]), axis=1)
         snap = np.abs(r[near] - want) <= np.radians(self.snap_deg)
         cyc = np.where(snap[:, None], np.stack([order[near], order[near]], axis=1), cyc)
         wts = np.where(snap[:, None], np.array([1.0, 0.0]), wts)
         return cyc, wts, want
 
+    def _tables(self, family: GaitFamily, seed: int):
+        rng = np.random.default_rng(seed)
+        C, S = family.num_cycles, int(self.samples)
+        halves = []
+        for h in (0, 1):
+            cyc, wts, _ = self.options(family, h)
+            R = len(cyc)
+            tr = family.relative_track(S, h)
+            ln, rt = family.half_length(h), family.half_rate(h)
+            track = np.concatenate([np.einsum("rk,rksd->rsd", wts, tr[cyc]), tr], axis=0)
+            length = np.r_[np.sum(wts * ln[cyc], axis=1), ln]
+            rate = np.r_[np.sum(wts * rt[cyc], axis=1), rt]
+            dom = np.r_[cyc[np.arange(R), np.argmax(wts, axis=1)], np.arange(C)]
+            switch = np.r_[self.switch_penalty * (1.0 + 1e-6 * rng.random(R)), np.full(C, self.switch_penalty)]
+            halves.append([cyc, wts, track, length, rate, dom, None, switch])
+        for h in (0, 1):
+            R = len(halves[h][0])
+            prev_dom = halves[1 - h][5]
+            # after a first step its own cycle's second step; after a second step the take's
+            # next cycle's first step
+            nxt = prev_dom if h == 1 else np.where(family.successor[prev_dom] >= 0, family.successor[prev_dom], -1)
+            halves[h][6] = np.where(nxt >= 0, R + nxt, -1)
+        return [_Half(*x) for x in halves]
+
     def plan(self, family: GaitFamily, target, *, seed: int = 0, max_slots: int | None = None) -> GaitPlan:
         """Plan a walk along ``target`` (a :class:`~motiongraph.path.Path`)."""
-        if self.horizon < 1 or self.samples < 1:
-            raise MotionGraphError(f"horizon and samples must be at least 1, got {self.horizon}, {self.samples}")
+        if self.horizon < 1 or self.samples < 1 or self.beam < 1:
+            raise MotionGraphError(f"horizon, samples and beam must be at least 1, got {self.horizon}, "
+                                   f"{self.samples}, {self.beam}")
         tgt = _Target(target)
-        cyc, wts, _ = self.options(family)
-        R, C, S = len(cyc), family.num_cycles, int(self.samples)
-        tr = family.relative_track(S)                                    # (C, S, 3)
-        # unified option table: R rate options, then C captured cycles
-        track = np.concatenate([np.einsum("rk,rksd->rsd", wts, tr[cyc]), tr], axis=0)
-        length = np.r_[np.sum(wts * family.length[cyc], axis=1), family.length]
-        rate = np.r_[np.sum(wts * family.rate[cyc], axis=1), family.rate]
-        dom = np.r_[cyc[np.arange(R), np.argmax(wts, axis=1)], np.arange(C)]
-        succ = np.where(family.successor[dom] >= 0, R + family.successor[dom], -1)
-        rng = np.random.default_rng(seed)
-        switch = self.switch_penalty * (1.0 + 1e-6 * rng.random(R))     # seeded tie-breaking
-        frac = (np.arange(S) + 1.0) / S
-        limit = max_slots if max_slots is not None else int(10 + 3 * (tgt.length + self.overrun) / max(family.length.min(), 0.2))
+        halves = self._tables(family, seed)
+        frac = (np.arange(self.samples) + 1.0) / self.samples
+        shortest = max(min(h.length.min() for h in halves), 0.1)
+        limit = max_slots if max_slots is not None else int(20 + 3 * (tgt.length + self.overrun) / shortest)
 
         x, z, psi, s = float(tgt.pts[0, 0]), float(tgt.pts[0, 1]), float(tgt.head[0]), 0.0
         start, heading0 = (x, z), psi
         exact = (0, x, z, psi)              # the rendered walk's state at the start of slot `done`
         done, s_done = 0, 0.0
-        cur, chosen, total = -1, [], 0.0
+        chosen, total = [], 0.0
         while s < tgt.length + self.overrun:
-            if len(chosen) >= limit:
-                raise MotionGraphError(f"planning stopped after {len(chosen)} cycles without reaching the end "
+            n = len(chosen)
+            if n >= limit:
+                raise MotionGraphError(f"planning stopped after {n} steps without reaching the end "
                                        f"of the {tgt.length:.1f} m curve")
             # the frames of slots before the last chosen one are final: integrate them exactly
             # (their weights ramp into their neighbours, which are known now), then predict
             # the last chosen slot from its track
-            if len(chosen) >= 2:
-                cyc_so_far, w_so_far = self._slots(chosen, cyc, wts, R)
-                while done < len(chosen) - 1:
+            if n >= 2:
+                cyc_so_far, w_so_far, _ = self._slots(chosen, halves)
+                while done < n - 1:
                     exact = family.advance(cyc_so_far, w_so_far, done, exact)
-                    s_done += length[chosen[done]]
+                    s_done += halves[done % 2].length[chosen[done]]
                     done += 1
                 _, ex, ez, epsi = exact
-                last = chosen[-1]
-                px, pz, dpsi = track[last, -1]
+                hl = halves[(n - 1) % 2]
+                px, pz, dpsi = hl.track[chosen[-1], -1]
                 dx, dz = _rot2(epsi, np.array([px, pz]))
-                x, z, psi, s = ex + dx, ez + dz, epsi + dpsi, s_done + length[last]
-            first, cost = self._search(x, z, psi, s, cur, track, length, rate, succ, switch, R, frac, tgt)
+                x, z, psi, s = ex + dx, ez + dz, epsi + dpsi, s_done + hl.length[chosen[-1]]
+            cur = chosen[-1] if chosen else -1
+            first, cost = self._search(x, z, psi, s, cur, n % 2, halves, frac, tgt)
             chosen.append(first)
             total += cost
-            px, pz, dpsi = track[first, -1]
+            hl = halves[n % 2]
+            px, pz, dpsi = hl.track[first, -1]
             dx, dz = _rot2(psi, np.array([px, pz]))
-            x, z, psi, s = x + dx, z + dz, psi + dpsi, s + length[first]
-            cur = first
-        cycles, weights = self._slots(chosen, cyc, wts, R)
-        return GaitPlan(cycles, weights, np.asarray(chosen) >= R, start, heading0, total, s)
+            x, z, psi, s = x + dx, z + dz, psi + dpsi, s + hl.length[first]
+        cycles, weights, captured = self._slots(chosen, halves)
+        return GaitPlan(cycles, weights, captured, start, heading0, total, s)
 
     @staticmethod
-    def _slots(chosen, cyc, wts, R):
-        """Cycles and weights (N, 2) of the chosen options (rate options or captured cycles)."""
-        u = np.asarray(chosen)
-        rate = u < R
-        cycles = np.where(rate[:, None], cyc[np.minimum(u, R - 1)], np.stack([u - R, u - R], axis=1))
-        weights = np.where(rate[:, None], wts[np.minimum(u, R - 1)], np.array([1.0, 0.0]))
-        return cycles, weights
+    def _slots(chosen, halves):
+        """Cycles and weights (N, 2) of the chosen options, and which are continuations."""
+        cycles = np.zeros((len(chosen), 2), dtype=int)
+        weights = np.zeros((len(chosen), 2))
+        captured = np.zeros(len(chosen), dtype=bool)
+        for n, u in enumerate(chosen):
+            hl = halves[n % 2]
+            R = len(hl.cycles)
+            if u >= R:
+                cycles[n], weights[n] = u - R, (1.0, 0.0)
+            else:
+                cycles[n], weights[n] = hl.cycles[u], hl.weights[u]
+            captured[n] = n > 0 and hl.cont[chosen[n - 1]] == u
+        return cycles, weights, captured
 
-    def _search(self, x, z, psi, s, cur, track, length, rate, succ, switch, R, frac, tgt):
+    def _search(self, x, z, psi, s, cur, parity, halves, frac, tgt):
         """The first option of the best sequence over the horizon, and its first-slot cost.
 
-        Branch and bound, exact: a beam of a few sequences dives to the horizon first and
-        gives an upper bound; the full level-by-level expansion then drops every partial
-        sequence already costlier than it (costs are sums of non-negative terms)."""
-        level1 = np.r_[np.arange(R), succ[cur]] if cur >= 0 and succ[cur] >= 0 else np.arange(R)
-        ctx = (track, length, rate, succ, switch, R, frac, tgt)
+        Branch and bound: a beam of a few sequences dives to the horizon first and gives an
+        upper bound; the level-by-level expansion then drops every partial sequence already
+        costlier than it (costs are sums of non-negative terms) and keeps at most ``width``
+        of the cheapest (exact whenever fewer survive the bound)."""
+        hl = halves[parity]
+        R = len(hl.cycles)
+        level1 = np.arange(R)
+        if cur >= 0 and hl.cont[cur] >= 0:
+            level1 = np.r_[level1, hl.cont[cur]]
         root = (level1[:, None], np.tile([[x, z, psi, s]], (len(level1), 1)), np.full(len(level1), cur),
                 np.zeros(len(level1)))
         # upper bound: a narrow beam to the horizon
-        rows = self._score(*root, ctx)
-        for _ in range(1, self.horizon):
+        rows = self._score(*root, halves[parity], halves[1 - parity], frac, tgt)
+        for d in range(1, self.horizon):
             keep = np.argsort(rows[3], kind="stable")[:self.beam]
-            rows = self._score(*self._expand(*(a[keep] for a in rows), ctx), ctx)
+            h = halves[(parity + d) % 2]
+            rows = self._score(*self._expand(*(a[keep] for a in rows), h), h, halves[(parity + d + 1) % 2],
+                               frac, tgt)
         bound = float(rows[3].min())
-        # exact search below the bound
-        rows = self._score(*root, ctx)
+        # the search below the bound, at most `width` partial sequences a level
+        rows = self._score(*root, halves[parity], halves[1 - parity], frac, tgt)
         first_cost = rows[3].copy()
-        for _ in range(1, self.horizon):
+        for d in range(1, self.horizon):
             keep = np.flatnonzero(rows[3] <= bound * (1 + 1e-12) + 1e-15)
-            rows = self._score(*self._expand(*(a[keep] for a in rows), ctx), ctx)
+            if len(keep) > self.width:
+                keep = keep[np.argsort(rows[3][keep], kind="stable")[:self.width]]
+            h = halves[(parity + d) % 2]
+            rows = self._score(*self._expand(*(a[keep] for a in rows), h), h, halves[(parity + d + 1) % 2],
+                               frac, tgt)
         seq, _, _, cost = rows
-        best = int(np.argmin(cost))
-        first = int(seq[best, 0])
+        first = int(seq[int(np.argmin(cost)), 0])
         return first, float(first_cost[np.flatnonzero(level1 == first)[0]])
 
     @staticmethod
-    def _expand(seq, state, prev, cost, ctx):
-        """Every child of each partial sequence: each rate option and its captured successor."""
-        R, succ = ctx[5], ctx[3]
+    def _expand(seq, state, prev, cost, h: _Half):
+        """Every child of each partial sequence in parity ``h``: each rate option and the
+        captured continuation."""
+        R = len(h.cycles)
         last = seq[:, -1]
-        nxt = np.concatenate([np.broadcast_to(np.arange(R), (len(seq), R)), succ[last][:, None]], axis=1)
+        nxt = np.concatenate([np.broadcast_to(np.arange(R), (len(seq), R)), h.cont[last][:, None]], axis=1)
         valid = nxt >= 0
         rows = np.repeat(np.arange(len(seq)), valid.sum(axis=1))
         return np.concatenate([seq[rows], nxt[valid][:, None]], axis=1), state[rows], last[rows], cost[rows]
 
-    def _score(self, seq, state, prev, cost, ctx):
-        """Add the cost of each sequence's last slot; advance its state to the slot's end."""
-        track, length, rate, succ, switch, R, frac, tgt = ctx
+    def _score(self, seq, state, prev, cost, h: _Half, other: _Half, frac, tgt):
+        """Add the cost of each sequence's last slot (parity ``h``; ``prev`` indexes the
+        ``other`` parity) and advance its state to the slot's end."""
         u = seq[:, -1]
-        tk = track[u]                                                    # (L, S, 3)
+        tk = h.track[u]                                                  # (L, S, 3)
         xy = state[:, None, :2] + _rot2(state[:, None, 2], tk[..., :2])
-        sl = state[:, None, 3] + length[u][:, None] * frac[None, :]
+        sl = state[:, None, 3] + h.length[u][:, None] * frac[None, :]
         p_t, h_t = tgt.at(sl)
         c = np.sum((xy - p_t) ** 2, axis=(1, 2))
         h_end = state[:, 2] + tk[:, -1, 2]
@@ -245,9 +302,9 @@ class Planner:
             c += self.turn_weight * (tk[:, -1, 2] - (h_t[:, -1] - h_s)) ** 2
         has_prev = prev >= 0
         pv = np.maximum(prev, 0)
-        c += np.where(has_prev, self.rate_weight * (rate[u] - rate[pv]) ** 2, 0.0)
-        is_succ = has_prev & (succ[pv] == u)
-        c += np.where(is_succ, 0.0, np.where(u < R, switch[np.minimum(u, R - 1)], self.switch_penalty))
+        c += np.where(has_prev, self.rate_weight * (h.rate[u] - other.rate[pv]) ** 2, 0.0)
+        is_cont = has_prev & (h.cont[pv] == u)
+        c += np.where(is_cont, 0.0, h.switch[u])
         state = np.stack([xy[:, -1, 0], xy[:, -1, 1], h_end, sl[:, -1]], axis=1)
         return seq, state, prev, cost + c
 

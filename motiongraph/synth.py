@@ -57,15 +57,15 @@ def _plan_gait(library, fam, curve, seed, planner_options):
     r = fam.render(p.cycles, p.weights, start=p.start, heading=p.heading, name="synthesized")
     n = trim_to_length(r.motion, curve.length)
     m = r.motion[:n]
-    slots = r.slot[:n]
-    used_slots = int(slots.max()) + 1
-    captured = p.captured[:used_slots]
+    used = int(r.slot[:n].max()) + 1
+    captured = p.captured[:used]
     switches = int(np.sum(~captured[1:]))
     src = Counter(library.clips[fam.clip[c]].name for c in np.unique(r.cycle[:n]))
+    rates = np.r_[fam.half_rate(0), fam.half_rate(1)]
     info = {"planner": "gait", "style": fam.style, "family_cycles": fam.num_cycles,
-            "turning_range_deg_per_m": [round(float(np.degrees(fam.rate.min())), 1),
-                                        round(float(np.degrees(fam.rate.max())), 1)],
-            "slots": used_slots, "captured_slots": int(captured.sum()), "family_switches": switches,
+            "turning_range_deg_per_m": [round(float(np.degrees(rates.min())), 1),
+                                        round(float(np.degrees(rates.max())), 1)],
+            "steps": used, "captured_steps": int(captured.sum()), "family_switches": switches,
             "seconds_between_switches": round(m.duration / max(switches, 1), 3),
             "single_cycle_frame_share": round(float(r.single[:n].mean()), 4),
             "pieces": 1, "seconds_per_piece": round(m.duration, 3), "transition_blend_frame_share": 0.0}
