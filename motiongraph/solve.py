@@ -14,10 +14,7 @@ For every frame with a constrained heel or toe:
    across gaps shorter than two blends), so nothing snaps when a constraint switches on
    or off, and frames farther than ``blend`` from any constraint are untouched;
 4. a free foot is kept as high as the input had it, up to a clearance above its plant
-   level (cleanup never makes a swinging foot scuff), and
-5. the displacements of frames without a constraint are low-passed (displacement-map
-   filtering after Lee and Shin 1999), which removes single-frame knee snaps near full
-   extension; constrained frames stay exact.
+   level, so cleanup never makes a swinging foot scuff.
 
 Constrained frames end exactly on their targets (up to the reach of the leg). Optional
 spacetime refinement (:func:`refine`) smooths the result with
@@ -139,35 +136,6 @@ def _ease(values: np.ndarray, active: np.ndarray, blend: int) -> np.ndarray:
     return out
 
 
-def _filter_displacements(original, solved, constrained, leg, *, sigma: float):
-    """Displacement-map filtering (Lee and Shin 1999): the rotation-vector displacements of
-    ``leg``'s hip, knee and ankle from the original pose, low-passed over time (a Gaussian
-    of ``sigma`` frames) on the frames without a constraint, where the IK only eases a
-    correction in or out, and kept exact on constrained frames, with a two-sigma ramp
-    between the two. Removes single-frame knee snaps near full extension."""
-    out = np.array(solved)
-    T = len(out)
-    # weight of the filtered value: 0 on constrained frames, rising over two sigma
-    dist = np.full(T, np.inf)
-    if constrained.any():
-        idx = np.arange(T)
-        on = np.flatnonzero(constrained)
-        pos = np.clip(np.searchsorted(on, idx), 1, len(on)) - 1
-        nxt = np.clip(pos + 1, 0, len(on) - 1)
-        dist = np.minimum(np.abs(idx - on[pos]), np.abs(on[nxt] - idx))
-    w = _smoothstep(dist / max(2.0 * sigma, 1.0))[:, None]
-    touched = np.any(solved[:, [leg.hip, leg.knee, leg.ankle]] != original[:, [leg.hip, leg.knee, leg.ankle]],
-                     axis=(1, 2))
-    if not touched.any():
-        return out
-    for j in (leg.hip, leg.knee, leg.ankle):
-        d = quat.log(quat.inv_mul(original[:, j], solved[:, j]))
-        ds = gaussian_filter1d(d, sigma=max(sigma, 1e-3), axis=0, mode="nearest")
-        q = quat.normalize(quat.mul(original[:, j], quat.exp(d + w * (ds - d))))
-        out[touched, j] = q[touched]   # frames the solver left alone keep their exact values
-    return out
-
-
 def _leg_ik(rot, sk, leg, G, P, idx, ankle_target, ankle_world):
     """Analytic two-bone IK of one leg on frames ``idx`` (in place on the local rotations
     ``rot``): the ankle onto ``ankle_target`` (N, 3) with world orientation ``ankle_world``
@@ -185,7 +153,7 @@ def _leg_ik(rot, sk, leg, G, P, idx, ankle_target, ankle_world):
 
 
 def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: float = 0.97,
-          tolerance: float = 0.005, smooth: float = 0.05, clearance: float | None = 0.03) -> SolveResult:
+          tolerance: float = 0.005, clearance: float | None = 0.03) -> SolveResult:
     """Re-establish position targets of heel/toe joints (per-frame IK on eased targets).
 
     On constrained frames each foot's offset from where it is (the ankle's displacement,
@@ -208,8 +176,6 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     reach : share of the full leg length the IK may use before the root is lowered
         (never less than the captured pose itself reaches).
     tolerance : metres of reach the pelvis is not lowered for.
-    smooth : seconds (Gaussian sigma) over which the joint displacements of frames without a
-        constraint are filtered (0: per-frame IK only).
     clearance : metres; off its plants a heel or toe is kept at least as high as in the input
         motion, up to this much above its leg's plant level (None: no such guard).
     """
@@ -310,10 +276,6 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
             idx = np.flatnonzero(lift > 1e-5)
             want = P2[idx, leg.ankle] + lift[idx, None] * np.array([0.0, 1.0, 0.0])
             _leg_ik(rot, sk, leg, G2, P2, idx, want, G2[idx, leg.ankle])
-    # 4. Filter: the free (eased) frames' displacements low-passed, constrained frames exact.
-    if smooth > 0:
-        for leg, *_, active in plan:
-            rot = _filter_displacements(motion.rotations, rot, active, leg, sigma=smooth * motion.fps)
     out = motion.with_(rotations=rot, root_translation=root_tr)
     err = np.linalg.norm(out.positions[:, joints] - targets, axis=-1)
     finite = err[np.isfinite(err)]

@@ -75,9 +75,11 @@ class _Target:
 
     def at(self, s):
         s = np.asarray(s)
-        i = np.clip(np.rint(s / self.step).astype(int), 0, len(self.pts) - 1)
-        over = np.maximum(s - self.length, 0.0)
-        return self.pts[i] + over[..., None] * self.end_dir, self.head[i]
+        i = np.minimum((np.maximum(s, 0.0) * (1.0 / self.step) + 0.5).astype(np.intp), len(self.pts) - 1)
+        p = self.pts[i]
+        if s.max(initial=0.0) > self.length:
+            p = p + np.maximum(s - self.length, 0.0)[..., None] * self.end_dir
+        return p, self.head[i]
 
 
 class _Half(NamedTuple):
@@ -128,7 +130,7 @@ class Planner:
     switch_penalty: float = 0.005
     overrun: float = 1.0
     beam: int = 4
-    width: int = 512
+    width: int = 256
     snap_deg: float = 1.5
 
     def options(self, family: GaitFamily, half: int):
@@ -251,10 +253,12 @@ class Planner:
         level1 = np.arange(R)
         if cur >= 0 and hl.cont[cur] >= 0:
             level1 = np.r_[level1, hl.cont[cur]]
-        root = (level1[:, None], np.tile([[x, z, psi, s]], (len(level1), 1)), np.full(len(level1), cur),
+        h0 = float(tgt.at(np.array([s]))[1][0])
+        root = (level1[:, None], np.tile([[x, z, psi, s, h0]], (len(level1), 1)), np.full(len(level1), cur),
                 np.zeros(len(level1)))
+        first_rows = self._score(*root, halves[parity], halves[1 - parity], frac, tgt)
         # upper bound: a narrow beam to the horizon
-        rows = self._score(*root, halves[parity], halves[1 - parity], frac, tgt)
+        rows = first_rows
         for d in range(1, self.horizon):
             keep = np.argsort(rows[3], kind="stable")[:self.beam]
             h = halves[(parity + d) % 2]
@@ -262,8 +266,8 @@ class Planner:
                                frac, tgt)
         bound = float(rows[3].min())
         # the search below the bound, at most `width` partial sequences a level
-        rows = self._score(*root, halves[parity], halves[1 - parity], frac, tgt)
-        first_cost = rows[3].copy()
+        rows = first_rows
+        first_cost = rows[3]
         for d in range(1, self.horizon):
             keep = np.flatnonzero(rows[3] <= bound * (1 + 1e-12) + 1e-15)
             if len(keep) > self.width:
@@ -296,16 +300,16 @@ class Planner:
         p_t, h_t = tgt.at(sl)
         c = np.sum((xy - p_t) ** 2, axis=(1, 2))
         h_end = state[:, 2] + tk[:, -1, 2]
-        c += self.heading_weight * np.angle(np.exp(1j * (h_end - h_t[:, -1]))) ** 2
+        dh = h_end - h_t[:, -1]
+        c += self.heading_weight * (dh - 2 * np.pi * np.rint(dh / (2 * np.pi))) ** 2
         if self.turn_weight:
-            _, h_s = tgt.at(state[:, 3])
-            c += self.turn_weight * (tk[:, -1, 2] - (h_t[:, -1] - h_s)) ** 2
+            c += self.turn_weight * (tk[:, -1, 2] - (h_t[:, -1] - state[:, 4])) ** 2
         has_prev = prev >= 0
         pv = np.maximum(prev, 0)
         c += np.where(has_prev, self.rate_weight * (h.rate[u] - other.rate[pv]) ** 2, 0.0)
         is_cont = has_prev & (h.cont[pv] == u)
         c += np.where(is_cont, 0.0, h.switch[u])
-        state = np.stack([xy[:, -1, 0], xy[:, -1, 1], h_end, sl[:, -1]], axis=1)
+        state = np.stack([xy[:, -1, 0], xy[:, -1, 1], h_end, sl[:, -1], h_t[:, -1]], axis=1)
         return seq, state, prev, cost + c
 
 
