@@ -1,79 +1,186 @@
-"""Synthesis quality and speed on the shipped library, for a fixed set of target curves,
-against two baselines in the same run: the same walk without footplant cleanup, and the
-planner with Kovar's pure equal-arc-length error (``pull=1``).
+"""Synthesis on the shipped library, each stage judged on its own, against baselines in the
+same run.
 
-Usage: python benchmarks/synthesis.py [--quick]
-Targets: deviation <= 5 cm mean and 15 cm p95 (circles r >= 4 m, S-curves, figure-eights,
-spirals, long wanders), coverage >= 98%, no walking backwards; drift about 1 cm mean and
-2.5 cm p95; joint acceleration under 100 m/s^2; ten minutes along a 600 m wander in
-under 10 s. JSON line last.
+**The plan** (the walk as planned: placed from the curve's start, blended, no path edit),
+measured with :func:`motiongraph.metrics.plan_quality`, for four planners:
+
+- ``ours``: the gait planner (a turning rate per step, :mod:`motiongraph.steer`);
+- ``random``: the same family, a random option every step;
+- ``straight``: the same family offered only straight walking (a straight walk, bent onto
+  the curve by the path edit);
+- ``graph``: the motion-graph planner (Kovar et al. 2002 transitions, as before).
+
+Targets (issue "Steering"): turn agreement >= 90% of clear turns; residual bend <=
+max(4 deg/m, 0.35 x the target's turning) on smooth curves, <= 0.5 x on zig-zags; local
+shape deviation <= 0.15 m mean; on smooth curves pieces of >= 1.5 s and <= 25% of frames in
+transition blends (turning blends of one family are not transitions).
+
+**The final walk** (path-edited and cleaned), ours: deviation <= 5 cm mean and 15 cm p95,
+end gap <= 0.3 m, drift about as in capture, no joint acceleration above 100 m/s^2, and
+60x real time or better; the long wander is timed quiet and, with ``--load``, with two
+busy processes competing for the 2 cores.
+
+Usage: python benchmarks/synthesis.py [--quick] [--load]. JSON line last.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing as mp
 import sys
 import time
+from dataclasses import dataclass
+
+import numpy as np
 
 from motiongraph import metrics
 from motiongraph.curves import load_curve
 from motiongraph.library import build
+from motiongraph.steer import Planner, trim_to_length
 from motiongraph.synth import synthesize
 
-CURVES = ["circle:radius=4", "circle:radius=8", "sine:length=40,amplitude=2,wavelength=16", "figure8:radius=5",
-          "spiral:r0=4,r1=10,turns=1.5", "wander:length=300,seed=1"]
+SMOOTH = ["circle:radius=3", "circle:radius=4", "circle:radius=8", "sine:length=40,amplitude=2,wavelength=16",
+          "figure8:radius=5", "spiral:r0=4,r1=10,turns=1.5", "wander:length=300,seed=1"]
+CORNERS = ["zigzag:length=30,amplitude=2,wavelength=10", "zigzag:length=40,amplitude=1.5,wavelength=12"]
+QUICK = ["circle:radius=4", "sine:length=40,amplitude=2,wavelength=16", "zigzag:length=30,amplitude=2,wavelength=10"]
 LONG = "wander:length=600,seed=11"
 
 
-def row(name, motion, report, curve, seconds):
-    f = metrics.path_following(motion, curve)
-    d = metrics.footplant_drift(motion)
-    return {"curve": name, "seconds_of_motion": round(motion.duration, 1), "time_s": round(seconds, 2),
-            "dev_mean_cm": round(100 * f.mean, 2), "dev_p95_cm": round(100 * f.p95, 2),
-            "coverage": round(f.coverage, 4), "fallback_cm": round(100 * f.fallback, 2),
-            "drift_mean_cm": round(d.mean, 3), "drift_p95_cm": round(d.p95, 3),
-            "skate_cm_s": round(metrics.foot_skate(motion), 2), "max_accel": round(metrics.pops(motion).max, 1),
-            "transitions": len(report["transitions"]),
-            "realtime_x": round(motion.duration / max(seconds, 1e-9), 1)}
+@dataclass(frozen=True)
+class RandomPlanner(Planner):
+    """Baseline: a random option (rate or captured continuation) every step."""
+
+    def _search(self, x, z, psi, s, cur, parity, halves, frac, tgt):
+        h = halves[parity]
+        opts = np.arange(len(h.cycles))
+        if cur >= 0 and h.cont[cur] >= 0:
+            opts = np.r_[opts, h.cont[cur]]
+        return int(np.random.default_rng(int(1000 * s) + 1).choice(opts)), 0.0
+
+
+def plan_row(spec, method, motion, curve, extra=None):
+    q = metrics.plan_quality(motion, curve)
+    corner = spec.startswith("zigzag")
+    limit = 0.5 * q.target_turning_deg_per_m if corner else max(4.0, 0.35 * q.target_turning_deg_per_m)
+    row = {"curve": spec, "method": method, "agree": None if not np.isfinite(q.turn_agreement)
+           else round(q.turn_agreement, 3), "bend": round(q.bend_deg_per_m, 2), "bend_limit": round(limit, 2),
+           "target_turn": round(q.target_turning_deg_per_m, 2), "shape_cm": round(100 * q.shape_mean, 1),
+           "dev_cm": round(100 * q.deviation_mean, 1), "end_gap_m": round(q.end_gap, 2)}
+    row.update(extra or {})
+    return row
+
+
+def busy(stop):
+    x = 0
+    while not stop.is_set():
+        x += 1
+
+
+def timed_long(lib, load: int):
+    stop = mp.Event()
+    procs = [mp.Process(target=busy, args=(stop,), daemon=True) for _ in range(load)]
+    for p in procs:
+        p.start()
+    try:
+        t = time.perf_counter()
+        m, rep = synthesize(lib, load_curve(LONG), seed=0)
+        dt = time.perf_counter() - t
+    finally:
+        stop.set()
+        for p in procs:
+            p.join()
+    return m, rep, dt
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--load", action="store_true", help="also time the long wander with two busy processes")
     a = ap.parse_args()
     t = time.perf_counter()
     lib = build()
+    fam = lib.family()
     t_build = time.perf_counter() - t
-    curves = CURVES[:3] if a.quick else CURVES
-    rows = []
-    for spec in curves + ([] if a.quick else [LONG]):
+    synthesize(lib, load_curve("line:length=5"))  # warm up
+    specs = QUICK if a.quick else SMOOTH + CORNERS
+    plan_rows, final_rows = [], []
+    for spec in specs:
         curve = load_curve(spec)
-        for method, opts in (("ours", {}), ("no cleanup", {"clean": False}), ("pull=1 (pure Kovar)", {"pull": 1.0})):
-            if spec == LONG and method != "ours":
-                continue
-            t = time.perf_counter()
-            m, rep = synthesize(lib, curve, seed=0, **opts)
-            r = row(spec, m, rep, curve, time.perf_counter() - t)
-            r["method"] = method
-            rows.append(r)
-    cols = ["method", "seconds_of_motion", "time_s", "realtime_x", "dev_mean_cm", "dev_p95_cm", "coverage",
-            "fallback_cm", "drift_mean_cm", "drift_p95_cm", "skate_cm_s", "max_accel", "transitions"]
-    print(f"library built in {t_build:.2f} s")
-    print(f"{'curve':42s} " + " ".join(f"{c[:11]:>11s}" for c in cols))
-    for r in rows:
-        print(f"{r['curve']:42s} " + " ".join(f"{str(r[c])[:11]:>11s}" for c in cols))
-    ours = [r for r in rows if r["method"] == "ours"]
-    long = [r for r in ours if r["curve"] == LONG]
-    print(json.dumps({"curves": len(ours),
-                      "worst_dev_mean_cm": max(r["dev_mean_cm"] for r in ours),
-                      "worst_dev_p95_cm": max(r["dev_p95_cm"] for r in ours),
-                      "min_coverage": min(r["coverage"] for r in ours),
-                      "worst_drift_mean_cm": max(r["drift_mean_cm"] for r in ours),
-                      "worst_drift_p95_cm": max(r["drift_p95_cm"] for r in ours),
-                      "worst_max_accel": max(r["max_accel"] for r in ours),
-                      "long_wander_s": long[0]["time_s"] if long else None,
-                      "long_wander_realtime_x": long[0]["realtime_x"] if long else None,
-                      "output_fps_long": round(long[0]["seconds_of_motion"] * 30 / long[0]["time_s"], 0) if long else None}))
+        t = time.perf_counter()
+        m, rep = synthesize(lib, curve, seed=0)
+        dt = time.perf_counter() - t
+        raw, rep_raw = synthesize(lib, curve, seed=0, raw=True, clean=False)
+        p = rep["plan"]
+        plan_rows.append(plan_row(spec, "ours", raw, curve, {
+            "captured_steps": p["captured_steps"], "single_share": p["single_cycle_frame_share"],
+            "pieces": p["pieces"], "blend_share": p["transition_blend_frame_share"]}))
+        for name, planner in (("random", RandomPlanner()), ("straight", Planner(rates_deg=(0.0,)))):
+            pl = planner.plan(fam, curve)
+            r = fam.render(pl.cycles, pl.weights, start=pl.start, heading=pl.heading)
+            plan_rows.append(plan_row(spec, name, r.motion[:trim_to_length(r.motion, curve.length)], curve))
+        graw, grep = synthesize(lib, curve, seed=0, raw=True, clean=False, planner="graph")
+        gp = grep["plan"]
+        plan_rows.append(plan_row(spec, "graph", graw, curve, {
+            "pieces": gp["pieces"], "seconds_per_piece": gp["seconds_per_piece"],
+            "blend_share": gp["transition_blend_frame_share"]}))
+        f = metrics.path_following(m, curve)
+        d = metrics.footplant_drift(m)
+        final_rows.append({"curve": spec, "seconds": round(m.duration, 1), "time_s": round(dt, 2),
+                           "realtime_x": round(m.duration / dt, 1), "dev_mean_cm": round(100 * f.mean, 2),
+                           "dev_p95_cm": round(100 * f.p95, 2), "coverage": round(f.coverage, 4),
+                           "end_gap_m": round(rep["end_gap_m"], 3), "drift_mean_cm": round(d.mean, 3),
+                           "drift_p95_cm": round(d.p95, 3), "max_accel": round(rep["max_accel_m_s2"], 1)})
+    longs = []
+    if not a.quick:
+        for load in ([0, 2] if a.load else [0]):
+            m, rep, dt = timed_long(lib, load)
+            longs.append({"load": load, "seconds_of_motion": round(m.duration, 1), "time_s": round(dt, 2),
+                          "realtime_x": round(m.duration / dt, 1), "dev_mean_cm": round(100 * rep["path_deviation_m"]["mean"], 2),
+                          "max_accel": rep["max_accel_m_s2"], "drift_mean_cm": rep["footplant_drift_cm"]["mean"],
+                          "bend": rep["plan"]["bend_deg_per_m"], "agree": rep["plan"]["turn_agreement"]})
+
+    print(f"library built in {t_build:.2f} s; gait family of {fam.num_cycles} cycles ({fam.style})\n")
+    print("The plan (raw walk, no path edit)")
+    cols = ["method", "agree", "bend", "bend_limit", "target_turn", "shape_cm", "dev_cm", "end_gap_m"]
+    print(f"{'curve':44s} " + " ".join(f"{c:>11s}" for c in cols))
+    for r in plan_rows:
+        print(f"{r['curve']:44s} " + " ".join(f"{str(r[c]):>11s}" for c in cols))
+    print("\nThe final walk (ours, path-edited and cleaned)")
+    cols = ["seconds", "time_s", "realtime_x", "dev_mean_cm", "dev_p95_cm", "coverage", "end_gap_m",
+            "drift_mean_cm", "drift_p95_cm", "max_accel"]
+    print(f"{'curve':44s} " + " ".join(f"{c[:11]:>11s}" for c in cols))
+    for r in final_rows:
+        print(f"{r['curve']:44s} " + " ".join(f"{str(r[c]):>11s}" for c in cols))
+    for r in longs:
+        print(f"\n{LONG}, {r['load']} busy processes: {r['seconds_of_motion']} s of motion in {r['time_s']} s "
+              f"({r['realtime_x']}x real time), deviation {r['dev_mean_cm']} cm, drift {r['drift_mean_cm']} cm, "
+              f"largest acceleration {r['max_accel']} m/s^2")
+
+    ours = [r for r in plan_rows if r["method"] == "ours"]
+    smooth = [r for r in ours if not r["curve"].startswith("zigzag")]
+    corner = [r for r in ours if r["curve"].startswith("zigzag")]
+
+    def of(method, key, agg):
+        v = [r[key] for r in plan_rows if r["method"] == method and r[key] is not None]
+        return agg(v) if v else None
+    summary = {
+        "curves": len(ours),
+        "ours_min_agree": of("ours", "agree", min), "random_min_agree": of("random", "agree", min),
+        "graph_min_agree": of("graph", "agree", min),
+        "ours_worst_bend_over_limit_smooth": max(r["bend"] / r["bend_limit"] for r in smooth) if smooth else None,
+        "ours_worst_bend_over_target_zigzag": max(r["bend"] / r["target_turn"] for r in corner) if corner else None,
+        "straight_mean_bend_over_target": round(float(np.mean([r["bend"] / r["target_turn"] for r in plan_rows
+                                                               if r["method"] == "straight"])), 3),
+        "ours_worst_shape_cm": of("ours", "shape_cm", max), "graph_worst_shape_cm": of("graph", "shape_cm", max),
+        "final_worst_dev_mean_cm": max(r["dev_mean_cm"] for r in final_rows),
+        "final_worst_dev_p95_cm": max(r["dev_p95_cm"] for r in final_rows),
+        "final_worst_end_gap_m": max(r["end_gap_m"] for r in final_rows),
+        "final_worst_drift_mean_cm": max(r["drift_mean_cm"] for r in final_rows),
+        "final_worst_max_accel": max(r["max_accel"] for r in final_rows),
+        "min_realtime_x": min(r["realtime_x"] for r in final_rows),
+        "long_wander": longs,
+    }
+    print(json.dumps(summary))
     return 0
 
 
