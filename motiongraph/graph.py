@@ -176,16 +176,18 @@ def find_transitions(features: list, *, threshold: float, separation: int = 8, m
 
     Parameters
     ----------
-    features : one :class:`Features` per clip (same ``k``).
+    features : one :class:`Features` per clip (same ``k``; None for a clip not searched).
     threshold : RMS metres; only local minima below it are kept.
     separation : frames; minima closer than this in both clips are suppressed.
     min_gap : frames; within one clip, windows closer than this are not compared.
     pairs : optional iterable of ``(a, b)`` clip pairs to search (default all).
     """
     out = []
-    k = features[0].k
-    n_clips = len(features)
-    pairs = [(a, b) for a in range(n_clips) for b in range(n_clips)] if pairs is None else pairs
+    present = [n for n, f in enumerate(features) if f is not None]
+    if not present:
+        return out
+    k = features[present[0]].k
+    pairs = [(a, b) for a in present for b in present] if pairs is None else pairs
     size = 2 * separation + 1
     for a, b in pairs:
         fa, fb = features[a], features[b]

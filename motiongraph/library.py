@@ -40,7 +40,12 @@ _MIRROR_CATEGORY = {"turn-left": "turn-right", "turn-right": "turn-left"}
 
 @dataclass(frozen=True, eq=False)
 class Clip:
-    """One clip of a library: its motion at the library's fps and its annotations."""
+    """One clip of a library: its motion at the library's fps and its annotations.
+
+    ``role`` is ``"graph"`` (searched for transitions, part of the motion graph) or
+    ``"family"`` (material for the gait family only: further takes of walks and turns that
+    give the steering planner turning rates, left out of the quadratic transition search).
+    """
 
     name: str
     motion: Motion
@@ -49,6 +54,7 @@ class Clip:
     style: str = ""
     source: str = ""
     mirrored: bool = False
+    role: str = "graph"
 
     @property
     def num_frames(self) -> int:
@@ -117,8 +123,15 @@ class Library:
                          if d["kind"] == "transition" and d["transition"].a == d["transition"].b
                          and d["transition"].j < d["transition"].i)
         frames = sum(c.num_frames for c in self.clips)
+        fam = self.family()
         return {
-            "clips": len(self.clips), "frames": frames, "seconds": round(frames / self.fps, 2),
+            "clips": len(self.clips), "graph_clips": sum(c.role != "family" for c in self.clips),
+            "family_clips": sum(c.role == "family" for c in self.clips),
+            "gait_family": None if fam is None else {
+                "style": fam.style, "cycles": fam.num_cycles,
+                "turning_deg_per_m": [round(float(np.degrees(min(fam.half_rate(0).min(), fam.half_rate(1).min()))), 1),
+                                      round(float(np.degrees(max(fam.half_rate(0).max(), fam.half_rate(1).max()))), 1)]},
+            "frames": frames, "seconds": round(frames / self.fps, 2),
             "fps": self.fps, "joints": self.skeleton.num_joints,
             "categories": sorted({c.category for c in self.clips}),
             "transitions": len(self.transitions), "nodes": full.number_of_nodes(),
@@ -154,7 +167,7 @@ def collect_sources(sources=None, *, categories=None) -> list[dict]:
         for c in shipped_manifest()["clips"]:
             if c["source"] == "bandai-namco":
                 entries.append({"path": root / c["file"], "category": c["category"], "style": c["style"],
-                                "source": c["source"]})
+                                "source": c["source"], "role": c.get("role", "graph")})
     else:
         for src in sources:
             p = Path(src)
@@ -171,7 +184,8 @@ def collect_sources(sources=None, *, categories=None) -> list[dict]:
                     c = listed.get(f.resolve())
                     cat, style = (c["category"], c.get("style", "")) if c else _category_from_name(f.stem)
                     entries.append({"path": f, "category": cat, "style": style,
-                                    "source": c.get("source", p.name) if c else p.name})
+                                    "source": c.get("source", p.name) if c else p.name,
+                                    "role": c.get("role", "graph") if c else "graph"})
             elif p.is_file():
                 cat, style = _category_from_name(p.stem)
                 entries.append({"path": p, "category": cat, "style": style, "source": p.parent.name})
@@ -193,7 +207,7 @@ def _key(entries, params) -> str:
     h = hashlib.sha256()
     h.update(json.dumps({"format": FORMAT_VERSION, "params": params}, sort_keys=True).encode())
     for e in entries:
-        h.update(json.dumps([Path(e["path"]).name, e["category"], e["style"]]).encode())
+        h.update(json.dumps([Path(e["path"]).name, e["category"], e["style"], e.get("role", "graph")]).encode())
         h.update(_file_hash(Path(e["path"])).encode())
         ann = Path(e["path"]).with_suffix(".plants.json")
         if ann.is_file():
@@ -254,11 +268,12 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
         fp = fp_native if fp_native.num_frames == m.num_frames and abs(fp_native.fps - fps) < 1e-9 \
             else detect_footplants(m)
         name = Path(e["path"]).stem
-        clips.append(Clip(name, m, fp, e["category"], e["style"], str(e["source"]), False))
+        role = e.get("role", "graph")
+        clips.append(Clip(name, m, fp, e["category"], e["style"], str(e["source"]), False, role))
         if mirror:
             mm = m.mirror()
             clips.append(Clip(name + "-mirror", mm, detect_footplants(mm), _MIRROR_CATEGORY.get(e["category"], e["category"]),
-                              e["style"], str(e["source"]), True))
+                              e["style"], str(e["source"]), True, role))
     return from_clips(clips, params=params, key=key, scheduler=scheduler, workers=workers)
 
 
@@ -278,10 +293,15 @@ def from_clips(clips, *, params: dict | None = None, key: str = "", scheduler: s
     p.update(params or {})
     k = max(2, int(round(p["window_s"] * fps)))
     root_and_below = np.arange(skeleton.root, skeleton.num_joints)
-    feats = [window_features(c.motion.positions, k, root_and_below) for c in clips]
+    in_graph = [n for n, c in enumerate(clips) if c.role != "family"]
+    if not in_graph:
+        raise LibraryError("a library needs at least one clip in the motion graph (role 'graph')")
+    # family-only clips are not searched for transitions (their features are never needed)
+    feats = [window_features(c.motion.positions, k, root_and_below) if c.role != "family" else None
+             for c in clips]
     min_gap = int(round(p["min_loop_s"] * fps))
     thr = p["threshold"] if p["threshold"] is not None else relative_threshold(
-        feats, factor=p["threshold_factor"], min_gap=min_gap)
+        [feats[n] for n in in_graph], factor=p["threshold_factor"], min_gap=min_gap)
     p["threshold_used"] = float(thr)
     p["window"] = k
     sep = max(1, int(round(p["separation_s"] * fps)))
@@ -295,14 +315,14 @@ def from_clips(clips, *, params: dict | None = None, key: str = "", scheduler: s
         C = _mirror_corrections(skeleton)
         mixing = float(np.degrees(2 * np.arccos(np.clip(np.abs(C[:, 3]), 0, 1))).max()) < 5.0
     p["mirror_mixing"] = mixing
-    pairs = None if mixing else [(a, b) for a in range(len(clips)) for b in range(len(clips))
-                                 if clips[a].mirrored == clips[b].mirrored]
+    pairs = [(a, b) for a in in_graph for b in in_graph if mixing or clips[a].mirrored == clips[b].mirrored]
     if scheduler or workers or client is not None:
         from .distributed import search
-        trans = search(feats, threshold=thr, separation=sep, min_gap=min_gap, scheduler=scheduler,
+        sub = [feats[n] for n in in_graph]
+        trans = search(sub, threshold=thr, separation=sep, min_gap=min_gap, scheduler=scheduler,
                        workers=workers, client=client)
-        if pairs is not None:
-            trans = [t for t in trans if clips[t.a].mirrored == clips[t.b].mirrored]
+        trans = [t._replace(a=in_graph[t.a], b=in_graph[t.b]) for t in trans]
+        trans = [t for t in trans if mixing or clips[t.a].mirrored == clips[t.b].mirrored]
     else:
         trans = find_transitions(feats, threshold=thr, separation=sep, min_gap=min_gap, pairs=pairs)
     return Library(skeleton=skeleton, fps=float(fps), clips=clips, transitions=tuple(trans), params=p, key=key)
@@ -345,7 +365,7 @@ def save(library: Library, folder) -> Path:
         "units": list(library.clips[0].motion.units) if library.clips else ["m", 1.0],
         "footplant_joints": library.clips[0].footplants.joints.tolist() if library.clips else [],
         "clips": [{"name": c.name, "category": c.category, "style": c.style, "source": c.source,
-                   "mirrored": c.mirrored, "frames": c.num_frames} for c in library.clips],
+                   "mirrored": c.mirrored, "role": c.role, "frames": c.num_frames} for c in library.clips],
         "built": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
     atomic_write_bytes(folder / "arrays.npz", data)
@@ -400,8 +420,11 @@ def load(folder) -> Library:
             m = Motion(skeleton=sk, rotations=arrays["rotations"][sl], root_translation=arrays["root_translation"][sl],
                        fps=fps, units=units, name=c["name"])
             fp = Footplants(fj, legs_cols, roles, arrays["contacts"][sl], fps)
+            role = c.get("role", "graph")
+            if role not in ("graph", "family"):
+                raise ValueError(f"clip {c['name']!r} has role {role!r}, expected 'graph' or 'family'")
             clips.append(Clip(c["name"], m, fp, c["category"], c.get("style", ""), c.get("source", ""),
-                              bool(c.get("mirrored", False))))
+                              bool(c.get("mirrored", False)), role))
         trans = tuple(Transition(int(t[0]), int(t[1]), int(t[2]), int(t[3]), float(t[4]), float(t[5]), float(t[6]),
                                  float(t[7])) for t in arrays["transitions"])
         for t in trans:

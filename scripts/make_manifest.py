@@ -38,6 +38,21 @@ CMU = {
 }
 
 
+# The motion graph's transition search covers the clips it always has; the further takes of
+# normal-style walks and turns serve the gait family only (steering material; a search
+# over all of them would cost 30 times as long).
+GRAPH_TAKES = {"walk": 3, "walk-turn-left": 2, "walk-turn-right": 2}
+
+
+def role(source: str, path: Path) -> str:
+    if source != "bandai-namco" or not path.stem.startswith("dataset-2_"):
+        return "graph"
+    _, content, style, take = path.stem.split("_")
+    if style == "normal" and content in GRAPH_TAKES and int(take) > GRAPH_TAKES[content]:
+        return "family"
+    return "graph"
+
+
 def describe(source: str, path: Path) -> tuple[str, str]:
     if source == "bandai-namco":
         _, content, style, _take = path.stem.split("_")
@@ -53,8 +68,8 @@ def main() -> int:
             category, style = describe(source, f)
             clips.append({
                 "file": f"{source}/{f.name}", "source": source, "licence": SOURCES[source]["licence"],
-                "category": category, "style": style, "fps": m.fps, "units": m.units.name,
-                "frames": m.num_frames, "seconds": round(m.duration, 3),
+                "category": category, "style": style, "role": role(source, f), "fps": m.fps,
+                "units": m.units.name, "frames": m.num_frames, "seconds": round(m.duration, 3),
             })
     manifest = {"format": "motiongraph-library-manifest", "version": 1,
                 "sources": SOURCES, "clips": clips}

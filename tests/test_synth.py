@@ -61,7 +61,10 @@ def test_cli_synth_and_library(tmp_path, library):
     assert r.returncode == 0, r.stderr
     r = run("library", "info", libdir, "--json")
     info = json.loads(r.stdout)
-    assert info["clips"] == 20 and info["transitions"] > 0 and info["frames_kept"] > 1000
+    assert info["graph_clips"] == 20 and info["transitions"] > 0 and info["frames_kept"] > 1000
+    # the further normal-style takes are gait-family material only
+    assert info["family_clips"] >= 80 and info["clips"] == info["graph_clips"] + info["family_clips"]
+    assert info["gait_family"]["cycles"] >= 300 and info["gait_family"]["turning_deg_per_m"][0] < -50
     out = tmp_path / "walk.bvh"
     rep = tmp_path / "walk.json"
     r = run("synth", "--path", "circle:radius=5", "--library", libdir, "--out", out, "--report", rep, "--units", "m")
