@@ -42,7 +42,7 @@ from .gait import GaitFamily, _rot2
 __all__ = ["Planner", "GaitPlan", "trim_to_length", "DEFAULT_RATES_DEG"]
 
 # turning rates offered (degrees per metre, left positive): dense where curves live
-DEFAULT_RATES_DEG = (0.0, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 14.0, 17.0, 20.0, 24.0, 29.0, 35.0, 43.0, 52.0)
+DEFAULT_RATES_DEG = (0.0, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 14.0, 17.0, 20.0, 24.0, 29.0, 35.0, 43.0, 52.0, 62.0, 72.0)
 
 
 class GaitPlan(NamedTuple):
@@ -121,7 +121,7 @@ class Planner:
         cycle alone (captured motion) rather than a blend.
     """
 
-    horizon: int = 4
+    horizon: int = 5
     rates_deg: tuple = DEFAULT_RATES_DEG
     samples: int = 4
     heading_weight: float = 2.0

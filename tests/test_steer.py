@@ -134,8 +134,8 @@ def test_planned_walk_on_a_zigzag(family):
     curve = load_curve("zigzag:length=30,amplitude=1.5,wavelength=12")
     q = metrics.plan_quality(raw_walk(family, curve, Planner()), curve)
     assert q.turn_agreement >= 0.9, q
-    # the aim is 0.5 x the target's turning; measured 0.45-0.7 here (corners)
-    assert q.bend_deg_per_m <= 0.75 * q.target_turning_deg_per_m, q
+    # corners: even a perfect follower cannot turn on the spot, so the bound is 0.5 x
+    assert q.bend_deg_per_m <= 0.5 * q.target_turning_deg_per_m, q
     assert q.shape_mean <= 0.15, q
 
 
