@@ -29,14 +29,13 @@ import json
 import multiprocessing as mp
 import sys
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
 from motiongraph import metrics
 from motiongraph.curves import load_curve
 from motiongraph.library import build
-from motiongraph.steer import Planner, trim_to_length
+from motiongraph.steer import Planner, RandomPlanner, trim_to_length
 from motiongraph.synth import synthesize
 
 SMOOTH = ["circle:radius=3", "circle:radius=4", "circle:radius=8", "sine:length=40,amplitude=2,wavelength=16",
@@ -44,18 +43,6 @@ SMOOTH = ["circle:radius=3", "circle:radius=4", "circle:radius=8", "sine:length=
 CORNERS = ["zigzag:length=30,amplitude=2,wavelength=10", "zigzag:length=40,amplitude=1.5,wavelength=12"]
 QUICK = ["circle:radius=4", "sine:length=40,amplitude=2,wavelength=16", "zigzag:length=30,amplitude=2,wavelength=10"]
 LONG = "wander:length=600,seed=11"
-
-
-@dataclass(frozen=True)
-class RandomPlanner(Planner):
-    """Baseline: a random option (rate or captured continuation) every step."""
-
-    def _search(self, x, z, psi, s, cur, parity, halves, frac, tgt):
-        h = halves[parity]
-        opts = np.arange(len(h.cycles))
-        if cur >= 0 and h.cont[cur] >= 0:
-            opts = np.r_[opts, h.cont[cur]]
-        return int(np.random.default_rng(int(1000 * s) + 1).choice(opts)), 0.0
 
 
 def plan_row(spec, method, motion, curve, extra=None):

@@ -39,7 +39,7 @@ import numpy as np
 from .errors import MotionGraphError
 from .gait import GaitFamily, _rot2
 
-__all__ = ["Planner", "GaitPlan", "trim_to_length", "DEFAULT_RATES_DEG"]
+__all__ = ["Planner", "RandomPlanner", "GaitPlan", "trim_to_length", "DEFAULT_RATES_DEG"]
 
 # turning rates offered (degrees per metre, left positive): dense where curves live
 DEFAULT_RATES_DEG = (0.0, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 14.0, 17.0, 20.0, 24.0, 29.0, 35.0, 43.0, 52.0, 62.0, 72.0)
@@ -311,6 +311,20 @@ class Planner:
         c += np.where(is_cont, 0.0, h.switch[u])
         state = np.stack([xy[:, -1, 0], xy[:, -1, 1], h_end, sl[:, -1], h_t[:, -1]], axis=1)
         return seq, state, prev, cost + c
+
+
+@dataclass(frozen=True)
+class RandomPlanner(Planner):
+    """Baseline for benchmarks and tests: the same family and options, but a random one
+    (a rate option or the captured continuation) every step, seeded by the walk's arc
+    length. A planner that steers must beat it on the plan's own measures."""
+
+    def _search(self, x, z, psi, s, cur, parity, halves, frac, tgt):
+        h = halves[parity]
+        opts = np.arange(len(h.cycles))
+        if cur >= 0 and h.cont[cur] >= 0:
+            opts = np.r_[opts, h.cont[cur]]
+        return int(np.random.default_rng(int(1000 * s) + 7).choice(opts)), 0.0
 
 
 def trim_to_length(motion, length: float) -> int:

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-from dataclasses import dataclass
 
 import numpy as np
 import pytest
@@ -18,7 +17,7 @@ from motiongraph.graph import align_point_clouds
 from motiongraph.library import build
 from motiongraph.resources import shipped_clip
 from motiongraph.solve import solve
-from motiongraph.steer import Planner, trim_to_length
+from motiongraph.steer import Planner, RandomPlanner, trim_to_length
 from motiongraph.synth import synthesize
 
 
@@ -97,19 +96,6 @@ def test_render_refuses_bad_slots(family):
 
 
 # -- the planner, judged on the raw walk ---------------------------------------------------
-@dataclass(frozen=True)
-class RandomPlanner(Planner):
-    """The replacement the steering test must catch: a random option every step."""
-
-    def _search(self, x, z, psi, s, cur, parity, halves, frac, tgt):
-        h = halves[parity]
-        opts = np.arange(len(h.cycles))
-        if cur >= 0 and h.cont[cur] >= 0:
-            opts = np.r_[opts, h.cont[cur]]
-        rng = np.random.default_rng(int(1000 * s) + 7)
-        return int(rng.choice(opts)), 0.0
-
-
 def raw_walk(family, curve, planner):
     p = planner.plan(family, curve)
     r = family.render(p.cycles, p.weights, start=p.start, heading=p.heading)
