@@ -18,6 +18,12 @@ Timing (section 4.1):
 
 A new path given in world coordinates is followed from its first point, heading along its
 initial tangent.
+
+The moving frame's heading is kept continuous in time (:func:`continuous_heading`): where a
+path barely advances (a pause, stepping on the spot, a reversal) its tangent is held, and
+when it moves on the tangent may point elsewhere; a change of heading faster than a walker
+turns (``MAX_TURN_RATE``) is spread over a fraction of a second instead of snapping the
+whole body round in one frame. The residual keeps the rest, so the edit stays exact.
 """
 from __future__ import annotations
 
@@ -32,9 +38,34 @@ from .kinematics import GlobalPose, local_from_world_root, root_world
 from .motion import Motion
 from .path import Fit, Path, fit_path, travel_parameter
 
-__all__ = ["Factored", "factor", "apply_path", "edit", "EditTransform", "edit_transform", "TIMINGS"]
+__all__ = ["Factored", "factor", "apply_path", "edit", "EditTransform", "edit_transform", "TIMINGS",
+           "continuous_heading", "MAX_TURN_RATE"]
 
 TIMINGS = ("arclength", "time")
+MAX_TURN_RATE = 2 * np.pi   # rad/s; a frame's heading changing faster is a jump to spread
+
+
+def continuous_heading(h: np.ndarray, fps: float, *, max_rate: float = MAX_TURN_RATE,
+                       spread: float = 0.2) -> np.ndarray:
+    """Per-frame headings (T,) with every jump (a change faster than ``max_rate`` rad/s
+    between two frames) spread over ``spread`` seconds each side with smoothstep weights;
+    the total change of heading is kept."""
+    h = np.asarray(h, dtype=float)
+    if len(h) < 3:
+        return h
+    dh = np.diff(h)
+    jumps = np.flatnonzero(np.abs(dh) > max_rate / fps)
+    if len(jumps) == 0:
+        return h
+    out = dh.copy()
+    w = max(1, int(round(spread * fps)))
+    for i in jumps:  # a handful of jumps, not frames
+        lo, hi = max(0, i - w), min(len(dh), i + w + 1)
+        x = 1.0 - np.abs(np.arange(lo, hi) - i) / (w + 1)
+        k = x * x * (3 - 2 * x)
+        out[i] -= dh[i]
+        out[lo:hi] += dh[i] * k / k.sum()
+    return h[0] + np.r_[0.0, np.cumsum(out)]
 
 
 @dataclass(frozen=True, eq=False)
@@ -67,8 +98,9 @@ def factor(motion: Motion, path: Path | Fit | None = None, *, knots: int | None 
         fit = fit_path(motion, knots=knots) if path is None else _params_for(motion, path)
     else:
         fit = path
-    q0, p0 = fit.path.frame(fit.u)
-    h0 = fit.path.heading(fit.u)
+    _, p0 = fit.path.frame(fit.u)
+    h0 = continuous_heading(fit.path.heading(fit.u), motion.fps)
+    q0 = quat.from_yaw(h0)
     rq, rp = root_world(motion.skeleton, motion.rotations, motion.root_translation)
     res_q = quat.inv_mul(q0, rq)
     res_p = quat.inv_mul_vec(q0, rp - p0)
@@ -116,7 +148,7 @@ def edit_transform(f: Factored, new_path: Path, *, timing: str = "arclength", of
     """``P(t) R(t) R0(t)^-1 P0(t)^-1`` (equation 1) as yaw rotations and translations."""
     u = _new_params(f, new_path, timing, float(offset))
     p = new_path.point(u)
-    angle = new_path.heading(u) - f.frame_heading
+    angle = continuous_heading(new_path.heading(u), f.motion.fps) - f.frame_heading
     pos = np.stack([p[:, 0], np.zeros(len(u)), p[:, 1]], axis=-1)
     return EditTransform(angle, pos - quat.yaw_rotate(angle, f.frame_position))
 

@@ -2,10 +2,13 @@
 
 With thigh ``a``, shin ``b`` and hip-to-target distance ``c`` (clamped to
 ``[|a - b| + eps, a + b - eps]``) the knee angle follows from the law of cosines; the knee
-turns about its current bending axis (a hinge axis fixed in the thigh's frame is used
-where the leg is straight and the axis is undefined), then the whole leg turns about the
-hip by the shortest arc onto the target, so the knee stays in the plane spanned by
-hip-to-target and its original direction and never flips.
+turns about its bending axis, then the whole leg turns about the hip by the shortest arc
+onto the target. The bending axis is the leg's own bend plane where the knee is clearly
+bent, blending smoothly into a hinge axis fixed in the thigh's frame as the leg
+straightens (there the captured bend plane is noise, and its normal can flip from one
+frame to the next: the knee would snap forward and back); the knee angle is measured
+signed about that axis, so a leg passing through straight stays continuous and the knee
+never flips.
 """
 from __future__ import annotations
 
@@ -16,6 +19,8 @@ import numpy as np
 from . import quat
 
 __all__ = ["LegSolution", "two_bone", "hinge_axis"]
+
+_CLEAR_BEND = np.sin(np.radians(20.0))   # a knee bent this much defines its own bend plane
 
 
 class LegSolution(NamedTuple):
@@ -53,17 +58,24 @@ def two_bone(hip_rot, knee_rot, hip, knee, ankle, target, *, axis_local=None, ep
     d = target - hip
     c = np.linalg.norm(d, axis=-1)
     c = np.clip(c, np.abs(a - b) + eps * (a + b), (a + b) * (1.0 - eps))
-    cos0 = np.clip(np.sum(u * v, axis=-1) / np.maximum(a * b, 1e-12), -1.0, 1.0)
     cos1 = np.clip((a * a + b * b - c * c) / np.maximum(2 * a * b, 1e-12), -1.0, 1.0)
-    delta = np.arccos(cos1) - np.arccos(cos0)
-    n = np.cross(u, v)
-    nn = np.linalg.norm(n, axis=-1, keepdims=True)
     if axis_local is None:
         axis_local = hinge_axis(hip_rot, hip, knee, ankle)
-    fallback = quat.mul_vec(hip_rot, np.broadcast_to(axis_local, hip.shape))
-    # orient the fallback like the current bend so straight frames bend the usual way
-    weak = nn[:, 0] < 1e-6 * np.maximum(a * b, 1e-12)
-    axis = np.where(weak[:, None], fallback, n / np.maximum(nn, 1e-300))
+    hinge = quat.mul_vec(hip_rot, np.broadcast_to(axis_local, hip.shape))
+    # The bending axis: the leg's own bend plane where it is clearly bent, blending into the
+    # hinge axis fixed in the thigh as it straightens (there the plane is capture noise and
+    # its normal can flip from frame to frame), always on the hinge's side.
+    n = np.cross(u, v)
+    sin_bend = np.linalg.norm(n, axis=-1) / np.maximum(a * b, 1e-12)
+    n = np.where((np.sum(n * hinge, axis=-1) < 0)[:, None], -n, n)
+    n = n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-300)
+    x = np.clip(sin_bend / _CLEAR_BEND, 0.0, 1.0)
+    w = (x * x * (3 - 2 * x))[:, None]
+    axis = w * n + (1 - w) * hinge
+    axis = axis / np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-12)
+    # interior knee angle, signed about that axis, now and wanted; the change wrapped
+    phi0 = np.arctan2(np.sum(np.cross(u, v) * axis, axis=-1), np.sum(u * v, axis=-1))
+    delta = np.angle(np.exp(1j * (np.arccos(cos1) - phi0)))
     r_knee = quat.from_axis_angle(axis, delta)
     ankle1 = knee + quat.mul_vec(r_knee, v)
     r_hip = quat.between(ankle1 - hip, d)

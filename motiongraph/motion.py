@@ -13,7 +13,8 @@ from dataclasses import dataclass, field, replace
 from typing import NamedTuple
 
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
+from scipy.interpolate import CubicSpline
+from scipy.spatial.transform import Rotation, RotationSpline, Slerp
 
 from . import quat
 from .errors import MotionGraphError
@@ -129,7 +130,11 @@ class Motion:
 
     # -- resampling --------------------------------------------------------------
     def resample(self, fps: float) -> "Motion":
-        """The motion at another frame rate: rotations by slerp, translation linearly.
+        """The motion at another frame rate, through every original frame: rotations on a
+        C2 rotation spline (:class:`scipy.spatial.transform.RotationSpline`), translation on
+        a cubic spline, so upsampling adds no kinks at the original frames (piecewise slerp
+        would, and at 120 fps a kink reads as an acceleration spike). Clips of fewer than
+        four frames use slerp and linear interpolation.
 
         Frames land at ``k / fps`` for every ``k`` with ``k / fps <= duration``.
         """
@@ -142,11 +147,16 @@ class Motion:
         t_old = self.times
         if self.num_frames == 1:
             return self.with_(fps=fps)
-        tr = np.stack([np.interp(t_new, t_old, self.root_translation[:, k]) for k in range(3)], axis=-1)
         rot = np.empty((n, self.skeleton.num_joints, 4))
-        for j in range(self.skeleton.num_joints):
-            rot[:, j] = Slerp(t_old, Rotation.from_quat(self.rotations[:, j]))(t_new).as_quat()
-        return self.with_(rotations=rot, root_translation=tr, fps=fps)
+        if self.num_frames < 4:
+            tr = np.stack([np.interp(t_new, t_old, self.root_translation[:, k]) for k in range(3)], axis=-1)
+            for j in range(self.skeleton.num_joints):
+                rot[:, j] = Slerp(t_old, Rotation.from_quat(self.rotations[:, j]))(t_new).as_quat()
+        else:
+            tr = CubicSpline(t_old, self.root_translation, axis=0)(t_new)
+            for j in range(self.skeleton.num_joints):  # a loop over joints, not frames
+                rot[:, j] = RotationSpline(t_old, Rotation.from_quat(self.rotations[:, j]))(t_new).as_quat()
+        return self.with_(rotations=quat.unroll(rot, axis=0), root_translation=tr, fps=fps)
 
     # -- mirroring ---------------------------------------------------------------
     def mirror(self) -> "Motion":

@@ -249,3 +249,23 @@ def test_captured_walks_drift_as_documented():
     for name in WALKS:
         d = metrics.footplant_drift(load(name))
         assert 0.1 < d.mean < 1.2
+
+
+def test_two_bone_bends_one_way_when_the_leg_is_nearly_straight():
+    # a captured straight leg's bend plane is noise: here its normal flips sign every frame;
+    # the solution must bend the knee the same way in every frame (no forward-back snaps)
+    from motiongraph import quat
+    from motiongraph.ik import two_bone
+    N = 40
+    eps = 1e-4 * np.where(np.arange(N) % 2 == 0, 1.0, -1.0)
+    hip = np.zeros((N, 3))
+    knee = np.stack([np.zeros(N), -np.full(N, 0.45), eps], axis=-1)
+    ankle = np.stack([np.zeros(N), -np.full(N, 0.9), np.zeros(N)], axis=-1)
+    rot = quat.identity((N,))
+    target = np.array([0.0, -0.85, 0.02]) * np.ones((N, 1))
+    sol = two_bone(rot, rot, hip, knee, ankle, target, axis_local=np.array([1.0, 0.0, 0.0]))
+    assert np.allclose(sol.ankle_position, target, atol=1e-6)
+    knee_new = hip + quat.mul_vec(sol.hip_rotation, knee - hip)
+    # every frame's knee lies on the same side of the hip-target line
+    side = np.sign(np.cross(knee_new - hip, target - hip)[:, 0])
+    assert np.all(side == side[0])

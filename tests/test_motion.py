@@ -82,9 +82,17 @@ def test_resample_keeps_positions_at_shared_times(cmu_walk, walk):
     assert np.abs(down.positions - cmu_walk.positions[::4][:down.num_frames]).max() < 1e-9
     up = walk.resample(60)
     assert np.abs(up.positions[::2] - walk.positions[:len(up.positions[::2])]).max() < 1e-9
-    # in-between frames lie between their neighbours (no overshoot of the root)
+    # in-between frames lie close to their neighbours' midpoint (a smooth curve, no overshoot)
     r = up.root_translation
-    assert np.allclose(r[1::2][:10], 0.5 * (r[0::2][:10] + r[2::2][:10]))
+    assert np.abs(r[1::2][:10] - 0.5 * (r[0::2][:10] + r[2::2][:10])).max() < 0.005
+
+
+def test_upsampling_adds_no_kinks(walk):
+    # piecewise slerp would put a velocity kink at every original frame: at 120 fps the
+    # joint accelerations of a 30 fps walk come out about 4 times larger
+    from motiongraph import metrics
+    up = walk.resample(120)
+    assert metrics.pops(up).max < 1.6 * metrics.pops(walk).max
 
 
 def test_mirror_twice_is_identity_and_reflects(walk, cmu_walk):

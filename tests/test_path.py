@@ -193,3 +193,25 @@ def test_csv_curve(tmp_path):
     f.write_text("x,z\n0,0\n0,5\n5,5\n")
     p = load_curve(f)
     assert 9.0 < p.length < 10.1  # the corner is rounded
+
+
+def test_a_clip_that_steps_on_the_spot_edits_without_snapping_round():
+    # CMU 131_01 steps about on the spot, then walks off: its path barely advances and its
+    # tangent swings round where it moves on. The edit must not turn the body in one frame.
+    from motiongraph import metrics
+    from motiongraph.curves import load_curve
+    from motiongraph.edit import apply_path, continuous_heading, factor
+    m = load("131_01")
+    f = factor(m)
+    # its tangent swings by about 120 degrees at once; the frame turns over 0.4 s instead
+    assert np.abs(np.diff(f.frame_heading)).max() < np.radians(10)
+    edited = apply_path(f, load_curve("circle:radius=3"))
+    assert metrics.pops(edited).max < 1.2 * metrics.pops(m).max
+    # the identity edit stays exact
+    assert np.abs(apply_path(f, f.path).positions - m.positions).max() < 1e-9
+    # a jump is spread, its total kept; smooth headings are untouched
+    h = np.r_[np.zeros(50), np.full(50, 2.0)]
+    s = continuous_heading(h, 30.0)
+    assert s[0] == 0 and s[-1] == pytest.approx(2.0) and np.abs(np.diff(s)).max() < 0.5
+    smooth = np.linspace(0, 1, 100)
+    assert np.array_equal(continuous_heading(smooth, 30.0), smooth)

@@ -1,0 +1,116 @@
+"""Edit quality on the shipped clips: every clip at its own frame rate and resampled to
+120 fps, under the edits users make, each measured against the unedited clip.
+
+Edits: onto a circle of radius 3, onto a 90-degree arc of radius 4, ``--straighten``, and
+time mode with the clip's own path lengthened by 1.2 and 1.5 (the character speeds up).
+Each is the constrained edit (footplants kept); ``--refine`` adds the spacetime refinement
+(slow: a few clips only). Per edit: footplant drift (cm), foot skate (cm/s), frames above
+200 m/s^2 that the unedited clip does not have (``new_pops``), and the largest joint
+acceleration against the unedited clip's (``accel_ratio``).
+
+Targets (issue "Edits that hold"): no new frame above 200 m/s^2; largest acceleration at
+most 1.5x the capture's; drift no worse than the capture's.
+
+Usage: python benchmarks/edit_quality.py [--all] [--refine] [--clips N]. JSON line last.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+
+from motiongraph import bvh, metrics
+from motiongraph.curves import load_curve
+from motiongraph.edit import factor
+from motiongraph.resources import shipped_library_dir, shipped_manifest
+from motiongraph.solve import edit_with_constraints, refine
+
+EDITS = ("circle r3", "arc 90", "straighten", "time x1.2", "time x1.5")
+
+
+def new_path(name, f):
+    if name == "circle r3":
+        return load_curve("circle:radius=3"), "arclength"
+    if name == "arc 90":
+        return load_curve("arc:radius=4,angle=90"), "arclength"
+    if name == "straighten":
+        return f.path.straightened(), "arclength"
+    scale = float(name.split("x")[1])
+    return f.path.transformed(scale=scale), "time"
+
+
+def over(motion, limit=200.0):
+    return metrics.pops(motion).per_frame > limit
+
+
+def measure(motion, edited, seconds):
+    p0, p1 = metrics.pops(motion), metrics.pops(edited)
+    new = int(np.sum(over(edited) & ~over(motion)))
+    d0, d1 = metrics.footplant_drift(motion), metrics.footplant_drift(edited)
+    return {"drift_cm": round(d1.mean, 3), "capture_drift_cm": round(d0.mean, 3),
+            "skate_cm_s": round(metrics.foot_skate(edited), 2), "new_pops": new,
+            "max_accel": round(p1.max, 1), "capture_max_accel": round(p0.max, 1),
+            "accel_ratio": round(p1.max / max(p0.max, 1e-9), 3), "time_s": round(seconds, 3)}
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--all", action="store_true", help="every shipped clip (default: the motion-graph clips)")
+    ap.add_argument("--refine", action="store_true", help="also with spacetime refinement (slow)")
+    ap.add_argument("--clips", type=int, default=None, help="at most N clips")
+    a = ap.parse_args()
+    root = shipped_library_dir()
+    entries = [c for c in shipped_manifest()["clips"] if a.all or c.get("role", "graph") == "graph"]
+    entries = entries[:a.clips] if a.clips else entries
+    rows = []
+    for c in entries:
+        m0 = bvh.read(root / c["file"])
+        for rate in sorted({m0.fps, 120.0}):
+            m = m0 if rate == m0.fps else m0.resample(rate)
+            f = factor(m)
+            for name in EDITS:
+                path, timing = new_path(name, f)
+                t = time.perf_counter()
+                res = edit_with_constraints(f, path, timing=timing)
+                r = {"clip": c["file"], "fps": rate, "edit": name, "refine": False,
+                     **measure(m, res.motion, time.perf_counter() - t)}
+                rows.append(r)
+                if a.refine and len(rows) <= 40:
+                    from motiongraph.constraints import detect_footplants, edit_targets, plant_anchors
+                    from motiongraph.edit import edit_transform
+                    fp = detect_footplants(m)
+                    tg = edit_targets(m, fp, edit_transform(f, path, timing=timing), anchors=plant_anchors(m, fp))
+                    t = time.perf_counter()
+                    rr = refine(res, joints=fp.joints, targets=tg)
+                    rows.append({"clip": c["file"], "fps": rate, "edit": name, "refine": True,
+                                 **measure(m, rr.motion, time.perf_counter() - t)})
+    cols = ["fps", "edit", "refine", "drift_cm", "capture_drift_cm", "skate_cm_s", "new_pops", "max_accel",
+            "capture_max_accel", "accel_ratio", "time_s"]
+    print(f"{'clip':52s} " + " ".join(f"{c[:10]:>10s}" for c in cols))
+    for r in rows:
+        print(f"{r['clip'][-52:]:52s} " + " ".join(f"{str(r[c])[:10]:>10s}" for c in cols))
+    plain = [r for r in rows if not r["refine"]]
+    by = {}
+    for r in plain:
+        by.setdefault((r["fps"] == 120.0, r["edit"]), []).append(r)
+    print("\nsummary (no refine): edits with new pops / edits, worst accel ratio, worst drift over capture")
+    for (hi, name), rs in sorted(by.items()):
+        print(f"  {'120 fps' if hi else 'own fps':8s} {name:11s} {sum(r['new_pops'] > 0 for r in rs):3d}/{len(rs):3d}  "
+              f"{max(r['accel_ratio'] for r in rs):7.2f}  "
+              f"{max(r['drift_cm'] - r['capture_drift_cm'] for r in rs):7.2f} cm")
+    print(json.dumps({
+        "edits": len(plain), "clips": len(entries),
+        "edits_with_new_pops": sum(r["new_pops"] > 0 for r in plain),
+        "edits_accel_over_1_5x": sum(r["accel_ratio"] > 1.5 for r in plain),
+        "edits_drift_worse_than_capture_by_1cm": sum(r["drift_cm"] - r["capture_drift_cm"] > 1.0 for r in plain),
+        "worst_accel_ratio": max(r["accel_ratio"] for r in plain),
+        "median_ms_per_edit": round(1000 * float(np.median([r["time_s"] for r in plain])), 1),
+    }))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
