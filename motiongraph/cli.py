@@ -145,7 +145,7 @@ def cmd_path(args) -> int:
 def cmd_edit(args) -> int:
     from . import bvh
     from .curves import load_curve
-    from .edit import factor
+    from .edit import coverage, factor
     out = _out_path(args.out)
     if (args.path is None) == (not args.straighten):
         raise _UsageError("motiongraph edit: give --path CURVE or --straighten")
@@ -154,8 +154,29 @@ def cmd_edit(args) -> int:
     new = f.path.straightened() if args.straighten else load_curve(args.path)
     edited = _edit_with_constraints(f, new, args)
     bvh.write(edited, out, units=args.units)
-    print(f"wrote {out}: {edited.num_frames} frames along a {new.length:.2f} m path ({args.timing} timing)")
+    cov = coverage(f, new, timing=args.timing, offset=args.offset)
+    print(f"wrote {out}: {edited.num_frames} frames along a {new.length:.2f} m path ({args.timing} timing), "
+          f"covering {100 * cov.covered:.0f}% of it" + (f", {cov.overshoot:.1f} m past its end" if cov.overshoot > 0.05
+                                                          else ""))
+    for w in coverage_warnings(cov):
+        print(f"motiongraph: warning: {w}", file=sys.stderr)
     return 0
+
+
+COVERAGE_WARN = 0.9      # share of the curve below which an edit is reported as short
+OVERSHOOT_WARN = 0.5     # metres past the curve's end beyond which an edit is reported
+
+
+def coverage_warnings(cov) -> list:
+    """One-line warnings for an edit that covers little of its curve or runs past its end."""
+    out = []
+    if cov.covered < COVERAGE_WARN:
+        out.append(f"the motion covers only {100 * cov.covered:.0f}% of the {cov.path_length:.1f} m curve "
+                   f"(a longer clip, --timing time, or a shorter curve would cover it)")
+    if cov.overshoot > OVERSHOOT_WARN:
+        out.append(f"the motion runs {cov.overshoot:.1f} m past the end of the {cov.path_length:.1f} m curve, "
+                   f"straight on along its end tangent (trim the clip, or --timing time)")
+    return out
 
 
 def _edit_with_constraints(f, new, args):

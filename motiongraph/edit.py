@@ -39,7 +39,7 @@ from .motion import Motion
 from .path import Fit, Path, fit_path, travel_parameter
 
 __all__ = ["Factored", "factor", "apply_path", "edit", "EditTransform", "edit_transform", "TIMINGS",
-           "continuous_heading", "MAX_TURN_RATE"]
+           "continuous_heading", "MAX_TURN_RATE", "Coverage", "coverage"]
 
 TIMINGS = ("arclength", "time")
 MAX_TURN_RATE = 2 * np.pi   # rad/s; a frame's heading changing faster is a jump to spread
@@ -151,6 +151,33 @@ def edit_transform(f: Factored, new_path: Path, *, timing: str = "arclength", of
     angle = continuous_heading(new_path.heading(u), f.motion.fps) - f.frame_heading
     pos = np.stack([p[:, 0], np.zeros(len(u)), p[:, 1]], axis=-1)
     return EditTransform(angle, pos - quat.yaw_rotate(angle, f.frame_position))
+
+
+class Coverage(NamedTuple):
+    """How an edit's motion lies on the new path: the share of the path's length it covers,
+    where along the path it starts (m), and how far it runs past the path's end (m; the
+    motion goes on straight along the end tangent there)."""
+
+    covered: float
+    start: float
+    overshoot: float
+    path_length: float
+
+
+def coverage(f: Factored, new_path: Path, *, timing: str = "arclength", offset: float = 0.0) -> Coverage:
+    """The :class:`Coverage` of an edit (before it is made): in arc-length timing the motion
+    covers as much of the new path as it travelled along its own (plus ``offset``); in time
+    timing it spans the whole path."""
+    L = float(new_path.length)
+    if timing == "arclength":
+        s = f.s + float(offset)
+        first, last = float(s.min()), float(s.max())
+    else:
+        u = _new_params(f, new_path, timing, float(offset))
+        s = new_path.arclength(np.clip(u, *new_path.domain))
+        first, last = float(s.min()), float(s.max())
+    covered = (min(last, L) - max(first, 0.0)) / max(L, 1e-9)
+    return Coverage(float(np.clip(covered, 0.0, 1.0)), max(first, 0.0), max(last - L, 0.0), L)
 
 
 def apply_path(f: Factored, new_path: Path, *, timing: str = "arclength", offset: float = 0.0) -> Motion:

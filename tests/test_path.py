@@ -12,6 +12,7 @@ from motiongraph.curves import load_curve
 from motiongraph.edit import apply_path, edit_transform, factor
 from motiongraph.errors import CurveError
 from motiongraph.path import Path, fit_path
+from motiongraph.resources import shipped_clip
 
 from conftest import load
 
@@ -215,3 +216,29 @@ def test_a_clip_that_steps_on_the_spot_edits_without_snapping_round():
     assert s[0] == 0 and s[-1] == pytest.approx(2.0) and np.abs(np.diff(s)).max() < 0.5
     smooth = np.linspace(0, 1, 100)
     assert np.array_equal(continuous_heading(smooth, 30.0), smooth)
+
+
+def test_coverage_of_edits_is_reported_and_warned(tmp_path):
+    import subprocess
+    import sys
+    from motiongraph.curves import load_curve
+    from motiongraph.edit import coverage, factor
+    m = load("dataset-2_walk_normal_001")
+    f = factor(m)
+    long_curve, short_curve = load_curve("circle:radius=4"), load_curve("arc:radius=3,angle=60")
+    c = coverage(f, long_curve)
+    assert c.covered == pytest.approx(f.path.length / long_curve.length, rel=0.02) and c.overshoot == 0
+    c = coverage(f, short_curve)
+    assert c.covered == 1.0 and c.overshoot == pytest.approx(f.path.length - short_curve.length, abs=0.05)
+    assert coverage(f, short_curve, timing="time").overshoot == pytest.approx(0.0, abs=1e-6)
+    assert coverage(f, f.path.straightened()).covered == pytest.approx(1.0, abs=1e-3)
+
+    def run(*args):
+        return subprocess.run([sys.executable, "-m", "motiongraph", "edit", str(shipped_clip("dataset-2_walk_normal_001")),
+                               *args, "--out", str(tmp_path / "e.bvh")], capture_output=True, text=True)
+    r = run("--path", "circle:radius=4")
+    assert r.returncode == 0 and "covers only 40%" in r.stderr and "covering 40%" in r.stdout
+    r = run("--path", "arc:radius=3,angle=60")
+    assert r.returncode == 0 and "m past the end" in r.stderr
+    r = run("--path", "arc:radius=3,angle=60", "--timing", "time")
+    assert r.returncode == 0 and r.stderr == ""
