@@ -281,10 +281,10 @@ def cmd_library_info(args) -> int:
 
 
 def _library_for(args):
-    from .library import build, load
+    from .library import cached, load
     if args.library:
         return load(args.library)
-    return build()
+    return cached()[0]
 
 
 def _synth_run(library, curve, out, *, seed, categories, units, report_path=None, picture=None, **plan_options):
@@ -341,13 +341,13 @@ DEMO_CURVE = "wander:length=60,seed=7"
 
 def cmd_demo(args) -> int:
     from .curves import load_curve
-    from .library import build
+    from .library import cached
     folder = make_folder(args.out)
     curve = load_curve(args.path)
-    print("building the motion graph of the shipped library ...")
-    library = build()
+    print("loading the shipped library (built and cached on first use) ...")
+    library, how = cached()
     info = library.info()
-    print(f"  {info['clips']} clips, {info['frames']} frames, {info['transitions']} transitions, "
+    print(f"  {how}: {info['clips']} clips, {info['frames']} frames, {info['transitions']} transitions, "
           f"{info['frames_kept']} frames in the pruned graph")
     print(f"synthesising along {args.path} ({curve.length:.1f} m) ...")
     out = folder / "demo.bvh"
@@ -446,6 +446,28 @@ def cmd_studio(args) -> int:
     return 0
 
 
+def cmd_cache(args) -> int:
+    import shutil
+    from .library import cache_dir
+    root = cache_dir()
+    libs = sorted((root / "libraries").glob("*/library.json")) if (root / "libraries").is_dir() else []
+    if args.action == "info":
+        total = sum(f.stat().st_size for f in root.rglob("*") if f.is_file()) if root.is_dir() else 0
+        print(f"cache {root}: {len(libs)} libraries, {total / 2 ** 20:.1f} MiB "
+              "(MOTIONGRAPH_CACHE moves it; 'motiongraph cache clear' empties it)")
+        for f in libs:
+            try:
+                meta = json.loads(f.read_text())
+                print(f"  {f.parent.name}  {len(meta.get('clips', []))} clips, built {meta.get('built', '?')}")
+            except (OSError, ValueError):
+                print(f"  {f.parent.name}  unreadable (rebuilt on next use)")
+        return 0
+    if (root / "libraries").is_dir():
+        shutil.rmtree(root / "libraries")
+    print(f"cleared {len(libs)} cached libraries from {root}")
+    return 0
+
+
 def _register_graph_commands(sub):
     lib = sub.add_parser("library", help="build or describe a clip library (motion graph)")
     lsub = lib.add_subparsers(dest="library_command", parser_class=_Parser)
@@ -465,11 +487,15 @@ def _register_graph_commands(sub):
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_library_info)
 
+    s = sub.add_parser("cache", help="the cache of built libraries: info, or clear it")
+    s.add_argument("action", choices=["info", "clear"])
+    s.set_defaults(func=cmd_cache)
+
     s = sub.add_parser("synth", help="synthesise motion along a target curve")
     s.add_argument("--path", required=True, help="curve file (JSON/CSV) or spec, e.g. circle:radius=5")
     s.add_argument("--out", required=True)
     s.add_argument("--library", default=None, help="a library built with 'motiongraph library build' "
-                   "(default: the shipped one, built on the fly)")
+                   "(default: the shipped one, built once and cached; see 'motiongraph cache info')")
     s.add_argument("--category", default=None, help="comma list of clip categories the walk may use")
     s.add_argument("--style", default=None, help="comma list of clip styles (e.g. giant, chimpira)")
     s.add_argument("--seed", type=int, default=0)

@@ -477,38 +477,48 @@ def family_from_clips(clips, *, style: str | None = None, categories=WALKING_CAT
     keys[1] = np.clip(keys[1], 0.5 / P, keys[2] - 0.5 / P)
     keys[3] = np.clip(keys[3], keys[2] + 0.5 / P, 1.0 - 0.5 / P)
     sk = clips[recs[0][0]].motion.skeleton
-    paths = {}
-    rot_l, h_l, step_l, turn_l, con_l, time_l, info = [], [], [], [], [], [], []
-    for n, ev in recs:
+    # sample every cycle of a take at once (one batched call per take, not per cycle)
+    by_clip = {}
+    for i, (n, ev) in enumerate(recs):
+        by_clip.setdefault(n, []).append(i)
+    S = P + 2 * E + 1
+    C = len(recs)
+    rotations = np.empty((C, S, sk.num_joints, 4))
+    height, times = np.empty((C, S)), np.empty((C, S))
+    step, turn = np.empty((C, S - 1, 2)), np.empty((C, S - 1))
+    contacts = np.empty((C, S, 4), dtype=bool)
+    for n, rows in by_clip.items():
         m = clips[n].motion
-        if n not in paths:
-            fit = fit_path(m)
-            paths[n] = np.unwrap(fit.path.heading(fit.u))
-        psi = paths[n]
+        fit = fit_path(m)
+        psi = np.unwrap(fit.path.heading(fit.u))
         rq, rp = roots[n]
-        # the neighbouring cycles of the same take, where they join this one
         around = events_of[n]
-        before = next((e for e in around if e[-1] == ev[0]), None)
-        after = next((e for e in around if e[0] == ev[-1]), None)
-        t = _warp_times(ev, keys, P, E, before, after)
-        q = _slerp_frames(m.rotations, t)                                  # (S, J, 4)
-        ps = _sample(psi, t)
-        q[:, sk.root] = quat.yaw_mul(-ps, _slerp_frames(rq, t))
-        g = _sample(rp[:, [0, 2]], t)
-        rot_l.append(quat.unroll(q, axis=0))
-        h_l.append(_sample(rp[:, 1], t))
-        step_l.append(_rot2(-0.5 * (ps[1:] + ps[:-1]), np.diff(g, axis=0)))
-        turn_l.append(np.diff(ps))
+        t = []
+        for i in rows:
+            ev = recs[i][1]
+            # the neighbouring cycles of the same take, where they join this one
+            before = next((e for e in around if e[-1] == ev[0]), None)
+            after = next((e for e in around if e[0] == ev[-1]), None)
+            t.append(_warp_times(ev, keys, P, E, before, after))
+        t = np.array(t)                                                    # (c, S)
+        flat = t.ravel()
+        q = _slerp_frames(m.rotations, flat).reshape(len(rows), S, sk.num_joints, 4)
+        ps = _sample(psi, flat).reshape(len(rows), S)
+        q[:, :, sk.root] = quat.yaw_mul(-ps, _slerp_frames(rq, flat).reshape(len(rows), S, 4))
+        g = _sample(rp[:, [0, 2]], flat).reshape(len(rows), S, 2)
+        rotations[rows] = quat.unroll(q, axis=1)
+        height[rows] = _sample(rp[:, 1], flat).reshape(len(rows), S)
+        step[rows] = _rot2(-0.5 * (ps[:, 1:] + ps[:, :-1]), np.diff(g, axis=1))
+        turn[rows] = np.diff(ps, axis=1)
         con = clips[n].footplants.contacts
-        con_l.append(con[np.clip(np.rint(t).astype(int), 0, len(con) - 1)])
-        time_l.append((t - t[E]) / fps)
-        info.append((n, int(ev[0]), int(ev[-1])))
+        contacts[rows] = con[np.clip(np.rint(t).astype(int), 0, len(con) - 1)]
+        times[rows] = (t - t[:, E:E + 1]) / fps
+    info = [(n, int(ev[0]), int(ev[-1])) for n, ev in recs]
     info = np.array(info)
-    step, turn = np.array(step_l), np.array(turn_l)
     where = {(int(n), int(a)): i for i, (n, a, _) in enumerate(info)}
     succ = np.array([where.get((int(n), int(b)), -1) for (n, _, b) in info])
     return GaitFamily(skeleton=sk, fps=fps, units=clips[recs[0][0]].motion.units, style=style,
-                      steps_per_cycle=P, margin_steps=E, split_step=ks, rotations=np.array(rot_l),
-                      height=np.array(h_l), step=step, turn=turn, contacts=np.array(con_l, dtype=bool),
-                      time=np.array(time_l), clip=info[:, 0], start=info[:, 1],
+                      steps_per_cycle=P, margin_steps=E, split_step=ks, rotations=rotations,
+                      height=height, step=step, turn=turn, contacts=contacts,
+                      time=times, clip=info[:, 0], start=info[:, 1],
                       stop=info[:, 2], successor=succ, ramp=float(ramp))

@@ -30,8 +30,8 @@ from .resources import shipped_library_dir, shipped_manifest
 from .skeleton import Skeleton
 from .util import atomic_write_bytes, atomic_write_text, make_folder
 
-__all__ = ["Clip", "Library", "build", "build_params", "from_clips", "save", "load", "load_or_build", "collect_sources", "DEFAULT_CATEGORIES",
-           "FORMAT_VERSION"]
+__all__ = ["Clip", "Library", "build", "build_params", "from_clips", "save", "load", "load_or_build", "collect_sources",
+           "cache_dir", "cached", "DEFAULT_CATEGORIES", "FORMAT_VERSION"]
 
 FORMAT_VERSION = 1
 DEFAULT_CATEGORIES = ("walk", "turn-left", "turn-right")
@@ -452,3 +452,49 @@ def load_or_build(folder, sources=None, *, force: bool = False, scheduler=None, 
     lib = build(sources, entries=entries, scheduler=scheduler, workers=workers, **options)
     save(lib, folder)
     return lib, True
+
+
+# -- the persistent cache ---------------------------------------------------------------
+def cache_dir() -> Path:
+    """Where built libraries are cached: ``$MOTIONGRAPH_CACHE``, else the platform's
+    convention (``$XDG_CACHE_HOME`` or ``~/.cache`` on Linux, ``~/Library/Caches`` on macOS,
+    ``%LOCALAPPDATA%`` on Windows), in a ``motiongraph`` folder."""
+    import os
+    import sys
+    env = os.environ.get("MOTIONGRAPH_CACHE")
+    if env:
+        return Path(env).expanduser()
+    home = Path.home()
+    if sys.platform == "darwin":
+        base = home / "Library" / "Caches"
+    elif os.name == "nt":
+        base = Path(os.environ.get("LOCALAPPDATA") or home / "AppData" / "Local")
+    else:
+        base = Path(os.environ.get("XDG_CACHE_HOME") or home / ".cache")
+    return base / "motiongraph"
+
+
+def cached(sources=None, **options) -> tuple:
+    """``(library, how)``: the library of ``sources`` and build ``options`` (as
+    :func:`build`), from the persistent cache (:func:`cache_dir`) when a saved copy with the
+    same key (a hash of every input file and parameter) is there and intact, else built and
+    saved there (atomically; a corrupted copy is rebuilt). ``how`` is ``"cached"``,
+    ``"built"``, or ``"built, not cached (...)"`` when the cache folder cannot be written."""
+    categories = options.get("categories", DEFAULT_CATEGORIES)
+    entries = collect_sources(sources, categories=categories)
+    key = _key(entries, build_params(**options))
+    folder = cache_dir() / "libraries" / key[:24]
+    if (folder / "library.json").is_file():
+        try:
+            if read_meta(folder).get("key") == key:
+                return load(folder), "cached"
+        except LibraryError:
+            pass  # corrupted or stale: rebuilt below
+    lib = build(sources, entries=entries, **options)
+    try:
+        save(lib, folder)
+    except OSError as e:
+        return lib, f"built, not cached ({e.strerror or e})"
+    except MotionGraphError as e:      # the cache folder cannot be made
+        return lib, f"built, not cached ({e})"
+    return lib, "built"

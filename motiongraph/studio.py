@@ -200,8 +200,8 @@ class Studio:
         from .path import Path as CurvePath
         from .synth import synthesize
         if self.library is None:
-            from .library import build
-            self.library = build()
+            from .library import cached
+            self.library = cached()[0]
         pts = _points(body.get("points"), "points", min_len=2, max_len=MAX_CURVE_POINTS)
         try:
             curve = CurvePath.from_polyline(pts)

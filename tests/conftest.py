@@ -1,12 +1,19 @@
 """Shared fixtures: real clips from the shipped library (never ../shared)."""
 from __future__ import annotations
 
+import os
+import tempfile
 from functools import lru_cache
 
 import pytest
 
 import motiongraph as mg
 from motiongraph.resources import shipped_clip, shipped_library_dir, shipped_manifest
+
+
+# the suite (and the command lines it runs) caches built libraries in a folder of its own,
+# never in the user's cache
+os.environ["MOTIONGRAPH_CACHE"] = tempfile.mkdtemp(prefix="motiongraph-test-cache-")
 
 
 @lru_cache(maxsize=None)

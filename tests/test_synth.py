@@ -120,3 +120,28 @@ def test_a_style_of_its_own(library):
     assert set(report["clips_used"]) == {"dataset-1_walk_giant_001"}
     assert report["cyclic_repeats"] >= 1
     assert report["path_deviation_m"]["mean"] < 0.05
+
+
+def test_the_library_cache(tmp_path, monkeypatch):
+    from motiongraph.library import cache_dir, cached
+    monkeypatch.setenv("MOTIONGRAPH_CACHE", str(tmp_path / "cache"))
+    assert cache_dir() == tmp_path / "cache"
+    lib, how = cached()
+    assert how == "built"
+    again, how = cached()
+    assert how == "cached" and again.key == lib.key and len(again.transitions) == len(lib.transitions)
+    (folder,) = (tmp_path / "cache" / "libraries").iterdir()
+    (folder / "arrays.npz").write_bytes(b"not a library")      # corrupted: rebuilt
+    _, how = cached()
+    assert how == "built" and cached()[1] == "cached"
+    # a cache that cannot be written still gives a library
+    monkeypatch.setenv("MOTIONGRAPH_CACHE", str(tmp_path / "file"))
+    (tmp_path / "file").write_text("in the way")
+    lib2, how = cached()
+    assert how.startswith("built, not cached") and lib2.key == lib.key
+    # the command line
+    monkeypatch.setenv("MOTIONGRAPH_CACHE", str(tmp_path / "cache"))
+    r = run("cache", "info")
+    assert r.returncode == 0 and "1 libraries" in r.stdout
+    r = run("cache", "clear")
+    assert r.returncode == 0 and not any((tmp_path / "cache" / "libraries").glob("*"))
