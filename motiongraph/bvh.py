@@ -13,6 +13,12 @@ per file unit) or ``units=`` is given, and recorded on the motion (``Motion.unit
 The trajectory joint (``Skeleton.root``) is the first joint, or, where the top joints are
 static (Bandai Namco's ``joint_Root``), the first joint below them whose channels move.
 Every problem with a file raises :class:`BVHError` naming the file and line.
+
+Limits (what no real capture exceeds; each refusal names its limit): regular files of at
+most ``MAX_FILE_BYTES``; at most ``MAX_FRAMES`` frames, and no more declared than the file
+holds; a frame time of ``MIN_FRAME_TIME`` to ``MAX_FRAME_TIME`` seconds; numbers (offsets,
+positions, angles) of magnitude at most ``MAX_VALUE`` file units. A UTF-8 byte-order mark
+is accepted.
 """
 from __future__ import annotations
 
@@ -27,7 +33,14 @@ from .motion import UNITS, Motion, Units
 from .skeleton import Skeleton
 from .util import atomic_write_text
 
-__all__ = ["read", "write", "dumps", "loads", "detect_units", "BVHError"]
+__all__ = ["read", "write", "dumps", "loads", "detect_units", "BVHError", "MAX_FILE_BYTES", "MAX_FRAMES",
+           "MIN_FRAME_TIME", "MAX_FRAME_TIME", "MAX_VALUE"]
+
+MAX_FILE_BYTES = 1 << 30          # 1 GiB of text: hours of capture at 120 fps
+MAX_FRAMES = 10_000_000           # a day at 120 fps
+MIN_FRAME_TIME = 1e-5             # 100,000 fps
+MAX_FRAME_TIME = 10.0             # 0.1 fps
+MAX_VALUE = 1e7                   # file units (cm: 100 km; degrees: many turns)
 
 _CHANNELS = {"xposition", "yposition", "zposition", "xrotation", "yrotation", "zrotation"}
 _Z_TO_Y = quat.from_axis_angle(np.array([1.0, 0.0, 0.0]), -np.pi / 2)  # (x, y, z) -> (x, z, -y)
@@ -68,10 +81,18 @@ def _float(tok, lines):
     try:
         v = float(tok)
     except ValueError:
-        raise lines.error(f"expected a number, got {tok!r}") from None
+        raise lines.error(f"expected a number, got {_short(tok)!r}") from None
     if not np.isfinite(v):
-        raise lines.error(f"non-finite number {tok!r}")
+        raise lines.error(f"non-finite number {_short(tok)!r}")
+    if abs(v) > MAX_VALUE:
+        raise lines.error(f"number {_short(tok)} is beyond the {MAX_VALUE:g} that any capture stays within")
     return v
+
+
+def _short(text, n: int = 40) -> str:
+    """Text cut to ``n`` characters for a one-line message."""
+    text = str(text)
+    return text if len(text) <= n else text[:n - 3] + "..."
 
 
 def _parse_hierarchy(lines: _Lines):
@@ -154,6 +175,7 @@ def _parse_hierarchy(lines: _Lines):
 def loads(text: str, *, path=None, scale: float | None = None, units: str | None = None,
           up: str = "y", name: str | None = None) -> Motion:
     """Parse BVH text into a :class:`Motion` (see :func:`read`)."""
+    text = text[1:] if text.startswith("\ufeff") else text   # a UTF-8 byte-order mark
     try:
         return _loads(text, path=path, scale=scale, units=units, up=up, name=name)
     except BVHError:
@@ -190,17 +212,30 @@ def _loads(text, *, path, scale, units, up, name) -> Motion:
         raise lines.error(f"frame count must be an integer, got {toks[1]!r}") from None
     if n_frames <= 0:
         raise lines.error(f"the file has {n_frames} frames; at least one is needed")
+    if n_frames > MAX_FRAMES:
+        raise lines.error(f"the file declares {n_frames} frames; the limit is {MAX_FRAMES:,}")
     toks = lines.next_tokens()
     if len(toks) != 3 or toks[0].lower() != "frame" or toks[1].lower() != "time:":
         raise lines.error(f"expected 'Frame Time: SECONDS', got {' '.join(toks)!r}")
-    frame_time = _float(toks[2], lines)
-    if frame_time <= 0:
-        raise lines.error(f"Frame Time must be positive, got {toks[2]}")
+    try:
+        frame_time = float(toks[2])
+    except ValueError:
+        raise lines.error(f"Frame Time must be a number, got {_short(toks[2])!r}") from None
+    if not (MIN_FRAME_TIME <= frame_time <= MAX_FRAME_TIME):
+        raise lines.error(f"Frame Time {_short(toks[2])} is not a plausible frame time "
+                          f"({MIN_FRAME_TIME:g} to {MAX_FRAME_TIME:g} s)")
     if lines.i != len(lines.lines):
         raise lines.error("unexpected text before the frame time", line=lines.i + 1)
     data_start = lines.i  # header lines before the first frame
 
     n_ch = sum(len(c) for c in channels)
+    if n_ch == 0:
+        raise lines.error("the file has no channels: nothing in it moves", line=data_start)
+    # never trust the declared count for an allocation: a frame takes at least two
+    # characters per channel in the text
+    if n_frames * max(n_ch, 1) * 2 > len(body) + 2 * max(n_ch, 1):
+        raise lines.error(f"the file declares {n_frames} frames of {n_ch} channels but holds at most "
+                          f"{len(body) // max(2 * n_ch, 2)}", line=data_start)
     values = _parse_numbers(body, n_frames, n_ch, lines, data_start)
     values = values.reshape(n_frames, n_ch) if n_ch else np.zeros((n_frames, 0))
 
@@ -314,7 +349,7 @@ def _parse_numbers(body: str, n_frames: int, n_ch: int, lines: _Lines, data_star
             vals = np.fromstring(body, sep=" ") if body.strip() else np.zeros(0)
         except ValueError:  # a token that is not a number: find it below
             vals = np.zeros(0)
-    ok = vals.size == expected and np.all(np.isfinite(vals))
+    ok = vals.size == expected and np.all(np.isfinite(vals)) and (vals.size == 0 or np.abs(vals).max() <= MAX_VALUE)
     if ok:  # a stray token makes fromstring raise or stop short, so a full count is clean
         return vals
     # Slow path: diagnose per line.
@@ -329,9 +364,12 @@ def _parse_numbers(body: str, n_frames: int, n_ch: int, lines: _Lines, data_star
             try:
                 v = float(t)
             except ValueError:
-                raise BVHError(f"expected a number, got {t!r}", path=lines.path, line=lineno) from None
+                raise BVHError(f"expected a number, got {_short(t)!r}", path=lines.path, line=lineno) from None
             if not np.isfinite(v):
-                raise BVHError(f"non-finite value {t!r}", path=lines.path, line=lineno)
+                raise BVHError(f"non-finite value {_short(t)!r}", path=lines.path, line=lineno)
+            if abs(v) > MAX_VALUE:
+                raise BVHError(f"value {_short(t)} is beyond the {MAX_VALUE:g} that any capture stays within",
+                               path=lines.path, line=lineno)
         if len(toks) != n_ch:
             raise BVHError(f"frame {frame + 1} has {len(toks)} values, expected {n_ch}",
                            path=lines.path, line=lineno)
@@ -359,9 +397,12 @@ def read(path, *, scale: float | None = None, units: str | None = None, up: str 
     """
     p = Path(path)
     try:
-        raw = p.read_bytes()
+        with open(p, "rb", buffering=0) if _regular(p) else _refuse_special(p) as f:
+            raw = f.read(MAX_FILE_BYTES + 1)
     except OSError as e:
         raise BVHError(f"cannot read: {e.strerror or e}", path=p) from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise BVHError(f"larger than the {MAX_FILE_BYTES >> 20} MiB limit for a BVH file", path=p)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
@@ -369,6 +410,19 @@ def read(path, *, scale: float | None = None, units: str | None = None, up: str 
     if "\x00" in text:
         raise BVHError("not a text file (NUL byte)", path=p)
     return loads(text, path=p, scale=scale, units=units, up=up)
+
+
+def _regular(p: Path) -> bool:
+    """True for a regular file (following links); FIFOs, devices and folders are refused."""
+    import stat
+    try:
+        return stat.S_ISREG(p.stat().st_mode)
+    except OSError:
+        return True  # let open() report it (no such file, no permission)
+
+
+def _refuse_special(p: Path):
+    raise BVHError("not a regular file (a pipe, device or folder); give a BVH file", path=p)
 
 
 def _fmt(a: np.ndarray) -> list[str]:

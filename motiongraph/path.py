@@ -90,6 +90,9 @@ class Path:
         points = np.asarray(points, dtype=float)
         if len(u) < 2 or u[-1] <= u[0]:
             raise CurveError("cannot fit a path: the parameter does not increase")
+        if len(u) < DEGREE + 1:
+            raise CurveError(f"cannot fit a path to {len(u)} samples: a cubic path needs at least {DEGREE + 1} "
+                             "(a clip of at least 4 frames)")
         # Schoenberg-Whitney: each span needs samples; limit the spans to the data.
         n_intervals = int(max(1, min(n_intervals, (len(u) - 1) // 4 or 1)))
         t = cls.knot_vector(n_intervals + DEGREE, (u[0], u[-1]))

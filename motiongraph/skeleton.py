@@ -136,7 +136,7 @@ class Skeleton:
         try:
             return self.names.index(name)
         except ValueError:
-            raise SkeletonError(f"no joint named {name!r}; joints are {', '.join(self.names)}") from None
+            raise SkeletonError(f"no joint named {str(name)[:40]!r}; joints are {_names(self.names)}") from None
 
     def children(self, j: int) -> list[int]:
         return [int(c) for c in np.flatnonzero(self.parents == j)]
@@ -193,8 +193,8 @@ class Skeleton:
                 continue
             found[key] = Leg(hip=hip, knee=knee, ankle=j, toe=toes[0])
         if set(found) != {"left", "right"}:
-            raise SkeletonError("could not find both feet from joint names "
-                                f"({', '.join(self.names)}); pass legs= explicitly")
+            raise SkeletonError(f"could not find both feet from joint names ({_names(self.names)}); "
+                                "pass legs= explicitly")
         return found
 
     def with_legs(self, left, right) -> "Skeleton":
@@ -225,3 +225,9 @@ class Skeleton:
                 down[j] = chains[0]
                 best = max(best, chains[0] + (chains[1] if len(chains) > 1 else 0.0))
         return float(best)
+
+
+def _names(names, most: int = 8) -> str:
+    """Joint names for a one-line message: the first few and how many more."""
+    shown = [str(n)[:24] for n in names[:most]]
+    return ", ".join(shown) + (f" and {len(names) - most} more" if len(names) > most else "")

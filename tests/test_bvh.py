@@ -118,12 +118,19 @@ def test_mini_file_parses():
     (_mini(**{"1 90 0 0 0 0 90 0 0": "1 90 0 nan 0 0 90 0 0"}), 20, "non-finite"),
     (_mini(**{"1 90 0 0 0 0 90 0 0": "1 90 0 inf 0 0 90 0 0"}), 20, "non-finite"),
     (_mini(**{"Frames: 2": "Frames: 0"}), 17, "0 frames"),
-    (_mini(**{"Frame Time: 0.1": "Frame Time: 0"}), 18, "must be positive"),
-    (_mini(**{"Frame Time: 0.1": "Frame Time: -0.1"}), 18, "must be positive"),
+    (_mini(**{"Frame Time: 0.1": "Frame Time: 0"}), 18, "not a plausible frame time"),
+    (_mini(**{"Frame Time: 0.1": "Frame Time: -0.1"}), 18, "not a plausible frame time"),
     (_mini(**{"JOINT Leg": "JOINT Hips"}), 6, "duplicate joint name"),
     (_mini(**{"OFFSET 0 -10 0\n\t\tCHANNELS": "OFFSET 0 x 0\n\t\tCHANNELS"}), 8, "expected a number"),
     (_mini(**{"CHANNELS 3 X": "CHANNELS 4 X"}), 9, "says 4 channels"),
     (_mini(**{"Frames: 2": "Frames: two"}), 17, "integer"),
+    (_mini(**{"Frame Time: 0.1": "Frame Time: 1e-320"}), 18, "not a plausible frame time"),
+    (_mini(**{"Frame Time: 0.1": "Frame Time: 1e-300"}), 18, "not a plausible frame time"),
+    (_mini(**{"Frame Time: 0.1": "Frame Time: 1e9"}), 18, "not a plausible frame time"),
+    (_mini(**{"Frames: 2": "Frames: 2000000000"}), 17, "limit is 10,000,000"),
+    (_mini(**{"Frames: 2": "Frames: 900000"}), 18, "declares 900000 frames"),
+    (_mini(**{"1 90 0 0 0 0 90 0 0": "1 90 0 1e300 0 0 90 0 0"}), 20, "beyond the 1e\\+07"),
+    (_mini(**{"OFFSET 0 -10 0\n\t\tCHANNELS": "OFFSET 0 -1e308 0\n\t\tCHANNELS"}), 8, "beyond the 1e\\+07"),
 ])
 def test_bad_input_names_the_line(text, line, pattern):
     with pytest.raises(BVHError) as e:
@@ -191,3 +198,29 @@ def test_written_euler_curves_are_continuous(tmp_path):
     values = np.array([[float(v) for v in line.split()] for line in text.split("Frame Time:")[1].splitlines()[1:]])
     assert np.abs(np.diff(values, axis=0)).max() < 90.0
     assert np.abs(bvh.loads(text).positions - spun.positions).max() < 1e-5
+
+
+def test_byte_order_mark_and_special_files(tmp_path):
+    import os
+    f = tmp_path / "bom.bvh"
+    f.write_bytes(b"\xef\xbb\xbf" + MINI.encode())
+    assert bvh.read(f, units="cm").num_frames == 2
+    fifo = tmp_path / "pipe.bvh"
+    os.mkfifo(fifo)
+    with pytest.raises(BVHError, match="not a regular file"):
+        bvh.read(fifo)                          # would block forever if opened
+    with pytest.raises(BVHError, match="not a regular file"):
+        bvh.read("/dev/zero")                   # would read until memory runs out
+    with pytest.raises(BVHError, match="not a regular file"):
+        bvh.read(tmp_path)
+
+
+def test_too_short_for_a_path_edit_is_refused_cleanly(tmp_path):
+    import subprocess
+    import sys
+    three = MINI.replace("Frames: 2", "Frames: 3") + "2 90 0 0 0 0 90 0 0\n"
+    (tmp_path / "three.bvh").write_text(three)
+    r = subprocess.run([sys.executable, "-m", "motiongraph", "edit", str(tmp_path / "three.bvh"), "--path",
+                        "circle:radius=3", "--out", str(tmp_path / "o.bvh")], capture_output=True, text=True)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+    assert not (tmp_path / "o.bvh").exists()
