@@ -27,7 +27,7 @@ from pathlib import Path as FilePath
 import numpy as np
 
 from .errors import CurveError
-from .path import Path, validate_points
+from .path import MAX_CURVE_LENGTH, Path, validate_points
 
 __all__ = ["load_curve", "curve_points", "SPECS"]
 
@@ -129,6 +129,20 @@ SPECS = {"line": _line, "arc": _arc, "circle": _circle, "sine": _sine, "figure8"
          "spiral": _spiral, "wander": _wander, "zigzag": _zigzag}
 
 
+_LENGTH = {
+    "line": lambda p: p.get("length", 0.0),
+    "arc": lambda p: abs(p.get("radius", 0.0) * np.radians(p.get("angle", 0.0))),
+    "circle": lambda p: 2 * np.pi * p.get("radius", 0.0),
+    "sine": lambda p: p.get("length", 0.0) * np.sqrt(1 + (2 * np.pi * p.get("amplitude", 0.0)
+                                                          / max(p.get("wavelength", 1.0), 1e-9)) ** 2),
+    "figure8": lambda p: 4 * np.pi * p.get("radius", 0.0),
+    "spiral": lambda p: 2 * np.pi * p.get("turns", 0.0) * max(p.get("r0", 0.0), p.get("r1", 0.0)),
+    "wander": lambda p: p.get("length", 0.0),
+    "zigzag": lambda p: p.get("length", 0.0) * np.sqrt(1 + (4 * p.get("amplitude", 0.0)
+                                                            / max(p.get("wavelength", 1.0), 1e-9)) ** 2),
+}
+
+
 def _parse_spec(spec: str):
     kind, _, rest = spec.partition(":")
     if kind not in SPECS:
@@ -163,7 +177,11 @@ def load_curve(spec_or_file, *, spacing: float = 0.5) -> Path:
     text = str(spec_or_file)
     f = FilePath(text)
     if f.suffix.lower() in (".json", ".csv") or f.is_file():
+        if f.exists() and not f.is_file():
+            raise CurveError(f"{f}: not a regular file (a pipe, device or folder); give a curve file")
         try:
+            if f.stat().st_size > 64 << 20:
+                raise CurveError(f"{f}: larger than the 64 MiB limit for a curve file")
             raw = f.read_text()
         except (OSError, UnicodeDecodeError) as e:
             raise CurveError(f"{f}: cannot read: {getattr(e, 'strerror', None) or e}") from None
@@ -173,6 +191,8 @@ def load_curve(spec_or_file, *, spacing: float = 0.5) -> Path:
             data = json.loads(raw)
         except json.JSONDecodeError as e:
             raise CurveError(f"{f}: not JSON ({e.msg} at line {e.lineno})") from None
+        except RecursionError:
+            raise CurveError(f"{f}: JSON nested too deeply to be a curve") from None
         if not isinstance(data, dict):
             raise CurveError(f"{f}: expected a JSON object with \"points\"")
         if "control_points" in data and "domain" in data:
@@ -189,6 +209,14 @@ def load_curve(spec_or_file, *, spacing: float = 0.5) -> Path:
     if ":" not in text:
         raise CurveError(f"{text}: no such curve file, and not a curve spec like circle:radius=4")
     kind, params = _parse_spec(text)
+    # bound the size before generating a point (a radius of 1e9 would ask for terabytes)
+    length = float(_LENGTH[kind](params))
+    if not np.isfinite(length) or length > MAX_CURVE_LENGTH:
+        raise CurveError(f"{text[:60]}: the curve would be {length / 1000:.3g} km long; the limit is "
+                         f"{MAX_CURVE_LENGTH / 1000:g} km")
+    for key in ("wavelength",):
+        if key in params and params[key] < 0.5:
+            raise CurveError(f"{text[:60]}: {key} must be at least 0.5 m, got {params[key]:g}")
     return Path.from_polyline(SPECS[kind](params), spacing=spacing)
 
 

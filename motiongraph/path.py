@@ -294,17 +294,63 @@ class Path:
     @classmethod
     def from_json(cls, data: dict) -> "Path":
         try:
-            return cls(control_points=np.asarray(data["control_points"], dtype=float),
-                       domain=tuple(data["domain"]))
-        except (KeyError, TypeError, ValueError) as e:
+            cp, dom = data["control_points"], data["domain"]
+        except (KeyError, TypeError) as e:
+            raise CurveError(f"not a motiongraph path: missing {e}") from None
+        _numbers_only(cp)
+        if not (isinstance(dom, (list, tuple)) and len(dom) == 2
+                and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in dom)):
+            raise CurveError("not a motiongraph path: domain must be two numbers")
+        cp = np.asarray(cp, dtype=float)
+        if cp.ndim != 2 or len(cp) < DEGREE + 1 or not np.all(np.isfinite(cp)) or np.abs(cp).max() > MAX_COORDINATE:
+            raise CurveError(f"not a motiongraph path: control points must be at least {DEGREE + 1} finite [x, z] "
+                             "pairs within 1000 km")
+        if not (np.isfinite(dom[0]) and np.isfinite(dom[1]) and dom[1] > dom[0]):
+            raise CurveError("not a motiongraph path: its domain must increase")
+        try:
+            path = cls(control_points=cp, domain=(float(dom[0]), float(dom[1])))
+        except (TypeError, ValueError) as e:
             raise CurveError(f"not a motiongraph path: {e}") from None
+        if not path.length > 1e-6:
+            raise CurveError("the path has no length")
+        if path.length > MAX_CURVE_LENGTH:
+            raise CurveError(f"the path is {path.length / 1000:.1f} km long; the limit is {MAX_CURVE_LENGTH / 1000:g} km")
+        return path
+
+
+MAX_COORDINATE = 1e6        # metres from the origin (1000 km)
+MAX_CURVE_POINTS = 1_000_000
+MAX_CURVE_LENGTH = 20_000.0  # metres: about five hours of walking
+
+
+def _numbers_only(points) -> None:
+    """Refuse what JSON or Python could hold but no curve is: booleans and strings as
+    coordinates, or nesting deeper than a list of pairs."""
+    if isinstance(points, np.ndarray):
+        if points.dtype.kind not in "iuf":
+            raise CurveError(f"curve points must be numbers, got {points.dtype} values")
+        return
+    if not isinstance(points, (list, tuple)):
+        raise CurveError(f"curve points: expected a list of [x, z] pairs, got {type(points).__name__}")
+    if len(points) > MAX_CURVE_POINTS:
+        raise CurveError(f"curve has {len(points)} points; the limit is {MAX_CURVE_POINTS:,}")
+    for p in points:
+        if not isinstance(p, (list, tuple)) or len(p) != 2:
+            raise CurveError("curve points: expected a list of [x, z] pairs")
+        for v in p:
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise CurveError(f"curve points must be numbers, got {type(v).__name__} {str(v)[:20]!r}")
 
 
 def validate_points(points) -> np.ndarray:
-    """A polyline (N, 2) of finite points with repeats removed; ``CurveError`` otherwise."""
+    """A polyline (N, 2) of finite points with repeats removed; ``CurveError`` otherwise.
+
+    Coordinates are metres within ``MAX_COORDINATE`` of the origin; at most
+    ``MAX_CURVE_POINTS`` points and ``MAX_CURVE_LENGTH`` metres of length."""
+    _numbers_only(points)
     try:
         pts = np.asarray(points, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise CurveError("curve points must be numbers") from None
     if pts.size == 0:
         raise CurveError("curve has no points")
@@ -316,12 +362,15 @@ def validate_points(points) -> np.ndarray:
         raise CurveError("curve has NaN or infinite coordinates")
     if len(pts) == 1:
         raise CurveError("curve has only one point")
+    if np.abs(pts).max() > MAX_COORDINATE:
+        raise CurveError("curve coordinates beyond 1000 km: check the units (metres)")
     keep = np.r_[True, np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9]
     pts = pts[keep]
     if len(pts) < 2:
         raise CurveError("curve points are all equal: it has no length")
-    if np.abs(pts).max() > 1e6:
-        raise CurveError("curve coordinates beyond 1000 km: check the units (metres)")
+    length = float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
+    if length > MAX_CURVE_LENGTH:
+        raise CurveError(f"the curve is {length / 1000:.1f} km long; the limit is {MAX_CURVE_LENGTH / 1000:g} km")
     return pts
 
 

@@ -242,3 +242,43 @@ def test_coverage_of_edits_is_reported_and_warned(tmp_path):
     assert r.returncode == 0 and "m past the end" in r.stderr
     r = run("--path", "arc:radius=3,angle=60", "--timing", "time")
     assert r.returncode == 0 and r.stderr == ""
+
+
+@pytest.mark.parametrize("spec, pattern", [
+    ("circle:radius=1e9", "limit is 20 km"), ("arc:radius=5,angle=1e9", "limit is 20 km"),
+    ("wander:length=1e7", "limit is 20 km"), ("sine:length=10,amplitude=1,wavelength=1e-9", "limit is 20 km"),
+    ("zigzag:length=30,amplitude=1,wavelength=0.01", "limit is 20 km|at least 0.5 m"),
+])
+def test_curve_specs_are_bounded_before_any_point_is_made(spec, pattern):
+    with pytest.raises(CurveError, match=pattern):
+        load_curve(spec)
+
+
+@pytest.mark.parametrize("data, pattern", [
+    ({"points": [[True, False], [1, 2]]}, "must be numbers"),
+    ({"points": [["0", "0"], ["1", "2"]]}, "must be numbers"),
+    ({"points": [[1, 1], [1, 1], [1, 1]]}, "all equal"),
+    ({"points": [[0, 0], [1e300, 2]]}, "beyond 1000 km"),
+    ({"points": [[0, 0], [0, 25000]]}, "limit is 20 km"),
+    ({"points": [[0, 0], [1, 2, 3]]}, "pairs"),
+    ({"control_points": [[0, 0], [1e300, 0], [2, 0], [3, 0]], "domain": [0, 1]}, "within 1000 km"),
+    ({"control_points": [[0, 0], [1, 0], [2, 0], [3, 0]], "domain": [1, 0]}, "domain must increase"),
+    ({"control_points": [[0, 0], [0, 0], [0, 0], [0, 0]], "domain": [0, 1]}, "no length"),
+])
+def test_hostile_curve_files_are_refused(tmp_path, data, pattern):
+    f = tmp_path / "c.json"
+    f.write_text(json.dumps(data))
+    with pytest.raises(CurveError, match=pattern):
+        load_curve(f)
+
+
+def test_deep_json_and_special_curve_files_are_refused(tmp_path):
+    import os
+    deep = tmp_path / "deep.json"
+    deep.write_text("[" * 100000 + "]" * 100000)
+    with pytest.raises(CurveError, match="nested too deeply"):
+        load_curve(deep)
+    pipe = tmp_path / "pipe.json"
+    os.mkfifo(pipe)
+    with pytest.raises(CurveError, match="not a regular file"):
+        load_curve(pipe)
