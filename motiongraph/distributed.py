@@ -5,22 +5,40 @@ library, a pure function of the clips' feature arrays (:func:`search_block`). Th
 run on a ``dask.distributed`` cluster (an existing one by address, or a local one
 started for the run); results are sorted, so the transitions and their costs are the same
 whichever way the search ran. A worker lost mid-build has its tasks rescheduled by Dask
-(tasks are pure, so a rerun gives the same block).
+(tasks are pure, so a rerun gives the same block). Task keys are a hash of every input
+(the feature arrays and the search parameters), so two different builds sharing one
+scheduler can never be handed each other's blocks.
 """
 from __future__ import annotations
 
+import hashlib
 import time
+
+import numpy as np
 
 from .errors import MotionGraphError
 from .graph import find_transitions
 
-__all__ = ["search_block", "search", "client_for"]
+__all__ = ["search_block", "search", "client_for", "inputs_digest"]
 
 
 def search_block(features, a: int, threshold: float, separation: int, min_gap: int) -> list:
     """Transitions from clip ``a`` to every clip (a pure function of its arguments)."""
     return find_transitions(features, threshold=threshold, separation=separation, min_gap=min_gap,
                             pairs=[(a, b) for b in range(len(features))])
+
+
+def inputs_digest(features, threshold: float, separation: int, min_gap: int) -> str:
+    """A hash of everything a block depends on: every clip's feature arrays and the
+    search parameters."""
+    h = hashlib.sha256(repr((float(threshold), int(separation), int(min_gap), len(features))).encode())
+    for f in features:
+        for arr in (f.xz, f.y, f.centroid, f.sq):
+            a = np.ascontiguousarray(arr)
+            h.update(repr((a.dtype.str, a.shape)).encode())
+            h.update(a.tobytes())
+        h.update(str(f.k).encode())
+    return h.hexdigest()
 
 
 def client_for(*, scheduler: str | None = None, workers: int | None = None):
@@ -54,9 +72,10 @@ def search(features, *, threshold: float, separation: int, min_gap: int, schedul
         client, cluster = client_for(scheduler=scheduler, workers=workers)
     try:
         t0 = time.perf_counter()
+        digest = inputs_digest(features, threshold, separation, min_gap)[:32]
         feats = client.scatter(list(features), broadcast=True)
         futures = [client.submit(block, feats, a, threshold, separation, min_gap, pure=True,
-                                 retries=retries, key=f"motiongraph-block-{a}-{threshold:.9f}")
+                                 retries=retries, key=f"motiongraph-block-{digest}-{a}")
                    for a in range(len(features))]
         blocks = client.gather(futures)
         if stats is not None:

@@ -33,7 +33,7 @@ from .util import atomic_write_bytes, atomic_write_text, make_folder
 __all__ = ["Clip", "Library", "build", "build_params", "from_clips", "save", "load", "load_or_build", "collect_sources",
            "cache_dir", "cached", "DEFAULT_CATEGORIES", "FORMAT_VERSION"]
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: library.json carries a checksum of itself
 DEFAULT_CATEGORIES = ("walk", "turn-left", "turn-right")
 _MIRROR_CATEGORY = {"turn-left": "turn-right", "turn-right": "turn-left"}
 
@@ -368,9 +368,27 @@ def save(library: Library, folder) -> Path:
                    "mirrored": c.mirrored, "role": c.role, "frames": c.num_frames} for c in library.clips],
         "built": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
+    meta["meta_sha256"] = _meta_hash(meta)
     atomic_write_bytes(folder / "arrays.npz", data)
     atomic_write_text(folder / "library.json", json.dumps(meta, indent=1) + "\n")
     return folder
+
+
+def _meta_hash(meta: dict) -> str:
+    """Checksum of a library's metadata (everything but the checksum itself)."""
+    body = {k: v for k, v in meta.items() if k != "meta_sha256"}
+    return hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
+
+
+def _check_params(params) -> None:
+    """The build parameters a saved library must carry, with sensible types and values."""
+    if not isinstance(params, dict):
+        raise LibraryError("its parameters are missing")
+    for key, kind, ok in (("window", int, lambda v: 2 <= v <= 10000), ("fps", (int, float), lambda v: 0 < v <= 1e5),
+                          ("threshold_used", (int, float), lambda v: v > 0)):
+        v = params.get(key)
+        if isinstance(v, bool) or not isinstance(v, kind) or not ok(v):
+            raise LibraryError(f"its parameter {key!r} is missing or invalid ({str(v)[:30]!r})")
 
 
 def read_meta(folder) -> dict:
@@ -386,7 +404,14 @@ def read_meta(folder) -> dict:
     if not isinstance(meta, dict) or meta.get("format") != "motiongraph-library":
         raise LibraryError(f"{f}: not a motiongraph library")
     if meta.get("version") != FORMAT_VERSION:
-        raise LibraryError(f"{f}: library format {meta.get('version')}, this motiongraph reads {FORMAT_VERSION}; rebuild it")
+        raise LibraryError(f"{f}: library format {str(meta.get('version'))[:20]}, this motiongraph reads "
+                           f"{FORMAT_VERSION}; rebuild it")
+    if meta.get("meta_sha256") != _meta_hash(meta):
+        raise LibraryError(f"{f}: metadata changed or corrupted (checksum mismatch); rebuild the library")
+    try:
+        _check_params(meta.get("params"))
+    except LibraryError as e:
+        raise LibraryError(f"{f}: {e}; rebuild the library") from None
     return meta
 
 

@@ -71,3 +71,20 @@ def test_lost_worker_is_retried(serial, tmp_path):
         cluster.close()
     assert not flag.exists()  # a worker really died
     assert tuple(trans) == lib.transitions
+
+
+def test_block_keys_are_a_hash_of_every_input():
+    # two different builds on one scheduler must never share a key
+    import numpy as np
+    from motiongraph.distributed import inputs_digest
+    from motiongraph.graph import window_features
+    from motiongraph.resources import shipped_clip
+    import motiongraph as mg
+    m = mg.read_bvh(shipped_clip("dataset-2_walk_normal_001"))
+    f = [window_features(m.positions, 10), window_features(m.positions[5:], 10)]
+    d = inputs_digest(f, 0.1, 15, 30)
+    assert d == inputs_digest(f, 0.1, 15, 30)
+    assert d != inputs_digest(f, 0.1000001, 15, 30) and d != inputs_digest(f, 0.1, 16, 30)
+    g = [f[0], window_features(m.positions[6:], 10)]
+    assert d != inputs_digest(g, 0.1, 15, 30)
+    assert np.array_equal(f[0].xz, g[0].xz)

@@ -193,3 +193,44 @@ def test_build_and_build_params_share_defaults():
     b = inspect.signature(build).parameters
     for name, p in inspect.signature(build_params).parameters.items():
         assert b[name].default == p.default, name
+
+
+@pytest.mark.parametrize("tamper", ["fps", "offset", "units", "footplant_joints", "params", "window"])
+def test_saved_library_metadata_is_checksummed(small_library, tmp_path, tamper):
+    import json
+    import subprocess
+    import sys
+    from motiongraph.errors import LibraryError
+    folder = save(small_library, tmp_path / "lib")
+    meta = json.loads((folder / "library.json").read_text())
+    if tamper == "fps":
+        meta["fps"] = 60.0
+    elif tamper == "offset":
+        meta["skeleton"]["offsets"][3][1] += 0.05
+    elif tamper == "units":
+        meta["units"] = ["m", 1.0]
+    elif tamper == "footplant_joints":
+        meta["footplant_joints"] = meta["footplant_joints"][::-1]
+    elif tamper == "params":
+        del meta["params"]
+    else:
+        meta["params"]["window"] = "x"
+    (folder / "library.json").write_text(json.dumps(meta))
+    with pytest.raises(LibraryError, match="checksum mismatch"):
+        load(folder)
+    r = subprocess.run([sys.executable, "-m", "motiongraph", "library", "info", str(folder)],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+
+
+def test_saved_library_parameters_are_validated_even_with_a_valid_checksum(small_library, tmp_path):
+    import json
+    from motiongraph.errors import LibraryError
+    from motiongraph.library import _meta_hash
+    folder = save(small_library, tmp_path / "lib")
+    meta = json.loads((folder / "library.json").read_text())
+    meta["params"]["window"] = "x"
+    meta["meta_sha256"] = _meta_hash(meta)
+    (folder / "library.json").write_text(json.dumps(meta))
+    with pytest.raises(LibraryError, match="'window' is missing or invalid"):
+        load(folder)
