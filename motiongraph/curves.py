@@ -157,7 +157,9 @@ def _parse_spec(spec: str):
         except ValueError:
             raise CurveError(f"curve spec {spec!r}: {key} must be a number, got {val!r}") from None
         if not np.isfinite(v):
-            raise CurveError(f"curve spec {spec!r}: {key} must be finite")
+            raise CurveError(f"curve spec {spec[:60]!r}: {key} must be finite")
+        if abs(v) > 1e9:
+            raise CurveError(f"curve spec {spec[:60]!r}: {key}={val[:20]} is beyond the 1e9 any curve needs")
         params[key.strip()] = v
     return kind, params
 
