@@ -39,6 +39,7 @@ MAX_CONTROL_POINTS = 200
 MAX_CURVE_POINTS = 5000
 MAX_COORD = 10_000.0        # metres
 MAX_SESSIONS = 32
+MAX_SYNTH_LENGTH = 2000.0    # metres of curve the studio synthesises
 
 
 class StudioError(MotionGraphError):
@@ -147,10 +148,7 @@ class Studio:
             raise StudioError(f"{path.name}: {m.num_frames} frames is more than the studio edits live (20000)")
         f = factor(m, knots=knots)
         fp = footplants_for(m, path)
-        if len(self.sessions) >= MAX_SESSIONS:
-            self.sessions.pop(next(iter(self.sessions)))
-        sid = secrets.token_hex(8)
-        self.sessions[sid] = _Session(path.name, path, f, fp)
+        sid = self._add_session(_Session(path.name, path, f, fp))
         p = f.path
         return {"session": sid, "name": path.name, "frames": m.num_frames, "fps": m.fps,
                 "joints": m.skeleton.num_joints, "parents": [int(x) for x in m.skeleton.parents],
@@ -160,10 +158,21 @@ class Studio:
                 "path": p.sample(0.1).tolist()}
 
     def _session(self, body) -> _Session:
-        s = self.sessions.get(body.get("session"))
+        sid = body.get("session")
+        if not isinstance(sid, str) or not 0 < len(sid) <= 64:
+            raise StudioError("session must be the id a previous open or synth returned")
+        s = self.sessions.get(sid)
         if s is None:
             raise StudioError("unknown session: open a clip first", 404)
         return s
+
+    def _add_session(self, session: _Session) -> str:
+        """Keep at most MAX_SESSIONS open (the oldest is dropped), return the new id."""
+        while len(self.sessions) >= MAX_SESSIONS:
+            self.sessions.pop(next(iter(self.sessions)))
+        sid = secrets.token_hex(8)
+        self.sessions[sid] = session
+        return sid
 
     def edit(self, body: dict) -> dict:
         from .edit import apply_path
@@ -203,22 +212,22 @@ class Studio:
             from .library import cached
             self.library = cached()[0]
         pts = _points(body.get("points"), "points", min_len=2, max_len=MAX_CURVE_POINTS)
+        # limits first, before any work (the lock serialises every endpoint)
+        if float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1))) > MAX_SYNTH_LENGTH:
+            raise StudioError(f"the curve is longer than {MAX_SYNTH_LENGTH / 1000:g} km; draw a shorter one")
+        seed = body.get("seed", 0)
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2 ** 32:
+            raise StudioError("seed must be a whole number from 0 to 4294967295")
         try:
             curve = CurvePath.from_polyline(pts)
         except MotionGraphError as e:
             raise StudioError(str(e)) from None
-        if curve.length > 2000:
-            raise StudioError("the curve is longer than 2 km; draw a shorter one")
-        seed = body.get("seed", 0)
-        if not isinstance(seed, int):
-            raise StudioError("seed must be a whole number")
         motion, report = synthesize(self.library, curve, seed=seed)
         from .constraints import detect_footplants
         fp = detect_footplants(motion)
-        sid = secrets.token_hex(8)
         from .edit import factor
-        self.sessions[sid] = _Session("synthesized.bvh", self.out_dir / "synthesized.bvh", factor(motion), fp,
-                                      last=motion, last_path=curve)
+        sid = self._add_session(_Session("synthesized.bvh", self.out_dir / "synthesized.bvh", factor(motion), fp,
+                                         last=motion, last_path=curve))
         return {"session": sid, "frames": motion.num_frames, "fps": motion.fps, "joints": motion.skeleton.num_joints,
                 "parents": [int(x) for x in motion.skeleton.parents], "root": motion.skeleton.root,
                 "positions": _b64(motion.positions),
@@ -238,16 +247,22 @@ class Studio:
         motion = s.last if s.last is not None else s.factored.motion
         path = s.last_path if s.last_path is not None else s.factored.path
         stem = name[:-4] if name.endswith(".bvh") else name
+        # never overwrite: an existing export keeps its name and this one is numbered
+        base, n = stem, 1
+        while (self.out_dir / f"{stem}.bvh").exists() or (self.out_dir / f"{stem}.path.json").exists() \
+                or (self.out_dir / f"{stem}.bvh").is_symlink() or (self.out_dir / f"{stem}.path.json").is_symlink():
+            n += 1
+            if n > 999:
+                raise StudioError(f"{base}: 999 exports of this name already; choose another name", 409)
+            stem = f"{base}-{n}"
         out_bvh = self.out_dir / f"{stem}.bvh"
         out_json = self.out_dir / f"{stem}.path.json"
-        for p in (out_bvh, out_json):
-            if p.is_symlink():
-                raise StudioError(f"{p.name}: is a link; refusing to write through it", 403)
         bvh.write(motion, out_bvh)
         data = path.to_json()
         data["source"] = s.name
         atomic_write_text(out_json, json.dumps(data, indent=1) + "\n")
-        return {"bvh": str(out_bvh), "path": str(out_json)}
+        return {"bvh": str(out_bvh), "path": str(out_json), "renamed": stem != base,
+                "message": f"saved as {stem}" + (f" ({base} exists already)" if stem != base else "")}
 
 
 def make_app(studio: Studio, *, host: str = "127.0.0.1", port: int = 8765):
@@ -259,7 +274,9 @@ def make_app(studio: Studio, *, host: str = "127.0.0.1", port: int = 8765):
     page = resources.files("motiongraph").joinpath("static/studio.html").read_text()
 
     def allowed_hosts(request):
-        p = request.url.port or port
+        # the port this connection actually reached, never the one the request claims
+        sock = request.transport.get_extra_info("sockname") if request.transport is not None else None
+        p = sock[1] if sock and len(sock) > 1 else port
         return {f"127.0.0.1:{p}", f"localhost:{p}", f"[::1]:{p}", f"{host}:{p}"}
 
     @web.middleware
@@ -268,8 +285,11 @@ def make_app(studio: Studio, *, host: str = "127.0.0.1", port: int = 8765):
         if request.headers.get("Host", "") not in hosts:
             return web.json_response({"error": "foreign Host refused"}, status=403)
         origin = request.headers.get("Origin")
-        if origin is not None and origin.split("://", 1)[-1] not in hosts:
+        origins = {f"http://{h}" for h in hosts}
+        if origin is not None and origin not in origins:
             return web.json_response({"error": "foreign Origin refused"}, status=403)
+        if request.method not in ("GET", "HEAD") and origin is None:
+            return web.json_response({"error": "a request that changes state needs this page's Origin"}, status=403)
         try:
             return await handler(request)
         except StudioError as e:
@@ -284,7 +304,10 @@ def make_app(studio: Studio, *, host: str = "127.0.0.1", port: int = 8765):
     async def body_of(request) -> dict:
         if request.content_length is not None and request.content_length > MAX_BODY:
             raise StudioError(f"request body over {MAX_BODY} bytes", 413)
-        raw = await request.content.read(MAX_BODY + 1)
+        try:
+            raw = await request.read()     # the whole body, however many writes it comes in
+        except web.HTTPRequestEntityTooLarge:
+            raise StudioError(f"request body over {MAX_BODY} bytes", 413) from None
         if len(raw) > MAX_BODY:
             raise StudioError(f"request body over {MAX_BODY} bytes", 413)
         try:
@@ -292,6 +315,8 @@ def make_app(studio: Studio, *, host: str = "127.0.0.1", port: int = 8765):
                 StudioError(f"{c} is not allowed")))
         except (UnicodeDecodeError, json.JSONDecodeError) as e:
             raise StudioError(f"malformed JSON: {e}") from None
+        except RecursionError:
+            raise StudioError("JSON nested too deeply") from None
         if not isinstance(body, dict):
             raise StudioError("the request body must be a JSON object")
         return body

@@ -41,8 +41,10 @@ def run(coro):
     return asyncio.run(coro)
 
 
-async def _client(studio):
-    client = TestClient(TestServer(make_app(studio)))
+async def _client(studio, origin=True):
+    port = _free_port()
+    headers = {"Origin": f"http://127.0.0.1:{port}"} if origin else {}
+    client = TestClient(TestServer(make_app(studio), host="127.0.0.1", port=port), headers=headers)
     await client.start_server()
     return client
 
@@ -177,14 +179,14 @@ def test_studio_in_a_real_browser(folders):
             browser = p.chromium.launch(executable_path=exe, args=[
                 "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                 "--disable-background-networking", "--disable-component-update", "--disable-sync"])
-            page = browser.new_page(viewport={"width": 1000, "height": 640}, bypass_csp=True)
+            page = browser.new_page(viewport={"width": 1000, "height": 640})   # its own CSP in force
             page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
             page.on("pageerror", lambda e: errors.append(str(e)))
             page.goto(f"http://127.0.0.1:{port}/")
-            page.wait_for_function("window.studioReady === true")
+            page.wait_for_function("() => window.studioReady === true")
             page.select_option("#clip", f"{CLIP}.bvh")
             page.click("#open")
-            page.wait_for_function("document.getElementById('status').textContent.includes('Drag a handle')")
+            page.wait_for_function("() => document.getElementById('status').textContent.includes('Drag a handle')")
             page.click("#play")  # pause, so screenshots differ only by the edit
             before = page.locator("#top").screenshot()
             box = page.locator("#plan").bounding_box()
@@ -205,7 +207,7 @@ def test_studio_in_a_real_browser(folders):
                 page.mouse.move(box["x"] + hx + 6 * n, box["y"] + hy + 3 * n)
                 page.wait_for_timeout(30)
             page.mouse.up()
-            page.wait_for_function("window.studioStats.updates > 0")
+            page.wait_for_function("() => window.studioStats.updates > 0")
             page.wait_for_timeout(200)
             after = page.locator("#top").screenshot()
             stats = page.evaluate("window.studioStats")
@@ -216,3 +218,94 @@ def test_studio_in_a_real_browser(folders):
     assert not stats["errors"], stats["errors"]
     assert stats["updates"] >= 1
     assert before != after
+
+
+def test_hardened_requests(folders, monkeypatch):
+    clips, _, out = folders
+    studio = Studio([], roots=[clips], out_dir=out)
+
+    async def go():
+        c = await _client(studio)
+        port = c.server.port
+        try:
+            sid = (await (await c.post("/api/open", json={"clip": f"{CLIP}.bvh"})).json())["session"]
+            # 400, never 500, for bodies that are JSON but not requests
+            for path, body in (("/api/edit", {"session": []}), ("/api/edit", {}), ("/api/export", {}),
+                               ("/api/export", {"session": {"x": 1}, "name": "a"}), ("/api/synth", {"seed": -1,
+                               "points": [[0, 0], [0, 5]]}), ("/api/synth", {"seed": True, "points": [[0, 0], [0, 5]]})):
+                r = await c.post(path, json=body)
+                assert r.status == 400, (path, body, r.status, await r.text())
+            r = await c.post("/api/open", data=("[" * 50000 + "]" * 50000).encode())
+            assert r.status == 400
+            # limits before work: a 3 km curve is refused at once
+            t = time.perf_counter()
+            r = await c.post("/api/synth", json={"points": [[0, 0], [0, 3000]]})
+            assert r.status == 400 and "2 km" in (await r.json())["error"] and time.perf_counter() - t < 1.0
+            # Host and Origin against the port actually bound, the scheme included
+            for headers in ({"Host": "127.0.0.1:1"}, {"Host": f"127.0.0.1:{port}.evil.com"}):
+                r = await c.get("/api/clips", headers=headers)
+                assert r.status == 403, headers
+            r = await c.post("/api/open", json={"clip": f"{CLIP}.bvh"}, headers={"Origin": f"evil://127.0.0.1:{port}"})
+            assert r.status == 403
+            # exports never overwrite: the second is numbered and says so
+            first = await (await c.post("/api/export", json={"session": sid, "name": "take"})).json()
+            before = (out / "take.bvh").read_bytes()
+            second = await (await c.post("/api/export", json={"session": sid, "name": "take"})).json()
+            assert not first["renamed"] and second["renamed"] and "take-2" in second["message"]
+            assert (out / "take.bvh").read_bytes() == before and (out / "take-2.bvh").is_file()
+        finally:
+            await c.close()
+        # a state-changing request without an Origin is refused
+        bare = await _client(studio, origin=False)
+        try:
+            r = await bare.post("/api/open", json={"clip": f"{CLIP}.bvh"})
+            assert r.status == 403 and "Origin" in (await r.json())["error"]
+            assert (await bare.get("/api/clips")).status == 200
+        finally:
+            await bare.close()
+    run(go())
+    # sessions are capped however they are made
+    import motiongraph.studio as st
+    monkeypatch.setattr(st, "MAX_SESSIONS", 3)
+    for _ in range(5):
+        studio.open({"clip": f"{CLIP}.bvh"})
+    assert len(studio.sessions) == 3
+
+
+def test_a_body_in_two_writes_is_read_whole(folders):
+    clips, _, out = folders
+    studio = Studio([], roots=[clips], out_dir=out)
+    port = _free_port()
+    loop = asyncio.new_event_loop()
+    box = {}
+
+    def serve():
+        asyncio.set_event_loop(loop)
+        runner = aiohttp.web.AppRunner(make_app(studio, port=port))
+        loop.run_until_complete(runner.setup())
+        loop.run_until_complete(aiohttp.web.TCPSite(runner, "127.0.0.1", port).start())
+        box["r"] = runner
+        loop.run_forever()
+
+    threading.Thread(target=serve, daemon=True).start()
+    for _ in range(100):
+        if "r" in box:
+            break
+        time.sleep(0.05)
+    try:
+        body = json.dumps({"clip": f"{CLIP}.bvh"}).encode()
+        head = (f"POST /api/open HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nOrigin: http://127.0.0.1:{port}\r\n"
+                f"Content-Type: application/json\r\nContent-Length: {len(body)}\r\nConnection: close\r\n\r\n").encode()
+        with socket.create_connection(("127.0.0.1", port), timeout=10) as s:
+            s.sendall(head + body[:7])
+            time.sleep(0.5)
+            s.sendall(body[7:])
+            reply = b""
+            while True:
+                chunk = s.recv(65536)
+                if not chunk:
+                    break
+                reply += chunk
+        assert reply.startswith(b"HTTP/1.1 200"), reply[:200]
+    finally:
+        loop.call_soon_threadsafe(loop.stop)
