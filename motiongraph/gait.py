@@ -182,14 +182,14 @@ class GaitFamily:
         return np.concatenate([xy[:, idx], psi[:, idx, None]], axis=-1)
 
     # -- per-frame mixing -------------------------------------------------------------
-    def _slots(self, cycles, weights):
-        """Per slot (one step each, alternating first and second halves from the first): the
-        blended time warp ``Tb`` (N, S) (seconds at each phase sample), the sample indices
-        where the slot's step begins and ends, and its duration."""
+    def _slots(self, cycles, weights, first: int = 0):
+        """Per slot (one step each, alternating first and second halves; slot 0 is the
+        walk's slot ``first``): the blended time warp ``Tb`` (N, S) (seconds at each phase
+        sample), the sample indices where the slot's step begins and ends, and its duration."""
         N = len(cycles)
         P, E, k = self.steps_per_cycle, self.margin_steps, self.split_step
         Tb = np.einsum("nk,nks->ns", weights, self.time[cycles])
-        h = np.arange(N) % 2
+        h = (np.arange(N) + first) % 2
         lo = np.where(h == 0, E, E + k)
         hi = np.where(h == 0, E + k, E + P)
         rows = np.arange(N)
@@ -207,14 +207,14 @@ class GaitFamily:
         fr = np.clip((x - a) / np.maximum(b - a, 1e-12), 0.0, 1.0)
         return (j + fr - self.margin_steps) / self.steps_per_cycle
 
-    def _mix(self, cycles: np.ndarray, weights: np.ndarray, t: np.ndarray):
+    def _mix(self, cycles: np.ndarray, weights: np.ndarray, t: np.ndarray, first: int = 0):
         """For frame times ``t`` (s from the first slot's start): slot ``n`` and its cycle
         phase ``phi``, the mixed cycles ``idx`` (nf, 2K), their phases ``uu`` (nf, 2K; a
         neighbour slot's cycles play on past, or start before, their own step), their phase
         advance since the previous frame ``du`` (nf, 2K) and their weights ``w`` (nf, 2K).
         Time follows each slot's blended warp, so speed is the blend of captured speeds."""
         N, K = cycles.shape
-        Tb, lo, hi, D = self._slots(cycles, weights)
+        Tb, lo, hi, D = self._slots(cycles, weights, first)
         T0 = np.r_[0.0, np.cumsum(D)]
         n = np.clip(np.searchsorted(T0, t, side="right") - 1, 0, N - 1)
         since = np.clip(t - T0[n], 0.0, D[n])           # time since the slot began
@@ -279,25 +279,31 @@ class GaitFamily:
         return int(np.floor(np.sum(self._slots(np.asarray(cycles, int), np.asarray(weights, float))[3])
                             * self.fps)) + 1
 
-    def advance(self, cycles, weights, slot: int, state):
+    def advance(self, cycles, weights, slot: int, state, *, first: int = 0, t0: float = 0.0):
         """Integrate the frames of slot ``slot`` exactly as :meth:`render` does, from
         ``state = (frame, x, z, psi)`` (the first frame not yet integrated, and the root's
-        path frame after the frame before it). Needs the slots around ``slot`` (weights ramp
-        across boundaries); returns the state at the next slot's first frame."""
+        path frame after the frame before it); returns the state at the next slot's first
+        frame. ``cycles``/``weights`` may be a window of the walk's slots that holds the
+        slots around ``slot`` (weights ramp across boundaries): its slot 0 is the walk's slot
+        ``first`` and starts at ``t0`` seconds, so the cost does not grow with the walk."""
         f0, x, z, psi = state
         cycles, weights = np.asarray(cycles, int), np.asarray(weights, float)
-        D = self._slots(cycles, weights)[3]
-        f1 = int(np.floor(float(np.sum(D[:slot + 1])) * self.fps - 1e-9)) + 1
+        D = self._slots(cycles, weights, first)[3]
+        f1 = int(np.floor((t0 + float(np.sum(D[:slot + 1]))) * self.fps - 1e-9)) + 1
         if f1 <= f0:
             return state
-        t = np.arange(f0, f1) / self.fps
-        _, _, idx, uu, du, w = self._mix(cycles, weights, t)
+        t = np.arange(f0, f1) / self.fps - t0
+        _, _, idx, uu, du, w = self._mix(cycles, weights, t, first)
         turn, step = self._increments(idx, uu, du, w)
         if f0 == 0:
             turn[0], step[0] = 0.0, 0.0
         ps = psi + np.cumsum(turn)
         g = np.sum(_rot2(ps - 0.5 * turn, step), axis=0)
         return (f1, x + float(g[0]), z + float(g[1]), float(ps[-1]))
+
+    def slot_durations(self, cycles, weights, first: int = 0) -> np.ndarray:
+        """Seconds of each slot (step) of these cycles and weights."""
+        return self._slots(np.asarray(cycles, int), np.asarray(weights, float), first)[3]
 
     def render(self, cycles: np.ndarray, weights: np.ndarray, *, start=(0.0, 0.0), heading: float = 0.0,
                name: str = "gait") -> Rendered:

@@ -130,7 +130,7 @@ class Planner:
     switch_penalty: float = 0.005
     overrun: float = 1.0
     beam: int = 4
-    width: int = 256
+    width: int = 128
     snap_deg: float = 1.5
 
     def options(self, family: GaitFamily, half: int):
@@ -195,6 +195,7 @@ class Planner:
         exact = (0, x, z, psi)              # the rendered walk's state at the start of slot `done`
         done, s_done = 0, 0.0
         chosen, total = [], 0.0
+        cyc_rows, w_rows, starts = [], [], [0.0]   # per chosen slot; start times (s) of each
         while s < tgt.length + self.overrun:
             n = len(chosen)
             if n >= limit:
@@ -202,13 +203,14 @@ class Planner:
                                        f"of the {tgt.length:.1f} m curve")
             # the frames of slots before the last chosen one are final: integrate them exactly
             # (their weights ramp into their neighbours, which are known now), then predict
-            # the last chosen slot from its track
+            # the last chosen slot from its track; only the slots around each matter
+            while done < n - 1:
+                lo = max(0, done - 1)
+                exact = family.advance(cyc_rows[lo:done + 2], w_rows[lo:done + 2], done - lo, exact,
+                                       first=lo, t0=starts[lo])
+                s_done += halves[done % 2].length[chosen[done]]
+                done += 1
             if n >= 2:
-                cyc_so_far, w_so_far, _ = self._slots(chosen, halves)
-                while done < n - 1:
-                    exact = family.advance(cyc_so_far, w_so_far, done, exact)
-                    s_done += halves[done % 2].length[chosen[done]]
-                    done += 1
                 _, ex, ez, epsi = exact
                 hl = halves[(n - 1) % 2]
                 px, pz, dpsi = hl.track[chosen[-1], -1]
@@ -218,6 +220,10 @@ class Planner:
             first, cost = self._search(x, z, psi, s, cur, n % 2, halves, frac, tgt)
             chosen.append(first)
             total += cost
+            c1, w1, _ = self._slots([first], [halves[n % 2]])
+            cyc_rows.append(c1[0])
+            w_rows.append(w1[0])
+            starts.append(starts[-1] + float(family.slot_durations(c1, w1, first=n % 2)[0]))
             hl = halves[n % 2]
             px, pz, dpsi = hl.track[first, -1]
             dx, dz = _rot2(psi, np.array([px, pz]))
@@ -227,12 +233,13 @@ class Planner:
 
     @staticmethod
     def _slots(chosen, halves):
-        """Cycles and weights (N, 2) of the chosen options, and which are continuations."""
+        """Cycles and weights (N, 2) of the chosen options, and which are continuations;
+        ``halves`` are the option tables by parity (a list of one: every slot that parity)."""
         cycles = np.zeros((len(chosen), 2), dtype=int)
         weights = np.zeros((len(chosen), 2))
         captured = np.zeros(len(chosen), dtype=bool)
         for n, u in enumerate(chosen):
-            hl = halves[n % 2]
+            hl = halves[n % len(halves)]
             R = len(hl.cycles)
             if u >= R:
                 cycles[n], weights[n] = u - R, (1.0, 0.0)
