@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import time
 import sys
 from pathlib import Path
 
@@ -287,10 +288,29 @@ def _library_for(args):
     return cached()[0]
 
 
+def _progress_line(curve):
+    """A progress line on stderr for long curves, only where stderr is a terminal."""
+    if curve.length < 200 or not sys.stderr.isatty():
+        return None, lambda: None
+    t0 = time.perf_counter()
+
+    def show(done, total):
+        frac = done / max(total, 1e-9)
+        eta = (time.perf_counter() - t0) * (1 - frac) / max(frac, 1e-3)
+        left = f", about {eta:.0f} s left" if frac >= 0.02 else ""
+        sys.stderr.write(f"\r  planning {100 * frac:3.0f}% ({done:.0f} of {total:.0f} m){left}      ")
+        sys.stderr.flush()
+    return show, lambda: (sys.stderr.write("\r" + " " * 70 + "\r"), sys.stderr.flush())
+
+
 def _synth_run(library, curve, out, *, seed, categories, units, report_path=None, picture=None, **plan_options):
     from . import bvh
     from .synth import synthesize
-    motion, report = synthesize(library, curve, seed=seed, categories=categories, **plan_options)
+    show, done = _progress_line(curve)
+    try:
+        motion, report = synthesize(library, curve, seed=seed, categories=categories, progress=show, **plan_options)
+    finally:
+        done()
     bvh.write(motion, out, units=units)
     if report_path is not None:
         from .util import atomic_write_text

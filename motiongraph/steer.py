@@ -179,8 +179,10 @@ class Planner:
             halves[h][6] = np.where(nxt >= 0, R + nxt, -1)
         return [_Half(*x) for x in halves]
 
-    def plan(self, family: GaitFamily, target, *, seed: int = 0, max_slots: int | None = None) -> GaitPlan:
-        """Plan a walk along ``target`` (a :class:`~motiongraph.path.Path`)."""
+    def plan(self, family: GaitFamily, target, *, seed: int = 0, max_slots: int | None = None,
+             progress=None) -> GaitPlan:
+        """Plan a walk along ``target`` (a :class:`~motiongraph.path.Path`); ``progress``,
+        if given, is called now and then with the metres planned and the target's length."""
         if self.horizon < 1 or self.samples < 1 or self.beam < 1:
             raise MotionGraphError(f"horizon, samples and beam must be at least 1, got {self.horizon}, "
                                    f"{self.samples}, {self.beam}")
@@ -217,6 +219,8 @@ class Planner:
                 dx, dz = _rot2(epsi, np.array([px, pz]))
                 x, z, psi, s = ex + dx, ez + dz, epsi + dpsi, s_done + hl.length[chosen[-1]]
             cur = chosen[-1] if chosen else -1
+            if progress is not None and n % 50 == 0:
+                progress(min(s, tgt.length), tgt.length)
             first, cost = self._search(x, z, psi, s, cur, n % 2, halves, frac, tgt)
             chosen.append(first)
             total += cost

@@ -50,10 +50,10 @@ def _gait_family(library, categories, styles):
     return fam
 
 
-def _plan_gait(library, fam, curve, seed, planner_options):
+def _plan_gait(library, fam, curve, seed, planner_options, progress=None):
     from .steer import Planner, trim_to_length
     planner = Planner(**planner_options)
-    p = planner.plan(fam, curve, seed=seed)
+    p = planner.plan(fam, curve, seed=seed, progress=progress)
     r = fam.render(p.cycles, p.weights, start=p.start, heading=p.heading, name="synthesized")
     n = trim_to_length(r.motion, curve.length)
     m = r.motion[:n]
@@ -89,7 +89,8 @@ def _plan_graph(library, curve, seed, categories, plan_options):
 
 
 def synthesize(library, curve, *, seed: int = 0, categories=None, clean: bool = True, instant: str = "middle",
-               planner: str = "auto", raw: bool = False, planner_options: dict | None = None, **plan_options):
+               planner: str = "auto", raw: bool = False, planner_options: dict | None = None, progress=None,
+               **plan_options):
     """A motion following ``curve`` (a :class:`~motiongraph.path.Path`, e.g. from
     :func:`motiongraph.curves.load_curve`) built from ``library``.
 
@@ -98,7 +99,7 @@ def synthesize(library, curve, *, seed: int = 0, categories=None, clean: bool = 
     ``"gait"`` or ``"graph"``; ``planner_options`` are parameters of
     :class:`motiongraph.steer.Planner`, other keywords go to
     :func:`motiongraph.planner.plan`. ``raw=True`` returns the walk as planned (seams
-    cleaned, no path edit).
+    cleaned, no path edit). ``progress(metres, length)`` is called while the gait planner runs.
 
     Returns ``(motion, report)``; the report (a dict) lists the clips and transitions
     used, the plan's own measures, the path deviation, footplant drift, pops, the end gap,
@@ -117,7 +118,7 @@ def synthesize(library, curve, *, seed: int = 0, categories=None, clean: bool = 
                                    "right turns of one style); use planner 'graph'")
     if fam is not None:
         planned, contacts, used, transitions, info, walk_len = _plan_gait(library, fam, curve, seed,
-                                                                          planner_options or {})
+                                                                          planner_options or {}, progress)
     else:
         planned, contacts, used, transitions, info, walk_len = _plan_graph(library, curve, seed, categories,
                                                                            plan_options)

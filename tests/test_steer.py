@@ -219,3 +219,11 @@ def test_cli_synth_raw_and_planner(tmp_path):
     r = subprocess.run([sys.executable, "-m", "motiongraph", "synth", "--path", "circle:radius=4", "--planner",
                         "nope", "--out", str(tmp_path / "x.bvh")], capture_output=True, text=True)
     assert r.returncode == 2 and not (tmp_path / "x.bvh").exists()
+
+
+def test_planner_reports_progress(family):
+    curve = load_curve("wander:length=80,seed=5")
+    seen = []
+    Planner().plan(family, curve, progress=lambda done, total: seen.append((done, total)))
+    assert len(seen) >= 2 and all(t == pytest.approx(curve.length) for _, t in seen)
+    assert [d for d, _ in seen] == sorted(d for d, _ in seen) and seen[-1][0] > 0.5 * curve.length
