@@ -2,18 +2,38 @@
 
 Conventions: metres, seconds, Y up, right-handed, ground plane X-Z; quaternions are
 scalar-last ``(x, y, z, w)`` (scipy's order) everywhere; arrays are batched over frames.
+
+Names are imported on first use (PEP 562), so ``import motiongraph`` and the command
+line's ``--help`` start without loading numpy and scipy.
 """
-from . import quat
-from .bvh import read as read_bvh, write as write_bvh
-from .errors import BVHError, CurveError, LibraryError, MotionGraphError, SkeletonError
-from .kinematics import fk
-from .motion import Motion, Units, concatenate
-from .skeleton import Leg, Skeleton
-from .synth import synthesize
+from __future__ import annotations
+
+import importlib
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "quat", "read_bvh", "write_bvh", "fk", "Motion", "Units", "concatenate", "Skeleton", "Leg",
-    "BVHError", "CurveError", "LibraryError", "MotionGraphError", "SkeletonError", "synthesize",
-]
+# public name -> (module, attribute); None: the module itself
+_LAZY = {
+    "quat": (".quat", None), "read_bvh": (".bvh", "read"), "write_bvh": (".bvh", "write"),
+    "fk": (".kinematics", "fk"), "Motion": (".motion", "Motion"), "Units": (".motion", "Units"),
+    "concatenate": (".motion", "concatenate"), "Skeleton": (".skeleton", "Skeleton"), "Leg": (".skeleton", "Leg"),
+    "BVHError": (".errors", "BVHError"), "CurveError": (".errors", "CurveError"),
+    "LibraryError": (".errors", "LibraryError"), "MotionGraphError": (".errors", "MotionGraphError"),
+    "SkeletonError": (".errors", "SkeletonError"), "synthesize": (".synth", "synthesize"),
+}
+
+__all__ = list(_LAZY)
+
+
+def __getattr__(name: str):
+    if name not in _LAZY:
+        raise AttributeError(f"module 'motiongraph' has no attribute {name!r}")
+    module, attr = _LAZY[name]
+    value = importlib.import_module(module, __name__)
+    value = value if attr is None else getattr(value, attr)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))

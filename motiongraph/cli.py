@@ -12,8 +12,6 @@ import time
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from .errors import MotionGraphError
 from .util import make_folder
 
@@ -53,6 +51,7 @@ def _travelled(m) -> float:
     """Ground distance of the root, sampled every 0.25 s to leave out the sway of a step."""
     g = m.positions[:, m.skeleton.root][:, [0, 2]]
     step = max(1, int(round(0.25 * m.fps)))
+    import numpy as np
     idx = np.unique(np.r_[np.arange(0, len(g), step), len(g) - 1])
     return float(np.sum(np.linalg.norm(np.diff(g[idx], axis=0), axis=1)))
 
@@ -331,7 +330,8 @@ def cmd_synth(args) -> int:
     report = _out_path(args.report) if args.report else None
     curve = load_curve(args.path)
     library = _library_for(args)
-    facing = {k: np.radians(v) for k, v in (("start_facing", args.start_facing), ("end_facing", args.end_facing))
+    import math
+    facing = {k: math.radians(v) for k, v in (("start_facing", args.start_facing), ("end_facing", args.end_facing))
               if v is not None}
     if args.style:
         facing["styles"] = _parse_categories(args.style)
