@@ -257,6 +257,12 @@ def cmd_library_build(args) -> int:
                                  mirror=args.mirror, categories=cats, scheduler=args.scheduler,
                                  workers=args.workers)
     info = lib.info()
+    for row in info.get("clips_report") or []:
+        name = Path(row["file"]).name
+        if row.get("kept"):
+            print(f"  kept     {row.get('category', '?'):10s} {name}: {row.get('why', '')}")
+        else:
+            print(f"  dropped  {row.get('category', '-'):10s} {name}: {row.get('why', '')}")
     verb = "built" if rebuilt else "up to date:"
     print(f"{verb} {args.out}: {info['clips']} clips, {info['frames']} frames ({info['seconds']:.1f} s), "
           f"{info['transitions']} transitions; kept after pruning {info['frames_kept']} frames in "

@@ -16,6 +16,7 @@ import hashlib
 import json
 import time
 import zipfile
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -139,27 +140,48 @@ class Library:
             "transitions_kept": sum(1 for *_, d in G.edges(data=True) if d["kind"] == "transition"),
             "cyclic_loops": loops, "cyclic_loops_kept": kept_loops,
             "styles": self.styles, "frames_kept_by_style": by_style,
-            "params": self.params, "key": self.key,
+            "clips_report": self.params.get("clips_report", []),
+            "params": {k: v for k, v in self.params.items() if k != "clips_report"}, "key": self.key,
         }
 
 
 # -- sources -------------------------------------------------------------------
-def _category_from_name(stem: str) -> tuple[str, str]:
-    s = stem.lower()
-    for token, cat in (("turn-left", "turn-left"), ("turn_left", "turn-left"), ("turn-right", "turn-right"),
-                       ("turn_right", "turn-right"), ("walk-back", "walk-back"), ("run", "run"),
-                       ("dash", "run"), ("walk", "walk"), ("dance", "dance"), ("jump", "jump")):
-        if token in s:
-            return cat, ""
-    return "unknown", ""
+def _manifest_entries(folder: Path) -> dict:
+    """A folder's manifest: ``manifest.json`` (the shipped format: ``{"clips": [{"file",
+    "category", "style", "frames": [start, stop]}]}``) or ``manifest.csv`` (columns file,
+    category, style and optionally start, stop), by resolved file path."""
+    listed = {}
+    man = folder / "manifest.json"
+    if man.is_file():
+        try:
+            for c in json.loads(man.read_text())["clips"]:
+                listed[(folder / c["file"]).resolve()] = c
+        except (ValueError, KeyError, TypeError, RecursionError) as e:
+            raise LibraryError(f"{man}: unreadable manifest ({str(e)[:80]})") from None
+    man = folder / "manifest.csv"
+    if man.is_file():
+        import csv
+        try:
+            rows = list(csv.DictReader(man.read_text().splitlines()))
+            for r in rows:
+                c = {"file": r["file"].strip(), "category": (r.get("category") or "").strip() or "auto",
+                     "style": (r.get("style") or "").strip()}
+                if (r.get("start") or "").strip() or (r.get("stop") or "").strip():
+                    c["frames"] = [int(r.get("start") or 0), int(r["stop"]) if (r.get("stop") or "").strip() else None]
+                listed[(folder / c["file"]).resolve()] = c
+        except (ValueError, KeyError, TypeError, AttributeError) as e:
+            raise LibraryError(f"{man}: unreadable manifest ({str(e)[:80]})") from None
+    return listed
 
 
 def collect_sources(sources=None, *, categories=None) -> list[dict]:
-    """BVH files with metadata: ``[{"path", "category", "style", "source"}]``.
+    """BVH files with metadata: ``[{"path", "category", "style", "source", "role"}]``.
 
-    ``sources`` are files or folders; a folder's ``manifest.json`` (the shipped format)
-    supplies categories, otherwise they come from file names. With no sources, the
-    shipped library's Bandai Namco clips (one skeleton).
+    ``sources`` are files or folders. A folder's manifest (:func:`_manifest_entries`)
+    gives categories, styles and frame ranges; any other clip has category ``"auto"``: it
+    is classified from its motion when the library is built (:mod:`motiongraph.classify`;
+    the file name is only a hint). With no sources, the shipped library's Bandai Namco clips
+    (one skeleton). Clips of a category outside ``categories`` are dropped at build time.
     """
     entries = []
     if not sources:
@@ -172,30 +194,27 @@ def collect_sources(sources=None, *, categories=None) -> list[dict]:
         for src in sources:
             p = Path(src)
             if p.is_dir():
-                man = p / "manifest.json"
-                listed = {}
-                if man.is_file():
-                    try:
-                        for c in json.loads(man.read_text())["clips"]:
-                            listed[(p / c["file"]).resolve()] = c
-                    except (ValueError, KeyError, TypeError) as e:
-                        raise LibraryError(f"{man}: unreadable manifest ({e})") from None
+                listed = _manifest_entries(p)
                 for f in sorted(p.rglob("*.bvh")):
                     c = listed.get(f.resolve())
-                    cat, style = (c["category"], c.get("style", "")) if c else _category_from_name(f.stem)
-                    entries.append({"path": f, "category": cat, "style": style,
-                                    "source": c.get("source", p.name) if c else p.name,
-                                    "role": c.get("role", "graph") if c else "graph"})
+                    e = {"path": f, "category": "auto", "style": "", "source": p.name, "role": "graph"}
+                    if c:
+                        e.update(category=c.get("category", "auto") or "auto", style=c.get("style", "") or "",
+                                 source=c.get("source", p.name), role=c.get("role", "graph"))
+                        if c.get("frames"):
+                            e["frames"] = list(c["frames"])
+                    entries.append(e)
             elif p.is_file():
-                cat, style = _category_from_name(p.stem)
-                entries.append({"path": p, "category": cat, "style": style, "source": p.parent.name})
+                entries.append({"path": p, "category": "auto", "style": "", "source": p.parent.name, "role": "graph"})
             else:
                 raise LibraryError(f"{p}: no such file or folder")
-    if categories:
-        entries = [e for e in entries if e["category"] in set(categories)]
     if not entries:
-        raise LibraryError("no clips to build a library from" + (f" in categories {', '.join(categories)}"
-                                                                 if categories else ""))
+        raise LibraryError("no BVH files found in " + ", ".join(str(s) for s in sources) if sources
+                           else "no clips to build a library from")
+    if categories:
+        entries = [e for e in entries if e["category"] == "auto" or e["category"] in set(categories)]
+    if not entries:
+        raise LibraryError(f"no clips to build a library from in categories {', '.join(categories)}")
     return entries
 
 
@@ -207,7 +226,8 @@ def _key(entries, params) -> str:
     h = hashlib.sha256()
     h.update(json.dumps({"format": FORMAT_VERSION, "params": params}, sort_keys=True).encode())
     for e in entries:
-        h.update(json.dumps([Path(e["path"]).name, e["category"], e["style"], e.get("role", "graph")]).encode())
+        h.update(json.dumps([Path(e["path"]).name, e["category"], e["style"], e.get("role", "graph"),
+                             e.get("frames")]).encode())
         h.update(_file_hash(Path(e["path"])).encode())
         ann = Path(e["path"]).with_suffix(".plants.json")
         if ann.is_file():
@@ -251,29 +271,59 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
     params = build_params(fps=fps, mirror=mirror, categories=categories, window=window, threshold=threshold,
                           threshold_factor=threshold_factor, separation=separation, min_loop=min_loop)
     key = _key(entries, params)
-    clips = []
-    skeleton = None
+    from .classify import category_from_name, classify, skeleton_difference
+    clips, report = [], []
+    skeleton, reference = None, None
+    wanted = set(categories) if categories else None
     for e in entries:
-        m = bvh.read(e["path"])
-        if skeleton is None:
-            skeleton = m.skeleton
-        elif not (m.skeleton.names == skeleton.names and np.array_equal(m.skeleton.parents, skeleton.parents)
-                  and np.allclose(m.skeleton.offsets, skeleton.offsets, atol=0.01)):
-            raise LibraryError(f"{e['path']}: its skeleton ({m.skeleton.num_joints} joints) differs from "
-                               f"the library's ({skeleton.num_joints} joints, from {entries[0]['path']}); "
-                               "one library holds one skeleton")
+        name = Path(e["path"]).stem
+        row = {"file": str(e["path"]), "hint": category_from_name(name)}
+        report.append(row)
+        try:
+            m = bvh.read(e["path"])
+        except MotionGraphError as err:
+            row.update(kept=False, why=f"unreadable: {str(err)[-120:]}")
+            continue
+        if e.get("frames"):
+            a, b = e["frames"][0], e["frames"][1]
+            m = m[int(a or 0):(int(b) if b is not None else None)]
+            if m.num_frames < 2:
+                row.update(kept=False, why=f"its frame range {e['frames']} leaves under 2 frames")
+                continue
         fp_native = footplants_for(m, e["path"])
+        category = e["category"]
+        if category == "auto":
+            c = classify(m, fp_native)
+            category = c.category
+            row["measures"] = c.as_dict()
+            row["why_class"] = c.reason + ("" if row["hint"] in ("unknown", category)
+                                           else f" (its name says {row['hint']})")
+        row["category"] = category
+        if wanted is not None and category not in wanted:
+            row.update(kept=False, why=f"classed {category}, not one of {', '.join(sorted(wanted))}")
+            continue
+        if skeleton is None:
+            skeleton, reference = m.skeleton, name
+        else:
+            diff = skeleton_difference(skeleton, m.skeleton)
+            if diff:
+                row.update(kept=False, why=f"skeleton differs from {reference}'s: {diff}")
+                continue
         m = m.resample(fps) if abs(m.fps - fps) > 1e-9 else m
         m = m.with_(skeleton=skeleton)
         fp = fp_native if fp_native.num_frames == m.num_frames and abs(fp_native.fps - fps) < 1e-9 \
             else detect_footplants(m)
-        name = Path(e["path"]).stem
+        row.update(kept=True, why=row.get("why_class", "category from the manifest"))
         role = e.get("role", "graph")
-        clips.append(Clip(name, m, fp, e["category"], e["style"], str(e["source"]), False, role))
+        clips.append(Clip(name, m, fp, category, e["style"], str(e["source"]), False, role))
         if mirror:
             mm = m.mirror()
-            clips.append(Clip(name + "-mirror", mm, detect_footplants(mm), _MIRROR_CATEGORY.get(e["category"], e["category"]),
+            clips.append(Clip(name + "-mirror", mm, detect_footplants(mm), _MIRROR_CATEGORY.get(category, category),
                               e["style"], str(e["source"]), True, role))
+    if not clips:
+        why = Counter(r["why"].split(":")[0].split(",")[0] for r in report)
+        raise LibraryError("no clips to build a library from: " + "; ".join(f"{n} {w}" for w, n in why.most_common(4)))
+    params = dict(params, clips_report=report)
     return from_clips(clips, params=params, key=key, scheduler=scheduler, workers=workers)
 
 

@@ -167,9 +167,13 @@ def test_rebuild_is_keyed_by_inputs(tmp_path):
     assert rebuilt
 
 
-def test_other_skeleton_is_refused(tmp_path):
-    with pytest.raises(LibraryError, match="skeleton"):
-        build([shipped_clip("dataset-2_walk_normal_001"), shipped_clip("12_01")], categories=None)
+def test_other_skeleton_is_dropped_and_said(tmp_path):
+    lib = build([shipped_clip("dataset-2_walk_normal_001"), shipped_clip("12_01")], categories=None)
+    assert [c.name for c in lib.clips] == ["dataset-2_walk_normal_001"]
+    (row,) = [r for r in lib.info()["clips_report"] if r["file"].endswith("12_01.bvh")]
+    assert not row["kept"] and "skeleton differs" in row["why"] and "31 joints against 22" in row["why"]
+    with pytest.raises(LibraryError, match="no clips to build a library from: 1 classed"):
+        build([shipped_clip("01_01")])          # a jump: classed other, not a walk or turn
 
 
 def test_mirrored_library_swaps_turns():
