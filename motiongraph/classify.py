@@ -1,4 +1,5 @@
-"""Clip categories from the motion itself, and skeleton comparison that names what differs.
+"""Clip categories from the motion itself, skeleton comparison that names what differs, and
+retargeting between subjects of one topology.
 
 A clip's category comes from how it moves; its file name is only a hint (a manifest
 overrides both, :mod:`motiongraph.library`). Measured on the root and the feet:
@@ -24,7 +25,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["CATEGORIES", "Classified", "classify", "category_from_name", "skeleton_difference"]
+__all__ = ["CATEGORIES", "Classified", "classify", "category_from_name", "skeleton_difference", "leg_length",
+           "retarget"]
 
 CATEGORIES = ("walk", "turn-left", "turn-right", "run", "walk-back", "idle", "other")
 
@@ -138,3 +140,30 @@ def skeleton_difference(a, b, *, atol: float = 0.01) -> str | None:
         return (f"bone lengths differ: joint {a.names[j]!r} is offset {100 * off[j]:.1f} cm from the "
                 f"reference's (another subject or scale)")
     return None
+
+
+def leg_length(skeleton) -> float:
+    """Mean hip-to-ankle length of the two legs (m), from the skeleton's offsets."""
+    legs = skeleton.legs
+    off = np.linalg.norm(np.asarray(skeleton.offsets), axis=1)
+    return float(np.mean([off[legs[s].knee] + off[legs[s].ankle] for s in ("left", "right")]))
+
+
+def retarget(motion, reference):
+    """``motion`` moved onto the ``reference`` skeleton of the same topology (joint names,
+    hierarchy and channels; other bone lengths): local rotations kept, offsets replaced,
+    the root's translation (its path and height) scaled by the ratio of leg lengths, and
+    the footplants, found on the original, re-established by the constraint solver.
+
+    Returns ``(motion, ratio)``; raises :class:`~motiongraph.errors.SkeletonError` when the
+    topology differs."""
+    from .constraints import detect_footplants, plant_targets
+    from .errors import SkeletonError
+    from .solve import solve
+    diff = skeleton_difference(reference, motion.skeleton, atol=np.inf)
+    if diff is not None:
+        raise SkeletonError(f"cannot retarget: {diff}")
+    ratio = leg_length(reference) / max(leg_length(motion.skeleton), 1e-9)
+    moved = motion.with_(skeleton=reference, root_translation=motion.root_translation * ratio)
+    fp = detect_footplants(motion)
+    return solve(moved, joints=fp.joints, targets=plant_targets(moved, fp)).motion, ratio

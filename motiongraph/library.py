@@ -271,7 +271,7 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
     params = build_params(fps=fps, mirror=mirror, categories=categories, window=window, threshold=threshold,
                           threshold_factor=threshold_factor, separation=separation, min_loop=min_loop)
     key = _key(entries, params)
-    from .classify import category_from_name, classify, skeleton_difference
+    from .classify import category_from_name, classify, retarget, skeleton_difference
     clips, report = [], []
     skeleton, reference = None, None
     wanted = set(categories) if categories else None
@@ -302,18 +302,24 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
         if wanted is not None and category not in wanted:
             row.update(kept=False, why=f"classed {category}, not one of {', '.join(sorted(wanted))}")
             continue
+        retargeted = ""
         if skeleton is None:
             skeleton, reference = m.skeleton, name
         else:
             diff = skeleton_difference(skeleton, m.skeleton)
-            if diff:
+            if diff and diff.startswith("bone lengths differ"):
+                # another subject of the same topology: moved onto the reference skeleton
+                m, ratio = retarget(m, skeleton)
+                fp_native = detect_footplants(m)
+                retargeted = f"; retargeted onto {reference}'s skeleton (legs x{ratio:.3f})"
+            elif diff:
                 row.update(kept=False, why=f"skeleton differs from {reference}'s: {diff}")
                 continue
         m = m.resample(fps) if abs(m.fps - fps) > 1e-9 else m
         m = m.with_(skeleton=skeleton)
         fp = fp_native if fp_native.num_frames == m.num_frames and abs(fp_native.fps - fps) < 1e-9 \
             else detect_footplants(m)
-        row.update(kept=True, why=row.get("why_class", "category from the manifest"))
+        row.update(kept=True, why=row.get("why_class", "category from the manifest") + retargeted)
         role = e.get("role", "graph")
         clips.append(Clip(name, m, fp, category, e["style"], str(e["source"]), False, role))
         if mirror:

@@ -105,3 +105,32 @@ def test_cli_build_prints_a_line_per_clip(tmp_path):
     info = json.loads(subprocess.run([sys.executable, "-m", "motiongraph", "library", "info", str(tmp_path / "lib"),
                                       "--json"], capture_output=True, text=True).stdout)
     assert len(info["clips_report"]) == 2 and shipped_library_dir().exists()
+
+
+def test_retargeting_a_cmu_walk_onto_another_subject_keeps_its_plants():
+    from motiongraph import metrics
+    from motiongraph.classify import leg_length, retarget
+    from motiongraph.errors import SkeletonError
+    src = bvh.read(shipped_clip("12_01"))
+    ref = bvh.read(shipped_clip("02_01")).skeleton
+    moved, ratio = retarget(src, ref)
+    assert moved.skeleton is ref and ratio == pytest.approx(leg_length(ref) / leg_length(src.skeleton))
+    d_src, d_new = metrics.footplant_drift(src).mean, metrics.footplant_drift(moved).mean
+    naive = metrics.footplant_drift(src.with_(skeleton=ref)).mean
+    assert d_new <= 1.5 * d_src and naive > 2 * d_new          # scaling and cleanup both matter
+    assert metrics.pops(moved[2:]).max <= 1.5 * metrics.pops(src[2:]).max   # frame 0 is CMU's T-pose
+    with pytest.raises(SkeletonError, match="joints against"):
+        retarget(src, bvh.read(shipped_clip("dataset-2_walk_normal_001")).skeleton)
+
+
+def test_a_library_of_two_cmu_subjects_builds_and_synthesises(tmp_path):
+    from motiongraph.curves import load_curve
+    from motiongraph.synth import synthesize
+    for name in ("02_01", "12_01"):
+        shutil.copy(shipped_clip(name), tmp_path / f"{name}.bvh")
+    lib = build([tmp_path])
+    assert {c.name for c in lib.clips} == {"02_01", "12_01"}
+    row = [r for r in lib.info()["clips_report"] if r["file"].endswith("12_01.bvh")][0]
+    assert "retargeted onto 02_01" in row["why"]
+    motion, report = synthesize(lib, load_curve("arc:radius=6,angle=60"))
+    assert report["path_deviation_m"]["mean"] < 0.05 and report["footplant_drift_cm"]["mean"] <= 1.0
