@@ -45,18 +45,36 @@ def hinge_axis(hip_rot, hip, knee, ankle, eps: float = 1e-3) -> np.ndarray:
     return m / max(np.linalg.norm(m), 1e-12)
 
 
-def two_bone(hip_rot, knee_rot, hip, knee, ankle, target, *, axis_local=None, eps: float = 1e-4) -> LegSolution:
+def _soften(c, c0, L, soft):
+    """The reach actually asked of the leg: extension beyond the current ``c0`` eases into
+    the leg's length ``L`` above ``soft * L`` (C1, monotone), so a nearly straight knee is
+    never whipped through its singular region; bending and unchanged targets pass as given."""
+    s = soft * L
+    span = np.maximum(L - s, 1e-9)
+
+    def f(x):
+        return np.where(x <= s, x, s + span * (1.0 - np.exp(-(x - s) / span)))
+    return np.where(c > c0, c0 + f(c) - f(np.minimum(c0, c)), c)
+
+
+def two_bone(hip_rot, knee_rot, hip, knee, ankle, target, *, axis_local=None, eps: float = 1e-4,
+             soft: float | None = 0.99) -> LegSolution:
     """Rotate thigh and shin so the ankle reaches ``target``.
 
     All inputs are world quantities of N frames: rotations (N, 4), positions (N, 3).
     ``axis_local`` is the hinge axis in the thigh frame used where the knee is straight.
-    Targets out of reach are approached as closely as the clamped leg allows.
+    Targets out of reach are approached as closely as the clamped leg allows. With
+    ``soft``, extension beyond the current pose is eased above ``soft`` of the leg's
+    length (the target is then reached a few millimetres short rather than snapping the
+    knee straight); None reaches exactly wherever the leg can.
     """
     u, v = hip - knee, ankle - knee
     a = np.linalg.norm(u, axis=-1)
     b = np.linalg.norm(v, axis=-1)
     d = target - hip
     c = np.linalg.norm(d, axis=-1)
+    if soft is not None:
+        c = _soften(c, np.linalg.norm(ankle - hip, axis=-1), a + b, soft)
     c = np.clip(c, np.abs(a - b) + eps * (a + b), (a + b) * (1.0 - eps))
     cos1 = np.clip((a * a + b * b - c * c) / np.maximum(2 * a * b, 1e-12), -1.0, 1.0)
     if axis_local is None:

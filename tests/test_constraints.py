@@ -269,3 +269,27 @@ def test_two_bone_bends_one_way_when_the_leg_is_nearly_straight():
     # every frame's knee lies on the same side of the hip-target line
     side = np.sign(np.cross(knee_new - hip, target - hip)[:, 0])
     assert np.all(side == side[0])
+
+
+def test_soft_extension_keeps_a_120_fps_edit_free_of_knee_snaps():
+    # edited at 120 fps, per-frame IK whips nearly straight knees through their singular
+    # region; easing extension beyond the captured pose keeps the accelerations captured
+    import motiongraph as mg
+    import motiongraph.solve as solve_mod
+    from motiongraph import metrics
+    from motiongraph.curves import load_curve
+    from motiongraph.edit import factor
+    from motiongraph.ik import two_bone
+    from motiongraph.resources import shipped_clip
+    m = mg.read_bvh(shipped_clip("dataset-2_walk_youthful_001")).resample(120)
+    f = factor(m)
+    soft = solve_mod.edit_with_constraints(f, load_curve("circle:radius=3"))
+    cap = metrics.pops(m).max
+    assert metrics.pops(soft.motion).max < 2.0 * cap and soft.max_error < 0.01
+    original = solve_mod.two_bone
+    try:
+        solve_mod.two_bone = lambda *a, **k: two_bone(*a, **{**k, "soft": None})
+        hard = solve_mod.edit_with_constraints(factor(m), load_curve("circle:radius=3"))
+    finally:
+        solve_mod.two_bone = original
+    assert metrics.pops(hard.motion).max > 3.0 * cap          # what the soft zone removes
