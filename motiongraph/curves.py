@@ -101,7 +101,10 @@ def _spiral(p):
 
 def _wander(p):
     L = _pos(p, "length")
-    seed = int(p.get("seed", 0))
+    seed = p.get("seed", 0)
+    if seed < 0 or seed != int(seed):
+        raise CurveError(f"curve spec: seed must be a whole number of 0 or more, got {seed:g}")
+    seed = int(seed)
     rmin = _pos(p, "turn", 4.0)
     rng = np.random.default_rng(seed)
     n = max(2, int(np.ceil(L / _STEP)) + 1)

@@ -248,6 +248,7 @@ def test_coverage_of_edits_is_reported_and_warned(tmp_path):
     ("circle:radius=1e9", "limit is 20 km"), ("arc:radius=5,angle=1e9", "limit is 20 km"),
     ("wander:length=1e7", "limit is 20 km"), ("sine:length=10,amplitude=1,wavelength=1e-9", "limit is 20 km"),
     ("zigzag:length=30,amplitude=1,wavelength=0.01", "limit is 20 km|at least 0.5 m"),
+    ("wander:length=3,seed=-2", "seed must be a whole number"), ("wander:length=3,seed=1.5", "seed must be"),
 ])
 def test_curve_specs_are_bounded_before_any_point_is_made(spec, pattern):
     with pytest.raises(CurveError, match=pattern):
