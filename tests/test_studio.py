@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import asyncio
 import base64
+import contextlib
 import json
 import os
 import shutil
@@ -147,6 +148,32 @@ def _free_port():
         return s.getsockname()[1]
 
 
+@contextlib.contextmanager
+def _serving(studio):
+    """The studio served on a free loopback port from a thread; yields the port."""
+    port = _free_port()
+    loop = asyncio.new_event_loop()
+    box = {}
+
+    def serve():
+        asyncio.set_event_loop(loop)
+        runner = aiohttp.web.AppRunner(make_app(studio, port=port))
+        loop.run_until_complete(runner.setup())
+        loop.run_until_complete(aiohttp.web.TCPSite(runner, "127.0.0.1", port).start())
+        box["r"] = runner
+        loop.run_forever()
+
+    threading.Thread(target=serve, daemon=True).start()
+    for _ in range(100):
+        if "r" in box:
+            break
+        time.sleep(0.05)
+    try:
+        yield port
+    finally:
+        loop.call_soon_threadsafe(loop.stop)
+
+
 def test_studio_in_a_real_browser(folders):
     sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is not installed (test extra)")
     from test_viz import _chromium
@@ -155,27 +182,9 @@ def test_studio_in_a_real_browser(folders):
         pytest.skip("no chromium here and it cannot be installed (not root or no apt-get)")
     clips, _, out = folders
     studio = Studio([], roots=[clips], out_dir=out)
-    port = _free_port()
-    loop = asyncio.new_event_loop()
-    runner_box = {}
-
-    def serve():
-        asyncio.set_event_loop(loop)
-        runner = aiohttp.web.AppRunner(make_app(studio, port=port))
-        loop.run_until_complete(runner.setup())
-        loop.run_until_complete(aiohttp.web.TCPSite(runner, "127.0.0.1", port).start())
-        runner_box["r"] = runner
-        loop.run_forever()
-
-    th = threading.Thread(target=serve, daemon=True)
-    th.start()
-    for _ in range(100):
-        if "r" in runner_box:
-            break
-        time.sleep(0.05)
     errors = []
-    try:
-        with sync_api.sync_playwright() as p:
+    with _serving(studio) as port, sync_api.sync_playwright() as p:
+        if True:
             browser = p.chromium.launch(executable_path=exe, args=[
                 "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                 "--disable-background-networking", "--disable-component-update", "--disable-sync"])
@@ -212,8 +221,6 @@ def test_studio_in_a_real_browser(folders):
             after = page.locator("#top").screenshot()
             stats = page.evaluate("window.studioStats")
             browser.close()
-    finally:
-        loop.call_soon_threadsafe(loop.stop)
     assert not errors, errors
     assert not stats["errors"], stats["errors"]
     assert stats["updates"] >= 1
@@ -275,24 +282,7 @@ def test_hardened_requests(folders, monkeypatch):
 def test_a_body_in_two_writes_is_read_whole(folders):
     clips, _, out = folders
     studio = Studio([], roots=[clips], out_dir=out)
-    port = _free_port()
-    loop = asyncio.new_event_loop()
-    box = {}
-
-    def serve():
-        asyncio.set_event_loop(loop)
-        runner = aiohttp.web.AppRunner(make_app(studio, port=port))
-        loop.run_until_complete(runner.setup())
-        loop.run_until_complete(aiohttp.web.TCPSite(runner, "127.0.0.1", port).start())
-        box["r"] = runner
-        loop.run_forever()
-
-    threading.Thread(target=serve, daemon=True).start()
-    for _ in range(100):
-        if "r" in box:
-            break
-        time.sleep(0.05)
-    try:
+    with _serving(studio) as port:
         body = json.dumps({"clip": f"{CLIP}.bvh"}).encode()
         head = (f"POST /api/open HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nOrigin: http://127.0.0.1:{port}\r\n"
                 f"Content-Type: application/json\r\nContent-Length: {len(body)}\r\nConnection: close\r\n\r\n").encode()
@@ -307,5 +297,3 @@ def test_a_body_in_two_writes_is_read_whole(folders):
                     break
                 reply += chunk
         assert reply.startswith(b"HTTP/1.1 200"), reply[:200]
-    finally:
-        loop.call_soon_threadsafe(loop.stop)
