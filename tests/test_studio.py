@@ -184,43 +184,42 @@ def test_studio_in_a_real_browser(folders):
     studio = Studio([], roots=[clips], out_dir=out)
     errors = []
     with _serving(studio) as port, sync_api.sync_playwright() as p:
-        if True:
-            browser = p.chromium.launch(executable_path=exe, args=[
-                "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                "--disable-background-networking", "--disable-component-update", "--disable-sync"])
-            page = browser.new_page(viewport={"width": 1000, "height": 640})   # its own CSP in force
-            page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-            page.on("pageerror", lambda e: errors.append(str(e)))
-            page.goto(f"http://127.0.0.1:{port}/")
-            page.wait_for_function("() => window.studioReady === true")
-            page.select_option("#clip", f"{CLIP}.bvh")
-            page.click("#open")
-            page.wait_for_function("() => document.getElementById('status').textContent.includes('Drag a handle')")
-            page.click("#play")  # pause, so screenshots differ only by the edit
-            before = page.locator("#top").screenshot()
-            box = page.locator("#plan").bounding_box()
-            # a handle's position: the handles are the only pixels drawn in their yellow
-            hx, hy = page.evaluate("""() => {
-                const plan = document.getElementById('plan');
-                const ctx = plan.getContext('2d');
-                const d = ctx.getImageData(0, 0, plan.width, plan.height).data;
-                let best = null;
-                for (let y = 0; y < plan.height; y += 2) for (let x = 0; x < plan.width; x += 2) {
-                    const o = (y * plan.width + x) * 4;
-                    if (d[o] > 240 && d[o + 1] > 190 && d[o + 1] < 215 && d[o + 2] < 80) { best = [x, y]; }
-                }
-                return best; }""")
-            page.mouse.move(box["x"] + hx, box["y"] + hy)
-            page.mouse.down()
-            for n in range(1, 11):
-                page.mouse.move(box["x"] + hx + 6 * n, box["y"] + hy + 3 * n)
-                page.wait_for_timeout(30)
-            page.mouse.up()
-            page.wait_for_function("() => window.studioStats.updates > 0")
-            page.wait_for_timeout(200)
-            after = page.locator("#top").screenshot()
-            stats = page.evaluate("window.studioStats")
-            browser.close()
+        browser = p.chromium.launch(executable_path=exe, args=[
+            "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+            "--disable-background-networking", "--disable-component-update", "--disable-sync"])
+        page = browser.new_page(viewport={"width": 1000, "height": 640})   # its own CSP in force
+        page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto(f"http://127.0.0.1:{port}/")
+        page.wait_for_function("() => window.studioReady === true")
+        page.select_option("#clip", f"{CLIP}.bvh")
+        page.click("#open")
+        page.wait_for_function("() => document.getElementById('status').textContent.includes('Drag a handle')")
+        page.click("#play")  # pause, so screenshots differ only by the edit
+        before = page.locator("#top").screenshot()
+        box = page.locator("#plan").bounding_box()
+        # a handle's position: the handles are the only pixels drawn in their yellow
+        hx, hy = page.evaluate("""() => {
+            const plan = document.getElementById('plan');
+            const ctx = plan.getContext('2d');
+            const d = ctx.getImageData(0, 0, plan.width, plan.height).data;
+            let best = null;
+            for (let y = 0; y < plan.height; y += 2) for (let x = 0; x < plan.width; x += 2) {
+                const o = (y * plan.width + x) * 4;
+                if (d[o] > 240 && d[o + 1] > 190 && d[o + 1] < 215 && d[o + 2] < 80) { best = [x, y]; }
+            }
+            return best; }""")
+        page.mouse.move(box["x"] + hx, box["y"] + hy)
+        page.mouse.down()
+        for n in range(1, 11):
+            page.mouse.move(box["x"] + hx + 6 * n, box["y"] + hy + 3 * n)
+            page.wait_for_timeout(30)
+        page.mouse.up()
+        page.wait_for_function("() => window.studioStats.updates > 0")
+        page.wait_for_timeout(200)
+        after = page.locator("#top").screenshot()
+        stats = page.evaluate("window.studioStats")
+        browser.close()
     assert not errors, errors
     assert not stats["errors"], stats["errors"]
     assert stats["updates"] >= 1
