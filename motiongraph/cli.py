@@ -187,7 +187,10 @@ def _edit_with_constraints(f, new, args):
     from .edit import edit_transform
     from .solve import edit_with_constraints, refine
     fp = footplants_for(f.motion, args.input)
-    r = edit_with_constraints(f, new, timing=args.timing, offset=args.offset, instant=args.plant_time, footplants=fp)
+    r = edit_with_constraints(f, new, timing=args.timing, offset=args.offset, instant=args.plant_time, footplants=fp,
+                              max_crouch=args.max_crouch)
+    if r.reach:
+        print(f"motiongraph: warning: {r.reach.describe()} (--max-crouch)", file=sys.stderr)
     if args.refine:
         tr = edit_transform(f, new, timing=args.timing, offset=args.offset)
         r = refine(r, joints=fp.joints, targets=edit_targets(f.motion, fp, tr, instant=args.plant_time))
@@ -219,6 +222,9 @@ def _register_path_commands(sub):
     s.add_argument("input")
     s.add_argument("--path", default=None, help="curve file (JSON/CSV) or spec, e.g. arc:radius=5,angle=90")
     s.add_argument("--straighten", action="store_true", help="straighten the clip's own path")
+    s.add_argument("--max-crouch", type=float, default=0.2, metavar="METRES",
+                   help="lower the pelvis at most this much to reach a plant (default 0.2); "
+                   "plants that need more are missed, with a warning naming the frames")
     s.add_argument("--out", required=True)
     s.add_argument("--timing", choices=["arclength", "time"], default="arclength")
     s.add_argument("--offset", type=float, default=0.0, help="slide the motion along the path, metres")

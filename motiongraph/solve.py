@@ -33,15 +33,37 @@ from .errors import MotionGraphError
 from .ik import hinge_axis, two_bone
 from .kinematics import local_from_world_root, root_world
 
-__all__ = ["SolveResult", "solve", "cleanup", "edit_with_constraints", "ease_weights", "refine"]
+__all__ = ["SolveResult", "Reach", "solve", "cleanup", "edit_with_constraints", "ease_weights", "refine"]
+
+
+class Reach(NamedTuple):
+    """Where plants were out of reach: the frames whose pelvis would have had to drop past
+    ``limit`` metres to reach them (the solver stops at the limit), the deepest drop they
+    needed (m), and how far their constrained joints then miss their targets (m)."""
+
+    frames: np.ndarray
+    needed: float
+    limit: float
+    missed: float
+
+    def __bool__(self) -> bool:
+        return len(self.frames) > 0
+
+    def describe(self) -> str:
+        f = self.frames
+        return (f"{len(f)} frames ({int(f[0])}-{int(f[-1])}) need the pelvis lowered up to {self.needed:.2f} m, "
+                f"past the {self.limit:.2f} m limit; their footplants are missed by up to "
+                f"{100 * self.missed:.1f} cm")
 
 
 class SolveResult(NamedTuple):
-    """The solved motion, the largest constraint error (m) and the per-(frame, joint) errors."""
+    """The solved motion, the largest constraint error (m), the per-(frame, joint) errors,
+    and where plants were out of reach (:class:`Reach`; empty when none were)."""
 
     motion: object
     max_error: float
     errors: np.ndarray
+    reach: Reach = Reach(np.zeros(0, dtype=int), 0.0, 0.0, 0.0)
 
 
 def _smoothstep(x):
@@ -153,7 +175,7 @@ def _leg_ik(rot, sk, leg, G, P, idx, ankle_target, ankle_world):
 
 
 def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: float = 0.97,
-          tolerance: float = 0.005, clearance: float | None = 0.03) -> SolveResult:
+          tolerance: float = 0.005, clearance: float | None = 0.03, max_crouch: float = 0.2) -> SolveResult:
     """Re-establish position targets of heel/toe joints (per-frame IK on eased targets).
 
     On constrained frames each foot's offset from where it is (the ankle's displacement,
@@ -178,6 +200,8 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     tolerance : metres of reach the pelvis is not lowered for.
     clearance : metres; off its plants a heel or toe is kept at least as high as in the input
         motion, up to this much above its leg's plant level (None: no such guard).
+    max_crouch : metres the pelvis may be lowered at most; plants that would need more are
+        missed instead, and reported in the result's ``reach``.
     """
     joints = np.asarray(joints, dtype=int)
     targets = np.asarray(targets, dtype=float)
@@ -232,6 +256,10 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
         # the pelvis is not lowered for the last few millimetres: at the edge of reach
         # the IK leaves them (a captured foot rolls there anyway)
         drop = np.maximum(drop, np.maximum(need - tolerance, 0.0))
+    # never crouch past the limit: those frames miss their plants, and the result says so
+    too_deep = np.flatnonzero(drop > max_crouch)
+    needed = float(drop.max()) if len(drop) else 0.0
+    drop = np.minimum(drop, max_crouch)
     root_tr = motion.root_translation
     if drop.max() > 1e-6:
         # dilate then smooth so the drop stays at about what is needed, without bobbing
@@ -279,7 +307,11 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     out = motion.with_(rotations=rot, root_translation=root_tr)
     err = np.linalg.norm(out.positions[:, joints] - targets, axis=-1)
     finite = err[np.isfinite(err)]
-    return SolveResult(out, float(finite.max()) if finite.size else 0.0, err)
+    reach = Reach(np.zeros(0, dtype=int), 0.0, float(max_crouch), 0.0)
+    if len(too_deep):
+        e = err[too_deep]
+        reach = Reach(too_deep, needed, float(max_crouch), float(np.nanmax(e)) if np.isfinite(e).any() else 0.0)
+    return SolveResult(out, float(finite.max()) if finite.size else 0.0, err, reach)
 
 
 def _reach_limit(sk, leg, P, reach, slack: float = 0.01):

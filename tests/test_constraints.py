@@ -293,3 +293,30 @@ def test_soft_extension_keeps_a_120_fps_edit_free_of_knee_snaps():
     finally:
         solve_mod.two_bone = original
     assert metrics.pops(hard.motion).max > 3.0 * cap          # what the soft zone removes
+
+
+def test_a_stretch_beyond_reach_is_reported_not_crumpled(tmp_path):
+    # a walk lengthened by half in time mode needs the pelvis lowered; past --max-crouch
+    # the solver stops there and says which frames miss their plants, and by how much
+    import json
+    import subprocess
+    import sys
+    import motiongraph as mg
+    from motiongraph.edit import factor
+    from motiongraph.resources import shipped_clip
+    from motiongraph.solve import edit_with_constraints
+    walk = mg.read_bvh(shipped_clip("dataset-2_walk_normal_001"))
+    f = factor(walk)
+    longer = f.path.transformed(scale=1.5)
+    free = edit_with_constraints(f, longer, timing="time")
+    assert not free.reach and free.max_error < 0.01
+    tight = edit_with_constraints(f, longer, timing="time", max_crouch=0.02)
+    assert tight.reach and tight.reach.limit == 0.02 and tight.reach.needed > 0.05 and tight.reach.missed > 0.01
+    root = walk.skeleton.root
+    drop = walk.positions[:, root, 1].min() - tight.motion.positions[:, root, 1].min()
+    assert drop < 0.02 + 0.03          # the limit holds (the capture's own bob aside)
+    (tmp_path / "p.json").write_text(json.dumps(longer.to_json()))
+    r = subprocess.run([sys.executable, "-m", "motiongraph", "edit", str(shipped_clip("dataset-2_walk_normal_001")),
+                        "--path", str(tmp_path / "p.json"), "--timing", "time", "--max-crouch", "0.02",
+                        "--out", str(tmp_path / "o.bvh")], capture_output=True, text=True)
+    assert r.returncode == 0 and "frames" in r.stderr and "past the 0.02 m limit" in r.stderr
