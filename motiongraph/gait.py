@@ -219,7 +219,6 @@ class GaitFamily:
         n = np.clip(np.searchsorted(T0, t, side="right") - 1, 0, N - 1)
         since = np.clip(t - T0[n], 0.0, D[n])           # time since the slot began
         until = D[n] - since                           # time to its end
-        rows = np.arange(len(t))
         Pn, En = self.steps_per_cycle, self.margin_steps
         r = self.ramp * (Tb[n, En + Pn] - Tb[n, En])    # ramp half-width in seconds
         use_prev = (since < r) & (n > 0)
@@ -237,7 +236,6 @@ class GaitFamily:
         phi_o = self._phase_at(Tb, other, x_oth)
         du_own = phi - self._phase_at(Tb, n, x_own - dt)
         du_oth = phi_o - self._phase_at(Tb, other, x_oth - dt)
-        del rows
         idx = np.concatenate([cycles[n], cycles[other]], axis=1)
         uu = np.concatenate([np.repeat(phi[:, None], K, 1), np.repeat(phi_o[:, None], K, 1)], axis=1)
         w = np.concatenate([weights[n] * own[:, None], weights[other] * (1.0 - own)[:, None]], axis=1)

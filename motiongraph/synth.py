@@ -45,7 +45,10 @@ def _gait_family(library, categories, styles):
     if styles is not None and len(styles) != 1:
         return None
     fam = library.family(styles[0] if styles else None, categories)
-    if fam is None or fam.rate.min() > -_FAMILY_MIN_TURN or fam.rate.max() < _FAMILY_MIN_TURN:
+    if fam is None:
+        return None
+    rates = np.r_[fam.half_rate(0), fam.half_rate(1)]     # the rates the planner offers steps at
+    if rates.min() > -_FAMILY_MIN_TURN or rates.max() < _FAMILY_MIN_TURN:
         return None
     return fam
 
