@@ -32,7 +32,7 @@ from .skeleton import Skeleton
 from .util import atomic_write_bytes, atomic_write_text, make_folder
 
 __all__ = ["Clip", "Library", "build", "build_params", "from_clips", "save", "load", "load_or_build", "collect_sources",
-           "cache_dir", "cached", "DEFAULT_CATEGORIES", "FORMAT_VERSION"]
+           "cache_dir", "cached", "save_family", "load_family", "DEFAULT_CATEGORIES", "FORMAT_VERSION"]
 
 FORMAT_VERSION = 2  # 2: library.json carries a checksum of itself
 DEFAULT_CATEGORIES = ("walk", "turn-left", "turn-right")
@@ -559,7 +559,8 @@ def cached(sources=None, **options) -> tuple:
     """``(library, how)``: the library of ``sources`` and build ``options`` (as
     :func:`build`), from the persistent cache (:func:`cache_dir`) when a saved copy with the
     same key (a hash of every input file and parameter) is there and intact, else built and
-    saved there (atomically; a corrupted copy is rebuilt). ``how`` is ``"cached"``,
+    saved there (atomically; a corrupted copy is rebuilt), its default gait family with it.
+    ``how`` is ``"cached"``,
     ``"built"``, or ``"built, not cached (...)"`` when the cache folder cannot be written."""
     categories = options.get("categories", DEFAULT_CATEGORIES)
     entries = collect_sources(sources, categories=categories)
@@ -568,14 +569,68 @@ def cached(sources=None, **options) -> tuple:
     if (folder / "library.json").is_file():
         try:
             if read_meta(folder).get("key") == key:
-                return load(folder), "cached"
+                lib = load(folder)
+                if not load_family(lib, folder):      # missing or corrupted: made and saved again
+                    try:
+                        save_family(lib, folder)
+                    except (OSError, MotionGraphError):
+                        pass
+                return lib, "cached"
         except LibraryError:
             pass  # corrupted or stale: rebuilt below
     lib = build(sources, entries=entries, **options)
     try:
         save(lib, folder)
+        save_family(lib, folder)
     except OSError as e:
         return lib, f"built, not cached ({e.strerror or e})"
     except MotionGraphError as e:      # the cache folder cannot be made
         return lib, f"built, not cached ({e})"
     return lib, "built"
+
+
+_FAMILY_FIELDS = ("rotations", "height", "step", "turn", "contacts", "time", "clip", "start", "stop", "successor")
+
+
+def save_family(library: Library, folder) -> None:
+    """Write the library's default gait family (``family.npz`` and ``family.json``, with a
+    checksum and the library's key) beside a saved library, atomically; nothing if it has
+    none."""
+    import io
+    fam = library.family()
+    if fam is None:
+        return
+    buf = io.BytesIO()
+    np.savez(buf, **{k: getattr(fam, k) for k in _FAMILY_FIELDS})
+    data = buf.getvalue()
+    meta = {"format": "motiongraph-gait-family", "version": 1, "library_key": library.key,
+            "sha256": hashlib.sha256(data).hexdigest(), "style": fam.style, "fps": fam.fps,
+            "steps_per_cycle": fam.steps_per_cycle, "margin_steps": fam.margin_steps,
+            "split_step": fam.split_step, "ramp": fam.ramp}
+    folder = Path(folder)
+    atomic_write_bytes(folder / "family.npz", data)
+    atomic_write_text(folder / "family.json", json.dumps(meta) + "\n")
+
+
+def load_family(library: Library, folder) -> bool:
+    """Give ``library`` the default gait family saved beside it in ``folder``; False (and
+    nothing changed) when it is missing, corrupted, or another library's."""
+    import io
+    from .gait import WALKING_CATEGORIES, GaitFamily
+    folder = Path(folder)
+    try:
+        meta = json.loads((folder / "family.json").read_text())
+        data = (folder / "family.npz").read_bytes()
+        if (meta.get("format") != "motiongraph-gait-family" or meta.get("library_key") != library.key
+                or meta.get("sha256") != hashlib.sha256(data).hexdigest()):
+            return False
+        with np.load(io.BytesIO(data), allow_pickle=False) as z:
+            arrays = {k: z[k] for k in _FAMILY_FIELDS}
+        fam = GaitFamily(skeleton=library.skeleton, fps=float(meta["fps"]), units=library.clips[0].motion.units,
+                         style=str(meta["style"]), steps_per_cycle=int(meta["steps_per_cycle"]),
+                         margin_steps=int(meta["margin_steps"]), split_step=int(meta["split_step"]),
+                         ramp=float(meta["ramp"]), **arrays)
+    except (OSError, ValueError, KeyError, TypeError, zipfile.BadZipFile, MotionGraphError):
+        return False
+    library._cache[("family", None, WALKING_CATEGORIES)] = fam
+    return True

@@ -145,3 +145,25 @@ def test_the_library_cache(tmp_path, monkeypatch):
     assert r.returncode == 0 and "1 libraries" in r.stdout
     r = run("cache", "clear")
     assert r.returncode == 0 and not any((tmp_path / "cache" / "libraries").glob("*"))
+
+
+def test_the_cached_gait_family_is_the_built_one(tmp_path, monkeypatch):
+    import numpy as np
+    from motiongraph.gait import WALKING_CATEGORIES
+    from motiongraph.library import cached
+    monkeypatch.setenv("MOTIONGRAPH_CACHE", str(tmp_path / "cache"))
+    built, how = cached()
+    assert how == "built"
+    warm, how = cached()
+    assert how == "cached" and ("family", None, WALKING_CATEGORIES) in warm._cache   # loaded, not rebuilt
+    a, b = built.family(), warm.family()
+    for name in ("rotations", "time", "step", "contacts", "successor"):
+        assert np.array_equal(getattr(a, name), getattr(b, name))
+    curve = load_curve("arc:radius=5,angle=90")
+    assert bvh.dumps(synthesize(built, curve)[0]) == bvh.dumps(synthesize(warm, curve)[0])
+    (folder,) = (tmp_path / "cache" / "libraries").iterdir()
+    (folder / "family.npz").write_bytes(b"broken")
+    again, how = cached()                      # a corrupted family is made and saved again
+    assert how == "cached" and np.array_equal(again.family().rotations, a.rotations)
+    from motiongraph.library import load, load_family
+    assert load_family(load(folder), folder)   # the saved copy is whole again
