@@ -151,7 +151,7 @@ def cmd_edit(args) -> int:
         raise _UsageError("motiongraph edit: give --path CURVE or --straighten")
     m = _read(args.input, args)
     f = factor(m, knots=args.knots)
-    new = f.path.straightened() if args.straighten else load_curve(args.path)
+    new = f.path.straightened() if args.straighten else load_curve(args.path, svg_scale=args.svg_scale)
     edited = _edit_with_constraints(f, new, args)
     bvh.write(edited, out, units=args.units)
     cov = coverage(f, new, timing=args.timing, offset=args.offset)
@@ -210,6 +210,12 @@ def cmd_plants(args) -> int:
     return 0
 
 
+def _add_svg_scale(s):
+    s.add_argument("--svg-scale", type=float, default=None, metavar="METRES_PER_UNIT",
+                   help="for an SVG --path: metres per user unit (default: the document's own units "
+                   "where it states them, else 1 cm per unit)")
+
+
 def _register_path_commands(sub):
     s = sub.add_parser("path", help="write the fitted path of a clip as JSON")
     s.add_argument("input")
@@ -222,6 +228,7 @@ def _register_path_commands(sub):
     s.add_argument("input")
     s.add_argument("--path", default=None, help="curve file (JSON/CSV) or spec, e.g. arc:radius=5,angle=90")
     s.add_argument("--straighten", action="store_true", help="straighten the clip's own path")
+    _add_svg_scale(s)
     s.add_argument("--max-crouch", type=float, default=0.2, metavar="METRES",
                    help="lower the pelvis at most this much to reach a plant (default 0.2); "
                    "plants that need more are missed, with a warning naming the frames")
@@ -340,7 +347,7 @@ def cmd_synth(args) -> int:
     from .curves import load_curve
     out = _out_path(args.out)
     report = _out_path(args.report) if args.report else None
-    curve = load_curve(args.path)
+    curve = load_curve(args.path, svg_scale=args.svg_scale)
     library = _library_for(args)
     import math
     facing = {k: math.radians(v) for k, v in (("start_facing", args.start_facing), ("end_facing", args.end_facing))
@@ -412,7 +419,7 @@ def cmd_render(args) -> int:
     from .curves import load_curve
     out = _out_path(args.out)
     m = _read(args.input, args)
-    target = load_curve(args.path) if args.path else None
+    target = load_curve(args.path, svg_scale=args.svg_scale) if args.path else None
     suffix = out.suffix.lower()
     if suffix == ".png":
         viz.render_png(m, out, target=target, frames=args.frames)
@@ -447,7 +454,7 @@ def cmd_view(args) -> int:
     from .curves import load_curve
     out = _out_path(args.out)
     m = _read(args.input, args)
-    target = load_curve(args.path) if args.path else None
+    target = load_curve(args.path, svg_scale=args.svg_scale) if args.path else None
     viz.write_viewer(m, out, target=target)
     print(f"wrote {out}: open it in any browser (works offline)")
     return 0
@@ -536,6 +543,7 @@ def _register_graph_commands(sub):
     s.add_argument("--start-facing", type=float, default=None, metavar="DEG",
                    help="heading the body faces at the start (degrees, 0 = +Z, positive to the left)")
     s.add_argument("--end-facing", type=float, default=None, metavar="DEG", help="heading faced at the end")
+    _add_svg_scale(s)
     s.add_argument("--planner", choices=["auto", "gait", "graph"], default="auto",
                    help="gait: a turning rate per gait cycle (walks and turns of one style); graph: transitions "
                    "of the motion graph; auto (default): gait where the library can turn both ways")
@@ -573,6 +581,7 @@ def _register_graph_commands(sub):
     s.add_argument("input")
     s.add_argument("--out", required=True)
     s.add_argument("--path", default=None, help="a target curve to draw")
+    _add_svg_scale(s)
     _add_read_options(s)
     s.set_defaults(func=cmd_view)
 
@@ -580,6 +589,7 @@ def _register_graph_commands(sub):
     s.add_argument("input")
     s.add_argument("--out", required=True)
     s.add_argument("--path", default=None, help="a target curve to draw")
+    _add_svg_scale(s)
     s.add_argument("--frames", type=int, default=8, help="poses in the strip")
     s.add_argument("--seconds", type=float, default=None, help="animate only the first SECONDS")
     _add_read_options(s)

@@ -1,5 +1,6 @@
 """Target curves: files and built-in specs, as polylines on the ground plane.
 
+An SVG drawing (``drawing.svg`` or ``drawing.svg#ID``) is read by :mod:`motiongraph.svg`.
 A curve file is JSON ``{"points": [[x, z], ...]}`` in metres (X right, Z forward, Y up),
 a polyline followed from the first point to the last (other keys are ignored), or a
 path written by ``motiongraph path`` (its control points are used as they are); CSV
@@ -173,13 +174,17 @@ def curve_points(spec_or_file) -> np.ndarray:
     return loaded.sample(_STEP)
 
 
-def load_curve(spec_or_file, *, spacing: float = 0.5) -> Path:
-    """A :class:`~motiongraph.path.Path` from a curve file (JSON or CSV) or a built-in spec.
+def load_curve(spec_or_file, *, spacing: float = 0.5, svg_scale: float | None = None) -> Path:
+    """A :class:`~motiongraph.path.Path` from a curve file (JSON, CSV, or SVG as
+    ``drawing.svg`` / ``drawing.svg#ID``, :mod:`motiongraph.svg`) or a built-in spec.
 
     Raises :class:`CurveError` for an unreadable or malformed file, no points, one point,
     NaN or infinite values, or points that are all equal.
     """
     text = str(spec_or_file)
+    from .svg import is_svg, svg_points
+    if is_svg(text):
+        return Path.from_polyline(validate_points(svg_points(text, scale=svg_scale)), spacing=spacing)
     f = FilePath(text)
     if f.suffix.lower() in (".json", ".csv") or f.is_file():
         if f.exists() and not f.is_file():
