@@ -35,7 +35,8 @@ import numpy as np
 from motiongraph import metrics
 from motiongraph.curves import load_curve
 from motiongraph.library import build
-from motiongraph.steer import Planner, RandomPlanner, trim_to_length
+from motiongraph.path import trim_to_length
+from motiongraph.steer import Planner, RandomPlanner
 from motiongraph.synth import synthesize
 
 SMOOTH = ["circle:radius=3", "circle:radius=4", "circle:radius=8", "sine:length=40,amplitude=2,wavelength=16",

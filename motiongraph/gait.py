@@ -53,6 +53,7 @@ from .constraints import runs
 from .errors import MotionGraphError
 from .kinematics import local_from_world_root, root_world
 from .path import fit_path
+from .util import smoothstep
 
 __all__ = ["GaitFamily", "Rendered", "family_from_clips", "WALKING_CATEGORIES"]
 
@@ -63,11 +64,6 @@ def _rot2(theta, v):
     """2D vectors (..., 2) as (x, z) rotated by ``theta`` about +Y (heading + theta)."""
     c, s = np.cos(theta), np.sin(theta)
     return np.stack([c * v[..., 0] + s * v[..., 1], -s * v[..., 0] + c * v[..., 1]], axis=-1)
-
-
-def _smoothstep(x):
-    x = np.clip(x, 0.0, 1.0)
-    return x * x * (3.0 - 2.0 * x)
 
 
 class Rendered(NamedTuple):
@@ -160,6 +156,11 @@ class GaitFamily:
         return self.turn[:, a:b].sum(axis=1) / np.maximum(self.half_length(half), 1e-9)
 
     @property
+    def step_rates(self) -> np.ndarray:
+        """Turning (rad/m) of every step the family holds: first steps, then second steps."""
+        return np.r_[self.half_rate(0), self.half_rate(1)]
+
+    @property
     def length(self) -> np.ndarray:
         """Path length (m) of each cycle."""
         return self.half_length(0) + self.half_length(1)
@@ -223,8 +224,8 @@ class GaitFamily:
         r = self.ramp * (Tb[n, En + Pn] - Tb[n, En])    # ramp half-width in seconds
         use_prev = (since < r) & (n > 0)
         use_next = (until < r) & (n < N - 1) & ~use_prev
-        own = np.where(use_prev, 0.5 + 0.5 * _smoothstep(since / r),
-                       np.where(use_next, 0.5 + 0.5 * _smoothstep(until / r), 1.0))
+        own = np.where(use_prev, 0.5 + 0.5 * smoothstep(since / r),
+                       np.where(use_next, 0.5 + 0.5 * smoothstep(until / r), 1.0))
         other = np.where(use_prev, n - 1, np.where(use_next, n + 1, n))
         # times on each slot's own warp: the own slot from its step's start, the previous
         # one on past its end, the next one before its start

@@ -130,8 +130,8 @@ class Library:
             "family_clips": sum(c.role == "family" for c in self.clips),
             "gait_family": None if fam is None else {
                 "style": fam.style, "cycles": fam.num_cycles,
-                "turning_deg_per_m": [round(float(np.degrees(min(fam.half_rate(0).min(), fam.half_rate(1).min()))), 1),
-                                      round(float(np.degrees(max(fam.half_rate(0).max(), fam.half_rate(1).max()))), 1)]},
+                "turning_deg_per_m": [round(float(np.degrees(fam.step_rates.min())), 1),
+                                      round(float(np.degrees(fam.step_rates.max())), 1)]},
             "frames": frames, "seconds": round(frames / self.fps, 2),
             "fps": self.fps, "joints": self.skeleton.num_joints,
             "categories": sorted({c.category for c in self.clips}),
@@ -517,19 +517,26 @@ def load(folder) -> Library:
                    key=meta.get("key", ""))
 
 
+def _load_current(folder: Path, key: str):
+    """The library saved in ``folder`` if it was built from inputs and parameters with this
+    ``key`` and is intact, else None (missing, stale or corrupted: to be rebuilt)."""
+    if not (folder / "library.json").is_file():
+        return None
+    try:
+        return load(folder) if read_meta(folder).get("key") == key else None
+    except LibraryError:
+        return None
+
+
 def load_or_build(folder, sources=None, *, force: bool = False, scheduler=None, workers=None, **options):
     """``(library, rebuilt)``: the saved library in ``folder`` if its key matches the inputs
     and parameters, else a fresh build saved there (also when the saved one is corrupted)."""
     folder = Path(folder)
     categories = options.get("categories", DEFAULT_CATEGORIES)
     entries = collect_sources(sources, categories=categories)
-    if not force and (folder / "library.json").is_file():
-        try:
-            meta = read_meta(folder)
-            if meta.get("key") == _key(entries, build_params(**options)):
-                return load(folder), False
-        except LibraryError:
-            pass  # corrupted: rebuild below
+    current = None if force else _load_current(folder, _key(entries, build_params(**options)))
+    if current is not None:
+        return current, False
     lib = build(sources, entries=entries, scheduler=scheduler, workers=workers, **options)
     save(lib, folder)
     return lib, True
@@ -566,18 +573,14 @@ def cached(sources=None, **options) -> tuple:
     entries = collect_sources(sources, categories=categories)
     key = _key(entries, build_params(**options))
     folder = cache_dir() / "libraries" / key[:24]
-    if (folder / "library.json").is_file():
-        try:
-            if read_meta(folder).get("key") == key:
-                lib = load(folder)
-                if not load_family(lib, folder):      # missing or corrupted: made and saved again
-                    try:
-                        save_family(lib, folder)
-                    except (OSError, MotionGraphError):
-                        pass
-                return lib, "cached"
-        except LibraryError:
-            pass  # corrupted or stale: rebuilt below
+    lib = _load_current(folder, key)
+    if lib is not None:
+        if not load_family(lib, folder):      # missing or corrupted: made and saved again
+            try:
+                save_family(lib, folder)
+            except (OSError, MotionGraphError):
+                pass
+        return lib, "cached"
     lib = build(sources, entries=entries, **options)
     try:
         save(lib, folder)

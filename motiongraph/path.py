@@ -25,7 +25,7 @@ from scipy.interpolate import BSpline, make_lsq_spline
 from . import quat
 from .errors import CurveError
 
-__all__ = ["Path", "Fit", "fit_path", "default_knot_count", "travel_parameter"]
+__all__ = ["Path", "Fit", "fit_path", "default_knot_count", "travel_parameter", "trim_to_length"]
 
 DEGREE = 3
 _HOLD_SPEED = 0.25  # |dP/du| below this (u is ~metres travelled) holds the heading
@@ -415,3 +415,18 @@ def fit_path(motion, *, knots: int | None = None, source: str = "root", knot_spa
     if n < 1:
         raise CurveError(f"knots must be at least 1, got {knots}")
     return Fit(Path.fit(u, g, n), u)
+
+
+def trim_to_length(motion, length: float) -> int:
+    """The number of frames to keep so that the motion's fitted path (the one a path edit
+    factors it by, :func:`motiongraph.path.fit_path`) is ``length`` metres long: in
+    arc-length timing the last frame then lands on the target's end. All frames if the
+    path is shorter."""
+    n = motion.num_frames
+    for _ in range(3):  # the fit of the trimmed motion differs a little near its end
+        fit = fit_path(motion[:n])
+        s = fit.path.arclength(fit.u)
+        if s[-1] <= length + 0.01:
+            break
+        n = max(2, int(np.searchsorted(s, length)) + 1)
+    return n

@@ -32,6 +32,7 @@ from .constraints import Footplants, detect_footplants, edit_targets, plant_targ
 from .errors import MotionGraphError
 from .ik import hinge_axis, two_bone
 from .kinematics import local_from_world_root, root_world
+from .util import smoothstep
 
 __all__ = ["SolveResult", "Reach", "solve", "cleanup", "edit_with_constraints", "ease_weights", "refine"]
 
@@ -66,11 +67,6 @@ class SolveResult(NamedTuple):
     reach: Reach = Reach(np.zeros(0, dtype=int), 0.0, 0.0, 0.0)
 
 
-def _smoothstep(x):
-    x = np.clip(x, 0.0, 1.0)
-    return x * x * (3.0 - 2.0 * x)
-
-
 def ease_weights(active: np.ndarray, blend: int):
     """For a mask of constrained frames (T,), each frame's neighbours and weights.
 
@@ -89,10 +85,10 @@ def ease_weights(active: np.ndarray, blend: int):
     dl = np.where(has_l, idx - left, np.inf)
     dr = np.where(has_r, right - idx, np.inf)
     bridge = has_l & has_r & ((right - left) <= 2 * blend + 1) & ~active
-    wl = np.where(has_l, 1.0 - _smoothstep(dl / max(blend, 1)), 0.0)
-    wr = np.where(has_r, 1.0 - _smoothstep(dr / max(blend, 1)), 0.0)
+    wl = np.where(has_l, 1.0 - smoothstep(dl / max(blend, 1)), 0.0)
+    wr = np.where(has_r, 1.0 - smoothstep(dr / max(blend, 1)), 0.0)
     span = np.maximum(right - left, 1)
-    x = _smoothstep((idx - left) / span)
+    x = smoothstep((idx - left) / span)
     wl = np.where(bridge, 1.0 - x, wl)
     wr = np.where(bridge, x, wr)
     wl = np.where(active, 1.0, wl)

@@ -26,7 +26,7 @@ with positions in metres, headings in radians and rates in radians per metre. Th
 planner's state is the rendered walk's own (each committed slot is integrated exactly as
 :meth:`~motiongraph.gait.GaitFamily.render` will play it), so errors do not accumulate
 over hundreds of metres. The walk is planned ``overrun`` metres past the target's end;
-:func:`trim_to_length` trims the rendered motion so that its fitted path is as long as the
+:func:`~motiongraph.path.trim_to_length` trims the rendered motion so that its fitted path is as long as the
 target, and a path edit in arc-length timing then ends it where the curve ends.
 """
 from __future__ import annotations
@@ -39,7 +39,7 @@ import numpy as np
 from .errors import MotionGraphError
 from .gait import GaitFamily, _rot2
 
-__all__ = ["Planner", "RandomPlanner", "GaitPlan", "trim_to_length", "DEFAULT_RATES_DEG"]
+__all__ = ["Planner", "RandomPlanner", "GaitPlan", "DEFAULT_RATES_DEG"]
 
 # turning rates offered (degrees per metre, left positive): dense where curves live
 DEFAULT_RATES_DEG = (0.0, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 14.0, 17.0, 20.0, 24.0, 29.0, 35.0, 43.0, 52.0, 62.0, 72.0)
@@ -80,6 +80,15 @@ class _Target:
         if s.max(initial=0.0) > self.length:
             p = p + np.maximum(s - self.length, 0.0)[..., None] * self.end_dir
         return p, self.head[i]
+
+
+def _option(h, u: int):
+    """Cycles and weights (2,) of option ``u`` of parity table ``h``: a rate option's blend,
+    or a captured cycle alone."""
+    R = len(h.cycles)
+    if u >= R:
+        return np.array([u - R, u - R]), np.array([1.0, 0.0])
+    return h.cycles[u], h.weights[u]
 
 
 class _Half(NamedTuple):
@@ -224,33 +233,16 @@ class Planner:
             first, cost = self._search(x, z, psi, s, cur, n % 2, halves, frac, tgt)
             chosen.append(first)
             total += cost
-            c1, w1, _ = self._slots([first], [halves[n % 2]])
-            cyc_rows.append(c1[0])
-            w_rows.append(w1[0])
-            starts.append(starts[-1] + float(family.slot_durations(c1, w1, first=n % 2)[0]))
+            c1, w1 = _option(halves[n % 2], first)
+            cyc_rows.append(c1)
+            w_rows.append(w1)
+            starts.append(starts[-1] + float(family.slot_durations([c1], [w1], first=n % 2)[0]))
             hl = halves[n % 2]
             px, pz, dpsi = hl.track[first, -1]
             dx, dz = _rot2(psi, np.array([px, pz]))
             x, z, psi, s = x + dx, z + dz, psi + dpsi, s + hl.length[first]
-        cycles, weights, captured = self._slots(chosen, halves)
-        return GaitPlan(cycles, weights, captured, start, heading0, total, s)
-
-    @staticmethod
-    def _slots(chosen, halves):
-        """Cycles and weights (N, 2) of the chosen options, and which are continuations;
-        ``halves`` are the option tables by parity (a list of one: every slot that parity)."""
-        cycles = np.zeros((len(chosen), 2), dtype=int)
-        weights = np.zeros((len(chosen), 2))
-        captured = np.zeros(len(chosen), dtype=bool)
-        for n, u in enumerate(chosen):
-            hl = halves[n % len(halves)]
-            R = len(hl.cycles)
-            if u >= R:
-                cycles[n], weights[n] = u - R, (1.0, 0.0)
-            else:
-                cycles[n], weights[n] = hl.cycles[u], hl.weights[u]
-            captured[n] = n > 0 and hl.cont[chosen[n - 1]] == u
-        return cycles, weights, captured
+        captured = np.array([n > 0 and halves[n % 2].cont[chosen[n - 1]] == u for n, u in enumerate(chosen)])
+        return GaitPlan(np.array(cyc_rows, dtype=int), np.array(w_rows), captured, start, heading0, total, s)
 
     def _search(self, x, z, psi, s, cur, parity, halves, frac, tgt):
         """The first option of the best sequence over the horizon, and its first-slot cost.
@@ -336,19 +328,3 @@ class RandomPlanner(Planner):
         if cur >= 0 and h.cont[cur] >= 0:
             opts = np.r_[opts, h.cont[cur]]
         return int(np.random.default_rng(int(1000 * s) + 7).choice(opts)), 0.0
-
-
-def trim_to_length(motion, length: float) -> int:
-    """The number of frames to keep so that the motion's fitted path (the one a path edit
-    factors it by, :func:`motiongraph.path.fit_path`) is ``length`` metres long: in
-    arc-length timing the last frame then lands on the target's end. All frames if the
-    path is shorter."""
-    from .path import fit_path
-    n = motion.num_frames
-    for _ in range(3):  # the fit of the trimmed motion differs a little near its end
-        fit = fit_path(motion[:n])
-        s = fit.path.arclength(fit.u)
-        if s[-1] <= length + 0.01:
-            break
-        n = max(2, int(np.searchsorted(s, length)) + 1)
-    return n

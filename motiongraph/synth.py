@@ -47,14 +47,15 @@ def _gait_family(library, categories, styles):
     fam = library.family(styles[0] if styles else None, categories)
     if fam is None:
         return None
-    rates = np.r_[fam.half_rate(0), fam.half_rate(1)]     # the rates the planner offers steps at
+    rates = fam.step_rates                               # the rates the planner offers steps at
     if rates.min() > -_FAMILY_MIN_TURN or rates.max() < _FAMILY_MIN_TURN:
         return None
     return fam
 
 
 def _plan_gait(library, fam, curve, seed, planner_options, progress=None):
-    from .steer import Planner, trim_to_length
+    from .path import trim_to_length
+    from .steer import Planner
     planner = Planner(**planner_options)
     p = planner.plan(fam, curve, seed=seed, progress=progress)
     r = fam.render(p.cycles, p.weights, start=p.start, heading=p.heading, name="synthesized")
@@ -64,7 +65,7 @@ def _plan_gait(library, fam, curve, seed, planner_options, progress=None):
     captured = p.captured[:used]
     switches = int(np.sum(~captured[1:]))
     src = Counter(library.clips[fam.clip[c]].name for c in np.unique(r.cycle[:n]))
-    rates = np.r_[fam.half_rate(0), fam.half_rate(1)]
+    rates = fam.step_rates
     info = {"planner": "gait", "style": fam.style, "family_cycles": fam.num_cycles,
             "turning_range_deg_per_m": [round(float(np.degrees(rates.min())), 1),
                                         round(float(np.degrees(rates.max())), 1)],
@@ -76,8 +77,8 @@ def _plan_gait(library, fam, curve, seed, planner_options, progress=None):
 
 
 def _plan_graph(library, curve, seed, categories, plan_options):
+    from .path import trim_to_length
     from .planner import plan
-    from .steer import trim_to_length
     p = plan(library, curve, categories=categories, seed=seed, **plan_options)
     asm = assemble(library.clips, p.pieces, k=library.window, start=p.start, name="synthesized")
     used = Counter(library.clips[pc.clip].name for pc in p.pieces)

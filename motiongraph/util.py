@@ -5,7 +5,7 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["atomic_write_text", "atomic_write_bytes", "make_folder"]
+__all__ = ["atomic_write_text", "atomic_write_bytes", "make_folder", "smoothstep"]
 
 
 def atomic_write_bytes(path, data: bytes) -> Path:
@@ -45,3 +45,10 @@ def make_folder(folder) -> Path:
     if not folder.is_dir():
         raise MotionGraphError(f"{folder} is not a folder")
     return folder
+
+
+def smoothstep(x):
+    """``3x^2 - 2x^3`` of ``x`` clipped to 0..1: an ease with zero slope at both ends."""
+    import numpy as np
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)

@@ -15,9 +15,10 @@ from motiongraph.curves import load_curve
 from motiongraph.edit import apply_path, factor
 from motiongraph.graph import align_point_clouds
 from motiongraph.library import build
+from motiongraph.path import trim_to_length
 from motiongraph.resources import shipped_clip
 from motiongraph.solve import solve
-from motiongraph.steer import Planner, RandomPlanner, trim_to_length
+from motiongraph.steer import Planner, RandomPlanner
 from motiongraph.synth import synthesize
 
 
