@@ -250,10 +250,12 @@ class GaitFamily:
         p0 = np.minimum(np.floor(x).astype(int), P + 2 * E - 1)
         return p0, x - p0
 
-    def _tables(self):
-        C = self.num_cycles
-        return (np.concatenate([np.zeros((C, 1)), np.cumsum(self.turn, axis=1)], axis=1),
-                np.concatenate([np.zeros((C, 1, 2)), np.cumsum(self.step, axis=1)], axis=1))
+    def _tables(self, rows: np.ndarray):
+        """Cumulative phase tables of heading change and ground step of cycles ``rows``
+        (only those a call looks up, not the whole family)."""
+        turn, step = self.turn[rows], self.step[rows]
+        return (np.concatenate([np.zeros((len(rows), 1)), np.cumsum(turn, axis=1)], axis=1),
+                np.concatenate([np.zeros((len(rows), 1, 2)), np.cumsum(step, axis=1)], axis=1))
 
     def _lerp(self, table, idx, uu):
         p0, fr = self._pos(uu)
@@ -268,7 +270,9 @@ class GaitFamily:
         K = idx.shape[1] // 2
         idx, uu, du = idx[:, :K], uu[:, :K], du[:, :K]
         w = w[:, :K] / np.maximum(w[:, :K].sum(axis=1, keepdims=True), 1e-12)
-        ct, cs = self._tables()
+        rows, idx = np.unique(idx, return_inverse=True)
+        idx = idx.reshape(uu.shape)
+        ct, cs = self._tables(rows)
         turn = np.sum(w * (self._lerp(ct, idx, uu) - self._lerp(ct, idx, uu - du)), axis=1)
         step = np.sum(w[..., None] * (self._lerp(cs, idx, uu) - self._lerp(cs, idx, uu - du)), axis=1)
         return turn, step
