@@ -46,3 +46,15 @@ def test_errors_are_one_line_exit_2(tmp_path):
         assert "Traceback" not in r.stderr
     assert not out.exists()
     assert list(tmp_path.iterdir()) == [bad]
+
+
+def test_the_package_and_help_load_no_numerics():
+    # names resolve on first use: `import motiongraph` and `--help` start without numpy/scipy
+    import subprocess
+    import sys
+    code = ("import sys, motiongraph, motiongraph.cli\n"
+            "try:\n    motiongraph.cli.main(['--help'])\nexcept SystemExit:\n    pass\n"
+            "assert not {'numpy', 'scipy'} & set(sys.modules), sorted(m for m in sys.modules if m in ('numpy', 'scipy'))\n"
+            "assert motiongraph.read_bvh.__name__ == 'read' and 'numpy' in sys.modules\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr

@@ -154,9 +154,16 @@ def test_the_cached_gait_family_is_the_built_one(tmp_path, monkeypatch):
     monkeypatch.setenv("MOTIONGRAPH_CACHE", str(tmp_path / "cache"))
     built, how = cached()
     assert how == "built"
-    warm, how = cached()
-    assert how == "cached" and ("family", None, WALKING_CATEGORIES) in warm._cache   # loaded, not rebuilt
-    a, b = built.family(), warm.family()
+    import motiongraph.gait as gait
+
+    def no_rebuild(*a, **k):
+        raise AssertionError("a warm cache must not rebuild the gait family")
+    with monkeypatch.context() as mp:
+        mp.setattr(gait, "family_from_clips", no_rebuild)
+        warm, how = cached()
+        assert how == "cached" and ("family", None, WALKING_CATEGORIES) in warm._cache   # loaded
+        b = warm.family()
+    a = built.family()
     for name in ("rotations", "time", "step", "contacts", "successor"):
         assert np.array_equal(getattr(a, name), getattr(b, name))
     curve = load_curve("arc:radius=5,angle=90")
