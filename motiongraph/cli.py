@@ -507,6 +507,15 @@ def cmd_cache(args) -> int:
     return 0
 
 
+def cmd_blender_addon(args) -> int:
+    from .addon import ADDON_MODULE, write_addon
+    out = write_addon(_out_path(args.out))
+    print(f"wrote {out}: the Blender add-on '{ADDON_MODULE}'. In Blender: Edit > Preferences > Add-ons > "
+          "Install, choose this file, enable it; then View3D > Sidebar > Motiongraph. It runs this motiongraph "
+          "(set MOTIONGRAPH_EXE or the add-on's preferences if 'motiongraph' is not on Blender's PATH).")
+    return 0
+
+
 def _register_graph_commands(sub):
     lib = sub.add_parser("library", help="build or describe a clip library (motion graph)")
     lsub = lib.add_subparsers(dest="library_command", parser_class=_Parser)
@@ -551,6 +560,10 @@ def _register_graph_commands(sub):
                    help="write the walk as planned: placed from the curve's start along its heading, seams "
                    "cleaned, no path edit (to lay over the curve and judge the planner)")
     s.set_defaults(func=cmd_synth)
+
+    s = sub.add_parser("blender-addon", help="write the Blender add-on (walk along a curve drawn in Blender)")
+    s.add_argument("--out", default="motiongraph_blender.zip", help="zip to write (default motiongraph_blender.zip)")
+    s.set_defaults(func=cmd_blender_addon)
 
     s = sub.add_parser("demo", help="synthesise a long walk on the shipped library and report on it")
     s.add_argument("--out", default="motiongraph-demo", help="output folder (default ./motiongraph-demo)")
