@@ -143,9 +143,26 @@ try:
         made, err, names = walk(name, **kw)
         result["errors"][label] = {"error": err, "made": names}
     import os
+    exe = os.environ.pop("MOTIONGRAPH_EXE")
+    line = bpy.data.curves.new("Line", type="CURVE")
+    sp = line.splines.new("POLY")
+    sp.points.add(1)
+    sp.points[1].co = (2.5, 0, 0, 1)
+    bpy.context.scene.collection.objects.link(bpy.data.objects.new("Line", line))
+    prefs = bpy.context.preferences.addons["motiongraph_blender"].preferences
+    prefs.executable = exe                              # the preferences, with no MOTIONGRAPH_EXE
+    made, err, names = walk("Line")
+    result["executable"] = {"preferences": {"error": err, "made": names}}
+    prefs.executable = "/nonexistent/from-preferences"
+    os.environ["MOTIONGRAPH_EXE"] = exe                 # the environment overrides the preferences
+    made, err, names = walk("Line")
+    result["executable"]["environment"] = {"error": err, "made": names}
     os.environ["MOTIONGRAPH_EXE"] = "/nonexistent/motiongraph"
     made, err, names = walk("Circle4")
     result["errors"]["no executable"] = {"error": err, "made": names}
+    del os.environ["MOTIONGRAPH_EXE"]
+    made, err, names = walk("Circle4")
+    result["errors"]["bad preferences"] = {"error": err, "made": names}
 except Exception:
     result["crash"] = traceback.format_exc()
 with open(result_path, "w") as f:

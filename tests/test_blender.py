@@ -90,9 +90,15 @@ def test_walk_follows_the_curve_in_world_coordinates(blender_run, name):
 @pytest.mark.parametrize("label, words", [
     ("vertical", "not on the ground"), ("no points", "no points"), ("too short", "at least"),
     ("missing", "no curve object"), ("bad library", "not a motiongraph library"),
-    ("no executable", "executable not found"),
+    ("no executable", "executable not found"), ("bad preferences", "from the add-on preferences"),
 ])
 def test_bad_curves_and_setups_get_a_clear_error_and_no_armature(blender_run, label, words):
     case = blender_run["errors"][label]
     assert case["error"] is not None and words in case["error"], case["error"]
     assert case["made"] == []
+
+
+def test_the_executable_comes_from_the_preferences_and_the_environment_overrides_them(blender_run):
+    for how in ("preferences", "environment"):
+        case = blender_run["executable"][how]
+        assert case["error"] is None and len(case["made"]) == 1 and case["made"][0].startswith("Line_walk"), (how, case)
