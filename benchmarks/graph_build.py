@@ -1,14 +1,17 @@
 """Motion-graph build time and memory on the shipped walking library and on 2x, 4x and 8x
 larger libraries (mirrored clips, then time-stretched repeats standing in for more
-takes), against a straightforward per-pair loop of the same distance in the same run.
+takes). In the same run, the shipped library's transition search against a row-vectorised
+numpy loop (one window against all others at a time) and against the serial search with
+BLAS free to start its own threads, each warmed up and best of 3, quiet and under a
+competing load of two busy processes.
 
 Usage: python benchmarks/graph_build.py [--sizes 1,2,4,8] [--workers 1,2]
 With --workers, the transition search of the 8x library also runs on local Dask clusters
 of those sizes (speed-up of 2 workers over 1; target 1.6x on 2 cores) and the measured
 per-block cost is projected to a million-frame library.
 Each size is built in its own process so its peak memory is its own. Prints a table,
-then a JSON line: frames, seconds, speedup_vs_loop, peak_mb and the growth exponent.
-Targets: shipped library under 10 s; at least 50x faster than the loop; 8x under 2 GB.
+then a JSON line: frames, seconds, speedup_vs_row_loop, search seconds quiet and loaded,
+peak_mb and the growth exponent.
 """
 from __future__ import annotations
 
@@ -25,7 +28,7 @@ import numpy as np
 def clips_for(scale: int):
     from motiongraph.constraints import detect_footplants
     from motiongraph.library import Clip, build
-    base = build().clips  # the shipped walks and turns at 30 fps
+    base = [c for c in build().clips if c.role != "family"]  # the shipped graph clips at 30 fps
     clips = list(base)
     if scale >= 2:
         clips += [Clip(c.name + "-mirror", c.motion.mirror(), detect_footplants(c.motion.mirror()), c.category,
@@ -86,30 +89,77 @@ def dask_scaling(scale: int, workers_list) -> dict:
     return out
 
 
-def loop_baseline(sample: int = 3000) -> dict:
-    """The same aligned point-cloud distance computed pair by pair (numpy per pair), on a
-    random sample of frame pairs of the shipped library, extrapolated to all pairs."""
-    from motiongraph.graph import align_point_clouds
-    from motiongraph.library import build
-    lib = build()
-    k = lib.window
-    P = [c.motion.positions[:, lib.skeleton.root:] for c in lib.clips]
-    rng = np.random.default_rng(0)
-    wins = [(c, i) for c, p in enumerate(P) for i in range(len(p) - k + 1)]
-    n = len(wins)
-    pairs = rng.integers(0, n, size=(sample, 2))
-    t = time.perf_counter()
-    for a, b in pairs:
-        ca, ia = wins[a]
-        cb, ib = wins[b]
-        pa = P[ca][ia:ia + k].reshape(-1, 3)
-        pb = P[cb][ib:ib + k].reshape(-1, 3)
-        th, x0, z0 = align_point_clouds(pa, pb)
-        c, s = np.cos(th), np.sin(th)
-        q = np.stack([c * pb[:, 0] + s * pb[:, 2] + x0, pb[:, 1], -s * pb[:, 0] + c * pb[:, 2] + z0], axis=-1)
-        float(np.sum((pa - q) ** 2))
-    per_pair = (time.perf_counter() - t) / sample
-    return {"windows": n, "per_pair_us": per_pair * 1e6, "all_pairs_s": per_pair * n * n}
+def _search_inputs():
+    from motiongraph.graph import relative_threshold, window_features
+    clips = clips_for(1)
+    sk = clips[0].motion.skeleton
+    feats = [window_features(c.motion.positions, 10, np.arange(sk.root, sk.num_joints)) for c in clips]
+    return feats, relative_threshold(feats, min_gap=30)
+
+
+def row_loop_search(feats, thr, separation=15, min_gap=30):
+    """Baseline: the same search as a competent numpy user writes it, one window of A at a
+    time against every window of B (vectorised over B, the same closed-form alignment),
+    then the same local minima and exact costs."""
+    from motiongraph.graph import _minima, self_mask, transitions_at
+    out = []
+    for a, fa in enumerate(feats):
+        for b, fb in enumerate(feats):
+            Brot = np.stack([fb.xz[..., 1], -fb.xz[..., 0]], axis=-1)
+            D = np.empty((len(fa.y), len(fb.y)))
+            for i in range(len(fa.y)):
+                den = np.einsum("pc,npc->n", fa.xz[i], fb.xz)
+                num = np.einsum("pc,npc->n", fa.xz[i], Brot)
+                yy = fb.y @ fa.y[i]
+                D[i] = np.sqrt(np.maximum(fa.sq[i] + fb.sq - 2 * yy - 2 * np.hypot(num, den), 0) / fa.y.shape[1])
+            if a == b:
+                D[self_mask(len(D), min_gap)] = np.inf
+            D[0, :], D[:, -1] = np.inf, np.inf
+            i, w = np.nonzero(_minima(D, 2 * separation + 1) & (D < thr))
+            out.extend(transitions_at(fa, a, i, fb, b, w))
+    return sorted(out, key=lambda t: (t.a, t.i, t.b, t.j))
+
+
+def serial_free_blas(feats, thr, separation=15, min_gap=30):
+    """Baseline: this project's block search before it held BLAS: one Python thread, clip
+    pair by clip pair, each block's products on however many threads BLAS starts."""
+    from motiongraph.graph import _minima, distance_block, self_mask, transitions_at
+    out = []
+    for a, fa in enumerate(feats):
+        for b, fb in enumerate(feats):
+            D = distance_block(fa, fb)
+            if a == b:
+                D[self_mask(len(D), min_gap)] = np.inf
+            D[0, :], D[:, -1] = np.inf, np.inf
+            i, w = np.nonzero(_minima(D, 2 * separation + 1) & (D < thr))
+            out.extend(transitions_at(fa, a, i, fb, b, w))
+    return sorted(out, key=lambda t: (t.a, t.i, t.b, t.j))
+
+
+def search_table(loaded: bool) -> dict:
+    """Seconds (best of 3, warmed up) of the shipped library's transition search: ours
+    (threads over clip pairs, one BLAS thread each), the serial search with BLAS free, and
+    the row loop; quiet or with two busy processes competing for the 2 cores."""
+    from _timing import best_of
+    from motiongraph.graph import find_transitions
+    feats, thr = _search_inputs()
+    busy = []
+    if loaded:
+        busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+        time.sleep(0.5)
+    try:
+        ours = find_transitions(feats, threshold=thr, separation=15, min_gap=30)
+        same = serial_free_blas(feats, thr) == ours
+        t = {"ours": best_of(lambda: find_transitions(feats, threshold=thr, separation=15, min_gap=30)),
+             "serial, BLAS free": best_of(lambda: serial_free_blas(feats, thr))}
+        if not loaded:
+            same = same and row_loop_search(feats, thr) == ours
+            t["row-vectorised numpy loop"] = best_of(lambda: row_loop_search(feats, thr), repeat=1)
+    finally:
+        for p in busy:
+            p.kill()
+            p.wait()
+    return {"seconds": t, "same_result": same, "transitions": len(ours)}
 
 
 def main():
@@ -125,7 +175,7 @@ def main():
     for s in [int(x) for x in a.sizes.split(",")]:
         r = subprocess.run([sys.executable, __file__, "--one", str(s)], capture_output=True, text=True, check=True)
         rows.append(json.loads(r.stdout.strip().splitlines()[-1]))
-    base = loop_baseline()
+    quiet, loaded = search_table(False), search_table(True)
     print(f"{'size':>5s} {'clips':>6s} {'frames':>7s} {'build s':>8s} {'peak MB':>8s} {'transitions':>12s} {'nodes kept':>11s}")
     for r in rows:
         print(f"{r['scale']:>4d}x {r['clips']:6d} {r['frames']:7d} {r['seconds']:8.2f} {r['peak_mb']:8.0f} "
@@ -133,10 +183,15 @@ def main():
     f = np.array([r["frames"] for r in rows], float)
     sec = np.array([r["seconds"] for r in rows], float)
     growth = float(np.polyfit(np.log(f), np.log(sec), 1)[0]) if len(rows) > 1 else float("nan")
-    speedup = base["all_pairs_s"] / rows[0]["seconds"]
-    print(f"per-pair loop: {base['per_pair_us']:.1f} us a pair, {base['windows']}^2 pairs -> "
-          f"{base['all_pairs_s']:.0f} s for the {rows[0]['scale']}x library (extrapolated from a sample)")
-    print(f"speed-up of the batched build over the loop: {speedup:.0f}x; time grows as frames^{growth:.2f}")
+    print(f"time grows as frames^{growth:.2f}")
+    print(f"\ntransition search of the shipped library ({quiet['transitions']} transitions), best of 3:")
+    print(f"{'method':28s} {'quiet s':>8s} {'2 busy s':>9s}")
+    for name, sq in quiet["seconds"].items():
+        sl = loaded["seconds"].get(name)
+        print(f"{name:28s} {sq:8.2f} {sl if sl is not None else float('nan'):9.2f}")
+    print(f"same transitions from every method: {quiet['same_result'] and loaded['same_result']}")
+    ours_q, ours_l = quiet["seconds"]["ours"], loaded["seconds"]["ours"]
+    speedup = quiet["seconds"]["row-vectorised numpy loop"] / ours_q
     extra = {}
     if a.workers:
         ws = [int(x) for x in a.workers.split(",")]
@@ -155,7 +210,9 @@ def main():
               f"(quadratic in frames; divide by the workers)")
         extra["million_frames_h_one_worker"] = round(pr["million_frames_h_one_worker"], 2)
     print(json.dumps({**extra, "frames": rows[0]["frames"], "seconds": round(rows[0]["seconds"], 3),
-                      "speedup_vs_loop": round(speedup, 1), "peak_mb": round(max(r["peak_mb"] for r in rows), 1),
+                      "speedup_vs_row_loop": round(speedup, 1), "search_quiet_s": round(ours_q, 3),
+                      "search_loaded_s": round(ours_l, 3),
+                      "serial_free_blas_loaded_s": round(loaded["seconds"]["serial, BLAS free"], 3), "peak_mb": round(max(r["peak_mb"] for r in rows), 1),
                       "peak_mb_by_size": {f"{r['scale']}x": round(r["peak_mb"], 1) for r in rows},
                       "growth_exponent": round(growth, 3)}))
     return 0

@@ -268,7 +268,7 @@ def cmd_library_build(args) -> int:
         raise _UsageError("motiongraph library build: give --scheduler or --workers, not both")
     lib, rebuilt = load_or_build(args.out, args.sources or None, force=args.force, fps=args.fps,
                                  mirror=args.mirror, categories=cats, scheduler=args.scheduler,
-                                 workers=args.workers)
+                                 workers=args.workers, search=args.search)
     info = lib.info()
     for row in info.get("clips_report") or []:
         name = Path(row["file"]).name
@@ -280,6 +280,9 @@ def cmd_library_build(args) -> int:
     print(f"{verb} {args.out}: {info['clips']} clips, {info['frames']} frames ({info['seconds']:.1f} s), "
           f"{info['transitions']} transitions; kept after pruning {info['frames_kept']} frames in "
           f"{info['nodes_kept']} nodes, {info['cyclic_loops_kept']} cyclic loops")
+    how = (lib.params.get("search") or {})
+    if how and rebuilt:
+        print(f"  transition search: {how.get('method')} ({how.get('why')})")
     return 0
 
 
@@ -507,6 +510,45 @@ def cmd_cache(args) -> int:
     return 0
 
 
+def cmd_synth_batch(args) -> int:
+    from .batch import jobs_for, parse_seeds, run_batch, write_manifest
+    if args.scheduler and args.workers:
+        raise _UsageError("motiongraph synth-batch: give --scheduler or --workers, not both")
+    if args.workers is not None and not 1 <= args.workers <= 256:
+        raise _UsageError(f"motiongraph synth-batch: --workers must be 1 to 256, got {args.workers}")
+    jobs = jobs_for(args.curves, parse_seeds(args.seeds))
+    if args.library:
+        from .library import read_meta
+        read_meta(args.library)                 # a bad library is refused before any work
+    out = make_folder(args.out)
+    where = (f"on the Dask scheduler {args.scheduler}" if args.scheduler else
+             f"on {args.workers} Dask workers" if args.workers else "in this process")
+    print(f"synthesising {len(jobs)} outputs ({len(jobs) // len(parse_seeds(args.seeds))} curves x "
+          f"{len(parse_seeds(args.seeds))} seeds) {where} into {out}")
+    t0 = time.perf_counter()
+
+    def show(done, total):
+        el = time.perf_counter() - t0
+        eta = el * (total - done) / max(done, 1)
+        sys.stderr.write(f"\r  {done}/{total} done, {el:.0f} s, about {eta:.0f} s left   ")
+        sys.stderr.flush()
+    options = {"planner": args.planner}
+    try:
+        rows = run_batch(jobs, out, library=args.library, options=options, workers=args.workers,
+                         scheduler=args.scheduler, progress=show)
+    finally:
+        sys.stderr.write("\n")
+    manifest = write_manifest(rows, out / "manifest.csv")
+    bad = [r for r in rows if r.get("status") != "ok"]
+    ok = len(rows) - len(bad)
+    print(f"wrote {ok} walks and {manifest} in {time.perf_counter() - t0:.1f} s")
+    if bad:
+        print(f"motiongraph: error: {len(bad)} of {len(rows)} failed, first {bad[0]['name']}: {bad[0]['error']} "
+              f"(all in {manifest.name})", file=sys.stderr)
+        return 2
+    return 0
+
+
 def cmd_blender_addon(args) -> int:
     from .addon import ADDON_MODULE, write_addon
     out = write_addon(_out_path(args.out))
@@ -529,6 +571,9 @@ def _register_graph_commands(sub):
     s.add_argument("--force", action="store_true", help="rebuild even if the saved library is up to date")
     s.add_argument("--scheduler", default=None, help="address of a Dask scheduler to run the search on")
     s.add_argument("--workers", type=int, default=None, help="start a local Dask cluster of N worker processes")
+    s.add_argument("--search", choices=["auto", "exhaustive", "candidates"], default="auto",
+                   help="transition search: every window pair, or nearest neighbours of pose features "
+                   "(scikit-learn); auto picks by the library's size and how alike its windows are")
     s.set_defaults(func=cmd_library_build)
     s = lsub.add_parser("info", help="describe a saved library")
     s.add_argument("dir")
@@ -560,6 +605,16 @@ def _register_graph_commands(sub):
                    help="write the walk as planned: placed from the curve's start along its heading, seams "
                    "cleaned, no path edit (to lay over the curve and judge the planner)")
     s.set_defaults(func=cmd_synth)
+
+    s = sub.add_parser("synth-batch", help="synthesise every curve of a folder (and many seeds), serially or on Dask")
+    s.add_argument("curves", help="folder of curve files (.json, .csv, .svg)")
+    s.add_argument("--out", required=True, help="folder for NAME_sSEED.bvh, NAME_sSEED.json and manifest.csv")
+    s.add_argument("--seeds", default="0", help="seeds, e.g. 0-9 or 0,3,5-7 (default 0)")
+    s.add_argument("--library", default=None, help="a saved library (default: the shipped one, cached)")
+    s.add_argument("--planner", choices=["auto", "gait", "graph"], default="auto")
+    s.add_argument("--workers", type=int, default=None, help="a local Dask cluster of N worker processes")
+    s.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
+    s.set_defaults(func=cmd_synth_batch)
 
     s = sub.add_parser("blender-addon", help="write the Blender add-on (walk along a curve drawn in Blender)")
     s.add_argument("--out", default="motiongraph_blender.zip", help="zip to write (default motiongraph_blender.zip)")

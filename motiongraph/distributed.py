@@ -24,8 +24,9 @@ __all__ = ["search_block", "search", "client_for", "inputs_digest"]
 
 def search_block(features, a: int, threshold: float, separation: int, min_gap: int) -> list:
     """Transitions from clip ``a`` to every clip (a pure function of its arguments)."""
+    # one thread: the cluster's workers are the parallelism
     return find_transitions(features, threshold=threshold, separation=separation, min_gap=min_gap,
-                            pairs=[(a, b) for b in range(len(features))])
+                            pairs=[(a, b) for b in range(len(features))], threads=1)
 
 
 def inputs_digest(features, threshold: float, separation: int, min_gap: int) -> str:

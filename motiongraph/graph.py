@@ -121,28 +121,54 @@ def align_point_clouds(p: np.ndarray, q: np.ndarray, w=None):
     return theta, float(x0), float(z0)
 
 
-def exact_distance(fa: Features, i: int, fb: Features, w: int) -> float:
-    """RMS distance of one window pair with numpy's own (pairwise) sums, not BLAS: the same
-    bits in any process and with any number of BLAS threads."""
+def exact_distances(fa: Features, i, fb: Features, w) -> np.ndarray:
+    """RMS distances (n,) of window pairs ``(i[n], w[n])`` with numpy's own pairwise sums
+    along each window, not BLAS: the same bits in any process, batch and number of BLAS
+    threads."""
+    i, w = np.atleast_1d(i), np.atleast_1d(w)
     a, b = fa.xz[i].astype(np.float64), fb.xz[w].astype(np.float64)
-    num = np.sum(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
-    den = np.sum(a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1])
+    num = np.sum(a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0], axis=-1)
+    den = np.sum(a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1], axis=-1)
     ya, yb = fa.y[i].astype(np.float64), fb.y[w].astype(np.float64)
-    D = np.sum(a * a) + np.sum(b * b) + np.sum((ya - yb) ** 2) - 2.0 * np.sqrt(num * num + den * den)
-    return float(np.sqrt(max(D, 0.0) / len(ya)))
+    sq = np.sum((a * a).reshape(len(i), -1), axis=-1) + np.sum((b * b).reshape(len(w), -1), axis=-1)
+    D = sq + np.sum((ya - yb) ** 2, axis=-1) - 2.0 * np.sqrt(num * num + den * den)
+    return np.sqrt(np.maximum(D, 0.0) / ya.shape[-1])
+
+
+def exact_distance(fa: Features, i: int, fb: Features, w: int) -> float:
+    """RMS distance of one window pair (:func:`exact_distances`)."""
+    return float(exact_distances(fa, i, fb, w)[0])
+
+
+def alignments(fa: Features, i, fb: Features, w) -> np.ndarray:
+    """``(theta, tx, tz)`` (n, 3) mapping B's windows ``w[n]`` onto A's windows ``i[n]``."""
+    i, w = np.atleast_1d(i), np.atleast_1d(w)
+    a, b = fa.xz[i].astype(np.float64), fb.xz[w].astype(np.float64)
+    num = np.sum(a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0], axis=-1)
+    den = np.sum(a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1], axis=-1)
+    theta = np.arctan2(num, den)
+    c, s = np.cos(theta), np.sin(theta)
+    bx, bz = fb.centroid[w, 0], fb.centroid[w, 1]
+    ax, az = fa.centroid[i, 0], fa.centroid[i, 1]
+    return np.stack([theta, ax - (c * bx + s * bz), az - (c * bz - s * bx)], axis=-1)
 
 
 def alignment(fa: Features, i: int, fb: Features, w: int):
     """``(theta, tx, tz)`` mapping B's window ``w`` onto A's window ``i``."""
-    a = fa.xz[i].astype(np.float64)
-    b = fb.xz[w].astype(np.float64)
-    num = float(np.sum(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]))
-    den = float(np.sum(a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1]))
-    theta = float(np.arctan2(num, den))
-    c, s = np.cos(theta), np.sin(theta)
-    bx, bz = fb.centroid[w]
-    ax, az = fa.centroid[i]
-    return theta, float(ax - (c * bx + s * bz)), float(az - (c * bz - s * bx))
+    return tuple(float(v) for v in alignments(fa, i, fb, w)[0])
+
+
+def transitions_at(fa: Features, a: int, i, fb: Features, b: int, w) -> list:
+    """:class:`Transition` s from clip ``a``'s windows ``i`` to clip ``b``'s windows ``w``
+    (arrays), with exact costs and alignments, computed together."""
+    if len(i) == 0:
+        return []
+    cost = exact_distances(fa, i, fb, w)
+    al = alignments(fa, i, fb, w)
+    k = fa.k
+    return [Transition(int(a), int(ii), int(b), int(ww) + k - 1, float(d), float(t), float(x), float(z))
+            for ii, ww, d, (t, x, z) in zip(np.asarray(i).tolist(), np.asarray(w).tolist(), cost.tolist(),
+                                            al.tolist())]
 
 
 def _minima(D: np.ndarray, size: int) -> np.ndarray:
@@ -158,20 +184,19 @@ def self_mask(n: int, min_gap: int) -> np.ndarray:
 
 def relative_threshold(features: list, *, factor: float = 2.5, min_gap: int = 30) -> float:
     """``factor`` times the median over clips of each clip's best cyclic transition (RMS m)."""
-    best = []
-    for f in features:
-        if len(f.y) <= min_gap + 2:
-            continue
+    def best_cyclic(f):
         D = distance_block(f, f)
         D[self_mask(len(D), min_gap)] = np.inf
-        best.append(float(np.min(D)))
+        return float(np.min(D))
+
+    best = blas_parallel(best_cyclic, [f for f in features if len(f.y) > min_gap + 2])
     if not best:
         raise LibraryError("clips too short to measure the library's own transition costs")
     return factor * float(np.median(best))
 
 
 def find_transitions(features: list, *, threshold: float, separation: int = 8, min_gap: int = 30,
-                     lengths=None, pairs=None) -> list:
+                     lengths=None, pairs=None, threads: int | None = None) -> list:
     """Candidate transitions among clips.
 
     Parameters
@@ -181,15 +206,17 @@ def find_transitions(features: list, *, threshold: float, separation: int = 8, m
     separation : frames; minima closer than this in both clips are suppressed.
     min_gap : frames; within one clip, windows closer than this are not compared.
     pairs : optional iterable of ``(a, b)`` clip pairs to search (default all).
+    threads : Python threads over clip pairs, BLAS held to one each (default: the usable
+        CPUs; :func:`blas_parallel`). The result does not depend on it.
     """
-    out = []
     present = [n for n, f in enumerate(features) if f is not None]
     if not present:
-        return out
-    k = features[present[0]].k
-    pairs = [(a, b) for a in present for b in present] if pairs is None else pairs
+        return []
+    pairs = [(a, b) for a in present for b in present] if pairs is None else list(pairs)
     size = 2 * separation + 1
-    for a, b in pairs:
+
+    def one(pair):
+        a, b = pair
         fa, fb = features[a], features[b]
         D = distance_block(fa, fb)
         if a == b:
@@ -197,13 +224,42 @@ def find_transitions(features: list, *, threshold: float, separation: int = 8, m
         # transitions leave A at i >= 1 and continue B after its window (j + 1 must exist)
         D[0, :] = np.inf
         D[:, -1] = np.inf
-        cand = _minima(D, size) & (D < threshold)
-        for i, w in zip(*np.nonzero(cand)):
-            j = int(w) + k - 1
-            th, tx, tz = alignment(fa, int(i), fb, int(w))
-            out.append(Transition(int(a), int(i), int(b), j, exact_distance(fa, int(i), fb, int(w)), th, tx, tz))
+        i, w = np.nonzero(_minima(D, size) & (D < threshold))
+        return transitions_at(fa, a, i, fb, b, w)
+
+    out = [t for part in blas_parallel(one, pairs, threads) for t in part]
     out.sort(key=lambda t: (t.a, t.i, t.b, t.j))
     return out
+
+
+def blas_parallel(fn, items, threads=None):
+    """``[fn(x) for x in items]`` on ``threads`` Python threads (default: the usable CPUs),
+    each doing its own matrix products with BLAS held to one thread.
+
+    Many small products, as a transition search makes, spin OpenBLAS's own threads: under
+    a competing load a 2-thread BLAS ran the shipped library's search 2x slower than 1
+    thread. Coarse work per thread, one BLAS thread each, uses the free cores and yields
+    the busy ones (``benchmarks/graph_build.py`` measures both, quiet and loaded). numpy
+    releases the GIL in its products; results come back in the order of ``items``.
+    """
+    from threadpoolctl import threadpool_limits
+    items = list(items)
+    n = usable_cpus() if threads is None else max(1, int(threads))
+    with threadpool_limits(1, user_api="blas"):
+        if n == 1 or len(items) < 2:
+            return [fn(x) for x in items]
+        from concurrent.futures import ThreadPoolExecutor
+        with ThreadPoolExecutor(max_workers=min(n, len(items))) as ex:
+            return list(ex.map(fn, items))
+
+
+def usable_cpus() -> int:
+    """CPUs this process may run on."""
+    import os
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:          # not on Linux
+        return max(1, os.cpu_count() or 1)
 
 
 def build_graph(clip_lengths, transitions, k: int, *, categories=None, styles=None) -> nx.DiGraph:

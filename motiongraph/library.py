@@ -249,7 +249,7 @@ def build_params(*, fps: float = 30.0, mirror: bool = False, categories=DEFAULT_
 def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=DEFAULT_CATEGORIES,
           window: float = 1 / 3, threshold: float | None = None, threshold_factor: float = 2.5,
           separation: float = 0.5, min_loop: float = 1.0, entries=None, scheduler: str | None = None,
-          workers: int | None = None) -> Library:
+          workers: int | None = None, search: str = "auto") -> Library:
     """Build a library and find its transitions.
 
     Parameters
@@ -266,6 +266,10 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
     scheduler, workers : run the transition search on Dask, on an existing cluster (its
         address) or a local one of ``workers`` processes; serial by default. The result
         is the same either way.
+    search : ``"exhaustive"`` (every window pair), ``"candidates"`` (nearest neighbours
+        of canonical pose features, :class:`~motiongraph.candidates.CandidateSearch`), or
+        ``"auto"``: candidates where the library is large and its windows' neighbourhoods
+        small enough to pay (see :func:`choose_search`). Recorded in the library's params.
     """
     entries = collect_sources(sources, categories=categories) if entries is None else entries
     params = build_params(fps=fps, mirror=mirror, categories=categories, window=window, threshold=threshold,
@@ -330,11 +334,40 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
         why = Counter(r["why"].split(":")[0].split(",")[0] for r in report)
         raise LibraryError("no clips to build a library from: " + "; ".join(f"{n} {w}" for w, n in why.most_common(4)))
     params = dict(params, clips_report=report)
-    return from_clips(clips, params=params, key=key, scheduler=scheduler, workers=workers)
+    return from_clips(clips, params=params, key=key, scheduler=scheduler, workers=workers, search=search)
+
+
+SEARCHES = ("auto", "exhaustive", "candidates")
+AUTO_MIN_WINDOWS = 20000     # below this the exhaustive search is at least as fast (benchmarks/candidate_search.py)
+AUTO_MAX_SHARE = 0.3         # above this share of windows per query chunk, candidates cost more than all pairs
+
+
+def choose_search(features, threshold: float, search: str = "auto"):
+    """``(name, fitted CandidateSearch or None, why)`` for a transition search.
+
+    Measured on the shipped walks (``benchmarks/candidate_search.py``): the candidate
+    search costs about what the exhaustive one does when each chunk of queries must be
+    compared with ``AUTO_MAX_SHARE`` of all windows or more (a library of one kind of
+    motion, where every gait cycle matches every other), and below ``AUTO_MIN_WINDOWS``
+    windows the exhaustive search is faster anyway.
+    """
+    if search not in SEARCHES:
+        raise LibraryError(f"search must be one of {', '.join(SEARCHES)}, got {search!r}")
+    n = sum(len(f.y) for f in features if f is not None)
+    if search == "exhaustive" or (search == "auto" and n < AUTO_MIN_WINDOWS):
+        return "exhaustive", None, f"{n} windows" + (" (under the candidate-search size)" if search == "auto" else "")
+    from .candidates import CandidateSearch
+    cs = CandidateSearch().fit(features, threshold)
+    if search == "candidates":
+        return "candidates", cs, f"{n} windows, as asked"
+    share = cs.neighbour_share()
+    if share >= AUTO_MAX_SHARE:
+        return "exhaustive", None, f"{n} windows, each near {100 * share:.0f}% of the library"
+    return "candidates", cs, f"{n} windows, each near {100 * share:.0f}% of the library"
 
 
 def from_clips(clips, *, params: dict | None = None, key: str = "", scheduler: str | None = None,
-               workers: int | None = None, client=None) -> Library:
+               workers: int | None = None, client=None, search: str = "auto") -> Library:
     """Find the transitions among ready :class:`Clip` s (one skeleton and fps) and make a
     :class:`Library`. ``params`` as :func:`build` records them (defaults filled in)."""
     clips = tuple(clips)
@@ -379,8 +412,15 @@ def from_clips(clips, *, params: dict | None = None, key: str = "", scheduler: s
                        workers=workers, client=client)
         trans = [t._replace(a=in_graph[t.a], b=in_graph[t.b]) for t in trans]
         trans = [t for t in trans if mixing or clips[t.a].mirrored == clips[t.b].mirrored]
+        p["search"] = {"method": "exhaustive", "why": "on Dask"}
     else:
-        trans = find_transitions(feats, threshold=thr, separation=sep, min_gap=min_gap, pairs=pairs)
+        method, cs, why = choose_search(feats, thr, search)
+        if cs is None:
+            trans = find_transitions(feats, threshold=thr, separation=sep, min_gap=min_gap, pairs=pairs)
+        else:
+            allowed = set(pairs)
+            trans = cs.transitions(separation=sep, min_gap=min_gap, allowed=lambda a, b: (a, b) in allowed)
+        p["search"] = {"method": method, "why": why}
     return Library(skeleton=skeleton, fps=float(fps), clips=clips, transitions=tuple(trans), params=p, key=key)
 
 
@@ -528,7 +568,8 @@ def _load_current(folder: Path, key: str):
         return None
 
 
-def load_or_build(folder, sources=None, *, force: bool = False, scheduler=None, workers=None, **options):
+def load_or_build(folder, sources=None, *, force: bool = False, scheduler=None, workers=None, search="auto",
+                  **options):
     """``(library, rebuilt)``: the saved library in ``folder`` if its key matches the inputs
     and parameters, else a fresh build saved there (also when the saved one is corrupted)."""
     folder = Path(folder)
@@ -537,7 +578,7 @@ def load_or_build(folder, sources=None, *, force: bool = False, scheduler=None, 
     current = None if force else _load_current(folder, _key(entries, build_params(**options)))
     if current is not None:
         return current, False
-    lib = build(sources, entries=entries, scheduler=scheduler, workers=workers, **options)
+    lib = build(sources, entries=entries, scheduler=scheduler, workers=workers, search=search, **options)
     save(lib, folder)
     return lib, True
 

@@ -142,12 +142,21 @@ class Planner:
     width: int = 128
     snap_deg: float = 1.5
 
-    def options(self, family: GaitFamily, half: int):
-        """The rate options of one parity: cycles and weights (R, 2) and the rates (R,) rad/m."""
+    def options(self, family: GaitFamily, half: int, seed: int = 0):
+        """The rate options of one parity: cycles and weights (R, 2) and the rates (R,) rad/m.
+
+        Seed 0 uses the rate grid as given. Any other seed moves each rate of the grid by a
+        seeded amount (up to 0.3 deg/m, or 3% of the rate), so other captured steps bracket
+        it or play alone: the same curve walked with other steps of the family, for datasets
+        of many seeds."""
         hr = family.half_rate(half)
         order = np.argsort(hr, kind="stable")
         r = hr[order]
-        want = np.radians(np.unique(np.r_[-np.asarray(self.rates_deg, float), np.asarray(self.rates_deg, float)]))
+        grid = np.unique(np.r_[-np.asarray(self.rates_deg, float), np.asarray(self.rates_deg, float)])
+        if seed:
+            rng = np.random.default_rng([int(seed), int(half)])
+            grid = grid + rng.uniform(-1.0, 1.0, len(grid)) * np.maximum(0.3, 0.03 * np.abs(grid))
+        want = np.radians(grid)
         want = want[(want >= r[0] - 1e-9) & (want <= r[-1] + 1e-9)]
         if len(want) == 0:
             want = np.array([r[np.argmin(np.abs(r))]])
@@ -169,7 +178,7 @@ class Planner:
         C, S = family.num_cycles, int(self.samples)
         halves = []
         for h in (0, 1):
-            cyc, wts, _ = self.options(family, h)
+            cyc, wts, _ = self.options(family, h, seed)
             R = len(cyc)
             tr = family.relative_track(S, h)
             ln, rt = family.half_length(h), family.half_rate(h)

@@ -1,0 +1,263 @@
+"""Sub-quadratic transition search: nearest neighbours of alignment-invariant pose features.
+
+Kovar, Gleicher and Pighin's distance (:mod:`motiongraph.graph`) aligns every pair of
+windows by its own optimal rigid 2D transform, so comparing all pairs is quadratic in the
+library's frames. Here each window is instead put in a frame of its own once:
+
+1. **Canonical frame.** Each window's centred point cloud is rotated about Y onto a
+   reference window (the closed-form alignment of :mod:`motiongraph.graph`, with a
+   reference refined by generalised Procrustes over a sample). Two windows ``a``, ``b``
+   so placed are at a distance ``d_c(a, b) >= d(a, b)``, Kovar's aligned distance, with
+   equality when their canonical turns differ by exactly their optimal relative turn.
+2. **PCA.** The canonical features (RMS-scaled, so Euclidean distance is RMS metres) are
+   projected on their leading principal components. A projection never lengthens a
+   distance, so a radius query in PCA space at ``r`` finds every pair with
+   ``d_c <= r`` (and some more).
+3. **Radius query** (``sklearn.neighbors.NearestNeighbors``) at ``r = slack * threshold``,
+   in bounded chunks of queries.
+4. **Exact distance on the candidates only**, then the same local minima as the
+   exhaustive search: a candidate under the threshold is kept when no other
+   under-threshold pair within ``separation`` frames in both clips is smaller. Any such
+   smaller pair is itself under the threshold, so the minima are the exhaustive search's
+   wherever every under-threshold pair was a candidate (recall, reported by
+   :func:`recall`).
+
+``slack`` covers the pairs whose canonical turns disagree with their optimal one; the
+default was chosen by measurement (``benchmarks/candidate_search.py``).
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from scipy.ndimage import minimum_filter
+
+from .errors import LibraryError
+from .graph import Features, blas_parallel, distance_block, transitions_at
+
+__all__ = ["CandidateSearch", "SearchStats", "recall"]
+
+
+class SearchStats(NamedTuple):
+    """What one search did: windows indexed, candidate pairs from the radius query,
+    candidates under the threshold, transitions kept, PCA dimensions and variance kept."""
+
+    windows: int
+    candidates: int
+    under_threshold: int
+    transitions: int
+    components: int
+    explained_variance: float
+
+
+class _Index(NamedTuple):
+    features: list
+    clip_of: np.ndarray     # (N,) clip of each window
+    win: np.ndarray         # (N,) window index within its clip
+    last: np.ndarray        # (N,) last window index of its clip
+    XZ: np.ndarray          # (N, P, 2) centred ground coordinates
+    Y: np.ndarray           # (N, P) heights
+    sq: np.ndarray          # (N,) squared norms
+    Z: np.ndarray           # (N, d) PCA coordinates of the canonical features
+    nn: object              # sklearn NearestNeighbors over Z
+    threshold: float
+    components: int
+    explained: float
+
+
+def _rotate(xz: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """Rotate ground coordinates (n, P, 2) by ``theta`` (n,) about Y, the convention of
+    :class:`~motiongraph.graph.Transition`: ``x' = x cos + z sin``, ``z' = -x sin + z cos``."""
+    c, s = np.cos(theta)[:, None], np.sin(theta)[:, None]
+    x, z = xz[..., 0], xz[..., 1]
+    return np.stack([x * c + z * s, -x * s + z * c], axis=-1)
+
+
+def _turn_onto(ref_xz: np.ndarray, xz: np.ndarray) -> np.ndarray:
+    """Angles (n,) that best rotate each centred cloud ``xz`` (n, P, 2) onto ``ref_xz`` (P, 2)."""
+    num = xz[..., 1] @ ref_xz[:, 0] - xz[..., 0] @ ref_xz[:, 1]
+    den = xz[..., 0] @ ref_xz[:, 0] + xz[..., 1] @ ref_xz[:, 1]
+    return np.arctan2(num, den)
+
+
+class CandidateSearch:
+    """Transition search through nearest neighbours of canonical pose features.
+
+    Parameters
+    ----------
+    n_components : PCA dimensions of the index.
+    slack : radius of the query as a multiple of the threshold (>= 1).
+    sample : windows the reference pose and the PCA are fitted on.
+    chunk : queries per radius-query batch (bounds memory).
+    random_state : seed of the sample, so a build is reproducible.
+
+    References
+    ----------
+    L. Kovar, M. Gleicher, F. Pighin, "Motion Graphs", SIGGRAPH 2002, section 3.1 (the
+    distance); the index is this project's.
+    """
+
+    def __init__(self, n_components: int = 24, slack: float = 1.5, sample: int = 20000, chunk: int = 256,
+                 random_state: int = 0):
+        if not (isinstance(n_components, int) and n_components >= 1):
+            raise LibraryError(f"n_components must be a positive integer, got {n_components!r}")
+        if not (np.isfinite(slack) and slack >= 1.0):
+            raise LibraryError(f"slack must be a number >= 1, got {slack!r}")
+        self.n_components, self.slack, self.sample = n_components, float(slack), int(sample)
+        self.chunk, self.random_state = int(chunk), int(random_state)
+        self.stats_: SearchStats | None = None
+        self.index_: _Index | None = None
+
+    # -- the index ---------------------------------------------------------------------
+    def _canonical(self, XZ: np.ndarray, Y: np.ndarray) -> np.ndarray:
+        """Canonical features (N, 3P) in RMS units, and the reference fitted on a sample."""
+        N, P = Y.shape
+        rng = np.random.default_rng(self.random_state)
+        pick = np.sort(rng.choice(N, size=min(N, self.sample), replace=False))
+        ref = XZ[pick[0]].astype(np.float64)
+        for _ in range(3):                      # generalised Procrustes: align, average, repeat
+            ref = _rotate(XZ[pick].astype(np.float64), _turn_onto(ref, XZ[pick])).mean(axis=0)
+        theta = _turn_onto(ref, XZ)
+        feat = np.concatenate([_rotate(XZ, theta).reshape(N, -1), Y], axis=1)
+        return (feat / np.sqrt(P)).astype(np.float32), pick
+
+    def fit(self, features: list, threshold: float) -> "CandidateSearch":
+        """Index every window of ``features`` (one :class:`~motiongraph.graph.Features` per
+        clip, None: not searched) for radius queries at ``slack * threshold``."""
+        from sklearn.decomposition import PCA
+        from sklearn.neighbors import NearestNeighbors
+
+        present = [n for n, f in enumerate(features) if f is not None]
+        if not present:
+            raise LibraryError("no clips to index")
+        counts = np.array([len(features[n].y) for n in present])
+        clip_of = np.repeat(np.array(present), counts)
+        first = np.repeat(np.cumsum(counts) - counts, counts)
+        XZ = np.concatenate([features[n].xz for n in present])
+        Y = np.concatenate([features[n].y for n in present])
+        feat, pick = self._canonical(XZ, Y)
+        d = min(self.n_components, feat.shape[1], len(pick))
+        pca = PCA(n_components=d, svd_solver="full", random_state=self.random_state).fit(feat[pick])
+        Z = pca.transform(feat).astype(np.float32)
+        del feat
+        sq = np.einsum("npc,npc->n", XZ, XZ, dtype=np.float64) + np.einsum("np,np->n", Y, Y, dtype=np.float64)
+        self.index_ = _Index(features=features, clip_of=clip_of, win=np.arange(len(clip_of)) - first,
+                             last=np.repeat(counts - 1, counts), XZ=XZ, Y=Y, sq=sq, Z=Z,
+                             nn=NearestNeighbors(radius=self.slack * threshold).fit(Z), threshold=float(threshold),
+                             components=int(d), explained=float(pca.explained_variance_ratio_.sum()))
+        return self
+
+    def neighbour_share(self, probes: int = 8) -> float:
+        """Estimated share of all windows that a chunk of queries must be compared with
+        (the union of its neighbours): near 1 the search costs what the exhaustive one does."""
+        ix = self._fitted()
+        starts = np.linspace(0, max(0, len(ix.Z) - self.chunk), num=min(probes, max(1, len(ix.Z) // self.chunk)))
+        shares = []
+        for lo in starts.astype(int):
+            nb = ix.nn.radius_neighbors(ix.Z[lo:lo + self.chunk], return_distance=False)
+            shares.append(len(np.unique(np.concatenate(nb))) / len(ix.Z) if len(nb) else 0.0)
+        return float(np.mean(shares))
+
+    def transitions(self, features: list | None = None, *, threshold: float | None = None, separation: int = 8,
+                    min_gap: int = 30, allowed=None, threads: int | None = None) -> list:
+        """The transitions :func:`motiongraph.graph.find_transitions` finds, from candidates.
+
+        ``features`` and ``threshold`` as :meth:`fit` (omitted: the fitted index);
+        ``allowed(a, b)`` -> bool over clip indices (default all pairs); ``threads`` as
+        :func:`~motiongraph.graph.blas_parallel`. Sets ``stats_`` (:class:`SearchStats`).
+        """
+        if features is not None:
+            self.fit(features, threshold)
+        ix = self._fitted()
+        features, threshold = ix.features, ix.threshold
+        pair_ok = None
+        if allowed is not None:
+            pair_ok = np.array([[bool(allowed(a, b)) for b in range(len(features))] for a in range(len(features))])
+        clip_of, win, last = ix.clip_of, ix.win, ix.last
+
+        N = len(ix.Z)
+
+        def chunk(lo):
+            # query rows lo..hi-1 and a halo of `separation` rows each side: a pair's local
+            # minimum test only looks that far, so the minima of rows lo..hi-1 are final here
+            hi = min(lo + self.chunk, N)
+            qlo, qhi = max(0, lo - separation), min(N, hi + separation)
+            nb = ix.nn.radius_neighbors(ix.Z[qlo:qhi], return_distance=False)
+            sizes = np.fromiter((len(x) for x in nb), dtype=np.int64, count=len(nb))
+            r = np.repeat(np.arange(qlo, qhi), sizes)
+            c = np.concatenate(nb).astype(np.int64) if len(nb) else np.zeros(0, np.int64)
+            keep = (win[r] >= 1) & (win[c] < last[c])         # leave A after frame 0; B's next frame exists
+            keep &= (clip_of[r] != clip_of[c]) | (np.abs(win[r] - win[c]) >= min_gap)
+            if pair_ok is not None:
+                keep &= pair_ok[clip_of[r], clip_of[c]]
+            r, c = r[keep], c[keep]
+            n_cand = int(((r >= lo) & (r < hi)).sum())
+            if not len(r):
+                return [], n_cand, 0
+            D = self._distances(ix.XZ, ix.Y, ix.sq, qlo, qhi, r, c)
+            under = D < threshold
+            r, c, D = r[under], c[under], D[under]
+            mins = []
+            for a, i, b, w in self._minima(clip_of, win, r, c, D, separation):
+                row = i + int(np.searchsorted(clip_of, a))      # windows are stacked clip by clip
+                own = (row >= lo) & (row < hi)
+                if own.any():
+                    mins.append(transitions_at(features[a], a, i[own], features[b], b, w[own]))
+            return [t for m in mins for t in m], n_cand, int(((r >= lo) & (r < hi)).sum())
+
+        parts = blas_parallel(chunk, range(0, N, self.chunk), threads)
+        out = [t for p in parts for t in p[0]]
+        out.sort(key=lambda t: (t.a, t.i, t.b, t.j))
+        self.stats_ = SearchStats(N, sum(p[1] for p in parts), sum(p[2] for p in parts), len(out), ix.components,
+                                  ix.explained)
+        return out
+
+    def _fitted(self) -> "_Index":
+        ix = getattr(self, "index_", None)
+        if ix is None:
+            raise LibraryError("CandidateSearch: call fit(features, threshold) first")
+        return ix
+
+    # -- exact distances and local minima on the candidates ------------------------------
+    @staticmethod
+    def _distances(XZ, Y, sq, lo, hi, r, c) -> np.ndarray:
+        """Kovar's RMS distance for window pairs ``(r, c)``, every ``r`` in ``lo .. hi - 1``:
+        one block of matrix products between those rows and the union of their neighbours
+        (as :func:`~motiongraph.graph.distance_block`), read at the pairs."""
+        U, at = np.unique(c, return_inverse=True)
+        fa = Features(XZ[lo:hi], Y[lo:hi], None, sq[lo:hi], 0)
+        fb = Features(XZ[U], Y[U], None, sq[U], 0)
+        return distance_block(fa, fb)[r - lo, at]
+
+    @staticmethod
+    def _minima(clip_of, win, r, c, D, separation):
+        """``(a, i, b, w)`` per clip pair, ``i`` and ``w`` arrays of the under-threshold
+        pairs that are local minima of its distance image (ties kept, as ``minimum_filter``
+        keeps them)."""
+        if not len(r):
+            return []
+        a, b, i, w = clip_of[r], clip_of[c], win[r], win[c]
+        order = np.lexsort((w, i, b, a))
+        a, b, i, w, D = a[order], b[order], i[order], w[order], D[order]
+        cut = np.flatnonzero((np.diff(a) != 0) | (np.diff(b) != 0)) + 1
+        out = []
+        size = 2 * separation + 1
+        for lo, hi in zip(np.r_[0, cut], np.r_[cut, len(a)]):
+            ii, ww, dd = i[lo:hi], w[lo:hi], D[lo:hi]
+            i0, w0 = ii.min(), ww.min()
+            img = np.full((ii.max() - i0 + 1, ww.max() - w0 + 1), np.inf)
+            img[ii - i0, ww - w0] = dd
+            low = minimum_filter(img, size=size, mode="constant", cval=np.inf)
+            keep = dd <= low[ii - i0, ww - w0]
+            if keep.any():
+                out.append((int(a[lo]), ii[keep], int(b[lo]), ww[keep]))
+        return out
+
+
+def recall(found: list, exhaustive: list) -> float:
+    """Share of the exhaustive search's transitions ``(a, i, b, j)`` that ``found`` has."""
+    ref = {(t.a, t.i, t.b, t.j) for t in exhaustive}
+    if not ref:
+        return 1.0
+    got = {(t.a, t.i, t.b, t.j) for t in found}
+    return len(ref & got) / len(ref)

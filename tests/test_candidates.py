@@ -1,0 +1,92 @@
+"""The scikit-learn candidate search finds what the exhaustive search finds, on real clips."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from motiongraph import quat
+from motiongraph.candidates import CandidateSearch, recall
+from motiongraph.errors import LibraryError
+from motiongraph.graph import find_transitions, relative_threshold, window_features
+from motiongraph.library import AUTO_MIN_WINDOWS, build, choose_search
+from motiongraph.resources import shipped_clip
+
+from conftest import load as load_clip
+
+NAMES = ["dataset-2_walk_normal_001", "dataset-2_walk_normal_003", "dataset-2_walk-turn-left_normal_001",
+         "dataset-2_walk-turn-right_normal_001", "dataset-1_walk_giant_001", "dataset-1_walk_chimpira_001"]
+SEP, GAP = 15, 30
+
+
+def _features(motions, k=10):
+    root = motions[0].skeleton.root
+    return [window_features(m.positions, k, np.arange(root, m.skeleton.num_joints)) for m in motions]
+
+
+@pytest.fixture(scope="module")
+def real():
+    motions = [load_clip(n).resample(30.0) for n in NAMES]
+    feats = _features(motions)
+    thr = relative_threshold(feats, min_gap=GAP)
+    return motions, feats, thr, find_transitions(feats, threshold=thr, separation=SEP, min_gap=GAP)
+
+
+def _keys(ts):
+    return {(t.a, t.i, t.b, t.j) for t in ts}
+
+
+def test_candidates_find_every_exhaustive_transition_with_the_same_costs(real):
+    _, feats, thr, exhaustive = real
+    cs = CandidateSearch()
+    found = cs.transitions(feats, threshold=thr, separation=SEP, min_gap=GAP)
+    assert len(exhaustive) > 200
+    assert recall(found, exhaustive) >= 0.99
+    assert len(_keys(found) - _keys(exhaustive)) <= 0.01 * len(exhaustive)   # only ties, if any
+    same = {(t.a, t.i, t.b, t.j): t for t in exhaustive}
+    for t in found:
+        if (t.a, t.i, t.b, t.j) in same:
+            assert t == same[(t.a, t.i, t.b, t.j)]                         # same cost and alignment bits
+    s = cs.stats_
+    assert s.under_threshold <= s.candidates < 0.2 * s.windows ** 2        # far from all pairs
+    assert s.transitions == len(found) and s.explained_variance > 0.9
+
+
+def test_candidates_are_invariant_to_each_clips_heading_and_place(real):
+    motions, _, thr, exhaustive = real
+    turned = []
+    for n, m in enumerate(motions):   # every clip turned and moved on the ground by its own transform
+        q = quat.from_axis_angle(np.array([0.0, 1.0, 0.0]), 1.1 * n + 0.4)
+        rot = m.rotations.copy()
+        rot[:, m.skeleton.root] = quat.mul(q, rot[:, m.skeleton.root])
+        tr = quat.mul_vec(q, m.root_translation) + np.array([3.0 * n, 0.0, -2.0 * n])
+        turned.append(m.with_(rotations=rot, root_translation=tr))
+    found = CandidateSearch().transitions(_features(turned), threshold=thr, separation=SEP, min_gap=GAP)
+    assert recall(found, exhaustive) >= 0.99
+
+
+def test_small_query_chunks_give_the_same_minima(real):
+    # a chunk's minima are decided with a halo of rows around it, so chunking changes nothing
+    _, feats, thr, _ = real
+    whole = CandidateSearch(chunk=4096).transitions(feats, threshold=thr, separation=SEP, min_gap=GAP)
+    tiny = CandidateSearch(chunk=7).transitions(feats, threshold=thr, separation=SEP, min_gap=GAP)
+    assert whole == tiny
+
+
+def test_a_library_built_with_candidates_matches_the_exhaustive_build():
+    paths = [shipped_clip(n) for n in NAMES[:4]]
+    ex = build(paths, search="exhaustive")
+    cs = build(paths, search="candidates")
+    assert ex.params["search"]["method"] == "exhaustive" and cs.params["search"]["method"] == "candidates"
+    assert recall(cs.transitions, ex.transitions) >= 0.99
+    assert len(cs.transitions) <= 1.01 * len(ex.transitions)
+
+
+def test_auto_picks_the_exhaustive_search_for_small_libraries(real):
+    _, feats, thr, _ = real
+    assert sum(len(f.y) for f in feats) < AUTO_MIN_WINDOWS
+    assert choose_search(feats, thr)[0] == "exhaustive"
+    assert choose_search(feats, thr, "candidates")[0] == "candidates"
+    with pytest.raises(LibraryError, match="search must be one of"):
+        choose_search(feats, thr, "fastest")
+    with pytest.raises(LibraryError, match="slack"):
+        CandidateSearch(slack=0.5)
