@@ -1,7 +1,8 @@
 """Time reading BVH files: motiongraph's reader against bvhio and pybvh (PyPI) in one run.
 
 Usage: python benchmarks/bvh_read.py [FOLDER ...]   (default: the shipped library)
-Prints a table and last a JSON line. Target: ours at least 10x faster than bvhio.
+Prints a table and last a JSON line. Every reader, ours and the peers, is warmed up on
+each file and timed best of 3. Target: ours at least 10x faster than bvhio.
 
 What each one returns differs: ours gives local joint rotations as quaternions and the
 root trajectory in metres, with detected units; ``bvhio.readAsHierarchy`` (bvhio's
@@ -48,7 +49,7 @@ def main(argv):
             if fn is None:
                 continue
             try:
-                times[k][f] = best_of(lambda: fn(f), repeat=1 if k.startswith("bvhio") else 3)
+                times[k][f] = best_of(lambda: fn(f))     # every reader: warmed up, best of 3
             except Exception as e:  # a peer that cannot read a file is reported, not fatal
                 failed[k].append((f.name, type(e).__name__))
         cells = [f"{times[k][f] * 1e3:9.2f}" if f in times[k] else f"{'fails':>9s}" for k in peers]

@@ -6,8 +6,8 @@ BLAS free to start its own threads, each warmed up and best of 3, quiet and unde
 competing load of two busy processes.
 
 Usage: python benchmarks/graph_build.py [--sizes 1,2,4,8] [--workers 1,2]
-With --workers, the transition search of the 8x library also runs on local Dask clusters
-of those sizes (speed-up of 2 workers over 1; target 1.6x on 2 cores) and the measured
+With --workers, the transition search of the largest library also runs serially and on
+local Dask clusters of those sizes (each against the serial search) and the measured
 per-block cost is projected to a million-frame library.
 Each size is built in its own process so its peak memory is its own. Prints a table,
 then a JSON line: frames, seconds, speedup_vs_row_loop, search seconds quiet and loaded,
@@ -67,8 +67,10 @@ def dask_scaling(scale: int, workers_list) -> dict:
     k = 10
     feats = [window_features(c.motion.positions, k, np.arange(sk.root, sk.num_joints)) for c in clips]
     thr = relative_threshold(feats, min_gap=30)
-    out = {}
-    ref = None
+    from motiongraph.graph import find_transitions
+    t = time.perf_counter()
+    ref = find_transitions(feats, threshold=thr, separation=15, min_gap=30)   # serial: threads, 1 BLAS each
+    out = {"serial": {"seconds": time.perf_counter() - t, "blocks": len(feats), "same_result": True}}
     for w in workers_list:
         client, cluster = client_for(workers=w)
         try:
@@ -78,10 +80,9 @@ def dask_scaling(scale: int, workers_list) -> dict:
         finally:
             client.close()
             cluster.close()
-        ref = trans if ref is None else ref
         out[w] = {"seconds": stats["seconds"], "blocks": stats["blocks"], "same_result": trans == ref}
     frames = sum(c.num_frames for c in clips)
-    w1 = out[min(out)]
+    w1 = out[min(w for w in out if w != "serial")]
     # each block is one clip against the library: cost ~ frames_clip * frames_total
     per_pair_frame = w1["seconds"] / (frames * frames)
     out["projection"] = {"frames": frames, "million_frames_s_one_worker": per_pair_frame * 1e12,
@@ -154,7 +155,8 @@ def search_table(loaded: bool) -> dict:
              "serial, BLAS free": best_of(lambda: serial_free_blas(feats, thr))}
         if not loaded:
             same = same and row_loop_search(feats, thr) == ours
-            t["row-vectorised numpy loop"] = best_of(lambda: row_loop_search(feats, thr), repeat=1)
+            # one timed run (tens of seconds, so already warm within)
+            t["row-vectorised numpy loop"] = best_of(lambda: row_loop_search(feats, thr), repeat=1, warmup=False)
     finally:
         for p in busy:
             p.kill()
@@ -198,13 +200,16 @@ def main():
         big = max(int(x) for x in a.sizes.split(","))
         d = dask_scaling(big, ws)
         print(f"Dask local clusters on the {big}x library ({d['projection']['frames']} frames):")
+        print(f"  serial (this process, {d['serial']['blocks']} clips): {d['serial']['seconds']:.2f} s")
         for w in ws:
             print(f"  {w} worker(s): {d[w]['seconds']:.2f} s for {d[w]['blocks']} blocks, "
-                  f"same result as the first: {d[w]['same_result']}")
+                  f"{d['serial']['seconds'] / d[w]['seconds']:.2f}x the serial search, "
+                  f"same result as serial: {d[w]['same_result']}")
         if len(ws) > 1:
             sp = d[ws[0]]["seconds"] / d[ws[-1]]["seconds"]
             print(f"  speed-up of {ws[-1]} workers over {ws[0]}: {sp:.2f}x")
             extra["dask_speedup"] = round(sp, 3)
+        extra["dask_vs_serial"] = {str(w): round(d["serial"]["seconds"] / d[w]["seconds"], 3) for w in ws}
         pr = d["projection"]
         print(f"  projected search of a million-frame library on one worker: {pr['million_frames_h_one_worker']:.1f} h "
               f"(quadratic in frames; divide by the workers)")

@@ -1,7 +1,8 @@
 """Studio latency: a drag update of a 550-frame clip with every footplant enforced, at the
 server and from mouse move to redrawn figure in a real headless browser (Debian's
 chromium driven by Playwright). The paper's reference: 30 Hz unconstrained (33 ms) and
-5-10 Hz constrained (100-200 ms) on a 2001 PC. Targets: under 25 ms at the server, under
+5-10 Hz constrained (100-200 ms) on a 2001 PC. Baseline in the same run: the same edits
+called directly in Python, no server or browser. Targets: under 25 ms at the server, under
 50 ms mouse to figure. JSON line last.
 
 Usage: python benchmarks/studio_latency.py [--moves 60]
@@ -22,6 +23,33 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+
+def plain_edits(clip, moves: int) -> np.ndarray:
+    """Baseline in the same run: the studio's work for each drag update (path edit, every
+    footplant enforced, positions for drawing) called directly, no server or browser, on
+    the same clip with a control point moved as the drag moves it. Milliseconds each,
+    after one warm-up edit."""
+    import motiongraph as mg
+    from motiongraph.constraints import footplants_for
+    from motiongraph.edit import factor
+    from motiongraph.path import Path as CurvePath
+    from motiongraph.solve import edit_with_constraints
+    m = mg.read_bvh(clip)
+    f = factor(m)
+    fp = footplants_for(m, clip)
+    base = f.path.control_points
+    k = len(base) // 2
+    out = []
+    for n in range(moves + 1):
+        cp = base.copy()
+        cp[k] += 0.01 * np.array([40 * np.sin(n / 8), 30 * np.cos(n / 11)])   # about the drag's reach
+        t = time.perf_counter()
+        r = edit_with_constraints(f, CurvePath(control_points=cp, domain=f.path.domain), footplants=fp)
+        r.motion.positions
+        if n:                                   # the first is the warm-up
+            out.append(1000 * (time.perf_counter() - t))
+    return np.array(out)
 
 
 def main():
@@ -87,14 +115,20 @@ def main():
     loop.call_soon_threadsafe(loop.stop)
     srv = np.array(stats["server"])
     lat = np.array(stats["latencies"])
+    plain = plain_edits(folder / "clip550.bvh", a.moves)
     print(f"550-frame clip, every footplant enforced; {a.moves} mouse moves in {wall:.1f} s, {len(srv)} updates")
     print(f"{'measure':34s} {'median ms':>10s} {'p95 ms':>8s} {'target':>8s} {'paper (2001)':>13s}")
     print(f"{'server: edit + constraint solve':34s} {np.median(srv):10.1f} {np.percentile(srv, 95):8.1f} {'25':>8s} {'100-200':>13s}")
     print(f"{'mouse move -> redrawn figure':34s} {np.median(lat):10.1f} {np.percentile(lat, 95):8.1f} {'50':>8s} {'':>13s}")
+    print(f"{'baseline: the same edit, no server':34s} {np.median(plain):10.1f} {np.percentile(plain, 95):8.1f} "
+          f"{'':>8s} {'':>13s}")
+    print(f"the server and browser add {np.median(lat) - np.median(plain):.1f} ms (median) to the edit itself")
     print(json.dumps({"updates": int(len(srv)), "server_ms_median": round(float(np.median(srv)), 2),
                       "server_ms_p95": round(float(np.percentile(srv, 95)), 2),
                       "mouse_to_figure_ms_median": round(float(np.median(lat)), 2),
-                      "mouse_to_figure_ms_p95": round(float(np.percentile(lat, 95)), 2)}))
+                      "mouse_to_figure_ms_p95": round(float(np.percentile(lat, 95)), 2),
+                      "plain_edit_ms_median": round(float(np.median(plain)), 2),
+                      "plain_edit_ms_p95": round(float(np.percentile(plain, 95)), 2)}))
     return 0
 
 

@@ -81,7 +81,8 @@ def _library(path):
 
 
 def run_job(job: Job, out_dir: str, library: str | None = None, options: dict | None = None) -> dict:
-    """Synthesise one job into ``out_dir``; a manifest row. Input errors become the row's
+    """Synthesise one job into ``out_dir``; a manifest row. ``options`` go to
+    :func:`~motiongraph.synth.synthesize` (``svg_scale`` to the curve reader). Input errors become the row's
     ``error``; anything else (a lost worker, a full disk) propagates, so Dask retries it."""
     import json
 
@@ -94,9 +95,11 @@ def run_job(job: Job, out_dir: str, library: str | None = None, options: dict | 
     row = {"name": job.name, "curve": Path(job.curve).name, "seed": job.seed}
     out = Path(out_dir)
     try:
+        opts = dict(options or {})
+        svg_scale = opts.pop("svg_scale", None)
         with threadpool_limits(1, user_api="blas"):
-            curve = load_curve(job.curve)
-            motion, rep = synthesize(_library(library), curve, seed=job.seed, **(options or {}))
+            curve = load_curve(job.curve, svg_scale=svg_scale)
+            motion, rep = synthesize(_library(library), curve, seed=job.seed, **opts)
     except MotionGraphError as e:
         return {**row, "status": "failed", "error": str(e)[:300]}
     bvh.write(motion, out / f"{job.name}.bvh")

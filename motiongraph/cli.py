@@ -532,7 +532,7 @@ def cmd_synth_batch(args) -> int:
         eta = el * (total - done) / max(done, 1)
         sys.stderr.write(f"\r  {done}/{total} done, {el:.0f} s, about {eta:.0f} s left   ")
         sys.stderr.flush()
-    options = {"planner": args.planner}
+    options = {"planner": args.planner, "svg_scale": args.svg_scale}
     try:
         rows = run_batch(jobs, out, library=args.library, options=options, workers=args.workers,
                          scheduler=args.scheduler, progress=show)
@@ -614,6 +614,7 @@ def _register_graph_commands(sub):
     s.add_argument("--planner", choices=["auto", "gait", "graph"], default="auto")
     s.add_argument("--workers", type=int, default=None, help="a local Dask cluster of N worker processes")
     s.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
+    _add_svg_scale(s)
     s.set_defaults(func=cmd_synth_batch)
 
     s = sub.add_parser("blender-addon", help="write the Blender add-on (walk along a curve drawn in Blender)")

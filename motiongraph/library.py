@@ -339,17 +339,17 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
 
 SEARCHES = ("auto", "exhaustive", "candidates")
 AUTO_MIN_WINDOWS = 20000     # below this the exhaustive search is at least as fast (benchmarks/candidate_search.py)
-AUTO_MAX_SHARE = 0.3         # above this share of windows per query chunk, candidates cost more than all pairs
+AUTO_MAX_SHARE = 0.6         # above this share of windows per query chunk, candidates cost more than all pairs
 
 
 def choose_search(features, threshold: float, search: str = "auto"):
     """``(name, fitted CandidateSearch or None, why)`` for a transition search.
 
-    Measured on the shipped walks (``benchmarks/candidate_search.py``): the candidate
-    search costs about what the exhaustive one does when each chunk of queries must be
-    compared with ``AUTO_MAX_SHARE`` of all windows or more (a library of one kind of
-    motion, where every gait cycle matches every other), and below ``AUTO_MIN_WINDOWS``
-    windows the exhaustive search is faster anyway.
+    Measured on the shipped walks (``benchmarks/candidate_search.py``): where each chunk
+    of queries meets 59% of the windows (33,510 windows) the candidates took 44 s against
+    52 s; at 73% (19,052 windows) 22 s against 20 s; below ``AUTO_MIN_WINDOWS`` windows the
+    exhaustive search is faster (3,950 windows: 0.7 s against 1.4 s). A library of one kind
+    of motion, where every gait cycle matches every other, meets a large share.
     """
     if search not in SEARCHES:
         raise LibraryError(f"search must be one of {', '.join(SEARCHES)}, got {search!r}")
