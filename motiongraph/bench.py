@@ -9,7 +9,9 @@ the same stretch of motion, a second of clip A, the transition, a second of clip
 3. ``aligned + blend``: Kovar et al.'s blend over the transition window;
 4. ``ours``: aligned + blend + the constraint solver on the footplants carried through;
 5. ``inertialization``: B aligned, the offsets of pose and velocity at the switch decayed by
-   a critically damped spring (half-life 0.1 s), as motion-matching systems do.
+   a critically damped spring (half-life 0.1 s), as motion-matching systems do;
+6. ``inertialization + cleanup``: the same, then our constraint solver, so the solver is
+   compared like with like.
 
 Measures (per method, averaged over transitions): footplant drift of the plants spanning
 the seam, foot skate and skate ratio; joint acceleration and jerk at the seam over the
@@ -17,7 +19,9 @@ clips' own 99th percentile; root velocity jump at the seam; pose error over the 
 against the nearest captured continuation (A's or B's aligned frames, whichever is
 nearer), as L2Q (global quaternions), L2P (global positions normalised by the library's
 std) and NPSS (earth mover's distance of normalised power spectra), in the spirit of the
-LaFAN1 in-betweening benchmark; path following of synthesised walks; time per transition.
+LaFAN1 in-betweening benchmark; the same against a held-out capture that no method is
+built from (the nearest window of a third clip to A's, aligned onto it); path following
+of synthesised walks; time per transition.
 """
 from __future__ import annotations
 
@@ -39,7 +43,8 @@ from .util import atomic_write_text, make_folder
 
 __all__ = ["METHODS", "select_transitions", "read_transition_csv", "run", "write_report"]
 
-METHODS = ("naive splice", "aligned splice", "aligned + blend", "ours", "inertialization")
+METHODS = ("naive splice", "aligned splice", "aligned + blend", "ours", "inertialization",
+           "inertialization + cleanup")
 
 
 # -- transitions -------------------------------------------------------------------
@@ -186,12 +191,20 @@ def _ours(library, t):
     return cleanup(m, fp).motion, c, seam
 
 
+def _inertialize_clean(library, t):
+    m, c, seam = _inertialize(library, t)
+    fp0 = library.clips[0].footplants
+    fp = Footplants(fp0.joints, fp0.legs, fp0.roles, c, library.fps)
+    return cleanup(m, fp).motion, c, seam
+
+
 _BUILDERS = {
     "naive splice": lambda lib, t: _splice(lib, t, aligned=False),
     "aligned splice": lambda lib, t: _splice(lib, t, aligned=True),
     "aligned + blend": _blend,
     "ours": _ours,
     "inertialization": _inertialize,
+    "inertialization + cleanup": _inertialize_clean,
 }
 
 
@@ -208,6 +221,31 @@ def _captured_references(library, t):
     return a, (q, p)
 
 
+def _held_out_reference(library, t, feats):
+    """World poses (k frames) of the window of a clip other than A and B nearest to A's
+    window at ``i`` (Kovar's aligned distance), aligned onto it; None with no third clip."""
+    from .graph import distance_block
+    k = library.window
+    fa = feats[t.a]
+    one = type(fa)(fa.xz[t.i:t.i + 1], fa.y[t.i:t.i + 1], fa.centroid[t.i:t.i + 1], fa.sq[t.i:t.i + 1], fa.k)
+    best = None
+    for c, fc in enumerate(feats):
+        if c in (t.a, t.b) or fc is None:
+            continue
+        d = distance_block(one, fc)[0]
+        w = int(np.argmin(d))
+        if best is None or d[w] < best[0]:
+            best = (float(d[w]), c, w)
+    if best is None:
+        return None
+    _, c, w = best
+    th, tx, tz = alignment(fa, t.i, feats[c], w)
+    g = library.clips[c].motion.fk()
+    q = quat.yaw_mul(th, g.rotations[w:w + k])
+    p = quat.yaw_rotate(th, g.positions[w:w + k]) + np.array([tx, 0.0, tz])
+    return q, p
+
+
 def _npss(x, y):
     """NPSS between feature sequences (T, D): power-weighted EMD of normalised spectra."""
     px = np.abs(np.fft.rfft(x - x.mean(0), axis=0)) ** 2
@@ -219,13 +257,13 @@ def _npss(x, y):
     return float(np.sum(emd * w) / max(w.sum(), 1e-12))
 
 
-def _pose_errors(library, t, m, seam, pos_std):
+def _pose_errors(library, t, m, seam, pos_std, references=None):
     k = library.window
     g = m.fk()
     r0 = library.skeleton.root  # the static frame above the root carries no motion
     q, p = g.rotations[seam:seam + k, r0:], g.positions[seam:seam + k, r0:]
     best = None
-    for rq, rp in _captured_references(library, t):
+    for rq, rp in (references if references is not None else _captured_references(library, t)):
         rq, rp = rq[:, r0:], rp[:, r0:]
         q1 = quat.canonical(q)
         q2 = quat.canonical(rq)
@@ -281,14 +319,20 @@ def run(library, *, transitions=None, quick: bool = False, curves=None, seed: in
     pos_std = pos_std[library.skeleton.root:]
     per = {m: [] for m in METHODS}
     examples = {}
+    root_and_below = np.arange(library.skeleton.root, library.skeleton.num_joints)
+    feats = [window_features(c.motion.positions, k, root_and_below) for c in library.clips]
     for n, t in enumerate(trans):
+        held = _held_out_reference(library, t, feats)
         for name in METHODS:
             t0 = time.perf_counter()
             m, contacts, seam = _BUILDERS[name](library, t)
             dt = time.perf_counter() - t0
             acc, jerk, dv = _seam_measures(m, seam, k, p99_acc, p99_jerk)
             l2q, l2p, npss = _pose_errors(library, t, m, seam, pos_std)
+            hq, hp, hn = (_pose_errors(library, t, m, seam, pos_std, [held]) if held is not None
+                          else (float("nan"),) * 3)
             per[name].append({"transition": n, "drift_cm": _seam_drift(m, seam, k),
+                              "l2q_held_out": hq, "l2p_held_out": hp, "npss_held_out": hn,
                               "skate_cm_s": metrics.foot_skate(m), "skate_ratio": metrics.skate_ratio(m),
                               "accel_over_p99": float(acc), "jerk_over_p99": float(jerk), "root_dv_m_s": dv,
                               "l2q": l2q, "l2p": l2p, "npss": npss, "time_s": dt,
@@ -309,6 +353,9 @@ def run(library, *, transitions=None, quick: bool = False, curves=None, seed: in
             "root_dv_m_s": float(np.mean([r["root_dv_m_s"] for r in rows])),
             "l2q": float(np.mean([r["l2q"] for r in rows])), "l2p": float(np.mean([r["l2p"] for r in rows])),
             "npss": float(np.mean([r["npss"] for r in rows])),
+            "l2q_held_out": float(np.nanmean([r["l2q_held_out"] for r in rows])),
+            "l2p_held_out": float(np.nanmean([r["l2p_held_out"] for r in rows])),
+            "npss_held_out": float(np.nanmean([r["npss_held_out"] for r in rows])),
             "ms_per_transition": 1000 * float(np.mean([r["time_s"] for r in rows])),
             "ms_per_output_second": 1000 * float(np.sum([r["time_s"] for r in rows]) /
                                                  max(np.sum([r["seconds_out"] for r in rows]), 1e-9)),
@@ -347,6 +394,8 @@ _FAMILIES = [
                                                                 ("root_dv_m_s", "root velocity jump (m/s)")]),
     ("Pose error over the window vs the nearest captured continuation", [("l2q", "L2Q"), ("l2p", "L2P"),
                                                                          ("npss", "NPSS")]),
+    ("Pose error over the window vs a held-out capture (a third clip's nearest window, used by no method)",
+     [("l2q_held_out", "L2Q"), ("l2p_held_out", "L2P"), ("npss_held_out", "NPSS")]),
     ("Time", [("ms_per_transition", "ms per transition"), ("ms_per_output_second", "ms per output second")]),
 ]
 
@@ -383,13 +432,16 @@ def write_report(result: dict, folder) -> dict:
                       f"{r['drift_mean_cm']:.2f} | {r['drift_p95_cm']:.2f} |")
     md += ["", "## Where ours wins and loses", ""]
     for key, label in (("drift_mean_cm", "footplant drift"), ("accel_over_p99", "seam acceleration"),
-                       ("l2p", "L2P"), ("ms_per_transition", "time")):
+                       ("l2p", "L2P"), ("l2p_held_out", "L2P against a held-out capture"),
+                       ("ms_per_transition", "time")):
         vals = {m: s[m][key] for m in METHODS if np.isfinite(s[m][key])}
         best = min(vals, key=vals.get)
         md.append(f"- {label}: best is **{best}** ({vals[best]:.3f}); ours {s['ours'][key]:.3f}.")
     md += ["", "L2Q, L2P and NPSS compare the window with captured frames (A's continuation or B's aligned "
-           "window, whichever is nearer); an aligned splice *is* B's captured window, so it scores well "
-           "there while popping at the seam. Read them together with the pop and footplant columns.", ""]
+           "window, whichever is nearer); an aligned splice *is* B's captured window, so it scores zero "
+           "there while popping at the seam. The held-out columns compare with a capture no method is built "
+           "from. Read them together with the pop and footplant columns. Plots are on a log scale, so every "
+           "method can be read beside the naive splice.", ""]
     pics = _plots(result, folder)
     if pics:
         md += ["## Plots", ""] + [f"![{p.stem}]({p.name})" for p in pics]
@@ -409,14 +461,19 @@ def _plots(result, folder):
     out = []
     s = result["summary"]
     keys = [("drift_mean_cm", "drift mean (cm)"), ("accel_over_p99", "seam accel / p99"),
-            ("root_dv_m_s", "root velocity jump (m/s)"), ("l2p", "L2P")]
-    fig, axes = plt.subplots(1, len(keys), figsize=(4 * len(keys), 3.2), dpi=100)
+            ("root_dv_m_s", "root velocity jump (m/s)"), ("l2p_held_out", "L2P vs held-out capture")]
+    fig, axes = plt.subplots(1, len(keys), figsize=(4.4 * len(keys), 3.4), dpi=100)
+    colours = ["#999999", "#7799cc", "#55aa88", "#d62728", "#cc9944", "#aa66aa"]
     for ax, (key, label) in zip(axes, keys):
-        vals = [s[m][key] if np.isfinite(s[m][key]) else 0.0 for m in METHODS]
-        ax.bar(range(len(METHODS)), vals, color=["#999999", "#7799cc", "#55aa88", "#d62728", "#cc9944"])
+        vals = np.array([s[m][key] if np.isfinite(s[m][key]) else 0.0 for m in METHODS])
+        floor = max(vals.max(), 1e-9) * 1e-3       # zero drawn at a thousandth of the largest, on a log axis
+        ax.bar(range(len(METHODS)), np.maximum(vals, floor), color=colours[:len(METHODS)])
+        ax.set_yscale("log")
+        for x, v in enumerate(vals):
+            ax.text(x, max(v, floor), f"{v:.2g}", ha="center", va="bottom", fontsize=6)
         ax.set_xticks(range(len(METHODS)))
-        ax.set_xticklabels([m.replace(" + ", "+\n").replace(" ", "\n", 1) for m in METHODS], fontsize=7)
-        ax.set_title(label, fontsize=9)
+        ax.set_xticklabels([m.replace(" + ", "+\n").replace(" ", "\n", 1) for m in METHODS], fontsize=6)
+        ax.set_title(label + " (log)", fontsize=9)
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png")

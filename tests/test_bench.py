@@ -15,7 +15,8 @@ from motiongraph.cli import main
 
 @pytest.fixture(scope="module")
 def tiny():
-    return build([shipped_clip("dataset-2_walk_normal_003"), shipped_clip("dataset-2_walk_normal_002")])
+    return build([shipped_clip("dataset-2_walk_normal_003"), shipped_clip("dataset-2_walk_normal_002"),
+                  shipped_clip("dataset-2_walk_normal_001")])
 
 
 def test_spring_decays_offset_and_matches_velocity():
@@ -42,18 +43,25 @@ def test_report_has_every_table(tiny, tmp_path):
     result = bench.run(tiny, quick=True, curves=["line:length=8"])
     files = bench.write_report(result, tmp_path / "r")
     md = files["report"].read_text()
-    for title in ("## Footplants", "## Pops at the seam", "## Pose error", "## Time", "## Path following",
+    for title in ("## Footplants", "## Pops at the seam", "## Pose error", "held-out capture", "## Time",
+                  "## Path following",
                   "## Where ours wins and loses"):
         assert title in md
     for m in bench.METHODS:
-        assert md.count(f"| {m} |") >= 4
+        assert md.count(f"| {m} |") >= 5
     data = json.loads(files["json"].read_text())
     s = data["summary"]
     # honest properties of the methods: aligning removes the naive splice's jump; ours holds
     # the plants at the seam best; the aligned splice is the captured window itself
     assert s["naive splice"]["root_dv_m_s"] > 10 * s["aligned splice"]["root_dv_m_s"]
-    assert s["ours"]["drift_mean_cm"] <= min(s[m]["drift_mean_cm"] for m in bench.METHODS)
+    uncleaned = [m for m in bench.METHODS if m not in ("ours", "inertialization + cleanup")]
+    assert s["ours"]["drift_mean_cm"] <= min(s[m]["drift_mean_cm"] for m in uncleaned)
+    # the solver helps inertialization too: like is compared with like
+    assert s["inertialization + cleanup"]["drift_mean_cm"] < s["inertialization"]["drift_mean_cm"]
     assert s["aligned splice"]["l2p"] == pytest.approx(0.0, abs=1e-6)
+    # against a capture no method is built from, the aligned splice has no free zero
+    assert all(np.isfinite(s[m]["l2p_held_out"]) for m in bench.METHODS)
+    assert s["aligned splice"]["l2p_held_out"] > 0.05
     assert s["aligned + blend"]["accel_over_p99"] < s["aligned splice"]["accel_over_p99"]
     assert {p.name for p in files["plots"]} == {"metrics.png", "feet_at_seam.png"}
 
