@@ -241,7 +241,8 @@ def build_params(*, fps: float = 30.0, mirror: bool = False, categories=DEFAULT_
                  min_loop: float = 1.0) -> dict:
     """The build parameters as a library records them (and hashes them into its key);
     the same defaults as :func:`build`."""
-    return {"fps": float(fps), "mirror": bool(mirror), "categories": sorted(categories) if categories else None,
+    extra = {"mirror_reference": True} if mirror else {}   # mirrors made through a reference pose
+    return {**extra, "fps": float(fps), "mirror": bool(mirror), "categories": sorted(categories) if categories else None,
             "window_s": float(window), "threshold": threshold, "threshold_factor": float(threshold_factor),
             "separation_s": float(separation), "min_loop_s": float(min_loop)}
 
@@ -326,10 +327,16 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
         row.update(kept=True, why=row.get("why_class", "category from the manifest") + retargeted)
         role = e.get("role", "graph")
         clips.append(Clip(name, m, fp, category, e["style"], str(e["source"]), False, role))
-        if mirror:
-            mm = m.mirror()
-            clips.append(Clip(name + "-mirror", mm, detect_footplants(mm), _MIRROR_CATEGORY.get(category, category),
-                              e["style"], str(e["source"]), True, role))
+    if mirror and clips:
+        # one reference pose for the whole library, so every mirrored clip twists its
+        # bones the same way and blends with the originals (Motion.mirror)
+        from .motion import mirror_reference
+        ref = mirror_reference([c.motion for c in clips])
+        originals, clips = clips, []
+        for c in originals:
+            mm = c.motion.mirror(ref)
+            clips += [c, Clip(c.name + "-mirror", mm, detect_footplants(mm), _MIRROR_CATEGORY.get(c.category, c.category),
+                              c.style, c.source, True, c.role)]
     if not clips:
         why = Counter(r["why"].split(":")[0].split(",")[0] for r in report)
         raise LibraryError("no clips to build a library from: " + "; ".join(f"{n} {w}" for w, n in why.most_common(4)))
@@ -366,6 +373,28 @@ def choose_search(features, threshold: float, search: str = "auto"):
     return "candidates", cs, f"{n} windows, each near {100 * share:.0f}% of the library"
 
 
+MAX_MIRROR_DISCREPANCY_DEG = 15.0
+
+
+def _mirror_discrepancy(clips) -> float:
+    """Degrees: the largest difference, over the joints below the root, between the mean
+    local rotation of the unmirrored clips and that of the mirrored ones. Where mirroring
+    keeps each bone's twist (a reference pose, :meth:`Motion.mirror`) the two means are a
+    few degrees apart and blends between them are safe; where it flips a twist they are
+    up to 180 degrees apart, and a blend would swing the limb round."""
+    from . import quat
+
+    def mean(qs):
+        q = np.concatenate(qs)
+        q = q * np.sign(np.sum(q * q[:1], axis=-1, keepdims=True) + 1e-300)
+        return quat.normalize(q.sum(axis=0))
+    sk = clips[0].motion.skeleton
+    a = mean([c.motion.rotations for c in clips if not c.mirrored])
+    b = mean([c.motion.rotations for c in clips if c.mirrored])
+    d = np.degrees(2 * np.arccos(np.clip(np.abs(np.sum(a * b, axis=-1)), 0, 1)))
+    return float(d[sk.root + 1:].max()) if sk.num_joints > sk.root + 1 else 0.0
+
+
 def from_clips(clips, *, params: dict | None = None, key: str = "", scheduler: str | None = None,
                workers: int | None = None, client=None, search: str = "auto") -> Library:
     """Find the transitions among ready :class:`Clip` s (one skeleton and fps) and make a
@@ -400,9 +429,8 @@ def from_clips(clips, *, params: dict | None = None, key: str = "", scheduler: s
     # swing the limbs. There, mirrored clips connect only among themselves.
     mixing = True
     if any(c.mirrored for c in clips) and any(not c.mirrored for c in clips):
-        from .motion import _mirror_corrections
-        C = _mirror_corrections(skeleton)
-        mixing = float(np.degrees(2 * np.arccos(np.clip(np.abs(C[:, 3]), 0, 1))).max()) < 5.0
+        p["mirror_discrepancy_deg"] = round(_mirror_discrepancy(clips), 2)
+        mixing = p["mirror_discrepancy_deg"] < MAX_MIRROR_DISCREPANCY_DEG
     p["mirror_mixing"] = mixing
     pairs = [(a, b) for a in in_graph for b in in_graph if mixing or clips[a].mirrored == clips[b].mirrored]
     if scheduler or workers or client is not None:

@@ -20,7 +20,7 @@ from . import quat
 from .errors import MotionGraphError
 from .kinematics import GlobalPose, fk
 
-__all__ = ["Units", "Motion", "concatenate"]
+__all__ = ["Units", "Motion", "concatenate", "mirror_reference"]
 
 
 class Units(NamedTuple):
@@ -159,20 +159,24 @@ class Motion:
         return self.with_(rotations=quat.unroll(rot, axis=0), root_translation=tr, fps=fps)
 
     # -- mirroring ---------------------------------------------------------------
-    def mirror(self) -> "Motion":
+    def mirror(self, reference: np.ndarray | None = None) -> "Motion":
         """Left/right mirror image about the world Y-Z plane (x -> -x).
 
         Each joint takes its counterpart's world rotation reflected, times a constant
         correction so skeletons whose left and right local axes differ (Maya-style joint
-        orients) still reproduce the reflected bone directions. Mirroring twice is the
-        identity.
+        orients) still reproduce the reflected bone directions. The correction leaves one
+        choice per bone, its twist about the bone; ``reference`` (a pose of world
+        rotations (J, 4) in the character's facing frame, :func:`mirror_reference`) fixes
+        it so that the mirrored reference has the reference's own local rotations, as a
+        symmetric pose must. Mirrored clips made with one reference then blend with the
+        unmirrored ones without twisting the limbs. Without it, the shortest arc is used.
+        Mirroring twice with the same reference is the identity.
         """
         sk = self.skeleton
         mm = sk.mirror_map
         g = self.fk()
-        correction = _mirror_corrections(sk)
-        flip = np.array([1.0, -1.0, -1.0, 1.0])
-        grot = quat.mul(g.rotations[:, mm] * flip, correction)
+        correction = _mirror_corrections(sk, reference)
+        grot = quat.mul(g.rotations[:, mm] * _FLIP, correction)
         parents = sk.parents
         local = np.empty_like(grot)
         for j in range(sk.num_joints):
@@ -186,18 +190,56 @@ class Motion:
                           name=(self.name + "-mirror") if self.name else "")
 
 
-def _mirror_corrections(sk) -> np.ndarray:
+_FLIP = np.array([1.0, -1.0, -1.0, 1.0])      # a rotation seen in the mirror (x -> -x)
+
+
+def mirror_reference(motions) -> np.ndarray:
+    """A reference pose for :meth:`Motion.mirror`: the mean world rotation of every joint
+    (J, 4) over the frames of ``motions`` (one skeleton), each frame turned to face +Z
+    (facing from the hips: the left hip is on the character's +X side). A walk's mean pose
+    is nearly left/right symmetric, which is what the twist choice needs."""
+    motions = list(motions)
+    sk = motions[0].skeleton
+    legs = sk.legs
+    acc = None
+    for m in motions:
+        g = m.fk()
+        across = g.positions[:, legs["left"].hip] - g.positions[:, legs["right"].hip]
+        heading = np.arctan2(-across[:, 2], across[:, 0])   # forward = across x up = (-az, 0, ax)
+        q = quat.yaw_mul(-heading[:, None], g.rotations)
+        ref = q[0] if acc is None else acc
+        q = q * np.sign(np.sum(q * ref, axis=-1, keepdims=True) + 1e-300)
+        s = q.sum(axis=0)
+        acc = s if acc is None else acc + s
+    return quat.normalize(acc)
+
+
+def _twist_about(q: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """The twist part of rotation ``q`` about unit ``axis`` (swing-twist decomposition)."""
+    t = np.r_[np.dot(q[:3], axis) * axis, q[3]]
+    n = np.linalg.norm(t)
+    return t / n if n > 1e-12 else quat.identity()
+
+
+def _mirror_corrections(sk, reference: np.ndarray | None = None) -> np.ndarray:
     """Per joint a constant rotation C with C o_c = S o_m(c) for its children's offsets.
 
     Chosen consistently along each chain: a joint starts from its parent's correction and
-    adds the smallest rotation its own children need, so the twist about a bone agrees
-    from joint to joint. (Shortest arcs chosen per joint alone disagree in twist; the
-    mirrored poses are still right, but blending them with unmirrored clips then swings
-    the limbs.)
+    adds the rotation its own children need. A joint with one child is free to twist about
+    it: with a ``reference`` pose the twist is the one that makes the mirrored reference's
+    world rotation nearest the reference's own; without, the smallest. (Shortest arcs
+    chosen per joint alone disagree in twist; the mirrored poses are still right, but
+    blending them with unmirrored clips then swings the limbs.)
     """
     mm = sk.mirror_map
     S = np.array([-1.0, 1.0, 1.0])
     C = np.tile(quat.identity(), (sk.num_joints, 1))
+    # the root and the static joints above it face the world, not the character: their
+    # reference rotations carry the heading, so they keep the shortest arc
+    above, j = set(), sk.root
+    while j >= 0:
+        above.add(int(j))
+        j = sk.parents[j]
     for j in range(sk.num_joints):
         p = sk.parents[j]
         base = C[p] if p >= 0 else quat.identity()
@@ -212,6 +254,7 @@ def _mirror_corrections(sk) -> np.ndarray:
         src = np.array(src).reshape(-1, 3)
         dst = np.array(dst).reshape(-1, 3)
         keep = (np.linalg.norm(src, axis=1) > 1e-9) & (np.linalg.norm(dst, axis=1) > 1e-9)
+        local = src[keep]
         src, dst = quat.mul_vec(base, src[keep]), dst[keep]
         if len(src) == 0 or np.allclose(src, dst, atol=1e-9):
             C[j] = base
@@ -222,6 +265,14 @@ def _mirror_corrections(sk) -> np.ndarray:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)
                 C[j] = quat.mul(Rotation.align_vectors(dst, src)[0].as_quat(), base)
+        if reference is not None and len(local) <= 1 and j not in above:
+            # the mirrored reference's rotation of j is reflect(W_m(j)) C; twist C about the
+            # bone (or, with no bone to keep, turn it freely) to bring that nearest W_j
+            X = quat.mul(reference[mm[j]] * _FLIP, C[j])
+            D = quat.canonical(quat.inv_mul(X, reference[j]))
+            if len(local):
+                D = _twist_about(D, local[0] / np.linalg.norm(local[0]))
+            C[j] = quat.normalize(quat.mul(C[j], D))
     return C
 
 

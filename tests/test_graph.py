@@ -181,14 +181,24 @@ def test_mirrored_library_swaps_turns():
                 mirror=True)
     cats = {c.name: c.category for c in lib.clips}
     assert cats["dataset-2_walk-turn-left_normal_001-mirror"] == "turn-right"
-    # the Bandai rest frames are not symmetric: mirrored clips connect only among themselves,
-    # and a walk through the mirrored group stays free of pops
-    assert lib.params["mirror_mixing"] is False
-    assert all(lib.clips[t.a].mirrored == lib.clips[t.b].mirrored for t in lib.transitions)
+    # the Bandai rest frames are not symmetric, but mirroring through one reference pose
+    # keeps every bone's twist: mirrored clips mix with the originals, with no pops
+    assert lib.params["mirror_mixing"] is True and lib.params["mirror_discrepancy_deg"] < 15
+    mixed = [t for t in lib.transitions if lib.clips[t.a].mirrored != lib.clips[t.b].mirrored]
+    assert len(mixed) > 20
     from motiongraph.synth import synthesize
     from motiongraph.curves import load_curve
-    motion, report = synthesize(lib, load_curve("circle:radius=5"))
+    motion, report = synthesize(lib, load_curve("circle:radius=5"), planner="graph")
     assert report["max_accel_m_s2"] < 100
+    used = {lib.clips[n].mirrored for n in range(len(lib.clips)) if lib.clips[n].name in report["clips_used"]}
+    assert used == {True, False}               # the walk really goes through both
+    # the same blends without the reference pose would twist the limbs round
+    from motiongraph.library import _mirror_discrepancy
+    import dataclasses
+    source = {c.name: c for c in lib.clips if not c.mirrored}
+    plain = [dataclasses.replace(c, motion=source[c.name[:-len("-mirror")]].motion.mirror()) if c.mirrored else c
+             for c in lib.clips]
+    assert _mirror_discrepancy(plain) > 90
 
 
 def test_build_and_build_params_share_defaults():
