@@ -148,7 +148,8 @@ class Library:
 # -- sources -------------------------------------------------------------------
 def _manifest_entries(folder: Path) -> dict:
     """A folder's manifest: ``manifest.json`` (the shipped format: ``{"clips": [{"file",
-    "category", "style", "frames": [start, stop]}]}``) or ``manifest.csv`` (columns file,
+    "category", "style", "frames": [start, stop], "joint_map": {part: joint name}}]}``, the
+    joint map optional, :mod:`motiongraph.jointmap`) or ``manifest.csv`` (columns file,
     category, style and optionally start, stop), by resolved file path."""
     listed = {}
     man = folder / "manifest.json"
@@ -201,8 +202,19 @@ def collect_sources(sources=None, *, categories=None) -> list[dict]:
                     if c:
                         e.update(category=c.get("category", "auto") or "auto", style=c.get("style", "") or "",
                                  source=c.get("source", p.name), role=c.get("role", "graph"))
-                        if c.get("frames"):
-                            e["frames"] = list(c["frames"])
+                        fr = c.get("frames")
+                        if isinstance(fr, (list, tuple)):      # a range to keep; a number is a count
+                            if len(fr) != 2 or not all(v is None or (isinstance(v, int) and v >= 0) for v in fr):
+                                raise LibraryError(f"{p}: manifest frames of {f.name} must be [start, stop], "
+                                                   f"got {str(fr)[:40]}")
+                            e["frames"] = list(fr)
+                        if c.get("joint_map"):
+                            jm = c["joint_map"]
+                            if not (isinstance(jm, dict) and all(isinstance(k, str) and isinstance(v, str)
+                                                                 for k, v in jm.items())):
+                                raise LibraryError(f"{p}: manifest joint_map of {f.name} must map part names to "
+                                                   "joint names")
+                            e["joint_map"] = dict(jm)
                     entries.append(e)
             elif p.is_file():
                 entries.append({"path": p, "category": "auto", "style": "", "source": p.parent.name, "role": "graph"})
@@ -224,10 +236,11 @@ def _file_hash(path: Path) -> str:
 
 def _key(entries, params) -> str:
     h = hashlib.sha256()
-    h.update(json.dumps({"format": FORMAT_VERSION, "params": params}, sort_keys=True).encode())
+    # "builder" names what a build does beyond its parameters (3: joint-map retargeting)
+    h.update(json.dumps({"format": FORMAT_VERSION, "builder": 3, "params": params}, sort_keys=True).encode())
     for e in entries:
         h.update(json.dumps([Path(e["path"]).name, e["category"], e["style"], e.get("role", "graph"),
-                             e.get("frames")]).encode())
+                             e.get("frames"), e.get("joint_map")], sort_keys=True).encode())
         h.update(_file_hash(Path(e["path"])).encode())
         ann = Path(e["path"]).with_suffix(".plants.json")
         if ann.is_file():
@@ -277,7 +290,7 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
                           threshold_factor=threshold_factor, separation=separation, min_loop=min_loop)
     key = _key(entries, params)
     from .classify import category_from_name, classify, retarget, skeleton_difference
-    clips, report = [], []
+    clips, report, foreign = [], [], []
     skeleton, reference = None, None
     wanted = set(categories) if categories else None
     for e in entries:
@@ -318,7 +331,9 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
                 fp_native = detect_footplants(m)
                 retargeted = f"; retargeted onto {reference}'s skeleton (legs x{ratio:.3f})"
             elif diff:
-                row.update(kept=False, why=f"skeleton differs from {reference}'s: {diff}")
+                # another skeleton family: moved through joint maps once the reference
+                # skeleton's own clips give its mean pose (after this loop)
+                foreign.append((e, row, m, category, name, diff))
                 continue
         m = m.resample(fps) if abs(m.fps - fps) > 1e-9 else m
         m = m.with_(skeleton=skeleton)
@@ -327,6 +342,33 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
         row.update(kept=True, why=row.get("why_class", "category from the manifest") + retargeted)
         role = e.get("role", "graph")
         clips.append(Clip(name, m, fp, category, e["style"], str(e["source"]), False, role))
+    if foreign and clips:
+        from .jointmap import infer_map, pose_reference, retarget_mapped
+        target_pose = pose_reference([c.motion for c in clips])
+        try:
+            tmap = infer_map(skeleton)
+        except MotionGraphError as err:
+            tmap, terr = None, str(err)
+        for e, row, m, category, name, diff in foreign:
+            if tmap is None:
+                row.update(kept=False, why=f"skeleton differs from {reference}'s ({diff}), and {reference}'s "
+                           f"cannot be mapped: {terr}")
+                continue
+            try:
+                smap = infer_map(m.skeleton, e.get("joint_map"))
+                m, ratio = retarget_mapped(m, skeleton, target_pose, source_map=smap, target_map=tmap)
+            except MotionGraphError as err:
+                row.update(kept=False, why=f"skeleton differs from {reference}'s ({diff}); {err}")
+                continue
+            m = m.resample(fps) if abs(m.fps - fps) > 1e-9 else m
+            row.update(kept=True, why=row.get("why_class", "category from the manifest")
+                       + f"; retargeted by joint map from {len(smap)} mapped joints onto {reference}'s skeleton "
+                       f"(legs x{ratio:.3f})")
+            clips.append(Clip(name, m, detect_footplants(m), category, e["style"], str(e["source"]), False,
+                              e.get("role", "graph")))
+    elif foreign:
+        for e, row, m, category, name, diff in foreign:
+            row.update(kept=False, why=f"skeleton differs from {reference}'s: {diff}")
     if mirror and clips:
         # one reference pose for the whole library, so every mirrored clip twists its
         # bones the same way and blends with the originals (Motion.mirror)

@@ -53,9 +53,10 @@ def test_a_folder_without_a_manifest_is_classified_and_accounted_for(tmp_path):
     assert set(rows) == {"02_01.bvh", "01_01.bvh", "dataset-2_walk_normal_001.bvh"}
     assert rows["01_01.bvh"]["kept"] is False and "classed other" in rows["01_01.bvh"]["why"]
     assert rows["02_01.bvh"]["kept"] and rows["02_01.bvh"]["category"] == "walk"
-    assert not rows["dataset-2_walk_normal_001.bvh"]["kept"]
-    assert "skeleton differs" in rows["dataset-2_walk_normal_001.bvh"]["why"]
-    assert [c.name for c in lib.clips] == ["02_01"]
+    # another skeleton family: moved onto the first clip's skeleton through a joint map
+    assert rows["dataset-2_walk_normal_001.bvh"]["kept"]
+    assert "retargeted by joint map" in rows["dataset-2_walk_normal_001.bvh"]["why"]
+    assert [c.name for c in lib.clips] == ["02_01", "dataset-2_walk_normal_001"]
 
 
 def test_a_manifest_overrides_categories_styles_and_frames(tmp_path):

@@ -167,11 +167,26 @@ def test_rebuild_is_keyed_by_inputs(tmp_path):
     assert rebuilt
 
 
-def test_other_skeleton_is_dropped_and_said(tmp_path):
+def test_other_skeleton_is_retargeted_by_joint_map_or_dropped_and_said(tmp_path):
     lib = build([shipped_clip("dataset-2_walk_normal_001"), shipped_clip("12_01")], categories=None)
-    assert [c.name for c in lib.clips] == ["dataset-2_walk_normal_001"]
+    assert [c.name for c in lib.clips] == ["dataset-2_walk_normal_001", "12_01"]
     (row,) = [r for r in lib.info()["clips_report"] if r["file"].endswith("12_01.bvh")]
-    assert not row["kept"] and "skeleton differs" in row["why"] and "31 joints against 22" in row["why"]
+    assert row["kept"] and "retargeted by joint map" in row["why"]
+    # a skeleton with no arms cannot be mapped: dropped, with what is missing named
+    import motiongraph as mg
+    from motiongraph.skeleton import Skeleton
+    m = mg.read_bvh(shipped_clip("dataset-2_walk_normal_003"))
+    sk = m.skeleton
+    keep = [j for j, n in enumerate(sk.names) if not any(k in n for k in ("Arm", "Hand", "Shoulder"))]
+    new = {o: k for k, o in enumerate(keep)}
+    armless = Skeleton(names=tuple(sk.names[j] for j in keep),
+                       parents=np.array([new[sk.parents[j]] if sk.parents[j] >= 0 else -1 for j in keep]),
+                       offsets=sk.offsets[keep], channels=tuple(sk.channels[j] for j in keep), root=new[sk.root])
+    f = tmp_path / "armless.bvh"
+    mg.write_bvh(m.with_(skeleton=armless, rotations=m.rotations[:, keep]), f)
+    lib = build([shipped_clip("dataset-2_walk_normal_001"), f], categories=None)
+    (row,) = [r for r in lib.info()["clips_report"] if r["file"].endswith("armless.bvh")]
+    assert not row["kept"] and "skeleton differs" in row["why"] and "left hand" in row["why"], row["why"]
     with pytest.raises(LibraryError, match="no clips to build a library from: 1 classed"):
         build([shipped_clip("01_01")])          # a jump: classed other, not a walk or turn
 
