@@ -21,11 +21,13 @@ the toes in at least 60% of moving frames -> ``walk-back``; turning at least 45 
 """
 from __future__ import annotations
 
+import re
+
 from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["CATEGORIES", "Classified", "classify", "category_from_name", "skeleton_difference", "leg_length",
+__all__ = ["style_from_name", "CATEGORIES", "Classified", "classify", "category_from_name", "skeleton_difference", "leg_length",
            "retarget"]
 
 CATEGORIES = ("walk", "turn-left", "turn-right", "run", "walk-back", "idle", "other")
@@ -57,6 +59,19 @@ def category_from_name(stem: str) -> str:
         if token in s:
             return cat
     return "unknown"
+
+
+_MOTION_WORDS = r"walk-turn-left|walk-turn-right|walk-back|walk|run|jog|dash|turn-left|turn-right|idle|dance(?:-\w+)?"
+_STYLE_AFTER = re.compile(rf"(?:^|[_-])(?:{_MOTION_WORDS})_([a-z][a-z-]*?)_\d+$", re.I)
+_STYLE_BEFORE = re.compile(r"^([a-z][a-z-]*?)_\d+_\d+$", re.I)
+
+
+def style_from_name(stem: str) -> str:
+    """The style a file name states ("" if none): ``dataset-2_walk_proud_001`` (Bandai
+    Namco's ``<motion>_<style>_<take>``) gives ``proud``, ``angry_13_000`` (Xia et al.'s
+    ``<style>_<motion id>_<segment>``) gives ``angry``. A manifest's style wins."""
+    m = _STYLE_AFTER.search(stem) or _STYLE_BEFORE.match(stem)
+    return m.group(1).lower() if m else ""
 
 
 def _heading(d):

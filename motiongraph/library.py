@@ -184,6 +184,7 @@ def collect_sources(sources=None, *, categories=None) -> list[dict]:
     the file name is only a hint). With no sources, the shipped library's Bandai Namco clips
     (one skeleton). Clips of a category outside ``categories`` are dropped at build time.
     """
+    from .classify import style_from_name
     entries = []
     if not sources:
         root = shipped_library_dir()
@@ -198,9 +199,11 @@ def collect_sources(sources=None, *, categories=None) -> list[dict]:
                 listed = _manifest_entries(p)
                 for f in sorted(p.rglob("*.bvh")):
                     c = listed.get(f.resolve())
-                    e = {"path": f, "category": "auto", "style": "", "source": p.name, "role": "graph"}
+                    e = {"path": f, "category": "auto", "style": style_from_name(f.stem), "source": p.name,
+                         "role": "graph"}
                     if c:
-                        e.update(category=c.get("category", "auto") or "auto", style=c.get("style", "") or "",
+                        e.update(category=c.get("category", "auto") or "auto",
+                                 style=c.get("style", "") or style_from_name(f.stem),
                                  source=c.get("source", p.name), role=c.get("role", "graph"))
                         fr = c.get("frames")
                         if isinstance(fr, (list, tuple)):      # a range to keep; a number is a count
@@ -217,7 +220,8 @@ def collect_sources(sources=None, *, categories=None) -> list[dict]:
                             e["joint_map"] = dict(jm)
                     entries.append(e)
             elif p.is_file():
-                entries.append({"path": p, "category": "auto", "style": "", "source": p.parent.name, "role": "graph"})
+                entries.append({"path": p, "category": "auto", "style": style_from_name(p.stem), "source": p.parent.name,
+                                "role": "graph"})
             else:
                 raise LibraryError(f"{p}: no such file or folder")
     if not entries:

@@ -135,3 +135,15 @@ def test_a_library_of_two_cmu_subjects_builds_and_synthesises(tmp_path):
     assert "retargeted onto 02_01" in row["why"]
     motion, report = synthesize(lib, load_curve("arc:radius=6,angle=60"))
     assert report["path_deviation_m"]["mean"] < 0.05 and report["footplant_drift_cm"]["mean"] <= 1.0
+
+
+def test_styles_come_from_file_names_without_a_manifest(tmp_path):
+    from motiongraph.classify import style_from_name
+    assert style_from_name("dataset-2_walk-turn-left_elderly_001") == "elderly"
+    assert style_from_name("angry_13_000") == "angry" and style_from_name("02_01") == ""
+    for name in ("dataset-1_walk_giant_001", "dataset-2_walk_normal_001"):
+        shutil.copy(shipped_clip(name), tmp_path / f"{name}.bvh")
+    lib = build([tmp_path])
+    assert {c.name: c.style for c in lib.clips} == {"dataset-1_walk_giant_001": "giant",
+                                                   "dataset-2_walk_normal_001": "normal"}
+    assert set(lib.styles) == {"giant", "normal"}

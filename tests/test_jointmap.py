@@ -112,8 +112,10 @@ def test_one_library_from_three_sources_walks_a_circle(mixamo_file):
         assert rep["footplant_drift_cm"]["mean"] <= 1.0
         assert rep["max_accel_m_s2"] <= 100
         assert rep["path_deviation_m"]["mean"] < 0.05
-        # the walk really goes through the retargeted captures
-        assert any(n in rep["clips_used"] for n in ("02_01", "12_01", "mixamo_walk")), rep["clips_used"]
+        # the graph walk really goes through the retargeted captures (the gait planner keeps
+        # to one style's family: the Bandai names say "normal", the CMU clips name none)
+        if planner == "graph":
+            assert any(n in rep["clips_used"] for n in ("02_01", "12_01", "mixamo_walk")), rep["clips_used"]
 
 
 def test_the_shipped_folder_builds_as_one_library():
