@@ -193,7 +193,8 @@ def _edit_with_constraints(f, new, args):
         print(f"motiongraph: warning: {r.reach.describe()} (--max-crouch)", file=sys.stderr)
     if args.refine:
         tr = edit_transform(f, new, timing=args.timing, offset=args.offset)
-        r = refine(r, joints=fp.joints, targets=edit_targets(f.motion, fp, tr, instant=args.plant_time))
+        r = refine(r, joints=fp.joints, targets=edit_targets(f.motion, fp, tr, instant=args.plant_time),
+                   reference=apply_path(f, new, timing=args.timing, offset=args.offset))
     return r.motion
 
 

@@ -350,18 +350,75 @@ def edit_with_constraints(factored, new_path, *, timing: str = "arclength", offs
     return solve(edited, joints=fp.joints, targets=targets, **options)
 
 
-def refine(result: SolveResult, *, joints, targets, smooth: float = 0.3, iterations: int = 30) -> SolveResult:
+def _levenberg_marquardt(residuals, row_frame: np.ndarray, frames: int, per_frame: int, *,
+                         iterations: int = 30, reach: int = 1, step: float = 1e-6,
+                         damping: float = 1e-3) -> np.ndarray:
+    """Minimise ``|residuals(x)|^2`` over ``x`` (frames * per_frame,), starting at 0, where
+    residual row ``i`` depends only on the variables of frames ``row_frame[i] - reach`` to
+    ``row_frame[i] + reach``. The Jacobian then comes from ``(2 reach + 1) per_frame``
+    evaluations (columns ``2 reach + 1`` frames apart never share a row, so they are
+    perturbed together), and each step is one sparse solve of the damped normal equations
+    (banded). Stops after ``iterations`` Jacobians or when a step no longer helps."""
+    from scipy.sparse import csr_matrix, diags
+    from scipy.sparse.linalg import spsolve
+    n = frames * per_frame
+    span = 2 * reach + 1
+    x = np.zeros(n)
+    r = residuals(x)
+    cost = float(r @ r)
+    lam = damping
+    for _ in range(iterations):
+        rows, cols, vals = [], [], []
+        for f0 in range(span):
+            for v in range(per_frame):
+                idx = np.arange(f0, frames, span) * per_frame + v
+                if not len(idx):
+                    continue
+                xp = x.copy()
+                xp[idx] += step
+                d = (residuals(xp) - r) / step
+                nz = np.flatnonzero(d)
+                cf = f0 + span * np.round((row_frame[nz] - f0) / span).astype(int)   # the column's frame
+                ok = (cf >= 0) & (cf < frames) & (np.abs(cf - row_frame[nz]) <= reach)
+                rows.append(nz[ok])
+                cols.append(cf[ok] * per_frame + v)
+                vals.append(d[nz[ok]])
+        Jm = csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(len(r), n))
+        A = (Jm.T @ Jm).tocsc()
+        g = Jm.T @ r
+        scale = np.maximum(A.diagonal(), 1e-9)
+        improved, rel = False, 0.0
+        for _try in range(8):
+            dx = spsolve(A + diags(lam * scale), -g)
+            r_new = residuals(x + dx)
+            c_new = float(r_new @ r_new)
+            if c_new < cost:
+                rel = (cost - c_new) / max(cost, 1e-300)
+                x, r, cost, improved = x + dx, r_new, c_new, True
+                lam = max(lam / 3.0, 1e-9)
+                break
+            lam *= 10.0
+        if not improved or rel < 1e-5:
+            break
+    return x
+
+
+def refine(result: SolveResult, *, joints, targets, smooth: float = 0.3, iterations: int = 30,
+           reference=None) -> SolveResult:
     """Optional spacetime refinement of a solved motion.
 
     Minimises, over small rotation-vector offsets of hip, knee and ankle on all frames,
-    ``|constraint error|^2 + smooth * |second difference of knee, ankle and toe positions|^2``
-    (metres per frame squared), with ``scipy.optimize.least_squares`` and a sparse Jacobian
-    pattern (a residual touches the leg joints of at most three frames). It trades a little
-    constraint accuracy for smoother legs where per-frame IK leaves a kink.
+    ``|constraint error|^2 + smooth * |second difference of the knee, ankle and toe
+    displacements|^2`` (metres per frame squared), a displacement being the change from
+    ``reference`` (the unconstrained edit; default the solved motion itself), so the swing
+    keeps its captured arc and only what the constraints add is smoothed (Lee and Shin's
+    smooth displacement maps, as a spacetime least squares). Solved by Levenberg-Marquardt
+    (:func:`_levenberg_marquardt`): a
+    residual touches the leg joints of at most three frames, so the Jacobian is banded, found
+    by finite differences over interleaved column groups, and each step is one sparse banded
+    solve. It trades a little constraint accuracy for smoother legs where per-frame IK leaves
+    a kink.
     """
-    from scipy.optimize import least_squares
-    from scipy.sparse import lil_matrix
-
     m = result.motion
     sk = m.skeleton
     T = m.num_frames
@@ -372,30 +429,75 @@ def refine(result: SolveResult, *, joints, targets, smooth: float = 0.3, iterati
     targets = np.asarray(targets, float)
     has = np.all(np.isfinite(targets), axis=-1)
     base = m.rotations
-    w = np.sqrt(smooth)
+    w = np.sqrt(smooth) * (m.fps / 30.0) ** 2
+    stay = 0.02                                        # per radian of offset
+    hold = 3.0                                         # per metre of constraint error
 
     def pose(x):
         rot = np.array(base)
         rot[:, leg_joints] = quat.mul(base[:, leg_joints], quat.exp(x.reshape(T, J, 3)))
         return m.with_(rotations=rot)
 
+    # Only the legs move: their pelvis frames are computed once, and each evaluation runs
+    # forward kinematics down the two leg chains alone (hip, knee, ankle, toe).
+    g = m.fk()
+    chains_ok = all(sk.parents[leg.knee] == leg.hip and sk.parents[leg.ankle] == leg.knee
+                    and sk.parents[leg.toe] == leg.ankle for leg in legs)
+    col = {j: n for n, j in enumerate(leg_joints)}
+    need = sorted(set(int(j) for j in joints) | set(watch))
+
+    def leg_positions(x):
+        """Positions (T, len(need), 3) of the constrained and watched joints for offsets x."""
+        if not chains_ok:
+            return pose(x).positions[:, need]
+        L = quat.mul(base[:, leg_joints], quat.exp(x.reshape(T, J, 3)))
+        out = {}
+        for leg in legs:
+            par = sk.parents[leg.hip]
+            prot, ppos = g.rotations[:, par], g.positions[:, par]
+            rot, pos = prot, ppos
+            for j in (leg.hip, leg.knee, leg.ankle):
+                pos = pos + quat.mul_vec(rot, sk.offsets[j])
+                rot = quat.mul(rot, L[:, col[j]])
+                out[j] = pos
+            out[leg.toe] = pos + quat.mul_vec(rot, sk.offsets[leg.toe])
+        return np.stack([out[j] for j in need], axis=1)
+
+    at = {j: n for n, j in enumerate(need)}
+    ci = [at[int(j)] for j in joints]
+    wi = [at[j] for j in watch]
+
+    # smoothness of the change the refinement makes, not of the motion itself: a penalty on
+    # the legs' own acceleration would flatten every swing and drag the feet on the floor
+    q0 = None
+
     def residuals(x):
-        p = pose(x).positions
-        e = (p[:, joints] - np.where(has[..., None], targets, 0.0)) * has[..., None]
-        q = p[:, watch]
-        acc = w * (q[2:] - 2 * q[1:-1] + q[:-2])
-        return np.r_[e.ravel(), acc.ravel()]
+        p = leg_positions(x)
+        e = hold * (p[:, ci] - np.where(has[..., None], targets, 0.0)) * has[..., None]
+        q = p[:, wi] - q0
+        acc = w * (q[2:] - 2 * q[1:-1] + q[:-2])        # m/frame^2 at 30 fps, whatever the rate
+        # a displacement growing linearly costs no acceleration: a small pull towards the
+        # per-frame IK pose keeps unconstrained stretches (and the clip's ends) where they were
+        # and a free foot may not sink below its per-frame IK height (no dragged swings)
+        sink = lift * np.maximum(h_ik - p[:, fi, 1], 0.0) * free
+        return np.r_[e.ravel(), acc.ravel(), stay * x, sink.ravel()]
+
+    q0 = (reference if reference is not None else m).positions[:, watch]
+    feet = [j for leg in legs for j in (leg.ankle, leg.toe)]
+    fi = [at[j] for j in feet]
+    h_ik = m.positions[:, feet, 1]
+    planted = np.zeros((T, len(feet)), dtype=bool)
+    for k, j in enumerate(joints):
+        if int(j) in feet:
+            planted[:, feet.index(int(j))] |= has[:, k]
+    free = ~planted
+    lift = 3.0
 
     nF, nW = len(joints), len(watch)
-    pattern = lil_matrix((T * nF * 3 + (T - 2) * nW * 3, T * J * 3), dtype=np.int8)
-    for t in range(T):
-        pattern[t * nF * 3:(t + 1) * nF * 3, t * J * 3:(t + 1) * J * 3] = 1
-    base_row = T * nF * 3
-    for t in range(T - 2):
-        pattern[base_row + t * nW * 3:base_row + (t + 1) * nW * 3, t * J * 3:(t + 3) * J * 3] = 1
-    sol = least_squares(residuals, np.zeros(T * J * 3), jac_sparsity=pattern.tocsr(), max_nfev=iterations,
-                        method="trf")
-    out = pose(sol.x)
+    row_frame = np.r_[np.repeat(np.arange(T), nF * 3), np.repeat(np.arange(1, T - 1), nW * 3),
+                      np.repeat(np.arange(T), J * 3), np.repeat(np.arange(T), len(feet))]
+    x = _levenberg_marquardt(residuals, row_frame, T, J * 3, iterations=iterations)
+    out = pose(x)
     err = np.linalg.norm(out.positions[:, joints] - targets, axis=-1)
     finite = err[np.isfinite(err)]
     return SolveResult(out, float(finite.max()) if finite.size else 0.0, err)

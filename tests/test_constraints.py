@@ -187,16 +187,30 @@ def test_cleanup_of_a_capture_keeps_it_close(walk):
     assert r.max_error < 0.002
 
 
-def test_refine_smooths_the_legs():
-    m = load("dataset-2_walk_normal_003")[:120]
+def _p99_accel(m):
+    P = m.positions
+    return float(np.percentile(np.linalg.norm(P[2:] - 2 * P[1:-1] + P[:-2], axis=-1) * m.fps ** 2, 99))
+
+
+@pytest.mark.parametrize("clip, fps", [("dataset-2_walk_normal_003", 30.0), ("12_01", 120.0)])
+def test_refine_smooths_the_legs_and_holds_the_plants(clip, fps):
+    from motiongraph.edit import apply_path
+    m = load(clip)
+    m = (m if m.fps == fps else m.resample(fps))[:240]
     f = factor(m)
-    longer = f.path.transformed(scale=1.5)
+    longer = f.path.transformed(scale=1.5)          # time mode x1.5: the hardest stretch
     fp = detect_footplants(m)
     r = edit_with_constraints(f, longer, timing="time", footplants=fp)
     targets = edit_targets(m, fp, edit_transform(f, longer, timing="time"))
-    r2 = refine(r, joints=fp.joints, targets=targets, iterations=15)
-    assert metrics.pops(r2.motion).max < metrics.pops(r.motion).max
+    r2 = refine(r, joints=fp.joints, targets=targets, reference=apply_path(f, longer, timing="time"))
+    if fps == 30.0:   # at 120 fps per-frame IK is already as smooth (README: --refine)
+        assert _p99_accel(r2.motion) < _p99_accel(r.motion)      # smoother than per-frame IK
+    assert metrics.footplant_drift(r2.motion).mean <= 1.0         # plants held (cm)
     assert r2.max_error < 0.02
+    # the swing keeps its arc: the feet are not dragged along the floor
+    legs = m.skeleton.legs
+    toe = [legs[s].toe for s in ("left", "right")]
+    assert np.percentile(r2.motion.positions[:, toe, 1], 90) >= 0.8 * np.percentile(r.motion.positions[:, toe, 1], 90)
 
 
 class _Case:
