@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 import motiongraph as mg
 from motiongraph.cli import main
@@ -58,3 +59,84 @@ def test_the_package_and_help_load_no_numerics():
             "assert motiongraph.read_bvh.__name__ == 'read' and 'numpy' in sys.modules\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
+
+
+def _copy_clip(tmp_path, name="dataset-2_walk_normal_001"):
+    import shutil
+    dst = tmp_path / f"{name}.bvh"
+    shutil.copy(shipped_clip(name), dst)
+    return dst
+
+
+def test_cli_path_writes_a_curve_that_edits_the_clip_onto_itself(tmp_path, capsys):
+    from motiongraph import metrics
+    clip = _copy_clip(tmp_path)
+    assert main(["path", str(clip), "--out", str(tmp_path / "path.json")]) == 0
+    data = json.loads((tmp_path / "path.json").read_text())
+    assert len(data["control_points"]) >= 4 and "control points" in capsys.readouterr().out
+    # the fitted path, given back as the target, is the identity edit (round trip)
+    assert main(["edit", str(clip), "--path", str(tmp_path / "path.json"), "--out", str(tmp_path / "same.bvh"),
+                 "--no-constraints"]) == 0
+    a, b = mg.read_bvh(clip), mg.read_bvh(tmp_path / "same.bvh")
+    assert np.abs(a.positions - b.positions).max() < 0.01
+    # and with the path moved, the clip moves with it
+    data["control_points"] = [[x + 1.0, z] for x, z in data["control_points"]]
+    (tmp_path / "moved.json").write_text(json.dumps(data))
+    assert main(["edit", str(clip), "--path", str(tmp_path / "moved.json"), "--out", str(tmp_path / "m.bvh"),
+                 "--no-constraints"]) == 0
+    moved = mg.read_bvh(tmp_path / "m.bvh")
+    shift = (moved.positions - a.positions)[:, a.skeleton.root:, 0]   # (joints above the root stay)
+    assert np.allclose(shift, 1.0, atol=0.01)
+    assert metrics.footplant_drift(moved).mean == pytest.approx(metrics.footplant_drift(a).mean, abs=0.01)
+
+
+def test_cli_plants_writes_annotations_the_edit_then_uses(tmp_path, capsys):
+    clip = _copy_clip(tmp_path)
+    assert main(["plants", str(clip)]) == 0
+    ann = clip.with_suffix(".plants.json")
+    data = json.loads(ann.read_text())
+    assert data["format"] == "motiongraph-footplants" and len(data["plants"]) >= 8
+    assert "footplants" in capsys.readouterr().out
+    out = [tmp_path / f"{k}.bvh" for k in ("with", "without")]
+    assert main(["edit", str(clip), "--path", "arc:radius=4,angle=90", "--out", str(out[0])]) == 0
+    # the edit reads the annotations beside the clip: remove every plant and it cleans none
+    data["plants"] = []
+    ann.write_text(json.dumps(data))
+    assert main(["edit", str(clip), "--path", "arc:radius=4,angle=90", "--out", str(out[1])]) == 0
+    assert main(["edit", str(clip), "--path", "arc:radius=4,angle=90", "--out", str(tmp_path / "raw.bvh"),
+                 "--no-constraints"]) == 0
+    raw, without = mg.read_bvh(tmp_path / "raw.bvh"), mg.read_bvh(out[1])
+    assert np.abs(raw.positions - without.positions).max() < 1e-3
+    assert np.abs(mg.read_bvh(out[0]).positions - raw.positions).max() > 0.01
+
+
+def test_cli_plant_time_moves_each_plant_by_its_chosen_instant(tmp_path):
+    from motiongraph import metrics
+    clip = _copy_clip(tmp_path)
+    heel = {}
+    captured = metrics.footplant_drift(mg.read_bvh(clip)).mean
+    for when in ("begin", "middle", "end"):
+        out = tmp_path / f"{when}.bvh"
+        assert main(["edit", str(clip), "--path", "circle:radius=3", "--plant-time", when, "--out", str(out)]) == 0
+        m = mg.read_bvh(out)
+        assert metrics.footplant_drift(m).mean <= captured + 0.05     # no worse than the capture
+        heel[when] = m.positions[:, m.skeleton.legs["left"].ankle]
+    # on a curve each instant puts the plants somewhere else
+    assert np.abs(heel["begin"] - heel["end"]).max() > 0.005
+    assert main(["edit", str(clip), "--path", "circle:radius=3", "--plant-time", "later", "--out",
+                 str(tmp_path / "x.bvh")]) == 2
+
+
+def test_cli_refine_holds_plants_and_smooths(tmp_path, capsys):
+    clip = _copy_clip(tmp_path, "dataset-2_walk_normal_003")
+    outs = {}
+    for extra in ([], ["--refine"]):
+        out = tmp_path / ("refined.bvh" if extra else "ik.bvh")
+        assert main(["edit", str(clip), "--straighten", "--timing", "time", "--out", str(out), *extra]) == 0
+        outs[bool(extra)] = mg.read_bvh(out)
+    from motiongraph import metrics
+    assert metrics.footplant_drift(outs[True]).mean <= 1.0
+    P = {k: m.positions for k, m in outs.items()}
+    acc = {k: np.percentile(np.linalg.norm(p[2:] - 2 * p[1:-1] + p[:-2], axis=-1), 99) for k, p in P.items()}
+    assert acc[True] <= acc[False] * 1.02
+    assert np.abs(P[True] - P[False]).max() > 1e-3          # it did something
