@@ -33,7 +33,7 @@ import numpy as np
 from scipy.ndimage import minimum_filter
 
 from .errors import LibraryError
-from .graph import Features, blas_parallel, distance_block, transitions_at
+from .graph import Features, _ticker, blas_parallel, distance_block, transitions_at
 
 __all__ = ["CandidateSearch", "SearchStats", "recall"]
 
@@ -159,12 +159,13 @@ class CandidateSearch:
         return float(np.mean(shares))
 
     def transitions(self, features: list | None = None, *, threshold: float | None = None, separation: int = 8,
-                    min_gap: int = 30, allowed=None, threads: int | None = None) -> list:
+                    min_gap: int = 30, allowed=None, threads: int | None = None, progress=None) -> list:
         """The transitions :func:`motiongraph.graph.find_transitions` finds, from candidates.
 
         ``features`` and ``threshold`` as :meth:`fit` (omitted: the fitted index);
         ``allowed(a, b)`` -> bool over clip indices (default all pairs); ``threads`` as
-        :func:`~motiongraph.graph.blas_parallel`. Sets ``stats_`` (:class:`SearchStats`).
+        :func:`~motiongraph.graph.blas_parallel`; ``progress(done, total)`` in query chunks.
+        Sets ``stats_`` (:class:`SearchStats`).
         """
         if features is not None:
             self.fit(features, threshold)
@@ -193,6 +194,8 @@ class CandidateSearch:
             r, c = r[keep], c[keep]
             n_cand = int(((r >= lo) & (r < hi)).sum())
             if not len(r):
+                if tick is not None:
+                    tick()
                 return [], n_cand, 0
             D = self._distances(ix.XZ, ix.Y, ix.sq, qlo, qhi, r, c)
             under = D < threshold
@@ -203,9 +206,13 @@ class CandidateSearch:
                 own = (row >= lo) & (row < hi)
                 if own.any():
                     mins.append(transitions_at(features[a], a, i[own], features[b], b, w[own]))
+            if tick is not None:
+                tick()
             return [t for m in mins for t in m], n_cand, int(((r >= lo) & (r < hi)).sum())
 
-        parts = blas_parallel(chunk, range(0, N, self.chunk), threads)
+        starts = range(0, N, self.chunk)
+        tick = _ticker(progress, len(starts))
+        parts = blas_parallel(chunk, starts, threads)
         out = [t for p in parts for t in p[0]]
         out.sort(key=lambda t: (t.a, t.i, t.b, t.j))
         self.stats_ = SearchStats(N, sum(p[1] for p in parts), sum(p[2] for p in parts), len(out), ix.components,

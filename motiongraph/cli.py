@@ -262,14 +262,39 @@ def _parse_categories(text):
     return cats
 
 
+def _build_progress():
+    """A progress line on stderr for library builds (clips read, then clip pairs searched,
+    with frames and an estimate of the time left), only where stderr is a terminal."""
+    if not sys.stderr.isatty():
+        return None, lambda: None
+    t0 = {"searching": None}
+
+    def show(stage, done, total, frames):
+        if stage == "reading":
+            msg = f"reading clips {done + 1}/{total}"
+        else:
+            if t0["searching"] is None:
+                t0["searching"] = time.perf_counter()
+            el = time.perf_counter() - t0["searching"]
+            left = el * (total - done) / max(done, 1)
+            msg = f"transition search: {done}/{total} blocks over {frames} frames, about {left:.0f} s left"
+        sys.stderr.write("\r  " + msg + " " * 8)
+        sys.stderr.flush()
+    return show, lambda: (sys.stderr.write("\r" + " " * 90 + "\r"), sys.stderr.flush())
+
+
 def cmd_library_build(args) -> int:
     from .library import DEFAULT_CATEGORIES, load_or_build
     cats = _parse_categories(args.categories) or list(DEFAULT_CATEGORIES)
     if args.scheduler and args.workers:
         raise _UsageError("motiongraph library build: give --scheduler or --workers, not both")
-    lib, rebuilt = load_or_build(args.out, args.sources or None, force=args.force, fps=args.fps,
-                                 mirror=args.mirror, categories=cats, scheduler=args.scheduler,
-                                 workers=args.workers, search=args.search)
+    show, done = _build_progress()
+    try:
+        lib, rebuilt = load_or_build(args.out, args.sources or None, force=args.force, fps=args.fps,
+                                     mirror=args.mirror, categories=cats, scheduler=args.scheduler,
+                                     workers=args.workers, search=args.search, progress=show)
+    finally:
+        done()
     info = lib.info()
     for row in info.get("clips_report") or []:
         name = Path(row["file"]).name

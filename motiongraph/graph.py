@@ -196,7 +196,7 @@ def relative_threshold(features: list, *, factor: float = 2.5, min_gap: int = 30
 
 
 def find_transitions(features: list, *, threshold: float, separation: int = 8, min_gap: int = 30,
-                     lengths=None, pairs=None, threads: int | None = None) -> list:
+                     lengths=None, pairs=None, threads: int | None = None, progress=None) -> list:
     """Candidate transitions among clips.
 
     Parameters
@@ -208,6 +208,7 @@ def find_transitions(features: list, *, threshold: float, separation: int = 8, m
     pairs : optional iterable of ``(a, b)`` clip pairs to search (default all).
     threads : Python threads over clip pairs, BLAS held to one each (default: the usable
         CPUs; :func:`blas_parallel`). The result does not depend on it.
+    progress : optional ``progress(done, total)`` in clip pairs, called as pairs finish.
     """
     present = [n for n, f in enumerate(features) if f is not None]
     if not present:
@@ -225,11 +226,29 @@ def find_transitions(features: list, *, threshold: float, separation: int = 8, m
         D[0, :] = np.inf
         D[:, -1] = np.inf
         i, w = np.nonzero(_minima(D, size) & (D < threshold))
-        return transitions_at(fa, a, i, fb, b, w)
+        out = transitions_at(fa, a, i, fb, b, w)
+        if tick is not None:
+            tick()
+        return out
 
+    tick = _ticker(progress, len(pairs))
     out = [t for part in blas_parallel(one, pairs, threads) for t in part]
     out.sort(key=lambda t: (t.a, t.i, t.b, t.j))
     return out
+
+
+def _ticker(progress, total: int):
+    """A thread-safe ``tick()`` that calls ``progress(done, total)``, or None."""
+    if progress is None:
+        return None
+    import threading
+    lock, count = threading.Lock(), [0]
+
+    def tick():
+        with lock:
+            count[0] += 1
+            progress(count[0], total)
+    return tick
 
 
 def blas_parallel(fn, items, threads=None):

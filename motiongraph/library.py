@@ -267,7 +267,7 @@ def build_params(*, fps: float = 30.0, mirror: bool = False, categories=DEFAULT_
 def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=DEFAULT_CATEGORIES,
           window: float = 1 / 3, threshold: float | None = None, threshold_factor: float = 2.5,
           separation: float = 0.5, min_loop: float = 1.0, entries=None, scheduler: str | None = None,
-          workers: int | None = None, search: str = "auto") -> Library:
+          workers: int | None = None, search: str = "auto", progress=None) -> Library:
     """Build a library and find its transitions.
 
     Parameters
@@ -288,6 +288,8 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
         of canonical pose features, :class:`~motiongraph.candidates.CandidateSearch`), or
         ``"auto"``: candidates where the library is large and its windows' neighbourhoods
         small enough to pay (see :func:`choose_search`). Recorded in the library's params.
+    progress : optional ``progress(stage, done, total, frames)``: stage ``"reading"`` (clips)
+        or ``"searching"`` (clip pairs, or query chunks of the candidate search).
     """
     entries = collect_sources(sources, categories=categories) if entries is None else entries
     params = build_params(fps=fps, mirror=mirror, categories=categories, window=window, threshold=threshold,
@@ -297,7 +299,9 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
     clips, report, foreign = [], [], []
     skeleton, reference = None, None
     wanted = set(categories) if categories else None
-    for e in entries:
+    for n_read, e in enumerate(entries):
+        if progress is not None:
+            progress("reading", n_read, len(entries), 0)
         name = Path(e["path"]).stem
         row = {"file": str(e["path"]), "hint": category_from_name(name)}
         report.append(row)
@@ -387,7 +391,8 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
         why = Counter(r["why"].split(":")[0].split(",")[0] for r in report)
         raise LibraryError("no clips to build a library from: " + "; ".join(f"{n} {w}" for w, n in why.most_common(4)))
     params = dict(params, clips_report=report)
-    return from_clips(clips, params=params, key=key, scheduler=scheduler, workers=workers, search=search)
+    return from_clips(clips, params=params, key=key, scheduler=scheduler, workers=workers, search=search,
+                      progress=progress)
 
 
 SEARCHES = ("auto", "exhaustive", "candidates")
@@ -442,7 +447,7 @@ def _mirror_discrepancy(clips) -> float:
 
 
 def from_clips(clips, *, params: dict | None = None, key: str = "", scheduler: str | None = None,
-               workers: int | None = None, client=None, search: str = "auto") -> Library:
+               workers: int | None = None, client=None, search: str = "auto", progress=None) -> Library:
     """Find the transitions among ready :class:`Clip` s (one skeleton and fps) and make a
     :class:`Library`. ``params`` as :func:`build` records them (defaults filled in)."""
     clips = tuple(clips)
@@ -489,11 +494,15 @@ def from_clips(clips, *, params: dict | None = None, key: str = "", scheduler: s
         p["search"] = {"method": "exhaustive", "why": "on Dask"}
     else:
         method, cs, why = choose_search(feats, thr, search)
+        frames = sum(clips[n].num_frames for n in in_graph)
+        show = (lambda d, t: progress("searching", d, t, frames)) if progress is not None else None
         if cs is None:
-            trans = find_transitions(feats, threshold=thr, separation=sep, min_gap=min_gap, pairs=pairs)
+            trans = find_transitions(feats, threshold=thr, separation=sep, min_gap=min_gap, pairs=pairs,
+                                     progress=show)
         else:
             allowed = set(pairs)
-            trans = cs.transitions(separation=sep, min_gap=min_gap, allowed=lambda a, b: (a, b) in allowed)
+            trans = cs.transitions(separation=sep, min_gap=min_gap, allowed=lambda a, b: (a, b) in allowed,
+                                   progress=show)
         p["search"] = {"method": method, "why": why}
     return Library(skeleton=skeleton, fps=float(fps), clips=clips, transitions=tuple(trans), params=p, key=key)
 
@@ -643,7 +652,7 @@ def _load_current(folder: Path, key: str):
 
 
 def load_or_build(folder, sources=None, *, force: bool = False, scheduler=None, workers=None, search="auto",
-                  **options):
+                  progress=None, **options):
     """``(library, rebuilt)``: the saved library in ``folder`` if its key matches the inputs
     and parameters, else a fresh build saved there (also when the saved one is corrupted)."""
     folder = Path(folder)
@@ -652,7 +661,8 @@ def load_or_build(folder, sources=None, *, force: bool = False, scheduler=None, 
     current = None if force else _load_current(folder, _key(entries, build_params(**options)))
     if current is not None:
         return current, False
-    lib = build(sources, entries=entries, scheduler=scheduler, workers=workers, search=search, **options)
+    lib = build(sources, entries=entries, scheduler=scheduler, workers=workers, search=search, progress=progress,
+                **options)
     save(lib, folder)
     return lib, True
 

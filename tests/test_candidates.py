@@ -90,3 +90,14 @@ def test_auto_picks_the_exhaustive_search_for_small_libraries(real):
         choose_search(feats, thr, "fastest")
     with pytest.raises(LibraryError, match="slack"):
         CandidateSearch(slack=0.5)
+
+
+@pytest.mark.parametrize("search", ["exhaustive", "candidates"])
+def test_builds_report_progress_to_the_end(search):
+    calls = []
+    build([shipped_clip(n) for n in NAMES[:3]], search=search, progress=lambda *a: calls.append(a))
+    reading = [c for c in calls if c[0] == "reading"]
+    searching = [c for c in calls if c[0] == "searching"]
+    assert [c[1] for c in reading] == [0, 1, 2] and reading[0][2] == 3
+    assert searching and sorted(c[1] for c in searching) == list(range(1, searching[0][2] + 1))
+    assert all(c[3] > 600 for c in searching)                 # frames searched
