@@ -16,9 +16,12 @@ For every frame with a constrained heel or toe:
 4. a free foot is kept as high as the input had it, up to a clearance above its plant
    level, so cleanup never makes a swinging foot scuff.
 
-Constrained frames end exactly on their targets (up to the reach of the leg). Optional
-spacetime refinement (:func:`refine`) smooths the result with
-``scipy.optimize.least_squares`` and a sparse Jacobian.
+Constrained frames end exactly on their targets (up to the reach of the leg). Each step is
+a pure function, testable alone: :func:`leg_plans` (targets and easing), :func:`pelvis_drop`
+and :func:`lowered_root` (the pelvis), :func:`solve_legs` (IK), :func:`floor_guard` (the
+filter on free feet); :func:`solve` composes them. Optional spacetime refinement
+(:func:`refine`) smooths the displacement the constraints add, by Levenberg-Marquardt with
+a banded Jacobian.
 """
 from __future__ import annotations
 
@@ -170,6 +173,149 @@ def _leg_ik(rot, sk, leg, G, P, idx, ankle_target, ankle_world):
     rot[idx, leg.ankle] = quat.normalize(quat.inv_mul(sol.knee_rotation, ankle_world))
 
 
+class LegPlan(NamedTuple):
+    """One constrained leg's eased correction (:func:`leg_plans`): frames the correction
+    reaches (``support``), the ankle targets (T, 3) there, the foot's turn (T, 4), and the
+    frames with a planted heel or toe (``active``)."""
+
+    leg: object
+    support: np.ndarray
+    ankle_target: np.ndarray
+    turn: np.ndarray
+    active: np.ndarray
+
+
+class PelvisDrop(NamedTuple):
+    """How far the pelvis is lowered per frame (T,) in metres (:func:`pelvis_drop`), the
+    most any frame needed before the ``max_crouch`` cap, and the frames past that cap."""
+
+    drop: np.ndarray
+    needed: float
+    too_deep: np.ndarray
+
+
+def leg_plans(P, legs, joints, targets, nblend: int) -> list:
+    """Step 1, targets and easing: per leg with a constraint, the ankle target on every
+    frame its correction reaches: the ankle's displacement (and the foot's turn putting the
+    toe on its target when heel and toe are planted) known exactly on constrained frames,
+    eased to zero over ``nblend`` frames into the free ones (:func:`_ease`). ``P`` (T, J, 3)
+    world positions; ``targets`` (T, F, 3), NaN where free. Pure."""
+    T = len(P)
+    has = np.all(np.isfinite(targets), axis=-1)
+    plan = []
+    for leg in legs.values():
+        cols_a = np.flatnonzero(joints == leg.ankle)
+        cols_t = np.flatnonzero(joints == leg.toe)
+        ha = has[:, cols_a[0]] if len(cols_a) else np.zeros(T, bool)
+        ht = has[:, cols_t[0]] if len(cols_t) else np.zeros(T, bool)
+        active = ha | ht
+        if not active.any():
+            continue
+        both = ha & ht
+        foot_vec = P[:, leg.toe] - P[:, leg.ankle]
+        turn_vec = np.zeros((T, 3))
+        if both.any():
+            want = targets[both, cols_t[0]] - targets[both, cols_a[0]]
+            turn_vec[both] = quat.log(quat.between(foot_vec[both], want))
+            turn_vec = _ease(turn_vec, both, nblend)
+        turn = quat.exp(turn_vec)
+        offset = np.zeros((T, 3))
+        if len(cols_t):
+            offset[ht] = targets[ht, cols_t[0]] - quat.mul_vec(turn[ht], foot_vec[ht]) - P[ht, leg.ankle]
+        if len(cols_a):
+            offset[ha] = targets[ha, cols_a[0]] - P[ha, leg.ankle]
+        offset = _ease(offset, active, nblend)
+        _, _, wl, wr = ease_weights(active, nblend)
+        plan.append(LegPlan(leg, (wl + wr) > 0, P[:, leg.ankle] + offset, turn, active))
+    return plan
+
+
+def pelvis_drop(plan, sk, P, *, reach: float, tolerance: float, max_crouch: float, nblend: int) -> PelvisDrop:
+    """Step 2, the pelvis: how far to lower it where a leg cannot reach its ankle target
+    (at most ``reach`` of the leg, :func:`_reach_limit`), ignoring the last ``tolerance``
+    metres, capped at ``max_crouch``, then dilated and smoothed over time so it never bobs.
+    Pure."""
+    T = len(P)
+    drop = np.zeros(T)
+    for lp in plan:
+        H = P[:, lp.leg.hip]
+        L = _reach_limit(sk, lp.leg, P, reach)
+        d = lp.ankle_target - H
+        dh2 = d[:, 0] ** 2 + d[:, 2] ** 2
+        need = np.where(lp.support, -d[:, 1] - np.sqrt(np.maximum(L * L - dh2, 0.0)), 0.0)
+        # the pelvis is not lowered for the last few millimetres: at the edge of reach
+        # the IK leaves them (a captured foot rolls there anyway)
+        drop = np.maximum(drop, np.maximum(need - tolerance, 0.0))
+    # never crouch past the limit: those frames miss their plants, and the result says so
+    too_deep = np.flatnonzero(drop > max_crouch)
+    needed = float(drop.max()) if len(drop) else 0.0
+    drop = np.minimum(drop, max_crouch)
+    if drop.max() > 1e-6:
+        # dilate then smooth so the drop stays at about what is needed, without bobbing
+        drop = gaussian_filter1d(maximum_filter1d(drop, size=2 * nblend + 1), sigma=nblend / 3.0,
+                                 mode="nearest", truncate=3.0)
+    return PelvisDrop(drop, needed, too_deep)
+
+
+def lowered_root(motion, drop: np.ndarray) -> np.ndarray:
+    """The root translation (T, 3) of ``motion`` with its world root lowered by ``drop``."""
+    if drop.max() <= 1e-6:
+        return motion.root_translation
+    sk = motion.skeleton
+    rq, rp = root_world(sk, motion.rotations, motion.root_translation)
+    rp = rp - drop[:, None] * np.array([0.0, 1.0, 0.0])
+    return local_from_world_root(sk, motion.rotations[0], rq, rp)[1]
+
+
+def solve_legs(motion, plan, lowered: np.ndarray) -> np.ndarray:
+    """Step 3, IK: local rotations with each planned leg solved by analytic two-bone IK on
+    every frame its correction reaches or the pelvis is lowered (``lowered`` (T,) bool),
+    the ankle on its target with the foot turned by its turn. ``motion`` is the pose with
+    the pelvis already lowered. Returns a new array."""
+    sk = motion.skeleton
+    g = motion.fk()
+    rot = np.array(motion.rotations)
+    for lp in plan:
+        idx = np.flatnonzero(lp.support | lowered)
+        _leg_ik(rot, sk, lp.leg, g.rotations, g.positions, idx, lp.ankle_target[idx],
+                quat.mul(lp.turn[idx], g.rotations[idx, lp.leg.ankle]))
+    return rot
+
+
+def floor_guard(original, solved, plan, joints, targets, *, clearance: float, nblend: int) -> np.ndarray:
+    """Step 4, the filter on free feet: cleanup must not make a free foot scuff. Off its
+    plants each heel and toe of ``solved`` stays at least as high as in ``original``, up to
+    ``clearance`` above the leg's plant level; where it would be lower its ankle is raised by
+    the deficit (dilated, smoothed and faded in from the plant's edge, so it cannot pop)
+    and the leg solved again. Returns new local rotations."""
+    T = solved.num_frames
+    sk = solved.skeleton
+    rot = np.array(solved.rotations)
+    g2 = solved.fk()
+    P2, G2 = g2.positions, g2.rotations
+    P0 = original.positions
+    for lp in plan:
+        cols = [c for c in range(len(joints)) if joints[c] in (lp.leg.ankle, lp.leg.toe)]
+        deficit = np.zeros(T)
+        for c in cols:
+            j = joints[c]
+            if not np.isfinite(targets[:, c, 1]).any():
+                continue
+            want = np.minimum(P0[:, j, 1], np.nanmin(targets[:, c, 1]) + clearance)
+            deficit = np.maximum(deficit, want - P2[:, j, 1])
+        deficit = np.where(lp.active, 0.0, np.maximum(deficit, 0.0))
+        if deficit.max() <= 1e-4:
+            continue
+        lift = gaussian_filter1d(maximum_filter1d(deficit, size=nblend // 2 * 2 + 1), sigma=nblend / 4.0,
+                                 mode="nearest", truncate=3.0)
+        _, _, wl, wr = ease_weights(lp.active, max(1, nblend // 3))
+        lift = lift * (1.0 - np.clip(wl + wr, 0.0, 1.0))
+        idx = np.flatnonzero(lift > 1e-5)
+        want = P2[idx, lp.leg.ankle] + lift[idx, None] * np.array([0.0, 1.0, 0.0])
+        _leg_ik(rot, sk, lp.leg, G2, P2, idx, want, G2[idx, lp.leg.ankle])
+    return rot
+
+
 def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: float = 0.97,
           tolerance: float = 0.005, clearance: float | None = 0.03, max_crouch: float = 0.2) -> SolveResult:
     """Re-establish position targets of heel/toe joints (per-frame IK on eased targets).
@@ -210,104 +356,22 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     if not has.any():
         return SolveResult(motion, 0.0, np.full(has.shape, np.nan))
     nblend = max(1, int(round(blend * motion.fps)))
-    g = motion.fk()
-    P, G = g.positions, g.rotations
-
-    # 1. Eased offsets of each constrained leg.
-    plan = []
-    for leg in legs.values():
-        cols_a = np.flatnonzero(joints == leg.ankle)
-        cols_t = np.flatnonzero(joints == leg.toe)
-        ha = has[:, cols_a[0]] if len(cols_a) else np.zeros(T, bool)
-        ht = has[:, cols_t[0]] if len(cols_t) else np.zeros(T, bool)
-        active = ha | ht
-        if not active.any():
-            continue
-        both = ha & ht
-        foot_vec = P[:, leg.toe] - P[:, leg.ankle]
-        turn_vec = np.zeros((T, 3))
-        if both.any():
-            want = targets[both, cols_t[0]] - targets[both, cols_a[0]]
-            turn_vec[both] = quat.log(quat.between(foot_vec[both], want))
-            turn_vec = _ease(turn_vec, both, nblend)
-        turn = quat.exp(turn_vec)
-        offset = np.zeros((T, 3))
-        if len(cols_t):
-            offset[ht] = targets[ht, cols_t[0]] - quat.mul_vec(turn[ht], foot_vec[ht]) - P[ht, leg.ankle]
-        if len(cols_a):
-            offset[ha] = targets[ha, cols_a[0]] - P[ha, leg.ankle]
-        offset = _ease(offset, active, nblend)
-        _, _, wl, wr = ease_weights(active, nblend)
-        support = (wl + wr) > 0
-        plan.append((leg, support, P[:, leg.ankle] + offset, turn, active))
-
-    # 2. Pelvis drop where a leg cannot reach its ankle target.
-    drop = np.zeros(T)
-    for leg, support, ank_t, *_ in plan:
-        H = P[:, leg.hip]
-        L = _reach_limit(sk, leg, P, reach)
-        d = ank_t - H
-        dh2 = d[:, 0] ** 2 + d[:, 2] ** 2
-        need = np.where(support, -d[:, 1] - np.sqrt(np.maximum(L * L - dh2, 0.0)), 0.0)
-        # the pelvis is not lowered for the last few millimetres: at the edge of reach
-        # the IK leaves them (a captured foot rolls there anyway)
-        drop = np.maximum(drop, np.maximum(need - tolerance, 0.0))
-    # never crouch past the limit: those frames miss their plants, and the result says so
-    too_deep = np.flatnonzero(drop > max_crouch)
-    needed = float(drop.max()) if len(drop) else 0.0
-    drop = np.minimum(drop, max_crouch)
-    root_tr = motion.root_translation
-    if drop.max() > 1e-6:
-        # dilate then smooth so the drop stays at about what is needed, without bobbing
-        drop = gaussian_filter1d(maximum_filter1d(drop, size=2 * nblend + 1), sigma=nblend / 3.0,
-                                 mode="nearest", truncate=3.0)
-        rq, rp = root_world(sk, motion.rotations, motion.root_translation)
-        rp = rp - drop[:, None] * np.array([0.0, 1.0, 0.0])
-        _, root_tr = local_from_world_root(sk, motion.rotations[0], rq, rp)
-        g = motion.with_(root_translation=root_tr).fk()
-        P, G = g.positions, g.rotations
-
-    # 3. Per-frame IK wherever an offset or a drop is present.
-    rot = np.array(motion.rotations)
-    lowered = drop > 1e-6
-    for leg, support, ank_t, turn, _ in plan:
-        idx = np.flatnonzero(support | lowered)
-        _leg_ik(rot, sk, leg, G, P, idx, ank_t[idx], quat.mul(turn[idx], G[idx, leg.ankle]))
-    # 3b. Floor: cleanup must not make a free foot scuff. Off its plants, each heel and toe
-    # stays at least as high as the input had it, up to ``clearance`` above the leg's plant
-    # level; where it would be lower its ankle is raised by the deficit (dilated, smoothed
-    # and faded in from the plant's edge, so it cannot pop) and the leg solved again.
-    if clearance is not None and plan:
-        g2 = motion.with_(rotations=rot, root_translation=root_tr).fk()
-        P2, G2 = g2.positions, g2.rotations
-        P0 = motion.positions
-        for leg, support, _, _, active in plan:
-            cols = [c for c in range(len(joints)) if joints[c] in (leg.ankle, leg.toe)]
-            deficit = np.zeros(T)
-            for c in cols:
-                j = joints[c]
-                if not np.isfinite(targets[:, c, 1]).any():
-                    continue
-                want = np.minimum(P0[:, j, 1], np.nanmin(targets[:, c, 1]) + clearance)
-                deficit = np.maximum(deficit, want - P2[:, j, 1])
-            deficit = np.where(active, 0.0, np.maximum(deficit, 0.0))
-            if deficit.max() <= 1e-4:
-                continue
-            lift = gaussian_filter1d(maximum_filter1d(deficit, size=nblend // 2 * 2 + 1), sigma=nblend / 4.0,
-                                     mode="nearest", truncate=3.0)
-            _, _, wl, wr = ease_weights(active, max(1, nblend // 3))
-            lift = lift * (1.0 - np.clip(wl + wr, 0.0, 1.0))
-            idx = np.flatnonzero(lift > 1e-5)
-            want = P2[idx, leg.ankle] + lift[idx, None] * np.array([0.0, 1.0, 0.0])
-            _leg_ik(rot, sk, leg, G2, P2, idx, want, G2[idx, leg.ankle])
-    out = motion.with_(rotations=rot, root_translation=root_tr)
+    plan = leg_plans(motion.positions, legs, joints, targets, nblend)                      # 1. targets, easing
+    pd = pelvis_drop(plan, sk, motion.positions, reach=reach, tolerance=tolerance,        # 2. pelvis
+                     max_crouch=max_crouch, nblend=nblend)
+    dropped = motion.with_(root_translation=lowered_root(motion, pd.drop))
+    rot = solve_legs(dropped, plan, pd.drop > 1e-6)                                       # 3. IK
+    if clearance is not None and plan:                                                   # 4. filter
+        rot = floor_guard(motion, dropped.with_(rotations=rot), plan, joints, targets, clearance=clearance,
+                          nblend=nblend)
+    out = dropped.with_(rotations=rot)
     err = np.linalg.norm(out.positions[:, joints] - targets, axis=-1)
     finite = err[np.isfinite(err)]
-    reach = Reach(np.zeros(0, dtype=int), 0.0, float(max_crouch), 0.0)
-    if len(too_deep):
-        e = err[too_deep]
-        reach = Reach(too_deep, needed, float(max_crouch), float(np.nanmax(e)) if np.isfinite(e).any() else 0.0)
-    return SolveResult(out, float(finite.max()) if finite.size else 0.0, err, reach)
+    reach_ = Reach(np.zeros(0, dtype=int), 0.0, float(max_crouch), 0.0)
+    if len(pd.too_deep):
+        e = err[pd.too_deep]
+        reach_ = Reach(pd.too_deep, pd.needed, float(max_crouch), float(np.nanmax(e)) if np.isfinite(e).any() else 0.0)
+    return SolveResult(out, float(finite.max()) if finite.size else 0.0, err, reach_)
 
 
 def _reach_limit(sk, leg, P, reach, slack: float = 0.01):

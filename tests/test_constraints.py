@@ -334,3 +334,86 @@ def test_a_stretch_beyond_reach_is_reported_not_crumpled(tmp_path):
                         "--path", str(tmp_path / "p.json"), "--timing", "time", "--max-crouch", "0.02",
                         "--out", str(tmp_path / "o.bvh")], capture_output=True, text=True)
     assert r.returncode == 0 and "frames" in r.stderr and "past the 0.02 m limit" in r.stderr
+
+
+# -- the solver's steps, each alone -----------------------------------------------------
+def _step_case():
+    from motiongraph.constraints import plant_targets
+    m = load("dataset-2_walk_normal_001")
+    fp = detect_footplants(m)
+    targets = plant_targets(m, fp)
+    targets = targets + np.array([0.04, 0.0, -0.03])          # every plant moved a few cm
+    return m, fp, targets
+
+
+def test_step_targets_and_easing():
+    from motiongraph.solve import leg_plans
+    m, fp, targets = _step_case()
+    plan = leg_plans(m.positions, m.skeleton.legs, fp.joints, targets, nblend=8)
+    assert len(plan) == 2
+    for lp in plan:
+        col = int(np.flatnonzero(fp.joints == lp.leg.ankle)[0])
+        on = np.all(np.isfinite(targets[:, col]), axis=-1)
+        assert np.abs(lp.ankle_target[on] - targets[on, col]).max() < 1e-9          # exact on plants
+        assert lp.support[lp.active].all()
+        far = ~lp.support
+        assert np.array_equal(lp.ankle_target[far], m.positions[far, lp.leg.ankle])  # untouched far away
+        step = np.linalg.norm(np.diff(lp.ankle_target, axis=0), axis=1)
+        captured = np.linalg.norm(np.diff(m.positions[:, lp.leg.ankle], axis=0), axis=1)
+        assert step.max() < captured.max() + 0.02                                   # eased, no jump
+
+
+def test_step_pelvis_is_lowered_only_as_far_as_needed_and_capped():
+    from motiongraph.solve import LegPlan, lowered_root, pelvis_drop
+    m = load("dataset-2_walk_normal_001")
+    sk, P = m.skeleton, m.positions
+    leg = sk.legs["left"]
+    T = m.num_frames
+    on = np.zeros(T, bool)
+    on[100:110] = True
+    low = P[:, leg.ankle] - np.array([0.0, 0.10, 0.0])         # 10 cm under the captured ankle
+    plan = [LegPlan(leg, on, low, np.tile([0.0, 0.0, 0.0, 1.0], (T, 1)), on)]
+    pd = pelvis_drop(plan, sk, P, reach=0.97, tolerance=0.005, max_crouch=0.2, nblend=8)
+    assert 0.0 < pd.drop[100:110].max() <= 0.105 and pd.drop[:60].max() == 0.0 and len(pd.too_deep) == 0
+    capped = pelvis_drop(plan, sk, P, reach=0.97, tolerance=0.005, max_crouch=0.02, nblend=8)
+    assert capped.drop.max() <= 0.02 + 1e-9 and len(capped.too_deep) > 0 and capped.needed > 0.02
+    root = lowered_root(m, pd.drop)
+    lowered = m.with_(root_translation=root).positions[:, sk.root]
+    assert np.allclose(P[:, sk.root, 1] - lowered[:, 1], pd.drop, atol=1e-9)
+
+
+def test_step_ik_puts_ankles_on_targets_and_leaves_the_rest():
+    from motiongraph.solve import leg_plans, lowered_root, pelvis_drop, solve_legs
+    m0, fp, targets = _step_case()
+    plan = leg_plans(m0.positions, m0.skeleton.legs, fp.joints, targets, nblend=8)
+    pd = pelvis_drop(plan, m0.skeleton, m0.positions, reach=0.97, tolerance=0.005, max_crouch=0.2, nblend=8)
+    m = m0.with_(root_translation=lowered_root(m0, pd.drop))     # IK runs on the lowered pose
+    rot = solve_legs(m, plan, pd.drop > 1e-6)
+    out = m.with_(rotations=rot)
+    for lp in plan:
+        s = lp.support
+        miss = np.linalg.norm(out.positions[s, lp.leg.ankle] - lp.ankle_target[s], axis=-1)
+        assert np.percentile(miss, 95) < 1e-3 and miss.max() < 0.03   # (beyond reach only with a pelvis drop)
+        free = ~s & (pd.drop <= 1e-6)
+        assert np.array_equal(rot[free][:, [lp.leg.hip, lp.leg.knee]], m.rotations[free][:, [lp.leg.hip, lp.leg.knee]])
+    untouched = [j for j in range(m.skeleton.num_joints)
+                 if j not in {x for lp in plan for x in (lp.leg.hip, lp.leg.knee, lp.leg.ankle)}]
+    assert np.array_equal(rot[:, untouched], m.rotations[:, untouched])
+
+
+def test_step_floor_guard_lifts_a_free_foot_pushed_into_the_floor():
+    from motiongraph.solve import floor_guard, leg_plans, solve_legs
+    m, fp, targets = _step_case()
+    targets = targets - np.array([0.0, 0.05, 0.0])               # plants 5 cm lower: free feet sink
+    plan = leg_plans(m.positions, m.skeleton.legs, fp.joints, targets, nblend=8)
+    solved = m.with_(rotations=solve_legs(m, plan, np.zeros(m.num_frames, bool)))
+    guarded = m.with_(rotations=floor_guard(m, solved, plan, fp.joints, targets, clearance=0.03, nblend=8))
+    for lp in plan:
+        free = ~lp.support
+        toe = lp.leg.toe
+        sunk = solved.positions[:, toe, 1] < m.positions[:, toe, 1] - 0.01
+        if sunk.any():
+            assert (guarded.positions[sunk, toe, 1] >= solved.positions[sunk, toe, 1] - 1e-9).all()
+        # planted frames keep their solution
+        assert np.abs(guarded.positions[lp.active, lp.leg.ankle] - solved.positions[lp.active, lp.leg.ankle]).max() < 1e-9
+    assert np.abs(guarded.positions - solved.positions).max() > 1e-3  # it lifted something
