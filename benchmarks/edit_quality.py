@@ -4,7 +4,7 @@
 Edits: onto a circle of radius 3, onto a 90-degree arc of radius 4, ``--straighten``, and
 time mode with the clip's own path lengthened by 1.2 and 1.5 (the character speeds up).
 Each is the constrained edit (footplants kept); ``--refine`` adds the spacetime refinement
-(slow: a few clips only). Per edit: footplant drift (cm), foot skate (cm/s), frames above
+(about a second an edit: the first 80 edits). Per edit: footplant drift (cm), foot skate (cm/s), frames above
 200 m/s^2 that the unedited clip does not have (``new_pops``), and the largest joint
 acceleration against the unedited clip's (``accel_ratio``).
 
@@ -78,13 +78,14 @@ def main():
                 r = {"clip": c["file"], "fps": rate, "edit": name, "refine": False,
                      **measure(m, res.motion, time.perf_counter() - t)}
                 rows.append(r)
-                if a.refine and len(rows) <= 40:
+                if a.refine and len(rows) <= 160:
                     from motiongraph.constraints import detect_footplants, edit_targets, plant_anchors
                     from motiongraph.edit import edit_transform
                     fp = detect_footplants(m)
                     tg = edit_targets(m, fp, edit_transform(f, path, timing=timing), anchors=plant_anchors(m, fp))
                     t = time.perf_counter()
-                    rr = refine(res, joints=fp.joints, targets=tg)
+                    from motiongraph.edit import apply_path
+                    rr = refine(res, joints=fp.joints, targets=tg, reference=apply_path(f, path, timing=timing))
                     rows.append({"clip": c["file"], "fps": rate, "edit": name, "refine": True,
                                  **measure(m, rr.motion, time.perf_counter() - t)})
     cols = ["fps", "edit", "refine", "drift_cm", "capture_drift_cm", "skate_cm_s", "new_pops", "max_accel",
@@ -101,8 +102,17 @@ def main():
         print(f"  {'120 fps' if hi else 'own fps':8s} {name:11s} {sum(r['new_pops'] > 0 for r in rs):3d}/{len(rs):3d}  "
               f"{max(r['accel_ratio'] for r in rs):7.2f}  "
               f"{max(r['drift_cm'] - r['capture_drift_cm'] for r in rs):7.2f} cm")
+    refined = [r for r in rows if r["refine"]]
+    if refined:
+        pairs = [(p, q) for p, q in zip(rows, rows[1:]) if not p["refine"] and q["refine"]]
+        print(f"\n--refine on {len(pairs)} edits: drift at most {max(q['drift_cm'] for _, q in pairs):.2f} cm, "
+              f"edits with new pops {sum(q['new_pops'] > 0 for _, q in pairs)} (without: "
+              f"{sum(p['new_pops'] > 0 for p, _ in pairs)}), largest acceleration lower on "
+              f"{sum(q['max_accel'] < p['max_accel'] for p, q in pairs)}, median {np.median([q['time_s'] for _, q in pairs]):.2f} s")
     print(json.dumps({
         "edits": len(plain), "clips": len(entries),
+        "refined_edits": len(refined),
+        "refined_max_drift_cm": max((r["drift_cm"] for r in refined), default=None),
         "edits_with_new_pops": sum(r["new_pops"] > 0 for r in plain),
         "edits_accel_over_1_5x": sum(r["accel_ratio"] > 1.5 for r in plain),
         "edits_drift_worse_than_capture_by_1cm": sum(r["drift_cm"] - r["capture_drift_cm"] > 1.0 for r in plain),

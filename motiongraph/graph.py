@@ -32,7 +32,6 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-import networkx as nx
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from scipy.ndimage import minimum_filter
@@ -281,7 +280,7 @@ def usable_cpus() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def build_graph(clip_lengths, transitions, k: int, *, categories=None, styles=None) -> nx.DiGraph:
+def build_graph(clip_lengths, transitions, k: int, *, categories=None, styles=None) -> "nx.DiGraph":
     """Nodes ``(clip, start, stop)`` (frames ``start <= f < stop``) cut at transition points;
     edges ``kind="continue"`` (cost 0) and ``kind="transition"`` (the transition's cost,
     ``transition`` its record, ``blend`` k frames)."""
@@ -289,6 +288,7 @@ def build_graph(clip_lengths, transitions, k: int, *, categories=None, styles=No
     for t in transitions:
         cuts[t.a].add(t.i)
         cuts[t.b].add(t.j + 1)
+    import networkx as nx          # imported when a graph is made, not with the package
     G = nx.DiGraph()
     starts = {}
     for c, cs in enumerate(cuts):
@@ -315,10 +315,11 @@ def build_graph(clip_lengths, transitions, k: int, *, categories=None, styles=No
     return G
 
 
-def prune(G: nx.DiGraph, categories=None, styles=None) -> nx.DiGraph:
+def prune(G: "nx.DiGraph", categories=None, styles=None) -> "nx.DiGraph":
     """The largest strongly connected component of the nodes whose category is in
     ``categories`` and style in ``styles`` (all when None): a copy, so walks never reach
     a dead end. Styles rarely connect to each other, so choosing one keeps its clips."""
+    import networkx as nx
     nodes = [n for n, d in G.nodes(data=True) if (categories is None or d.get("category") in categories)
              and (styles is None or d.get("style") in styles)]
     sub = G.subgraph(nodes)
