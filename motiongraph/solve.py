@@ -257,13 +257,55 @@ def pelvis_drop(plan, sk, P, *, reach: float, tolerance: float, max_crouch: floa
     return PelvisDrop(drop, needed, too_deep)
 
 
-def lowered_root(motion, drop: np.ndarray) -> np.ndarray:
-    """The root translation (T, 3) of ``motion`` with its world root lowered by ``drop``."""
-    if drop.max() <= 1e-6:
+def pelvis_shift(plan, sk, P, drop: np.ndarray, *, reach: float, max_shift: float, nblend: int,
+                 tolerance: float = 0.005) -> np.ndarray:
+    """Step 2b, the pelvis sideways, as the last resort before a plant is missed (Kovar,
+    Schreiner and Gleicher 2002 move the root horizontally as well): on frames where a leg
+    still cannot reach its ankle target with the pelvis lowered by ``drop``, the ground
+    offset (T, 3) (y = 0) that brings every constrained hip within reach, by alternating
+    projections onto each leg's reachable disc, at most ``max_shift`` metres, smoothed over
+    time. Zero wherever the drop suffices (so ordinary edits are unchanged). Pure."""
+    T = len(P)
+    shift = np.zeros((T, 3))
+    if max_shift <= 0 or not plan:
+        return shift
+    legs = []
+    for lp in plan:
+        H = P[:, lp.leg.hip] - drop[:, None] * np.array([0.0, 1.0, 0.0])
+        L = _reach_limit(sk, lp.leg, P, reach)
+        legs.append((lp.support, H, L, lp.ankle_target))
+    short = np.zeros(T, bool)
+    for support, H, L, A in legs:
+        short |= support & (np.linalg.norm(H - A, axis=-1) > L + tolerance + 1e-3)
+    if not short.any():
+        return shift
+    s = np.zeros((T, 2))
+    for _ in range(12):
+        for support, H, L, A in legs:
+            v = (H - A)[:, [0, 2]] + s
+            vy = (H - A)[:, 1]
+            R = np.sqrt(np.maximum(L * L - vy * vy, 0.0))
+            n = np.linalg.norm(v, axis=-1)
+            over = short & support & (n > R)
+            s[over] -= v[over] * (1.0 - R[over] / np.maximum(n[over], 1e-12))[:, None]
+    n = np.linalg.norm(s, axis=-1)
+    s *= np.minimum(1.0, max_shift / np.maximum(n, 1e-12))[:, None]
+    s = gaussian_filter1d(s, sigma=max(nblend / 3.0, 1.0), axis=0, mode="nearest", truncate=3.0)
+    shift[:, 0], shift[:, 2] = s[:, 0], s[:, 1]
+    return shift
+
+
+def lowered_root(motion, drop: np.ndarray, shift: np.ndarray | None = None) -> np.ndarray:
+    """The root translation (T, 3) of ``motion`` with its world root lowered by ``drop``
+    (T,) and moved on the ground by ``shift`` (T, 3)."""
+    moved = shift is not None and np.abs(shift).max() > 1e-9
+    if drop.max() <= 1e-6 and not moved:
         return motion.root_translation
     sk = motion.skeleton
     rq, rp = root_world(sk, motion.rotations, motion.root_translation)
     rp = rp - drop[:, None] * np.array([0.0, 1.0, 0.0])
+    if moved:
+        rp = rp + shift
     return local_from_world_root(sk, motion.rotations[0], rq, rp)[1]
 
 
@@ -317,7 +359,8 @@ def floor_guard(original, solved, plan, joints, targets, *, clearance: float, nb
 
 
 def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: float = 0.97,
-          tolerance: float = 0.005, clearance: float | None = 0.03, max_crouch: float = 0.2) -> SolveResult:
+          tolerance: float = 0.005, clearance: float | None = 0.03, max_crouch: float = 0.2,
+          max_shift: float = 0.1) -> SolveResult:
     """Re-establish position targets of heel/toe joints (per-frame IK on eased targets).
 
     On constrained frames each foot's offset from where it is (the ankle's displacement,
@@ -342,8 +385,9 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     tolerance : metres of reach the pelvis is not lowered for.
     clearance : metres; off its plants a heel or toe is kept at least as high as in the input
         motion, up to this much above its leg's plant level (None: no such guard).
-    max_crouch : metres the pelvis may be lowered at most; plants that would need more are
-        missed instead, and reported in the result's ``reach``.
+    max_crouch : metres the pelvis may be lowered at most; where that is not enough the pelvis
+        moves on the ground too, up to ``max_shift`` metres (:func:`pelvis_shift`); plants
+        still out of reach are missed, and reported in the result's ``reach``.
     """
     joints = np.asarray(joints, dtype=int)
     targets = np.asarray(targets, dtype=float)
@@ -359,8 +403,11 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     plan = leg_plans(motion.positions, legs, joints, targets, nblend)                      # 1. targets, easing
     pd = pelvis_drop(plan, sk, motion.positions, reach=reach, tolerance=tolerance,        # 2. pelvis
                      max_crouch=max_crouch, nblend=nblend)
-    dropped = motion.with_(root_translation=lowered_root(motion, pd.drop))
-    rot = solve_legs(dropped, plan, pd.drop > 1e-6)                                       # 3. IK
+    shift = pelvis_shift(plan, sk, motion.positions, pd.drop, reach=reach, max_shift=max_shift, nblend=nblend,
+                         tolerance=tolerance)                                            # 2b. sideways
+    dropped = motion.with_(root_translation=lowered_root(motion, pd.drop, shift))
+    moved = (pd.drop > 1e-6) | (np.abs(shift).max(axis=1) > 1e-9)
+    rot = solve_legs(dropped, plan, moved)                                               # 3. IK
     if clearance is not None and plan:                                                   # 4. filter
         rot = floor_guard(motion, dropped.with_(rotations=rot), plan, joints, targets, clearance=clearance,
                           nblend=nblend)

@@ -417,3 +417,20 @@ def test_step_floor_guard_lifts_a_free_foot_pushed_into_the_floor():
         # planted frames keep their solution
         assert np.abs(guarded.positions[lp.active, lp.leg.ankle] - solved.positions[lp.active, lp.leg.ankle]).max() < 1e-9
     assert np.abs(guarded.positions - solved.positions).max() > 1e-3  # it lifted something
+
+
+def test_the_pelvis_moves_sideways_only_where_lowering_it_is_not_enough():
+    m = load("dataset-1_walk_chimpira_001")
+    f = factor(m)
+    fp = detect_footplants(m)
+    far = f.path.transformed(scale=2.0)               # strides twice as long: past the crouch limit
+    down_only = edit_with_constraints(f, far, timing="time", footplants=fp, max_shift=0.0)
+    sideways = edit_with_constraints(f, far, timing="time", footplants=fp)
+    assert down_only.reach and down_only.max_error > 0.01
+    assert sideways.max_error < 0.5 * down_only.max_error          # plants reached instead of missed
+    assert metrics.pops(sideways.motion).max <= 1.05 * metrics.pops(down_only.motion).max
+    # an ordinary edit never needs it: the same result with or without
+    near = f.path.transformed(scale=1.2)
+    a = edit_with_constraints(f, near, timing="time", footplants=fp, max_shift=0.0)
+    b = edit_with_constraints(f, near, timing="time", footplants=fp)
+    assert np.array_equal(a.motion.rotations, b.motion.rotations)
