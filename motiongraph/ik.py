@@ -35,7 +35,7 @@ def hinge_axis(hip_rot, hip, knee, ankle, eps: float = 1e-3) -> np.ndarray:
     """The knee's bending axis in the thigh's local frame (3,), averaged over frames where
     the leg is bent; a fallback for straight-leg frames."""
     u, v = hip - knee, ankle - knee
-    n = np.cross(u, v)
+    n = quat.cross(u, v)
     norm = np.linalg.norm(n, axis=-1)
     ok = norm > eps * np.linalg.norm(u, axis=-1) * np.linalg.norm(v, axis=-1)
     if not np.any(ok):
@@ -83,7 +83,7 @@ def two_bone(hip_rot, knee_rot, hip, knee, ankle, target, *, axis_local=None, ep
     # The bending axis: the leg's own bend plane where it is clearly bent, blending into the
     # hinge axis fixed in the thigh as it straightens (there the plane is capture noise and
     # its normal can flip from frame to frame), always on the hinge's side.
-    n = np.cross(u, v)
+    n = quat.cross(u, v)
     sin_bend = np.linalg.norm(n, axis=-1) / np.maximum(a * b, 1e-12)
     n = np.where((np.sum(n * hinge, axis=-1) < 0)[:, None], -n, n)
     n = n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-300)
@@ -92,7 +92,7 @@ def two_bone(hip_rot, knee_rot, hip, knee, ankle, target, *, axis_local=None, ep
     axis = w * n + (1 - w) * hinge
     axis = axis / np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-12)
     # interior knee angle, signed about that axis, now and wanted; the change wrapped
-    phi0 = np.arctan2(np.sum(np.cross(u, v) * axis, axis=-1), np.sum(u * v, axis=-1))
+    phi0 = np.arctan2(np.sum(quat.cross(u, v) * axis, axis=-1), np.sum(u * v, axis=-1))
     delta = np.angle(np.exp(1j * (np.arccos(cos1) - phi0)))
     r_knee = quat.from_axis_angle(axis, delta)
     ankle1 = knee + quat.mul_vec(r_knee, v)

@@ -64,14 +64,22 @@ def mul_inv(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return mul(a, inv(b))
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross products of vectors (..., 3) that broadcast: ``np.cross`` written out, without
+    its axis handling (a third of the time on the small batches of a solve)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 def mul_vec(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Rotate vectors ``v`` (..., 3) by unit quaternions ``q`` (..., 4)."""
     q = np.asarray(q, dtype=float)
     v = np.asarray(v, dtype=float)
     u = q[..., :3]
     w = q[..., 3:4]
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
+    t = 2.0 * cross(u, v)
+    return v + w * t + cross(u, t)
 
 
 def inv_mul_vec(q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -107,7 +115,7 @@ def between(a: np.ndarray, b: np.ndarray, eps: float = 1e-12) -> np.ndarray:
     """Shortest-arc rotations taking directions ``a`` onto ``b`` (..., 3)."""
     a = normalize(a)
     b = normalize(b)
-    c = np.cross(a, b)
+    c = cross(a, b)
     d = np.sum(a * b, axis=-1, keepdims=True)
     q = np.concatenate([c, 1.0 + d], axis=-1)
     # Opposite vectors: rotate by pi about any axis orthogonal to a.
