@@ -552,18 +552,24 @@ def cmd_synth_batch(args) -> int:
     print(f"synthesising {len(jobs)} outputs ({len(jobs) // len(parse_seeds(args.seeds))} curves x "
           f"{len(parse_seeds(args.seeds))} seeds) {where} into {out}")
     t0 = time.perf_counter()
+    tty = sys.stderr.isatty()
 
-    def show(done, total):
+    def show(done, total):      # a live line on a terminal; elsewhere a line at every tenth
         el = time.perf_counter() - t0
         eta = el * (total - done) / max(done, 1)
-        sys.stderr.write(f"\r  {done}/{total} done, {el:.0f} s, about {eta:.0f} s left   ")
-        sys.stderr.flush()
+        line = f"  {done}/{total} done, {el:.0f} s, about {eta:.0f} s left"
+        if tty:
+            sys.stderr.write("\r" + line + "   ")
+            sys.stderr.flush()
+        elif done == total or done % max(1, total // 10) == 0:
+            print(line, file=sys.stderr)
     options = {"planner": args.planner, "svg_scale": args.svg_scale}
     try:
         rows = run_batch(jobs, out, library=args.library, options=options, workers=args.workers,
                          scheduler=args.scheduler, progress=show)
     finally:
-        sys.stderr.write("\n")
+        if tty:
+            sys.stderr.write("\n")
     manifest = write_manifest(rows, out / "manifest.csv")
     bad = [r for r in rows if r.get("status") != "ok"]
     ok = len(rows) - len(bad)
