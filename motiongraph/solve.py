@@ -405,13 +405,16 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
                      max_crouch=max_crouch, nblend=nblend)
     shift = pelvis_shift(plan, sk, motion.positions, pd.drop, reach=reach, max_shift=max_shift, nblend=nblend,
                          tolerance=tolerance)                                            # 2b. sideways
-    dropped = motion.with_(root_translation=lowered_root(motion, pd.drop, shift))
+    root_tr = lowered_root(motion, pd.drop, shift)
+    # unmoved, the input itself (and its forward kinematics, often cached) is the pose to solve
+    dropped = motion if root_tr is motion.root_translation else motion.with_(root_translation=root_tr)
     moved = (pd.drop > 1e-6) | (np.abs(shift).max(axis=1) > 1e-9)
     rot = solve_legs(dropped, plan, moved)                                               # 3. IK
-    if clearance is not None and plan:                                                   # 4. filter
-        rot = floor_guard(motion, dropped.with_(rotations=rot), plan, joints, targets, clearance=clearance,
-                          nblend=nblend)
     out = dropped.with_(rotations=rot)
+    if clearance is not None and plan:                                                   # 4. filter
+        guarded = floor_guard(motion, out, plan, joints, targets, clearance=clearance, nblend=nblend)
+        if not np.array_equal(guarded, rot):     # else keep `out`, whose pose floor_guard computed
+            out = dropped.with_(rotations=guarded)
     err = np.linalg.norm(out.positions[:, joints] - targets, axis=-1)
     finite = err[np.isfinite(err)]
     reach_ = Reach(np.zeros(0, dtype=int), 0.0, float(max_crouch), 0.0)
