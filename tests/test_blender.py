@@ -48,6 +48,13 @@ def blender_run(tmp_path_factory):
     blender = shutil.which("blender")
     if blender is None:
         pytest.skip("Blender is not installed (Debian: apt-get install blender)")
+    try:
+        probe = subprocess.run([blender, "-b", "--factory-startup", "--python-expr", "import bpy"],
+                               capture_output=True, text=True, timeout=120)
+    except (OSError, subprocess.TimeoutExpired):
+        probe = None
+    if probe is None or probe.returncode != 0:
+        pytest.skip("Blender is installed but does not start headless here")
     exe = _motiongraph_exe()
     if exe is None:
         pytest.skip("the motiongraph command is not installed")
