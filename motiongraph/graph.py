@@ -30,13 +30,16 @@ categories), so no walk can reach a dead end.
 """
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from scipy.ndimage import minimum_filter
 
 from .errors import LibraryError
+
+if TYPE_CHECKING:                   # networkx is imported where a graph is made
+    import networkx as nx
 
 __all__ = ["Features", "Transition", "window_features", "distance_block", "alignment", "find_transitions",
            "build_graph", "prune", "relative_threshold", "align_point_clouds"]

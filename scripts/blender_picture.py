@@ -10,7 +10,6 @@ import math
 import sys
 
 import bpy
-from mathutils import Vector
 
 zip_path, out = sys.argv[sys.argv.index("--") + 1:][:2]
 bpy.ops.preferences.addon_install(filepath=zip_path, overwrite=True)

@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from motiongraph.batch import Job, jobs_for, parse_seeds, run_batch, run_job
+from motiongraph.batch import jobs_for, parse_seeds, run_batch, run_job
 from motiongraph.cli import main
 from motiongraph.errors import MotionGraphError
 

@@ -409,7 +409,6 @@ def test_step_floor_guard_lifts_a_free_foot_pushed_into_the_floor():
     solved = m.with_(rotations=solve_legs(m, plan, np.zeros(m.num_frames, bool)))
     guarded = m.with_(rotations=floor_guard(m, solved, plan, fp.joints, targets, clearance=0.03, nblend=8))
     for lp in plan:
-        free = ~lp.support
         toe = lp.leg.toe
         sunk = solved.positions[:, toe, 1] < m.positions[:, toe, 1] - 0.01
         if sunk.any():
