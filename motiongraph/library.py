@@ -375,7 +375,7 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
             clips.append(Clip(name, m, detect_footplants(m), category, e["style"], str(e["source"]), False,
                               e.get("role", "graph")))
     elif foreign:
-        for e, row, m, category, name, diff in foreign:
+        for _, row, *_, diff in foreign:
             row.update(kept=False, why=f"skeleton differs from {reference}'s: {diff}")
     if mirror and clips:
         # one reference pose for the whole library, so every mirrored clip twists its
