@@ -102,7 +102,7 @@ def row_loop_search(feats, thr, separation=15, min_gap=30):
     """Baseline: the same search as a competent numpy user writes it, one window of A at a
     time against every window of B (vectorised over B, the same closed-form alignment),
     then the same local minima and exact costs."""
-    from motiongraph.graph import _minima, self_mask, transitions_at
+    from motiongraph.graph import block_transitions
     out = []
     for a, fa in enumerate(feats):
         for b, fb in enumerate(feats):
@@ -113,27 +113,17 @@ def row_loop_search(feats, thr, separation=15, min_gap=30):
                 num = np.einsum("pc,npc->n", fa.xz[i], Brot)
                 yy = fb.y @ fa.y[i]
                 D[i] = np.sqrt(np.maximum(fa.sq[i] + fb.sq - 2 * yy - 2 * np.hypot(num, den), 0) / fa.y.shape[1])
-            if a == b:
-                D[self_mask(len(D), min_gap)] = np.inf
-            D[0, :], D[:, -1] = np.inf, np.inf
-            i, w = np.nonzero(_minima(D, 2 * separation + 1) & (D < thr))
-            out.extend(transitions_at(fa, a, i, fb, b, w))
+            out.extend(block_transitions(D, fa, a, fb, b, threshold=thr, separation=separation, min_gap=min_gap))
     return sorted(out, key=lambda t: (t.a, t.i, t.b, t.j))
 
 
 def serial_free_blas(feats, thr, separation=15, min_gap=30):
     """Baseline: this project's block search before it held BLAS: one Python thread, clip
     pair by clip pair, each block's products on however many threads BLAS starts."""
-    from motiongraph.graph import _minima, distance_block, self_mask, transitions_at
-    out = []
-    for a, fa in enumerate(feats):
-        for b, fb in enumerate(feats):
-            D = distance_block(fa, fb)
-            if a == b:
-                D[self_mask(len(D), min_gap)] = np.inf
-            D[0, :], D[:, -1] = np.inf, np.inf
-            i, w = np.nonzero(_minima(D, 2 * separation + 1) & (D < thr))
-            out.extend(transitions_at(fa, a, i, fb, b, w))
+    from motiongraph.graph import block_transitions, distance_block
+    out = [t for a, fa in enumerate(feats) for b, fb in enumerate(feats)
+           for t in block_transitions(distance_block(fa, fb), fa, a, fb, b, threshold=thr, separation=separation,
+                                      min_gap=min_gap)]
     return sorted(out, key=lambda t: (t.a, t.i, t.b, t.j))
 
 

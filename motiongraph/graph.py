@@ -216,19 +216,12 @@ def find_transitions(features: list, *, threshold: float, separation: int = 8, m
     if not present:
         return []
     pairs = [(a, b) for a in present for b in present] if pairs is None else list(pairs)
-    size = 2 * separation + 1
 
     def one(pair):
         a, b = pair
         fa, fb = features[a], features[b]
-        D = distance_block(fa, fb)
-        if a == b:
-            D[self_mask(len(D), min_gap)] = np.inf
-        # transitions leave A at i >= 1 and continue B after its window (j + 1 must exist)
-        D[0, :] = np.inf
-        D[:, -1] = np.inf
-        i, w = np.nonzero(_minima(D, size) & (D < threshold))
-        out = transitions_at(fa, a, i, fb, b, w)
+        out = block_transitions(distance_block(fa, fb), fa, a, fb, b, threshold=threshold,
+                                separation=separation, min_gap=min_gap)
         if tick is not None:
             tick()
         return out
@@ -237,6 +230,21 @@ def find_transitions(features: list, *, threshold: float, separation: int = 8, m
     out = [t for part in blas_parallel(one, pairs, threads) for t in part]
     out.sort(key=lambda t: (t.a, t.i, t.b, t.j))
     return out
+
+
+def block_transitions(D: np.ndarray, fa: Features, a: int, fb: Features, b: int, *, threshold: float,
+                      separation: int, min_gap: int) -> list:
+    """The transitions of one clip pair from its distance image ``D`` (na, nb) (as
+    :func:`distance_block` makes it): windows of one clip closer than ``min_gap`` masked,
+    A left at ``i >= 1`` and B continued after its window (``j + 1`` must exist), local
+    minima over ``2 separation + 1`` below ``threshold``, with exact costs. ``D`` is
+    changed in place."""
+    if a == b:
+        D[self_mask(len(D), min_gap)] = np.inf
+    D[0, :] = np.inf
+    D[:, -1] = np.inf
+    i, w = np.nonzero(_minima(D, 2 * separation + 1) & (D < threshold))
+    return transitions_at(fa, a, i, fb, b, w)
 
 
 def _ticker(progress, total: int):

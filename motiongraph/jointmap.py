@@ -76,9 +76,9 @@ def infer_map(skeleton, overrides: dict | None = None) -> dict:
     head = min(heads, key=lambda j: len(_chain_up(sk, j, -1))) if heads else None
     head = forced.get("head", head)
     hands = {}
-    for side in ("left", "right"):
+    for side, sign in (("left", 1), ("right", -1)):
         cand = [j for j, n in enumerate(names) if _HAND.search(n) and not _FINGERISH.search(n)
-                and _side_of(n) == side]
+                and sk.side(j) == sign]
         if cand:
             hands[side] = min(cand, key=lambda j: len(_chain_up(sk, j, -1)))
         if f"{side}_hand" in forced:
@@ -120,24 +120,12 @@ def infer_map(skeleton, overrides: dict | None = None) -> dict:
     return found
 
 
-def _side_of(name: str) -> str | None:
-    n = name.split(":")[-1]
-    if re.search(r"left", n, re.I) or re.search(r"(_|\.)l$", n, re.I) or re.match(r"l(?=[A-Z_])", n):
-        return "left"
-    if re.search(r"right", n, re.I) or re.search(r"(_|\.)r$", n, re.I) or re.match(r"r(?=[A-Z_])", n):
-        return "right"
-    return None
-
-
 def pose_reference(motions) -> tuple:
     """``(world, local)`` (J, 4) each: the mean pose of ``motions`` (one skeleton), world
     rotations facing +Z (:func:`~motiongraph.motion.mirror_reference`) and local rotations."""
     from .motion import mirror_reference
     motions = list(motions)
-    world = mirror_reference(motions)
-    q = np.concatenate([m.rotations for m in motions])
-    q = q * np.sign(np.sum(q * q[:1], axis=-1, keepdims=True) + 1e-300)
-    return world, quat.normalize(q.sum(axis=0))
+    return mirror_reference(motions), quat.mean(np.concatenate([m.rotations for m in motions]))
 
 
 def retarget_mapped(motion, target, target_reference, *, source_map: dict | None = None,

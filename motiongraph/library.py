@@ -434,14 +434,9 @@ def _mirror_discrepancy(clips) -> float:
     few degrees apart and blends between them are safe; where it flips a twist they are
     up to 180 degrees apart, and a blend would swing the limb round."""
     from . import quat
-
-    def mean(qs):
-        q = np.concatenate(qs)
-        q = q * np.sign(np.sum(q * q[:1], axis=-1, keepdims=True) + 1e-300)
-        return quat.normalize(q.sum(axis=0))
     sk = clips[0].motion.skeleton
-    a = mean([c.motion.rotations for c in clips if not c.mirrored])
-    b = mean([c.motion.rotations for c in clips if c.mirrored])
+    a = quat.mean(np.concatenate([c.motion.rotations for c in clips if not c.mirrored]))
+    b = quat.mean(np.concatenate([c.motion.rotations for c in clips if c.mirrored]))
     d = np.degrees(2 * np.arccos(np.clip(np.abs(np.sum(a * b, axis=-1)), 0, 1)))
     return float(d[sk.root + 1:].max()) if sk.num_joints > sk.root + 1 else 0.0
 

@@ -201,17 +201,13 @@ def mirror_reference(motions) -> np.ndarray:
     motions = list(motions)
     sk = motions[0].skeleton
     legs = sk.legs
-    acc = None
+    facing = []
     for m in motions:
         g = m.fk()
         across = g.positions[:, legs["left"].hip] - g.positions[:, legs["right"].hip]
         heading = np.arctan2(-across[:, 2], across[:, 0])   # forward = across x up = (-az, 0, ax)
-        q = quat.yaw_mul(-heading[:, None], g.rotations)
-        ref = q[0] if acc is None else acc
-        q = q * np.sign(np.sum(q * ref, axis=-1, keepdims=True) + 1e-300)
-        s = q.sum(axis=0)
-        acc = s if acc is None else acc + s
-    return quat.normalize(acc)
+        facing.append(quat.yaw_mul(-heading[:, None], g.rotations))
+    return quat.mean(np.concatenate(facing))
 
 
 def _twist_about(q: np.ndarray, axis: np.ndarray) -> np.ndarray:

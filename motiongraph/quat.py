@@ -173,6 +173,15 @@ def canonical(q: np.ndarray) -> np.ndarray:
     return np.where(q[..., 3:4] < 0.0, -q, q)
 
 
+def mean(q: np.ndarray) -> np.ndarray:
+    """The mean rotation (..., 4) of quaternions ``q`` (N, ..., 4) over their first axis:
+    each put in the hemisphere of the first, summed and normalised (the chordal mean, good
+    for rotations that do not spread far)."""
+    q = np.asarray(q, dtype=float)
+    q = q * np.sign(np.sum(q * q[:1], axis=-1, keepdims=True) + 1e-300)
+    return normalize(q.sum(axis=0))
+
+
 def log(q: np.ndarray) -> np.ndarray:
     """Rotation vectors (axis * angle, radians) of unit quaternions, shortest arc."""
     q = canonical(q)
