@@ -57,8 +57,20 @@ def _soften(c, c0, L, soft):
     return np.where(c > c0, c0 + f(c) - f(np.minimum(c0, c)), c)
 
 
+def _soften_weighted(c, L, soft, weight):
+    """The reach asked of the leg, eased by ``weight`` (N,) in [0, 1] towards the soft
+    reach ``L - k log(1 + exp((L - c) / k))`` with ``k = (1 - soft) L / 2``: a smooth
+    minimum of ``c`` and the leg's length, a function of the target distance alone
+    (whatever the captured extension), so a target sweeping past full extension opens the
+    knee ever more slowly instead of stopping it dead. It asks less than ``c`` by 0.1 mm at
+    ``c = L - 4k`` and by ``k ln 2`` at ``c = L``; where ``weight`` is 0 (the edge of a
+    correction) the target is asked as given, so the IK joins the untouched frames."""
+    k = np.maximum(0.5 * (1.0 - soft) * L * weight, 1e-12 * L)
+    return L - k * np.logaddexp(0.0, (L - c) / k)
+
+
 def two_bone(hip_rot, knee_rot, hip, knee, ankle, target, *, axis_local=None, eps: float = 1e-4,
-             soft: float | None = 0.99) -> LegSolution:
+             soft: float | None = 0.99, soft_weight=None) -> LegSolution:
     """Rotate thigh and shin so the ankle reaches ``target``.
 
     All inputs are world quantities of N frames: rotations (N, 4), positions (N, 3).
@@ -66,14 +78,18 @@ def two_bone(hip_rot, knee_rot, hip, knee, ankle, target, *, axis_local=None, ep
     Targets out of reach are approached as closely as the clamped leg allows. With
     ``soft``, extension beyond the current pose is eased above ``soft`` of the leg's
     length (the target is then reached a few millimetres short rather than snapping the
-    knee straight); None reaches exactly wherever the leg can.
+    knee straight); None reaches exactly wherever the leg can. With ``soft_weight`` (N,)
+    the softening is instead a smooth function of the target distance alone, applied by
+    that weight (:func:`_soften_weighted`; the solver passes each correction's ease).
     """
     u, v = hip - knee, ankle - knee
     a = np.linalg.norm(u, axis=-1)
     b = np.linalg.norm(v, axis=-1)
     d = target - hip
     c = np.linalg.norm(d, axis=-1)
-    if soft is not None:
+    if soft is not None and soft_weight is not None:
+        c = _soften_weighted(c, a + b, soft, np.asarray(soft_weight, dtype=float))
+    elif soft is not None:
         c = _soften(c, np.linalg.norm(ankle - hip, axis=-1), a + b, soft)
     c = np.clip(c, np.abs(a - b) + eps * (a + b), (a + b) * (1.0 - eps))
     cos1 = np.clip((a * a + b * b - c * c) / np.maximum(2 * a * b, 1e-12), -1.0, 1.0)

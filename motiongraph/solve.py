@@ -157,7 +157,7 @@ def _ease(values: np.ndarray, active: np.ndarray, blend: int) -> np.ndarray:
     return out
 
 
-def _leg_ik(rot, sk, leg, G, P, idx, ankle_target, ankle_world):
+def _leg_ik(rot, sk, leg, G, P, idx, ankle_target, ankle_world, soft_weight=None):
     """Analytic two-bone IK of one leg on frames ``idx`` (in place on the local rotations
     ``rot``): the ankle onto ``ankle_target`` (N, 3) with world orientation ``ankle_world``
     (N, 4), the knee in the plane of its current bend; ``G``/``P`` the pose's world
@@ -167,7 +167,7 @@ def _leg_ik(rot, sk, leg, G, P, idx, ankle_target, ankle_world):
     hp = sk.parents[leg.hip]
     axis = hinge_axis(G[:, leg.hip], P[:, leg.hip], P[:, leg.knee], P[:, leg.ankle])
     sol = two_bone(G[idx, leg.hip], G[idx, leg.knee], P[idx, leg.hip], P[idx, leg.knee],
-                   P[idx, leg.ankle], ankle_target, axis_local=axis)
+                   P[idx, leg.ankle], ankle_target, axis_local=axis, soft_weight=soft_weight)
     rot[idx, leg.hip] = quat.normalize(quat.inv_mul(G[idx, hp], sol.hip_rotation))
     rot[idx, leg.knee] = quat.normalize(quat.inv_mul(sol.hip_rotation, sol.knee_rotation))
     rot[idx, leg.ankle] = quat.normalize(quat.inv_mul(sol.knee_rotation, ankle_world))
@@ -175,14 +175,17 @@ def _leg_ik(rot, sk, leg, G, P, idx, ankle_target, ankle_world):
 
 class LegPlan(NamedTuple):
     """One constrained leg's eased correction (:func:`leg_plans`): frames the correction
-    reaches (``support``), the ankle targets (T, 3) there, the foot's turn (T, 4), and the
-    frames with a planted heel or toe (``active``)."""
+    reaches (``support``), the ankle targets (T, 3) there, the foot's turn (T, 4), the
+    frames with a planted heel or toe (``active``), and the correction's weight (T,) in
+    [0, 1] (1 on plants, easing to 0 at the edge of ``support``), which is how much of the
+    soft reach (:func:`motiongraph.ik.two_bone`) the IK applies."""
 
     leg: object
     support: np.ndarray
     ankle_target: np.ndarray
     turn: np.ndarray
     active: np.ndarray
+    weight: np.ndarray | None = None
 
 
 class PelvisDrop(NamedTuple):
@@ -226,7 +229,7 @@ def leg_plans(P, legs, joints, targets, nblend: int) -> list:
             offset[ha] = targets[ha, cols_a[0]] - P[ha, leg.ankle]
         offset = _ease(offset, active, nblend)
         _, _, wl, wr = ease_weights(active, nblend)
-        plan.append(LegPlan(leg, (wl + wr) > 0, P[:, leg.ankle] + offset, turn, active))
+        plan.append(LegPlan(leg, (wl + wr) > 0, P[:, leg.ankle] + offset, turn, active, np.clip(wl + wr, 0.0, 1.0)))
     return plan
 
 
@@ -320,7 +323,8 @@ def solve_legs(motion, plan, lowered: np.ndarray) -> np.ndarray:
     for lp in plan:
         idx = np.flatnonzero(lp.support | lowered)
         _leg_ik(rot, sk, lp.leg, g.rotations, g.positions, idx, lp.ankle_target[idx],
-                quat.mul(lp.turn[idx], g.rotations[idx, lp.leg.ankle]))
+                quat.mul(lp.turn[idx], g.rotations[idx, lp.leg.ankle]),
+                None if lp.weight is None else lp.weight[idx])
     return rot
 
 
@@ -424,15 +428,22 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     return SolveResult(out, float(finite.max()) if finite.size else 0.0, err, reach_)
 
 
+#: the most of its length a leg is asked to reach before the pelvis is lowered: the soft
+#: zone of the IK (:func:`motiongraph.ik.two_bone`) starts about here, so targets the
+#: pelvis leaves further out would be reached short, and a knee swept into the last
+#: millimetres of its reach snaps
+FULL_REACH = 0.99
+
+
 def _reach_limit(sk, leg, P, reach, slack: float = 0.01):
     """How far (m) each frame's hip may reach: ``reach`` of the leg, or as far as the
-    captured pose itself reaches (never quite straight)."""
+    captured pose itself reaches, but never past :data:`FULL_REACH` of the leg."""
     a = np.linalg.norm(sk.offsets[leg.knee])
     b = np.linalg.norm(sk.offsets[leg.ankle])
     own = np.linalg.norm(P[:, leg.ankle] - P[:, leg.hip], axis=-1)
     # a centimetre-scale margin over the captured extension: targets a few millimetres
     # off (a heel still settling at heel strike) are reached by the knee, not the pelvis
-    return np.minimum(np.maximum(reach * (a + b), own + slack * (a + b)), (a + b) * (1.0 - 1e-4))
+    return np.minimum(np.maximum(reach * (a + b), own + slack * (a + b)), (a + b) * FULL_REACH)
 
 
 def cleanup(motion, footplants: Footplants | None = None, **options) -> SolveResult:

@@ -300,13 +300,58 @@ def test_soft_extension_keeps_a_120_fps_edit_free_of_knee_snaps():
     soft = solve_mod.edit_with_constraints(f, load_curve("circle:radius=3"))
     cap = metrics.pops(m).max
     assert metrics.pops(soft.motion).max < 2.0 * cap and soft.max_error < 0.01
-    original = solve_mod.two_bone
-    try:
+    original, full = solve_mod.two_bone, solve_mod.FULL_REACH
+    try:   # a hard IK, and the pelvis lowered only at the leg's very end
         solve_mod.two_bone = lambda *a, **k: two_bone(*a, **{**k, "soft": None})
+        solve_mod.FULL_REACH = 1.0 - 1e-4
         hard = solve_mod.edit_with_constraints(factor(m), load_curve("circle:radius=3"))
     finally:
-        solve_mod.two_bone = original
+        solve_mod.two_bone, solve_mod.FULL_REACH = original, full
     assert metrics.pops(hard.motion).max > 3.0 * cap          # what the soft zone removes
+
+
+def _edit_120(clip, edit):
+    import motiongraph as mg
+    from motiongraph import metrics
+    from motiongraph.curves import load_curve
+    from motiongraph.edit import factor
+    from motiongraph.resources import shipped_clip
+    from motiongraph.solve import edit_with_constraints
+    m = mg.read_bvh(shipped_clip(clip)).resample(120)
+    f = factor(m)
+    path, timing = ((f.path.transformed(scale=1.2), "time") if edit == "x1.2" else (load_curve(edit), "arclength"))
+    res = edit_with_constraints(f, path, timing=timing)
+    return metrics.pops(m).max, metrics.pops(res.motion).max, res, m
+
+
+def test_the_pelvis_drops_before_a_knee_is_swept_into_its_last_millimetres(monkeypatch):
+    # walk_normal_001 at 120 fps, sped up by a fifth in time mode: before a heel strike the
+    # ankle target runs past the captured straight leg. With the pelvis lowered only once
+    # a target is past 99.99% of the leg, the knee stopped dead there (161 m/s^2 where the
+    # capture has 65); lowered from 99% (where the IK's soft zone begins) it keeps the
+    # capture's accelerations, and the plants
+    import motiongraph.solve as solve_mod
+    from motiongraph import metrics
+    cap, new, res, m = _edit_120("dataset-1_walk_normal_001", "x1.2")
+    assert new < 1.2 * cap and res.max_error < 0.005
+    assert metrics.footplant_drift(res.motion).mean < metrics.footplant_drift(m).mean
+    monkeypatch.setattr(solve_mod, "FULL_REACH", 1.0 - 1e-4)
+    plans = solve_mod.leg_plans
+    monkeypatch.setattr(solve_mod, "leg_plans", lambda *a, **k: [lp._replace(weight=None) for lp in plans(*a, **k)])
+    assert _edit_120("dataset-1_walk_normal_001", "x1.2")[1] > 2.0 * cap
+
+
+def test_the_soft_reach_is_a_smooth_function_of_the_target(monkeypatch):
+    # walk-turn-right_feminine_001 at 120 fps onto a 90-degree arc: softened relative to
+    # the captured extension (which has a kink where the target crosses it), the knee
+    # reaches 1.66x the capture's largest acceleration; softened as a smooth function of
+    # the target distance, weighted by the correction's ease, 1.2x
+    import motiongraph.solve as solve_mod
+    cap, new, res, _ = _edit_120("dataset-2_walk-turn-right_feminine_001", "arc:radius=4,angle=90")
+    assert new < 1.35 * cap and res.max_error < 0.01
+    plans = solve_mod.leg_plans
+    monkeypatch.setattr(solve_mod, "leg_plans", lambda *a, **k: [lp._replace(weight=None) for lp in plans(*a, **k)])
+    assert _edit_120("dataset-2_walk-turn-right_feminine_001", "arc:radius=4,angle=90")[1] > 1.5 * cap
 
 
 def test_a_stretch_beyond_reach_is_reported_not_crumpled(tmp_path):
