@@ -6,10 +6,12 @@ time mode with the clip's own path lengthened by 1.2 and 1.5 (the character spee
 Each is the constrained edit (footplants kept); ``--refine`` adds the spacetime refinement
 (about a second an edit: the first 80 edits). Per edit: footplant drift (cm), foot skate (cm/s), frames above
 200 m/s^2 that the unedited clip does not have (``new_pops``), and the largest joint
-acceleration against the unedited clip's (``accel_ratio``).
+acceleration against the unedited clip's (``accel_ratio``), and whether the edit warned that
+plants were out of reach or that the pelvis crouched deep to keep them (``warned``).
 
 Targets (issue "Edits that hold"): no new frame above 200 m/s^2; largest acceleration at
-most 1.5x the capture's; drift no worse than the capture's.
+most 1.5x the capture's (or, for a time-mode stretch, a reach or crouch warning naming the
+frames); drift no worse than the capture's.
 
 Usage: python benchmarks/edit_quality.py [--all] [--refine] [--clips N]. JSON line last.
 """
@@ -76,7 +78,8 @@ def main():
                 t = time.perf_counter()
                 res = edit_with_constraints(f, path, timing=timing)
                 r = {"clip": c["file"], "fps": rate, "edit": name, "refine": False,
-                     **measure(m, res.motion, time.perf_counter() - t)}
+                     **measure(m, res.motion, time.perf_counter() - t),
+                     "warned": bool(res.reach) or bool(res.crouch)}
                 rows.append(r)
                 if a.refine and len(rows) <= 160:
                     from motiongraph.constraints import detect_footplants, edit_targets, plant_anchors
@@ -87,9 +90,9 @@ def main():
                     from motiongraph.edit import apply_path
                     rr = refine(res, joints=fp.joints, targets=tg, reference=apply_path(f, path, timing=timing))
                     rows.append({"clip": c["file"], "fps": rate, "edit": name, "refine": True,
-                                 **measure(m, rr.motion, time.perf_counter() - t)})
+                                 **measure(m, rr.motion, time.perf_counter() - t), "warned": r["warned"]})
     cols = ["fps", "edit", "refine", "drift_cm", "capture_drift_cm", "skate_cm_s", "new_pops", "max_accel",
-            "capture_max_accel", "accel_ratio", "time_s"]
+            "capture_max_accel", "accel_ratio", "warned", "time_s"]
     print(f"{'clip':52s} " + " ".join(f"{c[:10]:>10s}" for c in cols))
     for r in rows:
         print(f"{r['clip'][-52:]:52s} " + " ".join(f"{str(r[c])[:10]:>10s}" for c in cols))
@@ -97,10 +100,12 @@ def main():
     by = {}
     for r in plain:
         by.setdefault((r["fps"] == 120.0, r["edit"]), []).append(r)
-    print("\nsummary (no refine): edits with new pops / edits, worst accel ratio, worst drift over capture")
+    print("\nsummary (no refine): edits with new pops / edits, worst accel ratio, edits over 1.5x "
+          "(of them unwarned), worst drift over capture")
     for (hi, name), rs in sorted(by.items()):
         print(f"  {'120 fps' if hi else 'own fps':8s} {name:11s} {sum(r['new_pops'] > 0 for r in rs):3d}/{len(rs):3d}  "
-              f"{max(r['accel_ratio'] for r in rs):7.2f}  "
+              f"{max(r['accel_ratio'] for r in rs):7.2f}  {sum(r['accel_ratio'] > 1.5 for r in rs):3d} "
+              f"({sum(r['accel_ratio'] > 1.5 and not r['warned'] for r in rs):2d})  "
               f"{max(r['drift_cm'] - r['capture_drift_cm'] for r in rs):7.2f} cm")
     refined = [r for r in rows if r["refine"]]
     if refined:
@@ -115,6 +120,7 @@ def main():
         "refined_max_drift_cm": max((r["drift_cm"] for r in refined), default=None),
         "edits_with_new_pops": sum(r["new_pops"] > 0 for r in plain),
         "edits_accel_over_1_5x": sum(r["accel_ratio"] > 1.5 for r in plain),
+        "edits_accel_over_1_5x_unwarned": sum(r["accel_ratio"] > 1.5 and not r["warned"] for r in plain),
         "edits_drift_worse_than_capture_by_1cm": sum(r["drift_cm"] - r["capture_drift_cm"] > 1.0 for r in plain),
         "worst_accel_ratio": max(r["accel_ratio"] for r in plain),
         "median_ms_per_edit": round(1000 * float(np.median([r["time_s"] for r in plain])), 1),

@@ -191,6 +191,9 @@ def _edit_with_constraints(f, new, args):
                               max_crouch=args.max_crouch)
     if r.reach:
         print(f"motiongraph: warning: {r.reach.describe()} (--max-crouch)", file=sys.stderr)
+    elif r.crouch:
+        print(f"motiongraph: warning: {r.crouch.describe()}; the stride is longer than the legs allow standing "
+              "tall (a shorter path in --timing time, or --max-crouch to cap it)", file=sys.stderr)
     if args.refine:
         tr = edit_transform(f, new, timing=args.timing, offset=args.offset)
         r = refine(r, joints=fp.joints, targets=edit_targets(f.motion, fp, tr, instant=args.plant_time),

@@ -37,7 +37,7 @@ from .ik import hinge_axis, two_bone
 from .kinematics import local_from_world_root, root_world
 from .util import smoothstep
 
-__all__ = ["SolveResult", "Reach", "solve", "cleanup", "edit_with_constraints", "ease_weights", "refine"]
+__all__ = ["SolveResult", "Reach", "Crouch", "solve", "cleanup", "edit_with_constraints", "ease_weights", "refine"]
 
 
 class Reach(NamedTuple):
@@ -60,14 +60,35 @@ class Reach(NamedTuple):
                 f"{100 * self.missed:.1f} cm")
 
 
+class Crouch(NamedTuple):
+    """Where the pelvis was lowered more than ``threshold`` metres (a share of the leg's
+    length, :func:`solve`'s ``crouch_notice``) to keep the plants (the stride asks more of
+    the legs than the capture's stance gives): those frames and the deepest drop (m). Not
+    an error: the plants are held, but the figure visibly crouches."""
+
+    frames: np.ndarray
+    depth: float
+    threshold: float
+
+    def __bool__(self) -> bool:
+        return len(self.frames) > 0
+
+    def describe(self) -> str:
+        f = self.frames
+        return (f"{len(f)} frames ({int(f[0])}-{int(f[-1])}) crouch: the pelvis is lowered up to "
+                f"{self.depth:.2f} m (more than {self.threshold:.2f} m) to keep the footplants")
+
+
 class SolveResult(NamedTuple):
     """The solved motion, the largest constraint error (m), the per-(frame, joint) errors,
-    and where plants were out of reach (:class:`Reach`; empty when none were)."""
+    where plants were out of reach (:class:`Reach`; empty when none were), and where the
+    pelvis crouched to keep them (:class:`Crouch`; empty when it never went deep)."""
 
     motion: object
     max_error: float
     errors: np.ndarray
     reach: Reach = Reach(np.zeros(0, dtype=int), 0.0, 0.0, 0.0)
+    crouch: Crouch = Crouch(np.zeros(0, dtype=int), 0.0, 0.0)
 
 
 def ease_weights(active: np.ndarray, blend: int):
@@ -364,7 +385,7 @@ def floor_guard(original, solved, plan, joints, targets, *, clearance: float, nb
 
 def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: float = 0.97,
           tolerance: float = 0.005, clearance: float | None = 0.03, max_crouch: float = 0.2,
-          max_shift: float = 0.1) -> SolveResult:
+          max_shift: float = 0.1, crouch_notice: float = 0.1) -> SolveResult:
     """Re-establish position targets of heel/toe joints (per-frame IK on eased targets).
 
     On constrained frames each foot's offset from where it is (the ankle's displacement,
@@ -392,6 +413,9 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     max_crouch : metres the pelvis may be lowered at most; where that is not enough the pelvis
         moves on the ground too, up to ``max_shift`` metres (:func:`pelvis_shift`); plants
         still out of reach are missed, and reported in the result's ``reach``.
+    crouch_notice : share of the leg's length (hip to ankle, straight) the pelvis may drop
+        before the frames are reported in the result's ``crouch`` (the plants are kept, but
+        the figure visibly crouches).
     """
     joints = np.asarray(joints, dtype=int)
     targets = np.asarray(targets, dtype=float)
@@ -425,7 +449,11 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     if len(pd.too_deep):
         e = err[pd.too_deep]
         reach_ = Reach(pd.too_deep, pd.needed, float(max_crouch), float(np.nanmax(e)) if np.isfinite(e).any() else 0.0)
-    return SolveResult(out, float(finite.max()) if finite.size else 0.0, err, reach_)
+    leg = max((np.linalg.norm(sk.offsets[lp.leg.knee]) + np.linalg.norm(sk.offsets[lp.leg.ankle]) for lp in plan),
+              default=0.0)
+    deep = np.flatnonzero(pd.drop > crouch_notice * leg)
+    crouch = Crouch(deep, float(pd.drop.max()) if len(deep) else 0.0, float(crouch_notice * leg))
+    return SolveResult(out, float(finite.max()) if finite.size else 0.0, err, reach_, crouch)
 
 
 #: the most of its length a leg is asked to reach before the pelvis is lowered: the soft

@@ -381,6 +381,37 @@ def test_a_stretch_beyond_reach_is_reported_not_crumpled(tmp_path):
     assert r.returncode == 0 and "frames" in r.stderr and "past the 0.02 m limit" in r.stderr
 
 
+def test_a_time_stretch_that_crouches_deep_says_so(tmp_path):
+    # sped up by half in time mode, a normal walk keeps its plants only by crouching (13 cm
+    # on walk_feminine_001), and its largest acceleration is 2x the capture's: the result
+    # and the CLI name the frames and the depth. An ordinary edit says nothing.
+    import json
+    import subprocess
+    import sys
+    import motiongraph as mg
+    from motiongraph import metrics
+    from motiongraph.curves import load_curve
+    from motiongraph.edit import factor
+    from motiongraph.resources import shipped_clip
+    from motiongraph.solve import edit_with_constraints
+    walk = mg.read_bvh(shipped_clip("dataset-2_walk_feminine_001"))
+    f = factor(walk)
+    longer = f.path.transformed(scale=1.5)
+    r = edit_with_constraints(f, longer, timing="time")
+    assert not r.reach and r.max_error < 0.01 and metrics.pops(r.motion).max > 1.5 * metrics.pops(walk).max
+    assert r.crouch and r.crouch.depth > 0.1 and 0.05 < r.crouch.threshold < 0.15
+    root = walk.skeleton.root
+    sunk = walk.positions[:, root, 1] - r.motion.positions[:, root, 1]
+    assert sunk[r.crouch.frames].min() > r.crouch.threshold - 0.03     # the frames named are the deep ones
+    assert not edit_with_constraints(f, load_curve("circle:radius=3")).crouch
+    (tmp_path / "p.json").write_text(json.dumps(longer.to_json()))
+    out = subprocess.run([sys.executable, "-m", "motiongraph", "edit", str(shipped_clip("dataset-2_walk_feminine_001")),
+                          "--path", str(tmp_path / "p.json"), "--timing", "time", "--out", str(tmp_path / "o.bvh")],
+                         capture_output=True, text=True)
+    assert out.returncode == 0 and "crouch: the pelvis is lowered up to" in out.stderr, out.stderr
+    assert f"{len(r.crouch.frames)} frames ({r.crouch.frames[0]}-" in out.stderr
+
+
 # -- the solver's steps, each alone -----------------------------------------------------
 def _step_case():
     from motiongraph.constraints import plant_targets
