@@ -34,7 +34,7 @@ import numpy as np
 
 from . import quat
 from .errors import MotionGraphError
-from .kinematics import GlobalPose, local_from_world_root, root_world
+from .kinematics import GlobalPose, _ancestors_transform, root_world
 from .motion import Motion
 from .path import Fit, Path, fit_path, travel_parameter
 
@@ -149,8 +149,15 @@ def edit_transform(f: Factored, new_path: Path, *, timing: str = "arclength", of
     u = _new_params(f, new_path, timing, float(offset))
     p = new_path.point(u)
     angle = continuous_heading(new_path.heading(u), f.motion.fps) - f.frame_heading
-    pos = np.stack([p[:, 0], np.zeros(len(u)), p[:, 1]], axis=-1)
-    return EditTransform(angle, pos - quat.yaw_rotate(angle, f.frame_position))
+    if "frame_ground" not in f.cache:      # P0 on the ground as z + i x
+        f.cache["frame_ground"] = f.frame_position[:, 2] + 1j * f.frame_position[:, 0]
+    # P(t) - Ry(angle) P0(t), the yaw as a complex product
+    t = (p[:, 1] + 1j * p[:, 0]) - f.cache["frame_ground"] * np.exp(1j * angle)
+    tr = np.empty((len(u), 3))
+    tr[:, 0] = t.imag
+    tr[:, 1] = 0.0 - f.frame_position[:, 1]
+    tr[:, 2] = t.real
+    return EditTransform(angle, tr)
 
 
 class Coverage(NamedTuple):
@@ -180,27 +187,55 @@ def coverage(f: Factored, new_path: Path, *, timing: str = "arclength", offset: 
     return Coverage(float(np.clip(covered, 0.0, 1.0)), max(first, 0.0), max(last - L, 0.0), L)
 
 
+def _edit_base(f: Factored) -> dict:
+    """What every edit of ``f`` reuses (cached on ``f``): the captured world positions on the
+    ground as complex numbers ``z + i x`` (a yaw rotation is then one complex product), their
+    heights, and the root's parent frame (static joints above the root)."""
+    if "edit_base" not in f.cache:
+        m = f.motion
+        g = m.fk()
+        first = m.skeleton.root       # joints from the root on are its descendants
+        P = g.positions[:, first:]
+        q0, p0 = _ancestors_transform(m.skeleton, m.rotations[0])
+        f.cache["edit_base"] = {
+            "first": first, "ground": P[..., 2] + 1j * P[..., 0], "height": P[..., 1],
+            "q0": q0, "p0": p0, "identity": bool(np.array_equal(q0, quat.identity()) and not p0.any()),
+        }
+    return f.cache["edit_base"]
+
+
 def apply_path(f: Factored, new_path: Path, *, timing: str = "arclength", offset: float = 0.0) -> Motion:
     """The residual put on ``new_path``: a new :class:`Motion` with the same frames.
 
-    Its world pose is filled from the edit transform (no FK), so ``.positions`` is free.
+    Every joint from the root on moves rigidly with its frame's edit transform (the root
+    carries the whole body), so the world pose is filled from that transform without
+    forward kinematics: ``.positions`` is free, world rotations are made when asked for.
     """
     m = f.motion
     T = edit_transform(f, new_path, timing=timing, offset=offset)
-    new_q = quat.yaw_mul(T.angle, f.root_rotation)
-    new_p = quat.yaw_rotate(T.angle, f.root_position) + T.translation
-    lq, lp = local_from_world_root(m.skeleton, m.rotations[0], new_q, new_p)
-    rot = np.array(m.rotations)
-    rot[:, m.skeleton.root] = lq
-    out = m.with_(rotations=rot, root_translation=lp)
+    base = _edit_base(f)
+    first = base["first"]
+    turn = np.exp(1j * T.angle)                                    # (T,) yaw as a unit complex
+    w = base["ground"] * turn[:, None]
+    w += (T.translation[:, 2] + 1j * T.translation[:, 0])[:, None]
     g = m.fk()
-    # joints above the root are static and untouched by the edit; everything below moves rigidly
-    first = m.skeleton.root  # joints from the root on are its descendants (single chain above)
-    a = T.angle[:, None]
-    gp = quat.yaw_rotate(a, g.positions)
-    gp += T.translation[:, None]
-    gp[:, :first] = g.positions[:, :first]
+    gp = np.empty(g.positions.shape)
+    gp[:, :first] = g.positions[:, :first]   # joints above the root are static, untouched
+    gp[:, first:, 0] = w.imag
+    gp[:, first:, 1] = base["height"]
+    gp[:, first:, 2] = w.real
     gp.setflags(write=False)
+    # the root's local transform, from its new world one (position: gp's root row)
+    new_q = quat.yaw_mul(T.angle, f.root_rotation)
+    new_p = gp[:, first]
+    if base["identity"]:
+        lq, lp = new_q, np.array(new_p)
+    else:
+        lq, lp = quat.inv_mul(base["q0"], new_q), quat.inv_mul_vec(base["q0"], new_p - base["p0"])
+    rot = np.array(m.rotations)
+    rot[:, first] = lq
+    out = _derived(m, rot, lp)
+    a = T.angle[:, None]
 
     def rotations_then_pose():  # world rotations only when someone asks for them
         gq = quat.yaw_mul(a, g.rotations)
@@ -209,6 +244,19 @@ def apply_path(f: Factored, new_path: Path, *, timing: str = "arclength", offset
 
     out._cache["positions"] = gp
     out._cache["fk_lazy"] = rotations_then_pose
+    return out
+
+
+def _derived(m: Motion, rotations: np.ndarray, root_translation: np.ndarray) -> Motion:
+    """``m`` with new rotations and root translation made here from ``m``'s own (finite,
+    correctly shaped) arrays: the checks and copies of the public constructor are skipped,
+    the arrays are taken over (and made read-only)."""
+    out = object.__new__(Motion)
+    rotations.setflags(write=False)
+    root_translation.setflags(write=False)
+    for k, v in (("skeleton", m.skeleton), ("rotations", rotations), ("root_translation", root_translation),
+                 ("fps", m.fps), ("units", m.units), ("name", m.name), ("_cache", {})):
+        object.__setattr__(out, k, v)
     return out
 
 

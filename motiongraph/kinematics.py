@@ -11,7 +11,7 @@ import numpy as np
 
 from . import quat
 
-__all__ = ["GlobalPose", "fk", "root_world", "local_from_world_root"]
+__all__ = ["GlobalPose", "fk", "fk_update", "translated", "root_world", "local_from_world_root"]
 
 
 class GlobalPose(NamedTuple):
@@ -70,6 +70,43 @@ def fk(skeleton, rotations: np.ndarray, root_translation: np.ndarray) -> GlobalP
     grot = np.ascontiguousarray(G.transpose(2, 0, 1))
     gpos = np.ascontiguousarray(P.transpose(2, 0, 1))
     return GlobalPose(grot, gpos)
+
+
+def subtree(skeleton, joints) -> np.ndarray:
+    """The joints ``joints`` and all their descendants, in index order (parents first)."""
+    inside = np.zeros(skeleton.num_joints, dtype=bool)
+    inside[np.asarray(list(joints), dtype=int)] = True
+    for j in range(skeleton.num_joints):           # parents precede children
+        p = skeleton.parents[j]
+        if p >= 0 and inside[p]:
+            inside[j] = True
+    return np.flatnonzero(inside)
+
+
+def fk_update(skeleton, rotations: np.ndarray, base: GlobalPose, joints) -> GlobalPose:
+    """The world pose of local ``rotations`` (T, J, 4) that differ from those ``base`` was
+    computed from only at ``joints`` (whose descendants then move with them): only that
+    subtree is recomputed, everything else is ``base``'s. The root's translation must be
+    unchanged. New arrays; equal to :func:`fk` up to rounding."""
+    rotations = np.asarray(rotations, dtype=float)
+    G = np.array(base.rotations)
+    P = np.array(base.positions)
+    T = rotations.shape[0]
+    for j in subtree(skeleton, joints):
+        p = skeleton.parents[j]
+        if p < 0 or j == skeleton.root:
+            raise ValueError("fk_update: the root and joints above it cannot change; use fk")
+        G[:, j] = quat.mul(G[:, p], rotations[:, j])
+        P[:, j] = P[:, p] + quat.mul_vec(G[:, p], np.broadcast_to(skeleton.offsets[j], (T, 3)))
+    return GlobalPose(G, P)
+
+
+def translated(skeleton, base: GlobalPose, shift: np.ndarray) -> GlobalPose:
+    """The world pose ``base`` with the root and everything below it moved by the world
+    offsets ``shift`` (T, 3) (the root's translation changed, nothing else). New arrays."""
+    P = np.array(base.positions)
+    P[:, subtree(skeleton, [skeleton.root])] += np.asarray(shift, dtype=float)[:, None]
+    return GlobalPose(np.array(base.rotations), P)
 
 
 def _ancestors_transform(skeleton, rotations0: np.ndarray):

@@ -37,6 +37,19 @@ def default_knot_count(distance: float, spacing: float = 1.5) -> int:
     return int(max(1, round(distance / spacing)))
 
 
+def _unwrap(h: np.ndarray) -> np.ndarray:
+    """Angles (N,) with every jump of more than pi between neighbours taken the short way
+    round (as ``np.unwrap``, without its generality)."""
+    if len(h) < 2:
+        return h
+    dd = np.diff(h)
+    corr = -2.0 * np.pi * np.round(dd / (2.0 * np.pi))
+    corr[np.abs(dd) < np.pi] = 0.0
+    out = h.copy()
+    out[1:] += np.cumsum(corr)
+    return out
+
+
 @dataclass(frozen=True, eq=False)
 class Path:
     """A uniform cubic B-spline on the ground plane.
@@ -154,20 +167,20 @@ class Path:
         """Tangent heading (radians about +Y, ``atan2(dx, dz)``), unwrapped along ``u`` and
         held through stretches where the path does not advance."""
         u = np.atleast_1d(np.asarray(u, dtype=float))
-        ordered = len(u) < 2 or bool(np.all(u[1:] >= u[:-1]))
+        ordered = len(u) < 2 or not (u[1:] < u[:-1]).any()
         order = slice(None) if ordered else np.argsort(u, kind="stable")
         d = self.derivative(u[order])
-        speed = np.linalg.norm(d, axis=-1)
+        speed = np.hypot(d[:, 0], d[:, 1])
         # u is about metres travelled, so |dP/du| is about 1 where the path advances
-        good = speed > min(_HOLD_SPEED, 0.5 * float(np.max(speed)))
-        if not np.any(good):
-            good = speed >= np.max(speed)
-        idx = np.where(good, np.arange(len(u)), -1)
-        idx = np.maximum.accumulate(idx)
-        first = int(np.argmax(good))
-        idx[idx < 0] = first  # before the first good sample: take the first good heading
-        d = d[idx]
-        h = np.unwrap(np.arctan2(d[:, 0], d[:, 1]))
+        good = speed > min(_HOLD_SPEED, 0.5 * float(speed.max()))
+        if not good.all():
+            if not good.any():
+                good = speed >= speed.max()
+            idx = np.where(good, np.arange(len(u)), -1)
+            idx = np.maximum.accumulate(idx)
+            idx[idx < 0] = int(np.argmax(good))  # before the first good sample: the first good heading
+            d = d[idx]
+        h = _unwrap(np.arctan2(d[:, 0], d[:, 1]))
         if ordered:
             return h
         out = np.empty_like(h)
@@ -194,6 +207,16 @@ class Path:
             self._cache["table"] = (uu, s)
         return self._cache["table"]
 
+    def _inverse_table(self):
+        """The arc-length table made strictly increasing (for :meth:`param_at_length`), and
+        the path's speed ``|dP/du|`` at either end (for the straight continuations)."""
+        if "inverse" not in self._cache:
+            uu, table = self._table()
+            keep = np.r_[True, np.diff(table) > 1e-12]
+            d = np.linalg.norm(self.derivative(np.array([uu[0], uu[-1]])), axis=-1)
+            self._cache["inverse"] = (uu[keep], table[keep], float(d[0]), float(d[1]))
+        return self._cache["inverse"]
+
     @property
     def length(self) -> float:
         """Arc length of the path over its domain, metres."""
@@ -202,10 +225,9 @@ class Path:
     def arclength(self, u) -> np.ndarray:
         """Distance along the path from ``domain[0]`` to ``u`` (linear beyond the ends)."""
         uu, s = self._table()
+        _, _, d0, d1 = self._inverse_table()
         u = np.asarray(u, dtype=float)
         out = np.interp(u, uu, s)
-        d0 = np.linalg.norm(self.derivative(np.array([uu[0]]))[0])
-        d1 = np.linalg.norm(self.derivative(np.array([uu[-1]]))[0])
         out = np.where(u < uu[0], (u - uu[0]) * d0, out)
         out = np.where(u > uu[-1], s[-1] + (u - uu[-1]) * d1, out)
         return out
@@ -216,14 +238,12 @@ class Path:
         s = np.asarray(s, dtype=float)
         if table[-1] <= 0:
             return np.full_like(s, uu[0])
-        # strictly increasing copy for interpolation
-        keep = np.r_[True, np.diff(table) > 1e-12]
-        ut, st = uu[keep], table[keep]
+        ut, st, d0, d1 = self._inverse_table()
         out = np.interp(s, st, ut)
-        d0 = max(np.linalg.norm(self.derivative(np.array([uu[0]]))[0]), 1e-9)
-        d1 = max(np.linalg.norm(self.derivative(np.array([uu[-1]]))[0]), 1e-9)
-        out = np.where(s < 0, uu[0] + s / d0, out)
-        out = np.where(s > st[-1], uu[-1] + (s - st[-1]) / d1, out)
+        if (s < 0).any():
+            out = np.where(s < 0, uu[0] + s / max(d0, 1e-9), out)
+        if (s > st[-1]).any():
+            out = np.where(s > st[-1], uu[-1] + (s - st[-1]) / max(d1, 1e-9), out)
         return out
 
     def sample(self, step: float = 0.05) -> np.ndarray:

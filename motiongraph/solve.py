@@ -34,7 +34,7 @@ from . import quat
 from .constraints import Footplants, detect_footplants, edit_targets, plant_targets
 from .errors import MotionGraphError
 from .ik import hinge_axis, two_bone
-from .kinematics import local_from_world_root, root_world
+from .kinematics import fk_update, local_from_world_root, root_world, translated
 from .util import smoothstep
 
 __all__ = ["SolveResult", "Reach", "Crouch", "solve", "cleanup", "edit_with_constraints", "ease_weights", "refine"]
@@ -436,13 +436,18 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     root_tr = lowered_root(motion, pd.drop, shift)
     # unmoved, the input itself (and its forward kinematics, often cached) is the pose to solve
     dropped = motion if root_tr is motion.root_translation else motion.with_(root_translation=root_tr)
+    if dropped is not motion:        # the whole body moved by the drop and shift: no new FK
+        delta = np.array(shift)
+        delta[:, 1] -= pd.drop
+        _set_pose(dropped, translated(sk, motion.fk(), delta))
     moved = (pd.drop > 1e-6) | (np.abs(shift).max(axis=1) > 1e-9)
     rot = solve_legs(dropped, plan, moved)                                               # 3. IK
-    out = dropped.with_(rotations=rot)
+    hips = [lp.leg.hip for lp in plan]                   # only the legs' subtrees change below
+    out = _set_pose(dropped.with_(rotations=rot), fk_update(sk, rot, dropped.fk(), hips)) if hips else dropped
     if clearance is not None and plan:                                                   # 4. filter
         guarded = floor_guard(motion, out, plan, joints, targets, clearance=clearance, nblend=nblend)
         if not np.array_equal(guarded, rot):     # else keep `out`, whose pose floor_guard computed
-            out = dropped.with_(rotations=guarded)
+            out = _set_pose(dropped.with_(rotations=guarded), fk_update(sk, guarded, out.fk(), hips))
     err = np.linalg.norm(out.positions[:, joints] - targets, axis=-1)
     finite = err[np.isfinite(err)]
     reach_ = Reach(np.zeros(0, dtype=int), 0.0, float(max_crouch), 0.0)
@@ -461,6 +466,14 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
 #: pelvis leaves further out would be reached short, and a knee swept into the last
 #: millimetres of its reach snaps
 FULL_REACH = 0.99
+
+
+def _set_pose(motion, pose):
+    """``motion`` (made here, its cache empty) with its world pose known: ``pose``."""
+    for a in pose:
+        a.setflags(write=False)
+    motion._cache["fk"] = pose
+    return motion
 
 
 def _reach_limit(sk, leg, P, reach, slack: float = 0.01):
