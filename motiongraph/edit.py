@@ -211,8 +211,12 @@ def apply_path(f: Factored, new_path: Path, *, timing: str = "arclength", offset
     carries the whole body), so the world pose is filled from that transform without
     forward kinematics: ``.positions`` is free, world rotations are made when asked for.
     """
+    return transformed_motion(f, edit_transform(f, new_path, timing=timing, offset=offset))
+
+
+def transformed_motion(f: Factored, T: EditTransform) -> Motion:
+    """:func:`apply_path` from the edit transform itself (:func:`edit_transform`)."""
     m = f.motion
-    T = edit_transform(f, new_path, timing=timing, offset=offset)
     base = _edit_base(f)
     first = base["first"]
     turn = np.exp(1j * T.angle)                                    # (T,) yaw as a unit complex

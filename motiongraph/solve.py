@@ -178,20 +178,44 @@ def _ease(values: np.ndarray, active: np.ndarray, blend: int) -> np.ndarray:
     return out
 
 
-def _leg_ik(rot, sk, leg, G, P, idx, ankle_target, ankle_world, soft_weight=None):
-    """Analytic two-bone IK of one leg on frames ``idx`` (in place on the local rotations
-    ``rot``): the ankle onto ``ankle_target`` (N, 3) with world orientation ``ankle_world``
-    (N, 4), the knee in the plane of its current bend; ``G``/``P`` the pose's world
-    rotations and positions."""
-    if len(idx) == 0:
+def hinge_axes(motion, legs) -> dict:
+    """Each leg's knee hinge axis in its thigh's frame (:func:`motiongraph.ik.hinge_axis`),
+    keyed by the leg's hip joint. It depends on the legs' local rotations only, so an edit
+    (which moves the root) leaves it unchanged."""
+    g = motion.fk()
+    G, P = g.rotations, g.positions
+    return {leg.hip: hinge_axis(G[:, leg.hip], P[:, leg.hip], P[:, leg.knee], P[:, leg.ankle])
+            for leg in legs}
+
+
+def _legs_ik(rot, sk, jobs, G, P, axes) -> None:
+    """Analytic two-bone IK of several legs in one batch (in place on the local rotations
+    ``rot``). Each job is ``(leg, idx, ankle_target, ankle_world, soft_weight)``: the ankle
+    onto ``ankle_target`` (N, 3) on frames ``idx`` with world orientation ``ankle_world``
+    (N, 4), the knee in the plane of its current bend about the leg's hinge axis
+    ``axes[leg.hip]``; ``G``/``P`` the pose's world rotations and positions. Soft weights
+    are all arrays or all None."""
+    jobs = [j for j in jobs if len(j[1])]
+    if not jobs:
         return
-    hp = sk.parents[leg.hip]
-    axis = hinge_axis(G[:, leg.hip], P[:, leg.hip], P[:, leg.knee], P[:, leg.ankle])
-    sol = two_bone(G[idx, leg.hip], G[idx, leg.knee], P[idx, leg.hip], P[idx, leg.knee],
-                   P[idx, leg.ankle], ankle_target, axis_local=axis, soft_weight=soft_weight)
-    rot[idx, leg.hip] = quat.normalize(quat.inv_mul(G[idx, hp], sol.hip_rotation))
-    rot[idx, leg.knee] = quat.normalize(quat.inv_mul(sol.hip_rotation, sol.knee_rotation))
-    rot[idx, leg.ankle] = quat.normalize(quat.inv_mul(sol.knee_rotation, ankle_world))
+    cat = np.concatenate
+    legs = [j[0] for j in jobs]
+    idx = [j[1] for j in jobs]
+    take = lambda joint: cat([G[i, getattr(l, joint)] for l, i in zip(legs, idx)])       # noqa: E731
+    where = lambda joint: cat([P[i, getattr(l, joint)] for l, i in zip(legs, idx)])      # noqa: E731
+    weights = None if jobs[0][4] is None else cat([j[4] for j in jobs])
+    axis = cat([np.broadcast_to(axes[l.hip], (len(i), 3)) for l, i in zip(legs, idx)])
+    sol = two_bone(take("hip"), take("knee"), where("hip"), where("knee"), where("ankle"),
+                   cat([j[2] for j in jobs]), axis_local=axis, soft_weight=weights)
+    parent = cat([G[i, sk.parents[l.hip]] for l, i in zip(legs, idx)])
+    hip = quat.normalize(quat.inv_mul(parent, sol.hip_rotation))
+    knee = quat.normalize(quat.inv_mul(sol.hip_rotation, sol.knee_rotation))
+    ankle = quat.normalize(quat.inv_mul(sol.knee_rotation, cat([j[3] for j in jobs])))
+    at = 0
+    for l, i in zip(legs, idx):
+        sl = slice(at, at + len(i))
+        rot[i, l.hip], rot[i, l.knee], rot[i, l.ankle] = hip[sl], knee[sl], ankle[sl]
+        at += len(i)
 
 
 class LegPlan(NamedTuple):
@@ -333,34 +357,44 @@ def lowered_root(motion, drop: np.ndarray, shift: np.ndarray | None = None) -> n
     return local_from_world_root(sk, motion.rotations[0], rq, rp)[1]
 
 
-def solve_legs(motion, plan, lowered: np.ndarray) -> np.ndarray:
+def solve_legs(motion, plan, lowered: np.ndarray, axes: dict | None = None) -> np.ndarray:
     """Step 3, IK: local rotations with each planned leg solved by analytic two-bone IK on
     every frame its correction reaches or the pelvis is lowered (``lowered`` (T,) bool),
     the ankle on its target with the foot turned by its turn. ``motion`` is the pose with
-    the pelvis already lowered. Returns a new array."""
+    the pelvis already lowered; ``axes`` the legs' hinge axes (:func:`hinge_axes`, found
+    from ``motion`` when None). Returns a new array."""
     sk = motion.skeleton
     g = motion.fk()
+    axes = hinge_axes(motion, [lp.leg for lp in plan]) if axes is None else axes
     rot = np.array(motion.rotations)
+    jobs = []
     for lp in plan:
         idx = np.flatnonzero(lp.support | lowered)
-        _leg_ik(rot, sk, lp.leg, g.rotations, g.positions, idx, lp.ankle_target[idx],
-                quat.mul(lp.turn[idx], g.rotations[idx, lp.leg.ankle]),
-                None if lp.weight is None else lp.weight[idx])
+        jobs.append((lp.leg, idx, lp.ankle_target[idx], quat.mul(lp.turn[idx], g.rotations[idx, lp.leg.ankle]),
+                     None if lp.weight is None else lp.weight[idx]))
+    if len({j[4] is None for j in jobs}) > 1:          # mixed soft weights: one batch each
+        for job in jobs:
+            _legs_ik(rot, sk, [job], g.rotations, g.positions, axes)
+    else:
+        _legs_ik(rot, sk, jobs, g.rotations, g.positions, axes)
     return rot
 
 
-def floor_guard(original, solved, plan, joints, targets, *, clearance: float, nblend: int) -> np.ndarray:
+def floor_guard(original, solved, plan, joints, targets, *, clearance: float, nblend: int,
+                axes: dict | None = None) -> np.ndarray:
     """Step 4, the filter on free feet: cleanup must not make a free foot scuff. Off its
     plants each heel and toe of ``solved`` stays at least as high as in ``original``, up to
     ``clearance`` above the leg's plant level; where it would be lower its ankle is raised by
     the deficit (dilated, smoothed and faded in from the plant's edge, so it cannot pop)
-    and the leg solved again. Returns new local rotations."""
+    and the leg solved again (about ``axes``, :func:`hinge_axes`; from ``original`` when
+    None). Returns new local rotations."""
     T = solved.num_frames
     sk = solved.skeleton
     rot = np.array(solved.rotations)
     g2 = solved.fk()
     P2, G2 = g2.positions, g2.rotations
     P0 = original.positions
+    jobs = []
     for lp in plan:
         cols = [c for c in range(len(joints)) if joints[c] in (lp.leg.ankle, lp.leg.toe)]
         deficit = np.zeros(T)
@@ -379,13 +413,16 @@ def floor_guard(original, solved, plan, joints, targets, *, clearance: float, nb
         lift = lift * (1.0 - np.clip(wl + wr, 0.0, 1.0))
         idx = np.flatnonzero(lift > 1e-5)
         want = P2[idx, lp.leg.ankle] + lift[idx, None] * np.array([0.0, 1.0, 0.0])
-        _leg_ik(rot, sk, lp.leg, G2, P2, idx, want, G2[idx, lp.leg.ankle])
+        jobs.append((lp.leg, idx, want, G2[idx, lp.leg.ankle], None))
+    if jobs:
+        axes = hinge_axes(original, [j[0] for j in jobs]) if axes is None else axes
+        _legs_ik(rot, sk, jobs, G2, P2, axes)
     return rot
 
 
 def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: float = 0.97,
           tolerance: float = 0.005, clearance: float | None = 0.03, max_crouch: float = 0.2,
-          max_shift: float = 0.1, crouch_notice: float = 0.1) -> SolveResult:
+          max_shift: float = 0.1, crouch_notice: float = 0.1, hinge: dict | None = None) -> SolveResult:
     """Re-establish position targets of heel/toe joints (per-frame IK on eased targets).
 
     On constrained frames each foot's offset from where it is (the ankle's displacement,
@@ -416,6 +453,7 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     crouch_notice : share of the leg's length (hip to ankle, straight) the pelvis may drop
         before the frames are reported in the result's ``crouch`` (the plants are kept, but
         the figure visibly crouches).
+    hinge : the legs' knee hinge axes (:func:`hinge_axes`; found from ``motion`` when None).
     """
     joints = np.asarray(joints, dtype=int)
     targets = np.asarray(targets, dtype=float)
@@ -441,11 +479,12 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
         delta[:, 1] -= pd.drop
         _set_pose(dropped, translated(sk, motion.fk(), delta))
     moved = (pd.drop > 1e-6) | (np.abs(shift).max(axis=1) > 1e-9)
-    rot = solve_legs(dropped, plan, moved)                                               # 3. IK
+    axes = hinge_axes(motion, [lp.leg for lp in plan]) if hinge is None else hinge
+    rot = solve_legs(dropped, plan, moved, axes)                                         # 3. IK
     hips = [lp.leg.hip for lp in plan]                   # only the legs' subtrees change below
     out = _set_pose(dropped.with_(rotations=rot), fk_update(sk, rot, dropped.fk(), hips)) if hips else dropped
     if clearance is not None and plan:                                                   # 4. filter
-        guarded = floor_guard(motion, out, plan, joints, targets, clearance=clearance, nblend=nblend)
+        guarded = floor_guard(motion, out, plan, joints, targets, clearance=clearance, nblend=nblend, axes=axes)
         if not np.array_equal(guarded, rot):     # else keep `out`, whose pose floor_guard computed
             out = _set_pose(dropped.with_(rotations=guarded), fk_update(sk, guarded, out.fk(), hips))
     err = np.linalg.norm(out.positions[:, joints] - targets, axis=-1)
@@ -495,11 +534,11 @@ def cleanup(motion, footplants: Footplants | None = None, **options) -> SolveRes
 
 def edit_with_constraints(factored, new_path, *, timing: str = "arclength", offset: float = 0.0,
                           instant: str = "middle", footplants: Footplants | None = None,
-                          **options) -> SolveResult:
+                          legs=None, **options) -> SolveResult:
     """A path edit with footplants kept: each plant of the original is moved by the edit
     transform of one instant (``begin``/``middle``/``end``) and re-established by :func:`solve`."""
     from .constraints import plant_anchors
-    from .edit import apply_path, edit_transform
+    from .edit import edit_transform, transformed_motion
     cache = factored.cache
     if footplants is None:
         if "footplants" not in cache:
@@ -510,10 +549,14 @@ def edit_with_constraints(factored, new_path, *, timing: str = "arclength", offs
         cache[key] = (footplants, plant_anchors(factored.motion, footplants))  # keep fp alive
     anchors = cache[key][1]
     fp = footplants
-    edited = apply_path(factored, new_path, timing=timing, offset=offset)
     tr = edit_transform(factored, new_path, timing=timing, offset=offset)
+    edited = transformed_motion(factored, tr)
     targets = edit_targets(factored.motion, fp, tr, instant=instant, anchors=anchors)
-    return solve(edited, joints=fp.joints, targets=targets, **options)
+    use = legs or factored.motion.skeleton.legs
+    hkey = ("hinge", tuple(leg.hip for leg in use.values()))
+    if hkey not in cache:             # from the legs' local rotations: the same for every edit
+        cache[hkey] = hinge_axes(factored.motion, use.values())
+    return solve(edited, joints=fp.joints, targets=targets, legs=legs, hinge=cache[hkey], **options)
 
 
 def _levenberg_marquardt(residuals, row_frame: np.ndarray, frames: int, per_frame: int, *,
