@@ -238,7 +238,7 @@ def transformed_motion(f: Factored, T: EditTransform) -> Motion:
         lq, lp = quat.inv_mul(base["q0"], new_q), quat.inv_mul_vec(base["q0"], new_p - base["p0"])
     rot = np.array(m.rotations)
     rot[:, first] = lq
-    out = _derived(m, rot, lp)
+    out = m._derive(rot, lp)
     a = T.angle[:, None]
 
     def rotations_then_pose():  # world rotations only when someone asks for them
@@ -248,19 +248,6 @@ def transformed_motion(f: Factored, T: EditTransform) -> Motion:
 
     out._cache["positions"] = gp
     out._cache["fk_lazy"] = rotations_then_pose
-    return out
-
-
-def _derived(m: Motion, rotations: np.ndarray, root_translation: np.ndarray) -> Motion:
-    """``m`` with new rotations and root translation made here from ``m``'s own (finite,
-    correctly shaped) arrays: the checks and copies of the public constructor are skipped,
-    the arrays are taken over (and made read-only)."""
-    out = object.__new__(Motion)
-    rotations.setflags(write=False)
-    root_translation.setflags(write=False)
-    for k, v in (("skeleton", m.skeleton), ("rotations", rotations), ("root_translation", root_translation),
-                 ("fps", m.fps), ("units", m.units), ("name", m.name), ("_cache", {})):
-        object.__setattr__(out, k, v)
     return out
 
 

@@ -83,21 +83,24 @@ def subtree(skeleton, joints) -> np.ndarray:
     return np.flatnonzero(inside)
 
 
-def fk_update(skeleton, rotations: np.ndarray, base: GlobalPose, joints) -> GlobalPose:
+def fk_update(skeleton, rotations: np.ndarray, base: GlobalPose, joints, frames=None) -> GlobalPose:
     """The world pose of local ``rotations`` (T, J, 4) that differ from those ``base`` was
-    computed from only at ``joints`` (whose descendants then move with them): only that
-    subtree is recomputed, everything else is ``base``'s. The root's translation must be
-    unchanged. New arrays; equal to :func:`fk` up to rounding."""
+    computed from only at ``joints`` (whose descendants then move with them), and only on
+    ``frames`` (indices or a (T,) mask; all when None): only that subtree on those frames is
+    recomputed, everything else is ``base``'s. The root's translation must be unchanged.
+    New arrays; equal to :func:`fk` up to rounding."""
     rotations = np.asarray(rotations, dtype=float)
     G = np.array(base.rotations)
     P = np.array(base.positions)
-    T = rotations.shape[0]
+    f = slice(None) if frames is None else np.flatnonzero(frames) if np.asarray(frames).dtype == bool else frames
+    n = rotations.shape[0] if frames is None else len(f)
     for j in subtree(skeleton, joints):
         p = skeleton.parents[j]
         if p < 0 or j == skeleton.root:
             raise ValueError("fk_update: the root and joints above it cannot change; use fk")
-        G[:, j] = quat.mul(G[:, p], rotations[:, j])
-        P[:, j] = P[:, p] + quat.mul_vec(G[:, p], np.broadcast_to(skeleton.offsets[j], (T, 3)))
+        gp = G[f, p]
+        G[f, j] = quat.mul(gp, rotations[f, j])
+        P[f, j] = P[f, p] + quat.mul_vec(gp, np.broadcast_to(skeleton.offsets[j], (n, 3)))
     return GlobalPose(G, P)
 
 

@@ -111,6 +111,20 @@ class Motion:
         changes.setdefault("_cache", {})
         return replace(self, **changes)
 
+    def _derive(self, rotations: np.ndarray | None = None, root_translation: np.ndarray | None = None) -> "Motion":
+        """Internal: a copy with new rotations and/or root translation that the library made
+        from this motion's own (finite, correctly shaped) arrays, so the checks and copies of
+        the public constructor are skipped: the arrays are taken over and made read-only."""
+        out = object.__new__(Motion)
+        rotations = self.rotations if rotations is None else rotations
+        root_translation = self.root_translation if root_translation is None else root_translation
+        rotations.setflags(write=False)
+        root_translation.setflags(write=False)
+        for k, v in (("skeleton", self.skeleton), ("rotations", rotations), ("root_translation", root_translation),
+                     ("fps", self.fps), ("units", self.units), ("name", self.name), ("_cache", {})):
+            object.__setattr__(out, k, v)
+        return out
+
     # -- slicing ---------------------------------------------------------------
     def __getitem__(self, frames) -> "Motion":
         if isinstance(frames, (int, np.integer)):

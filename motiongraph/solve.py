@@ -473,7 +473,7 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
                          tolerance=tolerance)                                            # 2b. sideways
     root_tr = lowered_root(motion, pd.drop, shift)
     # unmoved, the input itself (and its forward kinematics, often cached) is the pose to solve
-    dropped = motion if root_tr is motion.root_translation else motion.with_(root_translation=root_tr)
+    dropped = motion if root_tr is motion.root_translation else motion._derive(root_translation=root_tr)
     if dropped is not motion:        # the whole body moved by the drop and shift: no new FK
         delta = np.array(shift)
         delta[:, 1] -= pd.drop
@@ -482,11 +482,15 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     axes = hinge_axes(motion, [lp.leg for lp in plan]) if hinge is None else hinge
     rot = solve_legs(dropped, plan, moved, axes)                                         # 3. IK
     hips = [lp.leg.hip for lp in plan]                   # only the legs' subtrees change below
-    out = _set_pose(dropped.with_(rotations=rot), fk_update(sk, rot, dropped.fk(), hips)) if hips else dropped
+    solved = moved.copy()                                # the frames solve_legs touches
+    for lp in plan:
+        solved |= lp.support
+    out = _set_pose(dropped._derive(rotations=rot), fk_update(sk, rot, dropped.fk(), hips, solved)) if hips else dropped
     if clearance is not None and plan:                                                   # 4. filter
         guarded = floor_guard(motion, out, plan, joints, targets, clearance=clearance, nblend=nblend, axes=axes)
         if not np.array_equal(guarded, rot):     # else keep `out`, whose pose floor_guard computed
-            out = _set_pose(dropped.with_(rotations=guarded), fk_update(sk, guarded, out.fk(), hips))
+            lifted = np.any(guarded != rot, axis=(1, 2))
+            out = _set_pose(dropped._derive(rotations=guarded), fk_update(sk, guarded, out.fk(), hips, lifted))
     err = np.linalg.norm(out.positions[:, joints] - targets, axis=-1)
     finite = err[np.isfinite(err)]
     reach_ = Reach(np.zeros(0, dtype=int), 0.0, float(max_crouch), 0.0)
@@ -552,11 +556,13 @@ def edit_with_constraints(factored, new_path, *, timing: str = "arclength", offs
     tr = edit_transform(factored, new_path, timing=timing, offset=offset)
     edited = transformed_motion(factored, tr)
     targets = edit_targets(factored.motion, fp, tr, instant=instant, anchors=anchors)
-    use = legs or factored.motion.skeleton.legs
+    if legs is None and "legs" not in cache:
+        cache["legs"] = factored.motion.skeleton.legs
+    use = legs or cache["legs"]
     hkey = ("hinge", tuple(leg.hip for leg in use.values()))
     if hkey not in cache:             # from the legs' local rotations: the same for every edit
         cache[hkey] = hinge_axes(factored.motion, use.values())
-    return solve(edited, joints=fp.joints, targets=targets, legs=legs, hinge=cache[hkey], **options)
+    return solve(edited, joints=fp.joints, targets=targets, legs=use, hinge=cache[hkey], **options)
 
 
 def _levenberg_marquardt(residuals, row_frame: np.ndarray, frames: int, per_frame: int, *,
