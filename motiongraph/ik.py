@@ -21,6 +21,7 @@ from . import quat
 __all__ = ["LegSolution", "two_bone", "hinge_axis"]
 
 _CLEAR_BEND = np.sin(np.radians(20.0))   # a knee bent this much defines its own bend plane
+_HINGE_AGREE = 0.5                         # ... if its normal is within 60 degrees of the hinge
 
 
 class LegSolution(NamedTuple):
@@ -101,15 +102,33 @@ def two_bone(hip_rot, knee_rot, hip, knee, ankle, target, *, axis_local=None, ep
     # its normal can flip from frame to frame), always on the hinge's side.
     n = quat.cross(u, v)
     sin_bend = np.linalg.norm(n, axis=-1) / np.maximum(a * b, 1e-12)
-    n = np.where((np.sum(n * hinge, axis=-1) < 0)[:, None], -n, n)
     n = n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-300)
-    x = np.clip(sin_bend / _CLEAR_BEND, 0.0, 1.0)
+    along = np.sum(n * hinge, axis=-1)
+    n = np.where((along < 0)[:, None], -n, n)
+    # a plane far from the hinge's (a nearly straight leg bent a few degrees sideways) is
+    # trusted less, and not at all at right angles to it, where its side flips
+    x = np.clip(sin_bend / _CLEAR_BEND, 0.0, 1.0) * np.clip(np.abs(along) / _HINGE_AGREE, 0.0, 1.0)
     w = (x * x * (3 - 2 * x))[:, None]
     axis = w * n + (1 - w) * hinge
     axis = axis / np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-12)
     # interior knee angle, signed about that axis, now and wanted; the change wrapped
     phi0 = np.arctan2(np.sum(quat.cross(u, v) * axis, axis=-1), np.sum(u * v, axis=-1))
     delta = np.angle(np.exp(1j * (np.arccos(cos1) - phi0)))
+    # Exact where the bones are not at right angles to the axis: turning the shin by theta
+    # about it gives u . R(theta) v = A cos(theta) + B sin(theta) + C, which must equal
+    # a b cos1 (the wanted hip-ankle distance); of its two roots take the one nearest the
+    # planar estimate (the same where the bones are at right angles to the axis)
+    ku, kv = np.sum(axis * u, axis=-1), np.sum(axis * v, axis=-1)
+    A = np.sum(u * v, axis=-1) - ku * kv
+    B = np.sum(u * quat.cross(axis, v), axis=-1)
+    R = np.hypot(A, B)
+    ok = R > 1e-9 * a * b
+    spread = np.arccos(np.clip((a * b * cos1 - ku * kv) / np.where(ok, R, 1.0), -1.0, 1.0))
+    base = np.arctan2(B, A)
+    roots = np.stack([base + spread, base - spread])
+    off = np.abs(np.angle(np.exp(1j * (roots - delta))))
+    exact = np.where(off[0] <= off[1], roots[0], roots[1])
+    delta = np.where(ok, np.angle(np.exp(1j * exact)), delta)
     r_knee = quat.from_axis_angle(axis, delta)
     ankle1 = knee + quat.mul_vec(r_knee, v)
     r_hip = quat.between(ankle1 - hip, d)

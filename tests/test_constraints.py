@@ -285,6 +285,33 @@ def test_two_bone_bends_one_way_when_the_leg_is_nearly_straight():
     assert np.all(side == side[0])
 
 
+def test_a_bend_plane_turning_across_the_hinge_does_not_swing_the_knee(monkeypatch):
+    # a nearly straight captured leg bent 5 degrees in a plane that turns from one side of
+    # the knee's hinge plane to the other (as on the held-out CMU-skeleton walks at 120 fps,
+    # where the plane's normal crosses the hinge at right angles): asked to bend, the knee
+    # must move smoothly and the ankle land exactly. Trusting that plane whatever its angle
+    # to the hinge, its normal flipped side mid-way and the knee jumped 17 cm in one frame.
+    import motiongraph.ik as ik
+    from motiongraph import quat
+    N = 60
+    psi = np.radians(np.linspace(70.0, 110.0, N))          # the plane turns through the hinge's
+    r = np.sin(np.radians(5.0)) * 0.45
+    hip = np.zeros((N, 3))
+    knee = np.stack([r * np.sin(psi), np.full(N, -np.sqrt(0.45 ** 2 - r ** 2)), r * np.cos(psi)], axis=-1)
+    ankle = np.stack([np.zeros(N), 2 * knee[:, 1], np.zeros(N)], axis=-1)
+    rot = quat.identity((N,))
+    target = ankle + np.array([0.0, 0.03, 0.02])                              # 3 cm up: the knee bends
+
+    def knee_jerk():
+        sol = ik.two_bone(rot, rot, hip, knee, ankle, target, axis_local=np.array([1.0, 0.0, 0.0]))
+        assert np.allclose(sol.ankle_position, target, atol=1e-9)    # exact, though out of the hinge plane
+        k = hip + quat.mul_vec(sol.hip_rotation, knee - hip)
+        return np.linalg.norm(k[2:] - 2 * k[1:-1] + k[:-2], axis=-1).max()
+    assert knee_jerk() < 1e-3                                     # metres per frame^2
+    monkeypatch.setattr(ik, "_HINGE_AGREE", 1e-12)               # the plane trusted whatever its angle
+    assert knee_jerk() > 0.05
+
+
 def test_soft_extension_keeps_a_120_fps_edit_free_of_knee_snaps():
     # edited at 120 fps, per-frame IK whips nearly straight knees through their singular
     # region; easing extension beyond the captured pose keeps the accelerations captured
