@@ -1,14 +1,21 @@
 """Analytic two-bone leg IK, batched over frames.
 
 With thigh ``a``, shin ``b`` and hip-to-target distance ``c`` (clamped to
-``[|a - b| + eps, a + b - eps]``) the knee angle follows from the law of cosines; the knee
-turns about its bending axis, then the whole leg turns about the hip by the shortest arc
-onto the target. The bending axis is the leg's own bend plane where the knee is clearly
-bent, blending smoothly into a hinge axis fixed in the thigh's frame as the leg
-straightens (there the captured bend plane is noise, and its normal can flip from one
-frame to the next: the knee would snap forward and back); the knee angle is measured
-signed about that axis, so a leg passing through straight stays continuous and the knee
-never flips.
+``[|a - b| + eps, a + b - eps]``) the wanted hip-ankle distance is known; the knee turns
+about the knee's hinge, an axis fixed in the thigh's frame (:func:`hinge_axis`), by the
+angle that gives exactly that distance (solved in closed form, so it holds for bones that
+are not at right angles to the hinge, as on skeletons whose knees bend a little sideways),
+then the whole leg turns about the hip by the shortest arc onto the target. Of the two
+turns that give the distance, the one nearest the planar estimate (the knee angle signed
+about the hinge) is taken, so a leg passing through straight stays continuous and the
+knee never flips; an unchanged target gives the captured pose back exactly.
+
+A captured leg's own bend plane is no axis to bend about: on a nearly straight leg it is
+noise, and where it is bent a few degrees sideways its normal can turn through the hinge
+at right angles and flip side from one frame to the next (the knee then jumps; measured
+on held-out CMU-skeleton walks at 120 fps). ``bend="plane"`` keeps that older choice (the
+plane where the knee is clearly bent, blending into the hinge as it straightens) for
+comparison.
 """
 from __future__ import annotations
 
@@ -20,8 +27,7 @@ from . import quat
 
 __all__ = ["LegSolution", "two_bone", "hinge_axis"]
 
-_CLEAR_BEND = np.sin(np.radians(20.0))   # a knee bent this much defines its own bend plane
-_HINGE_AGREE = 0.5                         # ... if its normal is within 60 degrees of the hinge
+_CLEAR_BEND = np.sin(np.radians(20.0))   # bend="plane": a knee bent this much defines its plane
 
 
 class LegSolution(NamedTuple):
@@ -71,11 +77,13 @@ def _soften_weighted(c, L, soft, weight):
 
 
 def two_bone(hip_rot, knee_rot, hip, knee, ankle, target, *, axis_local=None, eps: float = 1e-4,
-             soft: float | None = 0.99, soft_weight=None) -> LegSolution:
+             soft: float | None = 0.99, soft_weight=None, bend: str = "hinge") -> LegSolution:
     """Rotate thigh and shin so the ankle reaches ``target``.
 
     All inputs are world quantities of N frames: rotations (N, 4), positions (N, 3).
-    ``axis_local`` is the hinge axis in the thigh frame used where the knee is straight.
+    ``axis_local`` is the knee's hinge axis in the thigh frame (:func:`hinge_axis` of
+    these frames when None); the knee turns about it (``bend="hinge"``), or about the
+    leg's own bend plane where clearly bent (``bend="plane"``, see the module docstring).
     Targets out of reach are approached as closely as the clamped leg allows. With
     ``soft``, extension beyond the current pose is eased above ``soft`` of the leg's
     length (the target is then reached a few millimetres short rather than snapping the
@@ -97,20 +105,21 @@ def two_bone(hip_rot, knee_rot, hip, knee, ankle, target, *, axis_local=None, ep
     if axis_local is None:
         axis_local = hinge_axis(hip_rot, hip, knee, ankle)
     hinge = quat.mul_vec(hip_rot, np.broadcast_to(axis_local, hip.shape))
-    # The bending axis: the leg's own bend plane where it is clearly bent, blending into the
-    # hinge axis fixed in the thigh as it straightens (there the plane is capture noise and
-    # its normal can flip from frame to frame), always on the hinge's side.
-    n = quat.cross(u, v)
-    sin_bend = np.linalg.norm(n, axis=-1) / np.maximum(a * b, 1e-12)
-    n = n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-300)
-    along = np.sum(n * hinge, axis=-1)
-    n = np.where((along < 0)[:, None], -n, n)
-    # a plane far from the hinge's (a nearly straight leg bent a few degrees sideways) is
-    # trusted less, and not at all at right angles to it, where its side flips
-    x = np.clip(sin_bend / _CLEAR_BEND, 0.0, 1.0) * np.clip(np.abs(along) / _HINGE_AGREE, 0.0, 1.0)
-    w = (x * x * (3 - 2 * x))[:, None]
-    axis = w * n + (1 - w) * hinge
-    axis = axis / np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-12)
+    if bend == "hinge":
+        axis = hinge
+    elif bend == "plane":
+        # the leg's own bend plane where it is clearly bent, blending into the hinge as it
+        # straightens, on the hinge's side
+        n = quat.cross(u, v)
+        sin_bend = np.linalg.norm(n, axis=-1) / np.maximum(a * b, 1e-12)
+        n = np.where((np.sum(n * hinge, axis=-1) < 0)[:, None], -n, n)
+        n = n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-300)
+        x = np.clip(sin_bend / _CLEAR_BEND, 0.0, 1.0)
+        w = (x * x * (3 - 2 * x))[:, None]
+        axis = w * n + (1 - w) * hinge
+        axis = axis / np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-12)
+    else:
+        raise ValueError(f"bend must be 'hinge' or 'plane', got {bend!r}")
     # interior knee angle, signed about that axis, now and wanted; the change wrapped
     phi0 = np.arctan2(np.sum(quat.cross(u, v) * axis, axis=-1), np.sum(u * v, axis=-1))
     delta = np.angle(np.exp(1j * (np.arccos(cos1) - phi0)))

@@ -285,14 +285,14 @@ def test_two_bone_bends_one_way_when_the_leg_is_nearly_straight():
     assert np.all(side == side[0])
 
 
-def test_a_bend_plane_turning_across_the_hinge_does_not_swing_the_knee(monkeypatch):
+def test_a_bend_plane_turning_across_the_hinge_does_not_swing_the_knee():
     # a nearly straight captured leg bent 5 degrees in a plane that turns from one side of
-    # the knee's hinge plane to the other (as on the held-out CMU-skeleton walks at 120 fps,
+    # the knee's hinge plane to the other (as on held-out CMU-skeleton walks at 120 fps,
     # where the plane's normal crosses the hinge at right angles): asked to bend, the knee
-    # must move smoothly and the ankle land exactly. Trusting that plane whatever its angle
-    # to the hinge, its normal flipped side mid-way and the knee jumped 17 cm in one frame.
-    import motiongraph.ik as ik
+    # turns about its hinge, moves smoothly and the ankle lands exactly. Bending about the
+    # leg's own plane (bend="plane"), its normal flipped side mid-way and the knee jumped.
     from motiongraph import quat
+    from motiongraph.ik import two_bone
     N = 60
     psi = np.radians(np.linspace(70.0, 110.0, N))          # the plane turns through the hinge's
     r = np.sin(np.radians(5.0)) * 0.45
@@ -302,14 +302,34 @@ def test_a_bend_plane_turning_across_the_hinge_does_not_swing_the_knee(monkeypat
     rot = quat.identity((N,))
     target = ankle + np.array([0.0, 0.03, 0.02])                              # 3 cm up: the knee bends
 
-    def knee_jerk():
-        sol = ik.two_bone(rot, rot, hip, knee, ankle, target, axis_local=np.array([1.0, 0.0, 0.0]))
-        assert np.allclose(sol.ankle_position, target, atol=1e-9)    # exact, though out of the hinge plane
+    def knee_jerk(bend):
+        sol = two_bone(rot, rot, hip, knee, ankle, target, axis_local=np.array([1.0, 0.0, 0.0]), bend=bend)
+        miss = np.abs(sol.ankle_position - target).max()
         k = hip + quat.mul_vec(sol.hip_rotation, knee - hip)
-        return np.linalg.norm(k[2:] - 2 * k[1:-1] + k[:-2], axis=-1).max()
-    assert knee_jerk() < 1e-3                                     # metres per frame^2
-    monkeypatch.setattr(ik, "_HINGE_AGREE", 1e-12)               # the plane trusted whatever its angle
-    assert knee_jerk() > 0.05
+        return np.linalg.norm(k[2:] - 2 * k[1:-1] + k[:-2], axis=-1).max(), miss
+    jerk, miss = knee_jerk("hinge")
+    assert jerk < 1e-3 and miss < 1e-9           # metres per frame^2; exact though out of the hinge plane
+    assert knee_jerk("plane")[0] > 0.05
+
+
+def test_an_unchanged_target_gives_the_captured_leg_back():
+    # the closed-form knee turn has the captured pose as a root: on a real clip, IK onto
+    # the ankles where they are changes nothing (to 1e-9 m), whatever the knees' bend planes
+    # (but on frames whose leg is straighter than the IK's 1e-4 margin, which it bends)
+    from motiongraph import quat
+    from motiongraph.ik import two_bone
+    for name in ("dataset-2_walk_normal_001", "02_01"):
+        m = load(name)
+        g, leg = m.fk(), m.skeleton.legs["left"]
+        G, P = g.rotations, g.positions
+        sol = two_bone(G[:, leg.hip], G[:, leg.knee], P[:, leg.hip], P[:, leg.knee], P[:, leg.ankle],
+                       P[:, leg.ankle], soft=None)
+        knee = P[:, leg.hip] + quat.mul_vec(sol.hip_rotation, m.skeleton.offsets[leg.knee])
+        L = np.linalg.norm(m.skeleton.offsets[leg.knee]) + np.linalg.norm(m.skeleton.offsets[leg.ankle])
+        bent = np.linalg.norm(P[:, leg.ankle] - P[:, leg.hip], axis=-1) < (1 - 2e-4) * L
+        assert bent.mean() > 0.9
+        assert np.abs(knee - P[:, leg.knee])[bent].max() < 1e-9
+        assert np.abs(sol.ankle_position - P[:, leg.ankle])[bent].max() < 1e-9
 
 
 def test_soft_extension_keeps_a_120_fps_edit_free_of_knee_snaps():
