@@ -128,7 +128,9 @@ def _ease(values: np.ndarray, active: np.ndarray, blend: int) -> np.ndarray:
     Cubic Hermite curves continue each constrained run's value *and slope* into the free
     frames and reach zero (with zero slope) ``blend`` frames away, or join the next run
     across a gap shorter than two blends, so a correction that is changing when its
-    constraint ends does not kink. Slopes are clamped so the curve cannot overshoot far.
+    constraint ends does not kink. Slopes are clamped so the curve cannot overshoot far:
+    to three times the value, plus :data:`_SLOPE_SLACK` (a small correction changing fast,
+    a toe released while it rolls, keeps its slope and overshoots at most 7 mm).
     """
     if not np.any(active):
         return np.zeros_like(values)
@@ -150,7 +152,7 @@ def _ease(values: np.ndarray, active: np.ndarray, blend: int) -> np.ndarray:
     out = np.where(active.reshape(shape), values, 0.0)
 
     def clamp(m, v):
-        lim = 3.0 * np.abs(v) + 1e-12
+        lim = 3.0 * np.abs(v) + _SLOPE_SLACK
         return np.clip(m, -lim, lim)
 
     # one-sided ease out after a run / in before a run
@@ -509,6 +511,7 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
 #: pelvis leaves further out would be reached short, and a knee swept into the last
 #: millimetres of its reach snaps
 FULL_REACH = 0.99
+_SLOPE_SLACK = 0.05   # metres (or radians) of slope an ease may keep however small its value
 
 
 def _set_pose(motion, pose):
