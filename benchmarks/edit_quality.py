@@ -13,7 +13,8 @@ Targets (issue "Edits that hold"): no new frame above 200 m/s^2; largest acceler
 most 1.5x the capture's (or, for a time-mode stretch, a reach or crouch warning naming the
 frames); drift no worse than the capture's.
 
-Usage: python benchmarks/edit_quality.py [--all] [--refine] [--clips N]. JSON line last.
+Usage: python benchmarks/edit_quality.py [--all | --dir FOLDER] [--refine] [--clips N]. JSON
+line last. ``--dir`` measures every BVH file under a folder of your own instead.
 """
 from __future__ import annotations
 
@@ -21,11 +22,13 @@ import argparse
 import json
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
 from motiongraph import bvh, metrics
 from motiongraph.curves import load_curve
+from motiongraph.errors import MotionGraphError
 from motiongraph.edit import factor
 from motiongraph.resources import shipped_library_dir, shipped_manifest
 from motiongraph.solve import edit_with_constraints, refine
@@ -63,13 +66,26 @@ def main():
     ap.add_argument("--all", action="store_true", help="every shipped clip (default: the motion-graph clips)")
     ap.add_argument("--refine", action="store_true", help="also with spacetime refinement (slow)")
     ap.add_argument("--clips", type=int, default=None, help="at most N clips")
+    ap.add_argument("--dir", default=None, help="every BVH file under this folder instead of the shipped clips "
+                    "(clips the solver was never tuned on)")
     a = ap.parse_args()
-    root = shipped_library_dir()
-    entries = [c for c in shipped_manifest()["clips"] if a.all or c.get("role", "graph") == "graph"]
+    if a.dir:
+        root = Path(a.dir)
+        entries = [{"file": str(p.relative_to(root))} for p in sorted(root.rglob("*.bvh"))]
+        if not entries:
+            print(f"edit_quality: no .bvh files under {root}", file=sys.stderr)
+            return 2
+    else:
+        root = shipped_library_dir()
+        entries = [c for c in shipped_manifest()["clips"] if a.all or c.get("role", "graph") == "graph"]
     entries = entries[:a.clips] if a.clips else entries
     rows = []
     for c in entries:
-        m0 = bvh.read(root / c["file"])
+        try:
+            m0 = bvh.read(root / c["file"])
+        except MotionGraphError as e:
+            print(f"edit_quality: skipped {c['file']}: {e}", file=sys.stderr)
+            continue
         for rate in sorted({m0.fps, 120.0}):
             m = m0 if rate == m0.fps else m0.resample(rate)
             f = factor(m)
@@ -115,7 +131,7 @@ def main():
               f"{sum(p['new_pops'] > 0 for p, _ in pairs)}), largest acceleration lower on "
               f"{sum(q['max_accel'] < p['max_accel'] for p, q in pairs)}, median {np.median([q['time_s'] for _, q in pairs]):.2f} s")
     print(json.dumps({
-        "edits": len(plain), "clips": len(entries),
+        "edits": len(plain), "clips": len({r["clip"] for r in plain}),
         "refined_edits": len(refined),
         "refined_max_drift_cm": max((r["drift_cm"] for r in refined), default=None),
         "edits_with_new_pops": sum(r["new_pops"] > 0 for r in plain),
