@@ -120,22 +120,32 @@ def _hysteresis(strict: np.ndarray, loose: np.ndarray) -> np.ndarray:
     """Runs of ``loose`` that contain at least one ``strict`` frame (per column)."""
     out = np.zeros_like(loose)
     for f in range(loose.shape[1]):
-        for a, b in runs(loose[:, f]):
-            if strict[a:b, f].any():
-                out[a:b, f] = True
+        bounds = runs(loose[:, f])
+        if len(bounds):
+            frames, run_of = _run_frames(bounds)
+            hit = np.bincount(run_of, weights=strict[frames, f], minlength=len(bounds)) > 0
+            out[:, f] = _mask_of(bounds[hit], len(loose))
     return out
+
+
+def _mask_of(bounds: np.ndarray, T: int) -> np.ndarray:
+    """A (T,) mask true on the runs ``bounds`` (R, 2)."""
+    edge = np.zeros(T + 1, dtype=int)
+    np.add.at(edge, bounds[:, 0], 1)
+    np.add.at(edge, bounds[:, 1], -1)
+    return np.cumsum(edge[:-1]) > 0
 
 
 def _clean_runs(mask: np.ndarray, min_len: int, max_gap: int) -> np.ndarray:
     out = mask.copy()
+    T = len(mask)
     for f in range(mask.shape[1]):
         # fill short gaps between contacts, then drop short contacts
-        for a, b in runs(~out[:, f]):
-            if 0 < a and b < len(out) and b - a <= max_gap:
-                out[a:b, f] = True
-        for a, b in runs(out[:, f]):
-            if b - a < min_len:
-                out[a:b, f] = False
+        gaps = runs(~out[:, f])
+        fill = gaps[(gaps[:, 0] > 0) & (gaps[:, 1] < T) & (gaps[:, 1] - gaps[:, 0] <= max_gap)]
+        col = out[:, f] | _mask_of(fill, T)
+        keep = runs(col)
+        out[:, f] = _mask_of(keep[keep[:, 1] - keep[:, 0] >= min_len], T)
     return out
 
 
@@ -169,18 +179,65 @@ def detect_footplants(motion, *, height: float = 0.05, speed: float = 0.25, loos
 
 def _settled(contacts: np.ndarray, p: np.ndarray, settle: float) -> np.ndarray:
     """Trim each contact run to the frames within ``settle`` metres of where the joint is
-    planted (landing and take-off frames of a rolling foot are not part of the plant)."""
+    planted (landing and take-off frames of a rolling foot are not part of the plant): the
+    longest stretch of such frames in each run (the first of equally long ones)."""
+    T = len(contacts)
     out = np.zeros_like(contacts)
     for f in range(contacts.shape[1]):
-        for a, b in runs(contacts[:, f]):
-            seg = p[a:b, f]
-            dist = np.linalg.norm(seg - planted_position(seg), axis=-1)
-            near = runs(dist <= settle)
-            if len(near) == 0:
-                continue
-            best = near[np.argmax(near[:, 1] - near[:, 0])]
-            out[a + best[0]:a + best[1], f] = True
+        bounds = runs(contacts[:, f])
+        if len(bounds) == 0:
+            continue
+        frames, run_of = _run_frames(bounds)
+        rest = _planted_positions(p[:, f], bounds)
+        near = np.zeros(T, dtype=bool)
+        near[frames] = np.linalg.norm(p[frames, f] - rest[run_of], axis=-1) <= settle
+        stretches = runs(near)              # never across contact runs: those are apart
+        if len(stretches) == 0:
+            continue
+        label = np.full(T, -1)
+        label[frames] = run_of
+        parent = label[stretches[:, 0]]
+        order = np.lexsort((stretches[:, 0], stretches[:, 0] - stretches[:, 1], parent))
+        _, first = np.unique(parent[order], return_index=True)
+        best = stretches[order[first]]
+        out[:, f] = _mask_of(best, T)
     return out
+
+
+def _run_frames(bounds: np.ndarray):
+    """The frames (N,) of runs ``bounds`` (R, 2) end to end, and each frame's run index."""
+    lengths = bounds[:, 1] - bounds[:, 0]
+    run_of = np.repeat(np.arange(len(bounds)), lengths)
+    offsets = np.cumsum(lengths) - lengths
+    frames = bounds[run_of, 0] + np.arange(int(lengths.sum())) - offsets[run_of]
+    return frames, run_of
+
+
+def _planted_positions(p: np.ndarray, bounds: np.ndarray) -> np.ndarray:
+    """:func:`planted_position` of each run ``p[a:b]`` of positions ``p`` (T, 3), for runs
+    ``bounds`` (R, 2), in one batch: (R, 3)."""
+    frames, run_of = _run_frames(bounds)
+    lengths = bounds[:, 1] - bounds[:, 0]
+    q = p[frames]
+    # np.gradient within each run: one-sided at its ends, central inside
+    first = frames == bounds[run_of, 0]
+    last = frames == bounds[run_of, 1] - 1
+    nxt = np.where(last, frames, frames + 1)
+    prv = np.where(first, frames, frames - 1)
+    span = np.where(first | last, 1.0, 2.0)
+    v = np.linalg.norm((p[nxt] - p[prv]) / span[:, None], axis=-1)
+    # the median speed of each run, from its sorted speeds
+    order = np.lexsort((v, run_of))
+    vs = v[order]
+    start = np.cumsum(lengths) - lengths
+    median = 0.5 * (vs[start + (lengths - 1) // 2] + vs[start + lengths // 2])
+    slow = v <= median[run_of]
+    short = lengths < 3                     # as planted_position: the plain mean
+    slow |= short[run_of]
+    count = np.bincount(run_of[slow], minlength=len(bounds)).astype(float)
+    total = np.stack([np.bincount(run_of[slow], weights=q[slow, k], minlength=len(bounds)) for k in range(3)],
+                     axis=-1)
+    return total / count[:, None]
 
 
 def _instant(plant: Plant, instant: str) -> int:
@@ -210,8 +267,10 @@ def plant_targets(motion, footplants: Footplants) -> np.ndarray:
     p = motion.positions[:, footplants.joints]
     out = np.full(p.shape, np.nan)
     for f in range(len(footplants.joints)):
-        for a, b in runs(footplants.contacts[:, f]):
-            out[a:b, f] = planted_position(p[a:b, f])
+        bounds = runs(footplants.contacts[:, f])
+        if len(bounds):
+            frames, run_of = _run_frames(bounds)
+            out[frames, f] = _planted_positions(p[:, f], bounds)[run_of]
     return out
 
 

@@ -573,3 +573,39 @@ def test_the_pelvis_moves_sideways_only_where_lowering_it_is_not_enough():
     a = edit_with_constraints(f, near, timing="time", footplants=fp, max_shift=0.0)
     b = edit_with_constraints(f, near, timing="time", footplants=fp)
     assert np.array_equal(a.motion.rotations, b.motion.rotations)
+
+
+def test_batched_run_steps_match_the_per_run_definitions():
+    # the footplant detector's run steps work on all runs of a column at once; on random
+    # masks (empty, single-frame, touching the ends) they equal the per-run definitions
+    from motiongraph.constraints import _clean_runs, _hysteresis, _planted_positions, planted_position, runs
+
+    def clean_ref(mask, min_len, max_gap):
+        out = mask.copy()
+        for f in range(mask.shape[1]):
+            for a, b in runs(~out[:, f]):
+                if 0 < a and b < len(out) and b - a <= max_gap:
+                    out[a:b, f] = True
+            for a, b in runs(out[:, f]):
+                if b - a < min_len:
+                    out[a:b, f] = False
+        return out
+
+    def hysteresis_ref(strict, loose):
+        out = np.zeros_like(loose)
+        for f in range(loose.shape[1]):
+            for a, b in runs(loose[:, f]):
+                out[a:b, f] = strict[a:b, f].any()
+        return out
+    rng = np.random.default_rng(1)
+    for T in (1, 2, 3, 10, 57):
+        for _ in range(60):
+            m = rng.random((T, 4)) < rng.random()
+            s = m & (rng.random((T, 4)) < 0.3)
+            gap, length = int(rng.integers(0, 4)), int(rng.integers(1, 5))
+            assert np.array_equal(_clean_runs(m, length, gap), clean_ref(m, length, gap))
+            assert np.array_equal(_hysteresis(s, m), hysteresis_ref(s, m))
+            p = rng.normal(size=(T, 3))
+            b = runs(m[:, 0])
+            if len(b):
+                assert np.array_equal(_planted_positions(p, b), np.array([planted_position(p[x:y]) for x, y in b]))
