@@ -93,7 +93,9 @@ def fk_update(skeleton, rotations: np.ndarray, base: GlobalPose, joints, frames=
     G = np.array(base.rotations)
     P = np.array(base.positions)
     f = slice(None) if frames is None else np.flatnonzero(frames) if np.asarray(frames).dtype == bool else frames
-    n = rotations.shape[0] if frames is None else len(f)
+    if frames is not None and len(f) > 0.7 * rotations.shape[0]:
+        f = slice(None)             # most frames: whole columns are cheaper than gathers
+    n = rotations.shape[0] if isinstance(f, slice) else len(f)
     for j in subtree(skeleton, joints):
         p = skeleton.parents[j]
         if p < 0 or j == skeleton.root:

@@ -91,14 +91,34 @@ class SolveResult(NamedTuple):
     crouch: Crouch = Crouch(np.zeros(0, dtype=int), 0.0, 0.0)
 
 
+_EASE_MEMO: dict = {}
+_EASE_MEMO_SIZE = 256
+
+
 def ease_weights(active: np.ndarray, blend: int):
     """For a mask of constrained frames (T,), each frame's neighbours and weights.
 
     Returns ``(left, right, wl, wr)``: indices of the nearest constrained frame at or before
     and at or after each frame (-1 where none) and the weights of their displacements, so
     ``d(t) = wl d(left) + wr d(right)``: 1 on constrained frames, a smoothstep to 0 over
-    ``blend`` frames away from a constraint, an interpolation across short gaps.
+    ``blend`` frames away from a constraint, an interpolation across short gaps. The arrays
+    are read-only: they are remembered per mask (every edit of one clip has the same
+    plants, so the same masks).
     """
+    active = np.asarray(active, dtype=bool)
+    key = (active.tobytes(), len(active), int(blend))
+    hit = _EASE_MEMO.get(key)
+    if hit is None:
+        hit = _ease_weights(active, int(blend))
+        for a in hit:
+            a.setflags(write=False)
+        if len(_EASE_MEMO) >= _EASE_MEMO_SIZE:
+            _EASE_MEMO.pop(next(iter(_EASE_MEMO)))
+        _EASE_MEMO[key] = hit
+    return hit
+
+
+def _ease_weights(active: np.ndarray, blend: int):
     T = len(active)
     idx = np.arange(T)
     left = np.where(active, idx, -1)
