@@ -426,7 +426,9 @@ def _refuse_special(p: Path):
 
 
 def _fmt(a: np.ndarray) -> list[str]:
-    return [" ".join(f"{v:.6f}" for v in row) for row in a]
+    """Rows of ``a`` (T, C) as text, six decimals each (one format per row, not per value)."""
+    fmt = " ".join(["%.6f"] * a.shape[1])
+    return [fmt % tuple(row) for row in a.tolist()]
 
 
 def dumps(motion: Motion, *, units: str | float | None = None) -> str:
