@@ -117,3 +117,30 @@ def test_motion_validates(walk):
     with pytest.raises(MotionGraphError, match="NaN"):
         walk.with_(rotations=bad)
     assert not walk.rotations.flags.writeable
+
+
+def test_partial_fk_updates_equal_full_fk():
+    # the solver's shortcuts: only the legs' subtrees on the frames it solved, and the whole
+    # body moved with the root, give what a full forward kinematics pass gives
+    from motiongraph.kinematics import fk, fk_update, local_from_world_root, root_world, translated
+    m = load("dataset-2_walk_normal_001")
+    sk, g = m.skeleton, m.fk()
+    legs = sk.legs
+    rot = np.array(m.rotations)
+    frames = np.zeros(m.num_frames, bool)
+    frames[40:90] = True
+    for leg in legs.values():
+        rot[frames, leg.knee] = quat.normalize(rot[frames, leg.knee] + 0.05)
+    full = fk(sk, rot, m.root_translation)
+    for f in (None, frames, np.flatnonzero(frames)):
+        part = fk_update(sk, rot, g, [leg.knee for leg in legs.values()], f)
+        assert np.abs(part.positions - full.positions).max() < 1e-12
+        assert np.abs(part.rotations - full.rotations).max() < 1e-12
+    shift = np.zeros((m.num_frames, 3))
+    shift[:, 1] = -0.03 * np.sin(np.arange(m.num_frames) / 10.0)
+    rq, rp = root_world(sk, m.rotations, m.root_translation)
+    tr = local_from_world_root(sk, m.rotations[0], rq, rp + shift)[1]
+    moved = fk(sk, m.rotations, tr)
+    assert np.abs(translated(sk, g, shift).positions - moved.positions).max() < 1e-12
+    with pytest.raises(ValueError, match="root"):
+        fk_update(sk, rot, g, [sk.root])
