@@ -188,7 +188,7 @@ def _settled(contacts: np.ndarray, p: np.ndarray, settle: float) -> np.ndarray:
         if len(bounds) == 0:
             continue
         frames, run_of = _run_frames(bounds)
-        rest = _planted_positions(p[:, f], bounds)
+        rest = _planted_positions(p[:, f], bounds, (frames, run_of))
         near = np.zeros(T, dtype=bool)
         near[frames] = np.linalg.norm(p[frames, f] - rest[run_of], axis=-1) <= settle
         stretches = runs(near)              # never across contact runs: those are apart
@@ -213,10 +213,11 @@ def _run_frames(bounds: np.ndarray):
     return frames, run_of
 
 
-def _planted_positions(p: np.ndarray, bounds: np.ndarray) -> np.ndarray:
+def _planted_positions(p: np.ndarray, bounds: np.ndarray, run_frames=None) -> np.ndarray:
     """:func:`planted_position` of each run ``p[a:b]`` of positions ``p`` (T, 3), for runs
-    ``bounds`` (R, 2), in one batch: (R, 3)."""
-    frames, run_of = _run_frames(bounds)
+    ``bounds`` (R, 2), in one batch: (R, 3). ``run_frames``: :func:`_run_frames` of
+    ``bounds`` where the caller has it."""
+    frames, run_of = _run_frames(bounds) if run_frames is None else run_frames
     lengths = bounds[:, 1] - bounds[:, 0]
     q = p[frames]
     # np.gradient within each run: one-sided at its ends, central inside
@@ -270,7 +271,7 @@ def plant_targets(motion, footplants: Footplants) -> np.ndarray:
         bounds = runs(footplants.contacts[:, f])
         if len(bounds):
             frames, run_of = _run_frames(bounds)
-            out[frames, f] = _planted_positions(p[:, f], bounds)[run_of]
+            out[frames, f] = _planted_positions(p[:, f], bounds, (frames, run_of))[run_of]
     return out
 
 

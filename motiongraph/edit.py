@@ -34,7 +34,7 @@ import numpy as np
 
 from . import quat
 from .errors import MotionGraphError
-from .kinematics import GlobalPose, _ancestors_transform, root_world
+from .kinematics import GlobalPose, ancestors_transform, local_from_world_root, root_world
 from .motion import Motion
 from .path import Fit, Path, fit_path, travel_parameter
 
@@ -189,18 +189,14 @@ def coverage(f: Factored, new_path: Path, *, timing: str = "arclength", offset: 
 
 def _edit_base(f: Factored) -> dict:
     """What every edit of ``f`` reuses (cached on ``f``): the captured world positions on the
-    ground as complex numbers ``z + i x`` (a yaw rotation is then one complex product), their
-    heights, and the root's parent frame (static joints above the root)."""
+    ground as complex numbers ``z + i x`` (a yaw rotation is then one complex product) and
+    their heights, for the joints from the root on, and the root's parent frame."""
     if "edit_base" not in f.cache:
         m = f.motion
-        g = m.fk()
         first = m.skeleton.root       # joints from the root on are its descendants
-        P = g.positions[:, first:]
-        q0, p0 = _ancestors_transform(m.skeleton, m.rotations[0])
-        f.cache["edit_base"] = {
-            "first": first, "ground": P[..., 2] + 1j * P[..., 0], "height": P[..., 1],
-            "q0": q0, "p0": p0, "identity": bool(np.array_equal(q0, quat.identity()) and not p0.any()),
-        }
+        P = m.fk().positions[:, first:]
+        f.cache["edit_base"] = {"first": first, "ground": P[..., 2] + 1j * P[..., 0], "height": P[..., 1],
+                                "ancestors": ancestors_transform(m.skeleton, m.rotations[0])}
     return f.cache["edit_base"]
 
 
@@ -230,12 +226,8 @@ def transformed_motion(f: Factored, T: EditTransform) -> Motion:
     gp[:, first:, 2] = w.real
     gp.setflags(write=False)
     # the root's local transform, from its new world one (position: gp's root row)
-    new_q = quat.yaw_mul(T.angle, f.root_rotation)
-    new_p = gp[:, first]
-    if base["identity"]:
-        lq, lp = new_q, np.array(new_p)
-    else:
-        lq, lp = quat.inv_mul(base["q0"], new_q), quat.inv_mul_vec(base["q0"], new_p - base["p0"])
+    lq, lp = local_from_world_root(m.skeleton, m.rotations[0], quat.yaw_mul(T.angle, f.root_rotation), gp[:, first],
+                                   ancestors=base["ancestors"])
     rot = np.array(m.rotations)
     rot[:, first] = lq
     out = m._derive(rot, lp)

@@ -11,7 +11,7 @@ import numpy as np
 
 from . import quat
 
-__all__ = ["GlobalPose", "fk", "fk_update", "translated", "root_world", "local_from_world_root"]
+__all__ = ["GlobalPose", "fk", "fk_update", "translated", "root_world", "local_from_world_root", "ancestors_transform"]
 
 
 class GlobalPose(NamedTuple):
@@ -114,7 +114,7 @@ def translated(skeleton, base: GlobalPose, shift: np.ndarray) -> GlobalPose:
     return GlobalPose(np.array(base.rotations), P)
 
 
-def _ancestors_transform(skeleton, rotations0: np.ndarray):
+def ancestors_transform(skeleton, rotations0: np.ndarray):
     """World rotation and position of the root's parent frame from one frame's rotations
     (the joints above the root are static by construction of the reader)."""
     chain = []
@@ -132,13 +132,17 @@ def _ancestors_transform(skeleton, rotations0: np.ndarray):
 
 def root_world(skeleton, rotations: np.ndarray, root_translation: np.ndarray):
     """World rotation (T, 4) and position (T, 3) of the root joint, without a full FK."""
-    q0, p0 = _ancestors_transform(skeleton, rotations[0])
+    q0, p0 = ancestors_transform(skeleton, rotations[0])
     r = skeleton.root
     return quat.mul(q0, rotations[:, r]), p0 + quat.mul_vec(q0, root_translation)
 
 
 def local_from_world_root(skeleton, rotations0: np.ndarray, world_rotation: np.ndarray,
-                          world_position: np.ndarray):
-    """Inverse of :func:`root_world`: the root's local rotation (T, 4) and translation (T, 3)."""
-    q0, p0 = _ancestors_transform(skeleton, rotations0)
+                          world_position: np.ndarray, *, ancestors=None):
+    """Inverse of :func:`root_world`: the root's local rotation (T, 4) and translation (T, 3).
+    ``ancestors``: the root's parent frame ``(q, p)`` from ``rotations0``
+    (:func:`ancestors_transform`) where the caller keeps it for many calls."""
+    q0, p0 = ancestors_transform(skeleton, rotations0) if ancestors is None else ancestors
+    if not p0.any() and np.array_equal(q0, quat.identity()):     # the usual root: world = local
+        return np.array(world_rotation, dtype=float), np.array(world_position, dtype=float)
     return quat.inv_mul(q0, world_rotation), quat.inv_mul_vec(q0, world_position - p0)

@@ -214,9 +214,8 @@ def _legs_ik(rot, sk, jobs, G, P, axes) -> None:
     """Analytic two-bone IK of several legs in one batch (in place on the local rotations
     ``rot``). Each job is ``(leg, idx, ankle_target, ankle_world, soft_weight)``: the ankle
     onto ``ankle_target`` (N, 3) on frames ``idx`` with world orientation ``ankle_world``
-    (N, 4), the knee in the plane of its current bend about the leg's hinge axis
-    ``axes[leg.hip]``; ``G``/``P`` the pose's world rotations and positions. Soft weights
-    are all arrays or all None."""
+    (N, 4), the knee turning about the leg's hinge axis ``axes[leg.hip]``; ``G``/``P`` the
+    pose's world rotations and positions. Soft weights are all arrays or all None."""
     jobs = [j for j in jobs if len(j[1])]
     if not jobs:
         return
@@ -510,8 +509,8 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     out = _set_pose(dropped._derive(rotations=rot), fk_update(sk, rot, dropped.fk(), hips, solved)) if hips else dropped
     if clearance is not None and plan:                                                   # 4. filter
         guarded = floor_guard(motion, out, plan, joints, targets, clearance=clearance, nblend=nblend, axes=axes)
-        if not np.array_equal(guarded, rot):     # else keep `out`, whose pose floor_guard computed
-            lifted = np.any(guarded != rot, axis=(1, 2))
+        lifted = np.any(guarded != rot, axis=(1, 2))
+        if lifted.any():                         # else keep `out`, whose pose floor_guard computed
             out = _set_pose(dropped._derive(rotations=guarded), fk_update(sk, guarded, out.fk(), hips, lifted))
     err = np.linalg.norm(out.positions[:, joints] - targets, axis=-1)
     finite = err[np.isfinite(err)]

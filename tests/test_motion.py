@@ -144,3 +144,21 @@ def test_partial_fk_updates_equal_full_fk():
     assert np.abs(translated(sk, g, shift).positions - moved.positions).max() < 1e-12
     with pytest.raises(ValueError, match="root"):
         fk_update(sk, rot, g, [sk.root])
+
+
+def test_root_world_round_trip_under_a_turned_static_parent():
+    # the root's local transform from its world one, through a static parent that is not
+    # the identity (a turned, offset joint above the hips), and the usual identity case
+    from motiongraph.kinematics import ancestors_transform, local_from_world_root, root_world
+    m = load("dataset-2_walk_normal_001")
+    sk = m.skeleton
+    assert sk.root > 0
+    for parent in (quat.identity(), quat.normalize(np.array([0.1, 0.3, -0.2, 0.9]))):
+        rot = np.array(m.rotations)
+        rot[:, sk.parents[sk.root]] = parent
+        rq, rp = root_world(sk, rot, m.root_translation)
+        lq, lp = local_from_world_root(sk, rot[0], rq, rp)
+        assert np.abs(quat.canonical(lq) - quat.canonical(rot[:, sk.root])).max() < 1e-12
+        assert np.abs(lp - m.root_translation).max() < 1e-9
+        kept = local_from_world_root(sk, rot[0], rq, rp, ancestors=ancestors_transform(sk, rot[0]))
+        assert np.array_equal(kept[0], lq) and np.array_equal(kept[1], lp)
