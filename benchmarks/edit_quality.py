@@ -7,7 +7,8 @@ Each is the constrained edit (footplants kept); ``--refine`` adds the spacetime 
 (about a second an edit: the first 80 edits). Per edit: footplant drift (cm), foot skate (cm/s), frames above
 200 m/s^2 that the unedited clip does not have (``new_pops``), and the largest joint
 acceleration against the unedited clip's (``accel_ratio``), and whether the edit warned that
-plants were out of reach or that the pelvis crouched deep to keep them (``warned``).
+plants were out of reach, that the pelvis crouched deep or that the legs stretched to keep them
+(``warned``).
 
 Targets (issue "Edits that hold"): no new frame above 200 m/s^2; largest acceleration at
 most 1.5x the capture's (or, for a time-mode stretch, a reach or crouch warning naming the
@@ -95,7 +96,7 @@ def main():
                 res = edit_with_constraints(f, path, timing=timing)
                 r = {"clip": c["file"], "fps": rate, "edit": name, "refine": False,
                      **measure(m, res.motion, time.perf_counter() - t),
-                     "warned": bool(res.reach) or bool(res.crouch)}
+                     "warned": bool(res.reach) or bool(res.crouch) or bool(res.stretch)}
                 rows.append(r)
                 if a.refine and len(rows) <= 160:
                     from motiongraph.constraints import detect_footplants, edit_targets, plant_anchors

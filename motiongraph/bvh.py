@@ -1,8 +1,11 @@
 """BVH reading and writing.
 
 Reads any hierarchy (ROOT, JOINT, End Site), 3 or 6 channels per joint, any Euler order
-per joint (mixed orders in one file), position channels on non-root joints (their
-values replace the OFFSET on that axis), LF or CRLF, tabs or spaces. The MOTION block
+per joint (mixed orders in one file), position channels on non-root joints (constant,
+their values replace the OFFSET on that axis; animated along the OFFSET's line, they are
+the bone's stretch, ``Motion.stretch``, as :func:`write` writes a solver's lengthened
+legs; any other animated translation below the root is refused), LF or CRLF, tabs or
+spaces. The MOTION block
 is parsed with numpy in one pass.
 
 Units: motions are held in metres, Y up. A file's unit is detected from the skeleton's
@@ -29,7 +32,7 @@ import numpy as np
 
 from . import quat
 from .errors import BVHError, MotionGraphError
-from .motion import UNITS, Motion, Units
+from .motion import MAX_STRETCH, MIN_STRETCH, UNITS, Motion, Units
 from .skeleton import Skeleton
 from .util import atomic_write_text
 
@@ -253,16 +256,25 @@ def _loads(text, *, path, scale, units, up, name) -> Motion:
         pos_cols.append(pc)
 
     root = _find_root(parents, channels, values, rot_cols, pos_cols)
-    # Position channels replace the offset on their axis; only the root may move.
+    # Position channels replace the offset on their axis; only the root may move, and the
+    # joints below it only along their bone (a stretch, as motiongraph writes one).
+    stretch = None
     for j in range(J):
-        if j == root:
+        if j == root or not pos_cols[j]:
             continue
+        v = np.repeat(offsets[j][None], n_frames, axis=0)
         for axis, c in pos_cols[j].items():
-            v = values[:, c]
-            if np.ptp(v) > 1e-4 * max(1.0, np.max(np.abs(v))):
-                raise BVHError(f"joint {names[j]!r} has animated position channels; only the "
-                               f"trajectory joint ({names[root]!r}) may translate", path=path)
-            offsets[j, axis] = v[0]
+            v[:, axis] = values[:, c]
+        if np.ptp(v, axis=0).max() <= 1e-4 * max(1.0, np.max(np.abs(v))):
+            offsets[j] = v[0]
+            continue
+        s = _stretch_of(v, offsets[j])
+        if s is None or _is_above(parents, j, root):
+            raise BVHError(f"joint {names[j]!r} has animated position channels that are not a stretch of its "
+                           f"bone; only the trajectory joint ({names[root]!r}) may translate", path=path)
+        if stretch is None:
+            stretch = np.ones((n_frames, J))
+        stretch[:, j] = s
     root_tr = np.repeat(offsets[root][None], n_frames, axis=0)
     for axis, c in pos_cols[root].items():
         root_tr[:, axis] = values[:, c]
@@ -308,8 +320,35 @@ def _loads(text, *, path, scale, units, up, name) -> Motion:
         raise BVHError(f"up must be 'y' or 'z', got {up!r}", path=path)
     if name is None:
         name = Path(path).stem if path is not None else ""
-    return Motion(skeleton=skeleton, rotations=quat.normalize(rotations), root_translation=root_tr,
-                  fps=_snap_fps(1.0 / frame_time), units=u, name=name)
+    try:
+        return Motion(skeleton=skeleton, rotations=quat.normalize(rotations), root_translation=root_tr,
+                      fps=_snap_fps(1.0 / frame_time), units=u, name=name, stretch=stretch)
+    except MotionGraphError as err:
+        raise BVHError(str(err), path=path) from None
+
+
+def _stretch_of(v: np.ndarray, rest: np.ndarray):
+    """Per-frame factors s (T,) with ``v = s * rest`` (translations (T, 3) of a joint, its
+    rest ``OFFSET``), or None when ``v`` leaves the bone's line or the factors are out of
+    :data:`MIN_STRETCH`-:data:`MAX_STRETCH` (file units; written with six decimals)."""
+    n2 = float(rest @ rest)
+    if n2 <= 1e-12:
+        return None
+    s = v @ rest / n2
+    off = np.linalg.norm(v - s[:, None] * rest, axis=1)
+    if off.max() > 1e-4 * np.sqrt(n2) + 2e-6 or s.min() < MIN_STRETCH or s.max() > MAX_STRETCH:
+        return None
+    return s
+
+
+def _is_above(parents, j: int, root: int) -> bool:
+    """Whether joint ``j`` is an ancestor of ``root``."""
+    p = parents[root]
+    while p >= 0:
+        if p == j:
+            return True
+        p = parents[p]
+    return False
 
 
 def _snap_fps(fps: float) -> float:
@@ -447,6 +486,13 @@ def dumps(motion: Motion, *, units: str | float | None = None) -> str:
     sk = motion.skeleton
     inv = 1.0 / scale
     out = ["HIERARCHY"]
+    # a stretched bone is written as its joint's translation, along the bone, per frame
+    stretch = motion.stretch
+    channels = list(sk.channels)
+    if stretch is not None:
+        for j in np.flatnonzero(np.any(stretch != 1.0, axis=0)):
+            if not sk.has_position_channels(j):
+                channels[j] = ("Xposition", "Yposition", "Zposition") + tuple(channels[j])
     ends_of = {}
     for e, p in enumerate(sk.end_parents):
         ends_of.setdefault(int(p), []).append(e)
@@ -458,8 +504,8 @@ def dumps(motion: Motion, *, units: str | float | None = None) -> str:
         out.append(f"{ind}{kw} {sk.names[j]}")
         out.append(f"{ind}{{")
         out.append(f"{ind}\tOFFSET {off[0]:.6f} {off[1]:.6f} {off[2]:.6f}")
-        if sk.channels[j]:
-            out.append(f"{ind}\tCHANNELS {len(sk.channels[j])} {' '.join(sk.channels[j])}")
+        if channels[j]:
+            out.append(f"{ind}\tCHANNELS {len(channels[j])} {' '.join(channels[j])}")
         for c in sk.children(j):
             emit(c, depth + 1)
         for e in ends_of.get(j, []):
@@ -482,10 +528,15 @@ def dumps(motion: Motion, *, units: str | float | None = None) -> str:
             euler[j] = np.unwrap(quat.to_euler(order, motion.rotations[:, j], degrees=True), period=360.0, axis=0)
     for j in range(sk.num_joints):
         order = sk.rotation_order(j)
-        for c in sk.channels[j]:
+        for c in channels[j]:
             axis = "xyz".index(c[0].lower())
             if c.lower().endswith("position"):
-                src = motion.root_translation[:, axis] if j == sk.root else np.full(T, sk.offsets[j, axis])
+                if j == sk.root:
+                    src = motion.root_translation[:, axis]
+                elif stretch is not None:
+                    src = sk.offsets[j, axis] * stretch[:, j]
+                else:
+                    src = np.full(T, sk.offsets[j, axis])
                 cols.append(src * inv)
             else:
                 cols.append(euler[j][:, order.index(c[0].upper())])

@@ -188,7 +188,10 @@ def _edit_with_constraints(f, new, args):
     from .solve import edit_with_constraints, refine
     fp = footplants_for(f.motion, args.input)
     r = edit_with_constraints(f, new, timing=args.timing, offset=args.offset, instant=args.plant_time, footplants=fp,
-                              max_crouch=args.max_crouch)
+                              max_crouch=args.max_crouch, max_stretch=args.max_stretch)
+    if r.stretch:
+        print(f"motiongraph: warning: {r.stretch.describe()}, past what --max-crouch lets the pelvis "
+              "lower (--max-stretch)", file=sys.stderr)
     if r.reach:
         print(f"motiongraph: warning: {r.reach.describe()} (--max-crouch)", file=sys.stderr)
     elif r.crouch:
@@ -236,6 +239,10 @@ def _register_path_commands(sub):
     s.add_argument("--max-crouch", type=float, default=0.2, metavar="METRES",
                    help="lower the pelvis at most this much to reach a plant (default 0.2); "
                    "plants that need more are missed, with a warning naming the frames")
+    s.add_argument("--max-stretch", type=float, default=0.03, metavar="SHARE",
+                   help="the last resort past --max-crouch: lengthen thigh and shin by at most this "
+                   "share (default 0.03, 3%%; 0 never), written as the joints' translation; "
+                   "warned with the frames")
     s.add_argument("--out", required=True)
     s.add_argument("--timing", choices=["arclength", "time"], default="arclength")
     s.add_argument("--offset", type=float, default=0.0, help="slide the motion along the path, metres")

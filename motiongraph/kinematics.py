@@ -11,7 +11,7 @@ import numpy as np
 
 from . import quat
 
-__all__ = ["GlobalPose", "fk", "fk_update", "translated", "root_world", "local_from_world_root", "ancestors_transform"]
+__all__ = ["GlobalPose", "fk", "fk_update", "bone_offsets", "translated", "root_world", "local_from_world_root", "ancestors_transform"]
 
 
 class GlobalPose(NamedTuple):
@@ -21,7 +21,7 @@ class GlobalPose(NamedTuple):
     positions: np.ndarray
 
 
-def fk(skeleton, rotations: np.ndarray, root_translation: np.ndarray) -> GlobalPose:
+def fk(skeleton, rotations: np.ndarray, root_translation: np.ndarray, *, stretch=None) -> GlobalPose:
     """World transforms of every joint.
 
     Parameters
@@ -30,6 +30,8 @@ def fk(skeleton, rotations: np.ndarray, root_translation: np.ndarray) -> GlobalP
     rotations : (T, J, 4) local joint rotations, scalar-last unit quaternions.
     root_translation : (T, 3) local translation of ``skeleton.root`` (metres); every
         other joint is translated by its rest offset.
+    stretch : (T, J) or None, each rest offset's length factor per frame
+        (:attr:`motiongraph.motion.Motion.stretch`; None: rest lengths).
     """
     rotations = np.asarray(rotations, dtype=float)
     root_translation = np.asarray(root_translation, dtype=float)
@@ -44,6 +46,7 @@ def fk(skeleton, rotations: np.ndarray, root_translation: np.ndarray) -> GlobalP
     parents = skeleton.parents
     offsets = skeleton.offsets
     root = skeleton.root
+    stretched = _stretched_joints(stretch)
     for j in range(J):
         p = parents[j]
         if p < 0:
@@ -58,6 +61,8 @@ def fk(skeleton, rotations: np.ndarray, root_translation: np.ndarray) -> GlobalP
         G[j, 3] = aw * bw - ax * bx - ay * by - az * bz
         if j == root:
             vx, vy, vz = root_translation.T
+        elif j in stretched:
+            vx, vy, vz = offsets[j][:, None] * stretch[:, j]
         else:
             vx, vy, vz = offsets[j]
         # v + 2w (u x v) + 2 u x (u x v), u = (ax, ay, az)
@@ -72,6 +77,20 @@ def fk(skeleton, rotations: np.ndarray, root_translation: np.ndarray) -> GlobalP
     return GlobalPose(grot, gpos)
 
 
+def _stretched_joints(stretch) -> frozenset:
+    """The joints whose stretch factor differs from 1 on some frame."""
+    if stretch is None:
+        return frozenset()
+    return frozenset(np.flatnonzero(np.any(np.asarray(stretch) != 1.0, axis=0)).tolist())
+
+
+def bone_offsets(skeleton, j: int, stretch=None, frames=slice(None)) -> np.ndarray:
+    """Joint ``j``'s offset from its parent on ``frames``: (3,) at rest, or (n, 3) stretched."""
+    if stretch is None or np.all(stretch[frames, j] == 1.0):
+        return skeleton.offsets[j]
+    return skeleton.offsets[j] * np.asarray(stretch[frames, j])[:, None]
+
+
 def subtree(skeleton, joints) -> np.ndarray:
     """The joints ``joints`` and all their descendants, in index order (parents first)."""
     inside = np.zeros(skeleton.num_joints, dtype=bool)
@@ -83,12 +102,13 @@ def subtree(skeleton, joints) -> np.ndarray:
     return np.flatnonzero(inside)
 
 
-def fk_update(skeleton, rotations: np.ndarray, base: GlobalPose, joints, frames=None) -> GlobalPose:
-    """The world pose of local ``rotations`` (T, J, 4) that differ from those ``base`` was
-    computed from only at ``joints`` (whose descendants then move with them), and only on
-    ``frames`` (indices or a (T,) mask; all when None): only that subtree on those frames is
-    recomputed, everything else is ``base``'s. The root's translation must be unchanged.
-    New arrays; equal to :func:`fk` up to rounding."""
+def fk_update(skeleton, rotations: np.ndarray, base: GlobalPose, joints, frames=None, *,
+              stretch=None) -> GlobalPose:
+    """The world pose of local ``rotations`` (T, J, 4) (and ``stretch``, see :func:`fk`) that
+    differ from those ``base`` was computed from only at ``joints`` (whose descendants then
+    move with them), and only on ``frames`` (indices or a (T,) mask; all when None): only
+    that subtree on those frames is recomputed, everything else is ``base``'s. The root's
+    translation must be unchanged. New arrays; equal to :func:`fk` up to rounding."""
     rotations = np.asarray(rotations, dtype=float)
     G = np.array(base.rotations)
     P = np.array(base.positions)
@@ -102,7 +122,7 @@ def fk_update(skeleton, rotations: np.ndarray, base: GlobalPose, joints, frames=
             raise ValueError("fk_update: the root and joints above it cannot change; use fk")
         gp = G[f, p]
         G[f, j] = quat.mul(gp, rotations[f, j])
-        P[f, j] = P[f, p] + quat.mul_vec(gp, np.broadcast_to(skeleton.offsets[j], (n, 3)))
+        P[f, j] = P[f, p] + quat.mul_vec(gp, np.broadcast_to(bone_offsets(skeleton, j, stretch, f), (n, 3)))
     return GlobalPose(G, P)
 
 

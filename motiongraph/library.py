@@ -310,6 +310,9 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
         except MotionGraphError as err:
             row.update(kept=False, why=f"unreadable: {str(err)[-120:]}")
             continue
+        if m.stretch is not None:
+            row.update(kept=False, why="its bones stretch (a constrained edit's output, not a capture)")
+            continue
         if e.get("frames"):
             a, b = e["frames"][0], e["frames"][1]
             m = m[int(a or 0):(int(b) if b is not None else None)]

@@ -2,7 +2,9 @@
 
 Shapes: ``rotations`` (T, J, 4) unit quaternions, scalar-last ``(x, y, z, w)``;
 ``root_translation`` (T, 3) metres, the local translation of ``skeleton.root``; ``fps``
-frames per second. Y up, right-handed, ground plane X-Z.
+frames per second; ``stretch`` (T, J) or None, each joint's rest offset (its bone from the
+parent) scaled by that factor on that frame (None: every bone at its rest length; only the
+constraint solver stretches bones, as its last resort). Y up, right-handed, ground plane X-Z.
 
 Operations return new motions and never change their inputs: slicing by frame or
 time, concatenation, resampling (slerp), mirroring left/right.
@@ -39,6 +41,10 @@ UNITS = {
 }
 
 
+#: the range of bone-length factors a motion may hold (:attr:`Motion.stretch`)
+MIN_STRETCH, MAX_STRETCH = 0.5, 2.0
+
+
 @dataclass(frozen=True, eq=False)
 class Motion:
     """A clip of motion (see the module docstring for shapes and units)."""
@@ -49,6 +55,7 @@ class Motion:
     fps: float
     units: Units = UNITS["m"]
     name: str = ""
+    stretch: np.ndarray | None = None
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self):
@@ -70,6 +77,21 @@ class Motion:
         object.__setattr__(self, "rotations", rot)
         object.__setattr__(self, "root_translation", tr)
         object.__setattr__(self, "fps", float(self.fps))
+        if self.stretch is not None:
+            st = np.array(self.stretch, dtype=float)
+            if st.shape != (rot.shape[0], J):
+                raise MotionGraphError(f"stretch: expected ({rot.shape[0]}, {J}) bone-length factors, got {st.shape}")
+            if not (np.all(np.isfinite(st)) and st.min() >= MIN_STRETCH and st.max() <= MAX_STRETCH):
+                raise MotionGraphError(f"stretch: bone-length factors must be finite and within "
+                                       f"{MIN_STRETCH}-{MAX_STRETCH}")
+            above = self.skeleton.parents[self.skeleton.root]
+            while above >= 0:
+                if np.any(st[:, above] != 1.0):
+                    raise MotionGraphError(f"stretch: joint {self.skeleton.names[above]!r} above the root "
+                                           "cannot stretch")
+                above = self.skeleton.parents[above]
+            st.setflags(write=False)
+            object.__setattr__(self, "stretch", st if np.any(st != 1.0) else None)
 
     # -- sizes -----------------------------------------------------------------
     @property
@@ -93,7 +115,8 @@ class Motion:
         """World rotations and positions of all joints (cached)."""
         if "fk" not in self._cache:
             lazy = self._cache.pop("fk_lazy", None)
-            g = lazy() if lazy is not None else fk(self.skeleton, self.rotations, self.root_translation)
+            g = lazy() if lazy is not None else fk(self.skeleton, self.rotations, self.root_translation,
+                                                    stretch=self.stretch)
             for a in g:
                 a.setflags(write=False)
             self._cache["fk"] = g
@@ -111,17 +134,21 @@ class Motion:
         changes.setdefault("_cache", {})
         return replace(self, **changes)
 
-    def _derive(self, rotations: np.ndarray | None = None, root_translation: np.ndarray | None = None) -> "Motion":
-        """Internal: a copy with new rotations and/or root translation that the library made
-        from this motion's own (finite, correctly shaped) arrays, so the checks and copies of
-        the public constructor are skipped: the arrays are taken over and made read-only."""
+    def _derive(self, rotations: np.ndarray | None = None, root_translation: np.ndarray | None = None,
+                stretch: np.ndarray | None = None) -> "Motion":
+        """Internal: a copy with new rotations, root translation and/or stretch that the
+        library made from this motion's own (finite, correctly shaped, in range) arrays, so
+        the checks and copies of the public constructor are skipped: the arrays are taken
+        over and made read-only."""
         out = object.__new__(Motion)
         rotations = self.rotations if rotations is None else rotations
         root_translation = self.root_translation if root_translation is None else root_translation
-        rotations.setflags(write=False)
-        root_translation.setflags(write=False)
+        stretch = self.stretch if stretch is None else stretch
+        for a in (rotations, root_translation) + (() if stretch is None else (stretch,)):
+            a.setflags(write=False)
         for k, v in (("skeleton", self.skeleton), ("rotations", rotations), ("root_translation", root_translation),
-                     ("fps", self.fps), ("units", self.units), ("name", self.name), ("_cache", {})):
+                     ("fps", self.fps), ("units", self.units), ("name", self.name), ("stretch", stretch),
+                     ("_cache", {})):
             object.__setattr__(out, k, v)
         return out
 
@@ -134,7 +161,7 @@ class Motion:
             raise MotionGraphError(f"frame selection {frames!r} of a {self.num_frames}-frame motion is empty")
         step = frames.step if isinstance(frames, slice) and frames.step else 1
         return self.with_(rotations=rot, root_translation=self.root_translation[frames],
-                          fps=self.fps / abs(step))
+                          fps=self.fps / abs(step), stretch=None if self.stretch is None else self.stretch[frames])
 
     def between(self, start: float, stop: float) -> "Motion":
         """Frames with ``start <= t <= stop`` seconds."""
@@ -161,6 +188,9 @@ class Motion:
         t_old = self.times
         if self.num_frames == 1:
             return self.with_(fps=fps)
+        st = None
+        if self.stretch is not None:          # factors near 1: linear is exact enough and stays in range
+            st = np.stack([np.interp(t_new, t_old, c) for c in self.stretch.T], axis=1)
         rot = np.empty((n, self.skeleton.num_joints, 4))
         if self.num_frames < 4:
             tr = np.stack([np.interp(t_new, t_old, self.root_translation[:, k]) for k in range(3)], axis=-1)
@@ -170,7 +200,7 @@ class Motion:
             tr = CubicSpline(t_old, self.root_translation, axis=0)(t_new)
             for j in range(self.skeleton.num_joints):  # a loop over joints, not frames
                 rot[:, j] = RotationSpline(t_old, Rotation.from_quat(self.rotations[:, j]))(t_new).as_quat()
-        return self.with_(rotations=quat.unroll(rot, axis=0), root_translation=tr, fps=fps)
+        return self.with_(rotations=quat.unroll(rot, axis=0), root_translation=tr, fps=fps, stretch=st)
 
     # -- mirroring ---------------------------------------------------------------
     def mirror(self, reference: np.ndarray | None = None) -> "Motion":
@@ -201,7 +231,8 @@ class Motion:
         if p >= 0:
             root_pos = quat.inv_mul_vec(grot[:, p], root_pos - g.positions[:, p] * np.array([-1.0, 1.0, 1.0]))
         return self.with_(rotations=quat.normalize(local), root_translation=root_pos,
-                          name=(self.name + "-mirror") if self.name else "")
+                          name=(self.name + "-mirror") if self.name else "",
+                          stretch=None if self.stretch is None else self.stretch[:, mm])
 
 
 _FLIP = np.array([1.0, -1.0, -1.0, 1.0])      # a rotation seen in the mirror (x -> -x)
@@ -297,5 +328,9 @@ def concatenate(motions) -> Motion:
             raise MotionGraphError("concatenate: motions have different skeletons")
         if abs(m.fps - first.fps) > 1e-6:
             raise MotionGraphError(f"concatenate: fps differ ({first.fps} vs {m.fps})")
+    stretch = None
+    if any(m.stretch is not None for m in motions):
+        stretch = np.concatenate([np.ones((m.num_frames, m.skeleton.num_joints)) if m.stretch is None
+                                  else m.stretch for m in motions])
     return first.with_(rotations=np.concatenate([m.rotations for m in motions]),
-                       root_translation=np.concatenate([m.root_translation for m in motions]))
+                       root_translation=np.concatenate([m.root_translation for m in motions]), stretch=stretch)

@@ -4,7 +4,9 @@ Lee and Shin 1999), with the footskate-cleanup steps of Kovar, Schreiner and Gle
 For every frame with a constrained heel or toe:
 
 1. the root is lowered where a leg cannot reach its target (the drop is dilated and
-   smoothed over time, so the pelvis never bobs);
+   smoothed over time, so the pelvis never bobs); past ``max_crouch`` it moves on the
+   ground too, and past that, as the last resort, thigh and shin are lengthened a little
+   (``max_stretch``), each reported in the result;
 2. analytic two-bone IK puts the ankle on its target (or, when only the toe is planted,
    where the toe lands with the foot's original orientation); the ankle keeps its world
    orientation, turned by the shortest arc that puts the toe on its target when both are
@@ -17,8 +19,8 @@ For every frame with a constrained heel or toe:
    level, so cleanup never makes a swinging foot scuff.
 
 Constrained frames end exactly on their targets (up to the reach of the leg). Each step is
-a pure function, testable alone: :func:`leg_plans` (targets and easing), :func:`pelvis_drop`
-and :func:`lowered_root` (the pelvis), :func:`solve_legs` (IK), :func:`floor_guard` (the
+a pure function, testable alone: :func:`leg_plans` (targets and easing), :func:`pelvis_drop`,
+:func:`pelvis_shift` and :func:`lowered_root` (the pelvis), :func:`leg_stretch` (bones), :func:`solve_legs` (IK), :func:`floor_guard` (the
 filter on free feet); :func:`solve` composes them. Optional spacetime refinement
 (:func:`refine`) smooths the displacement the constraints add, by Levenberg-Marquardt with
 a banded Jacobian.
@@ -34,10 +36,11 @@ from . import quat
 from .constraints import Footplants, detect_footplants, edit_targets, plant_targets
 from .errors import MotionGraphError
 from .ik import hinge_axis, two_bone
-from .kinematics import fk_update, local_from_world_root, root_world, translated
+from .kinematics import bone_offsets, fk_update, local_from_world_root, root_world, translated
+from .motion import MAX_STRETCH
 from .util import smoothstep
 
-__all__ = ["SolveResult", "Reach", "Crouch", "solve", "cleanup", "edit_with_constraints", "ease_weights", "refine"]
+__all__ = ["SolveResult", "Reach", "Crouch", "Stretch", "solve", "cleanup", "edit_with_constraints", "ease_weights", "refine"]
 
 
 class Reach(NamedTuple):
@@ -79,16 +82,43 @@ class Crouch(NamedTuple):
                 f"{self.depth:.2f} m (more than {self.threshold:.2f} m) to keep the footplants")
 
 
+class Stretch(NamedTuple):
+    """Where the legs' bones were lengthened to reach plants that the pelvis, lowered to
+    ``max_crouch`` and moved up to ``max_shift``, still left out of reach (the last resort,
+    :func:`leg_stretch`): those frames, the largest lengthening (a share of the bone: 0.02
+    is 2%), the ``limit`` it is capped at, and the frames that needed more than the limit
+    (their plants are missed; the result's ``reach`` and ``errors`` say by how much)."""
+
+    frames: np.ndarray
+    amount: float
+    limit: float
+    beyond: np.ndarray = np.zeros(0, dtype=int)
+
+    def __bool__(self) -> bool:
+        return len(self.frames) > 0
+
+    def describe(self) -> str:
+        f = self.frames
+        text = (f"{len(f)} frames ({int(f[0])}-{int(f[-1])}) stretch the legs' bones up to "
+                f"{100 * self.amount:.1f}% (limit {100 * self.limit:.1f}%) to reach footplants")
+        if len(self.beyond):
+            b = self.beyond
+            text += f"; {len(b)} frames ({int(b[0])}-{int(b[-1])}) need more than the limit"
+        return text
+
+
 class SolveResult(NamedTuple):
     """The solved motion, the largest constraint error (m), the per-(frame, joint) errors,
-    where plants were out of reach (:class:`Reach`; empty when none were), and where the
-    pelvis crouched to keep them (:class:`Crouch`; empty when it never went deep)."""
+    where plants were out of reach (:class:`Reach`; empty when none were), where the
+    pelvis crouched to keep them (:class:`Crouch`; empty when it never went deep), and
+    where bones were stretched to reach them (:class:`Stretch`; empty when none was)."""
 
     motion: object
     max_error: float
     errors: np.ndarray
     reach: Reach = Reach(np.zeros(0, dtype=int), 0.0, 0.0, 0.0)
     crouch: Crouch = Crouch(np.zeros(0, dtype=int), 0.0, 0.0)
+    stretch: Stretch = Stretch(np.zeros(0, dtype=int), 0.0, 0.0)
 
 
 _EASE_MEMO: dict = {}
@@ -364,6 +394,55 @@ def pelvis_shift(plan, sk, P, drop: np.ndarray, *, reach: float, max_shift: floa
     return shift
 
 
+class LegStretch(NamedTuple):
+    """Per-frame bone-length factors (T, J) (None when no bone stretches,
+    :func:`leg_stretch`), the largest lengthening (a share), and the frames whose need
+    passed the cap."""
+
+    stretch: np.ndarray | None
+    amount: float
+    beyond: np.ndarray
+
+
+def leg_stretch(plan, sk, P, drop: np.ndarray, shift: np.ndarray, *, max_stretch: float, nblend: int,
+                tolerance: float = 0.005) -> LegStretch:
+    """Step 2c, bounded bone stretching, the last resort after the pelvis (Kovar, Schreiner
+    and Gleicher 2002 let bones lengthen a little rather than miss a plant): on frames
+    where a leg, its hip lowered by ``drop`` and moved by ``shift``, still cannot reach its
+    ankle target within :data:`FULL_REACH` of its length (ignoring the last ``tolerance``
+    metres), thigh and shin are lengthened by the same factor, at most ``1 + max_stretch``,
+    dilated and smoothed over time like the drop so the bones never pulse. Factors of 1
+    everywhere else (ordinary edits never stretch). ``P`` (T, J, 3) world positions of the
+    unmoved pose. Pure."""
+    T = len(P)
+    if max_stretch <= 0 or not plan:
+        return LegStretch(None, 0.0, np.zeros(0, dtype=int))
+    up = np.array([0.0, 1.0, 0.0])
+    factors, beyond = {}, np.zeros(T, bool)
+    for lp in plan:
+        leg = lp.leg
+        H = P[:, leg.hip] - drop[:, None] * up + shift
+        full = (np.linalg.norm(P[:, leg.knee] - P[:, leg.hip], axis=-1)
+                + np.linalg.norm(P[:, leg.ankle] - P[:, leg.knee], axis=-1))
+        c = np.linalg.norm(lp.ankle_target - H, axis=-1)
+        short = lp.support & (c > FULL_REACH * full + tolerance)
+        if not short.any():
+            continue
+        need = np.where(short, c / (FULL_REACH * full) - 1.0, 0.0)
+        beyond |= need > max_stretch
+        need = np.minimum(need, max_stretch)
+        need = gaussian_filter1d(maximum_filter1d(need, size=2 * nblend + 1), sigma=nblend / 3.0,
+                                 mode="nearest", truncate=3.0)
+        factors[leg] = np.minimum(need, max_stretch)
+    if not factors:
+        return LegStretch(None, 0.0, np.zeros(0, dtype=int))
+    st = np.ones((T, sk.num_joints))
+    for leg, f in factors.items():
+        st[:, leg.knee] = 1.0 + f
+        st[:, leg.ankle] = 1.0 + f
+    return LegStretch(st, float(max(f.max() for f in factors.values())), np.flatnonzero(beyond))
+
+
 def lowered_root(motion, drop: np.ndarray, shift: np.ndarray | None = None) -> np.ndarray:
     """The root translation (T, 3) of ``motion`` with its world root lowered by ``drop``
     (T,) and moved on the ground by ``shift`` (T, 3)."""
@@ -443,7 +522,8 @@ def floor_guard(original, solved, plan, joints, targets, *, clearance: float, nb
 
 def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: float = 0.97,
           tolerance: float = 0.005, clearance: float | None = 0.03, max_crouch: float = 0.2,
-          max_shift: float = 0.1, crouch_notice: float = 0.1, hinge: dict | None = None) -> SolveResult:
+          max_shift: float = 0.1, max_stretch: float = 0.03, crouch_notice: float = 0.1,
+          hinge: dict | None = None) -> SolveResult:
     """Re-establish position targets of heel/toe joints (per-frame IK on eased targets).
 
     On constrained frames each foot's offset from where it is (the ankle's displacement,
@@ -470,7 +550,9 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
         motion, up to this much above its leg's plant level (None: no such guard).
     max_crouch : metres the pelvis may be lowered at most; where that is not enough the pelvis
         moves on the ground too, up to ``max_shift`` metres (:func:`pelvis_shift`); plants
-        still out of reach are missed, and reported in the result's ``reach``.
+        still out of reach have thigh and shin lengthened, by at most a ``max_stretch`` share
+        (:func:`leg_stretch`; 0: never), and reported in the result's ``stretch``; what is
+        still out of reach is missed, and reported in the result's ``reach``.
     crouch_notice : share of the leg's length (hip to ankle, straight) the pelvis may drop
         before the frames are reported in the result's ``crouch`` (the plants are kept, but
         the figure visibly crouches).
@@ -479,6 +561,10 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     joints = np.asarray(joints, dtype=int)
     targets = np.asarray(targets, dtype=float)
     T = motion.num_frames
+    for name, v, top in (("max_crouch", max_crouch, np.inf), ("max_shift", max_shift, np.inf),
+                         ("max_stretch", max_stretch, MAX_STRETCH - 1.0)):
+        if not (np.isfinite(v) and 0.0 <= v <= top):
+            raise MotionGraphError(f"{name}: expected a finite value from 0 to {top:g}, got {v}")
     if targets.shape != (T, len(joints), 3):
         raise MotionGraphError(f"targets: expected ({T}, {len(joints)}, 3), got {targets.shape}")
     sk = motion.skeleton
@@ -492,6 +578,8 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
                      max_crouch=max_crouch, nblend=nblend)
     shift = pelvis_shift(plan, sk, motion.positions, pd.drop, reach=reach, max_shift=max_shift, nblend=nblend,
                          tolerance=tolerance)                                            # 2b. sideways
+    ls = leg_stretch(plan, sk, motion.positions, pd.drop, shift, max_stretch=max_stretch, nblend=nblend,
+                     tolerance=tolerance)                                                # 2c. stretch
     root_tr = lowered_root(motion, pd.drop, shift)
     # unmoved, the input itself (and its forward kinematics, often cached) is the pose to solve
     dropped = motion if root_tr is motion.root_translation else motion._derive(root_translation=root_tr)
@@ -500,18 +588,27 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
         delta[:, 1] -= pd.drop
         _set_pose(dropped, translated(sk, motion.fk(), delta))
     moved = (pd.drop > 1e-6) | (np.abs(shift).max(axis=1) > 1e-9)
+    if ls.stretch is not None:       # lengthened legs: their subtrees on those frames
+        st = ls.stretch if motion.stretch is None else motion.stretch * ls.stretch
+        longer = np.any(ls.stretch != 1.0, axis=1)
+        base = dropped.fk()
+        dropped = _set_pose(dropped._derive(stretch=st), fk_update(
+            sk, dropped.rotations, base, [lp.leg.knee for lp in plan], longer, stretch=st))
+        moved |= longer
     axes = hinge_axes(motion, [lp.leg for lp in plan]) if hinge is None else hinge
     rot = solve_legs(dropped, plan, moved, axes)                                         # 3. IK
     hips = [lp.leg.hip for lp in plan]                   # only the legs' subtrees change below
     solved = moved.copy()                                # the frames solve_legs touches
     for lp in plan:
         solved |= lp.support
-    out = _set_pose(dropped._derive(rotations=rot), fk_update(sk, rot, dropped.fk(), hips, solved)) if hips else dropped
+    out = _set_pose(dropped._derive(rotations=rot), fk_update(sk, rot, dropped.fk(), hips, solved,
+                                                              stretch=dropped.stretch)) if hips else dropped
     if clearance is not None and plan:                                                   # 4. filter
         guarded = floor_guard(motion, out, plan, joints, targets, clearance=clearance, nblend=nblend, axes=axes)
         lifted = np.any(guarded != rot, axis=(1, 2))
         if lifted.any():                         # else keep `out`, whose pose floor_guard computed
-            out = _set_pose(dropped._derive(rotations=guarded), fk_update(sk, guarded, out.fk(), hips, lifted))
+            out = _set_pose(dropped._derive(rotations=guarded), fk_update(sk, guarded, out.fk(), hips, lifted,
+                                                                          stretch=dropped.stretch))
     err = np.linalg.norm(out.positions[:, joints] - targets, axis=-1)
     finite = err[np.isfinite(err)]
     reach_ = Reach(np.zeros(0, dtype=int), 0.0, float(max_crouch), 0.0)
@@ -522,7 +619,11 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
               default=0.0)
     deep = np.flatnonzero(pd.drop > crouch_notice * leg)
     crouch = Crouch(deep, float(pd.drop.max()) if len(deep) else 0.0, float(crouch_notice * leg))
-    return SolveResult(out, float(finite.max()) if finite.size else 0.0, err, reach_, crouch)
+    stretch = Stretch(np.zeros(0, dtype=int), 0.0, float(max_stretch))
+    if ls.stretch is not None:
+        stretch = Stretch(np.flatnonzero(np.any(ls.stretch > 1.0 + 1e-4, axis=1)), ls.amount, float(max_stretch),
+                          ls.beyond)
+    return SolveResult(out, float(finite.max()) if finite.size else 0.0, err, reach_, crouch, stretch)
 
 
 #: the most of its length a leg is asked to reach before the pelvis is lowered: the soft
@@ -694,10 +795,10 @@ def refine(result: SolveResult, *, joints, targets, smooth: float = 0.3, iterati
             prot, ppos = g.rotations[:, par], g.positions[:, par]
             rot, pos = prot, ppos
             for j in (leg.hip, leg.knee, leg.ankle):
-                pos = pos + quat.mul_vec(rot, sk.offsets[j])
+                pos = pos + quat.mul_vec(rot, bone_offsets(sk, j, m.stretch))
                 rot = quat.mul(rot, L[:, col[j]])
                 out[j] = pos
-            out[leg.toe] = pos + quat.mul_vec(rot, sk.offsets[leg.toe])
+            out[leg.toe] = pos + quat.mul_vec(rot, bone_offsets(sk, leg.toe, m.stretch))
         return np.stack([out[j] for j in need], axis=1)
 
     at = {j: n for n, j in enumerate(need)}

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import motiongraph as mg
-from motiongraph import metrics, quat
+from motiongraph import bvh, metrics, quat
 from motiongraph.constraints import (detect_footplants, edit_targets, footplants_for, load_footplants,
                                      plant_targets, runs, save_footplants)
 from motiongraph.curves import load_curve
@@ -426,6 +426,13 @@ def test_a_stretch_beyond_reach_is_reported_not_crumpled(tmp_path):
                         "--path", str(tmp_path / "p.json"), "--timing", "time", "--max-crouch", "0.02",
                         "--out", str(tmp_path / "o.bvh")], capture_output=True, text=True)
     assert r.returncode == 0 and "frames" in r.stderr and "past the 0.02 m limit" in r.stderr
+    # the last resort is on by default, bounded (3%) and said; a bad bound is refused in one line
+    assert "stretch the legs' bones up to 3.0% (limit 3.0%)" in r.stderr, r.stderr
+    r = subprocess.run([sys.executable, "-m", "motiongraph", "edit", str(shipped_clip("dataset-2_walk_normal_001")),
+                        "--path", str(tmp_path / "p.json"), "--timing", "time", "--max-stretch", "-1",
+                        "--out", str(tmp_path / "bad.bvh")], capture_output=True, text=True)
+    assert r.returncode == 2 and "max_stretch" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "bad.bvh").exists()
 
 
 def test_a_time_stretch_that_crouches_deep_says_so(tmp_path):
@@ -563,8 +570,8 @@ def test_the_pelvis_moves_sideways_only_where_lowering_it_is_not_enough():
     f = factor(m)
     fp = detect_footplants(m)
     far = f.path.transformed(scale=2.0)               # strides twice as long: past the crouch limit
-    down_only = edit_with_constraints(f, far, timing="time", footplants=fp, max_shift=0.0)
-    sideways = edit_with_constraints(f, far, timing="time", footplants=fp)
+    down_only = edit_with_constraints(f, far, timing="time", footplants=fp, max_shift=0.0, max_stretch=0.0)
+    sideways = edit_with_constraints(f, far, timing="time", footplants=fp, max_stretch=0.0)
     assert down_only.reach and down_only.max_error > 0.01
     assert sideways.max_error < 0.5 * down_only.max_error          # plants reached instead of missed
     assert metrics.pops(sideways.motion).max <= 1.05 * metrics.pops(down_only.motion).max
@@ -573,6 +580,46 @@ def test_the_pelvis_moves_sideways_only_where_lowering_it_is_not_enough():
     a = edit_with_constraints(f, near, timing="time", footplants=fp, max_shift=0.0)
     b = edit_with_constraints(f, near, timing="time", footplants=fp)
     assert np.array_equal(a.motion.rotations, b.motion.rotations)
+
+
+def test_bones_stretch_only_as_the_last_resort_bounded_smooth_and_reported(tmp_path):
+    m = load("dataset-2_walk_normal_001")
+    f = factor(m)
+    fp = detect_footplants(m)
+    far = f.path.transformed(scale=1.5)
+    # the pelvis held to 5 cm and never moved sideways: the plants are out of reach
+    rigid = edit_with_constraints(f, far, timing="time", footplants=fp, max_crouch=0.05, max_shift=0.0,
+                                  max_stretch=0.0)
+    longer = edit_with_constraints(f, far, timing="time", footplants=fp, max_crouch=0.05, max_shift=0.0,
+                                   max_stretch=0.1)
+    assert rigid.reach and not rigid.stretch and rigid.motion.stretch is None
+    assert rigid.max_error > 0.02
+    assert longer.stretch and longer.max_error < 0.1 * rigid.max_error        # reached by lengthening
+    sk = m.skeleton
+    P = longer.motion.positions
+    for leg in sk.legs.values():
+        for bone in (leg.knee, leg.ankle):
+            ratio = np.linalg.norm(P[:, bone] - P[:, sk.parents[bone]], axis=1) / np.linalg.norm(sk.offsets[bone])
+            assert ratio.min() > 1.0 - 1e-9 and ratio.max() <= 1.1 + 1e-9
+            assert np.abs(np.diff(ratio, 2)).max() < 4e-3                    # no pulsing bones
+    # the reported amount is the largest lengthening, and the frames are those stretched
+    st = longer.motion.stretch
+    assert abs(longer.stretch.amount - (st.max() - 1.0)) < 1e-9
+    assert set(longer.stretch.frames) == set(np.flatnonzero(st.max(axis=1) > 1.0 + 1e-4))
+    assert metrics.pops(longer.motion).max <= metrics.pops(rigid.motion).max
+    # capped: a tighter limit stretches less and says which frames needed more
+    capped = edit_with_constraints(f, far, timing="time", footplants=fp, max_crouch=0.05, max_shift=0.0,
+                                   max_stretch=0.01)
+    assert capped.stretch.amount <= 0.01 + 1e-12 and len(capped.stretch.beyond) > 0
+    assert "need more than the limit" in capped.stretch.describe()
+    # a BVH file keeps the stretch (as the knees' and ankles' translation) and reads it back
+    out = bvh.write(longer.motion, tmp_path / "long.bvh")
+    back = bvh.read(out)
+    assert back.stretch is not None
+    assert np.abs(back.positions - P).max() < 1e-4
+    # ordinary edits never stretch
+    near = edit_with_constraints(f, f.path.transformed(scale=1.2), timing="time", footplants=fp)
+    assert near.motion.stretch is None and not near.stretch
 
 
 def test_batched_run_steps_match_the_per_run_definitions():

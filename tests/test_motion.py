@@ -162,3 +162,70 @@ def test_root_world_round_trip_under_a_turned_static_parent():
         assert np.abs(lp - m.root_translation).max() < 1e-9
         kept = local_from_world_root(sk, rot[0], rq, rp, ancestors=ancestors_transform(sk, rot[0]))
         assert np.array_equal(kept[0], lq) and np.array_equal(kept[1], lp)
+
+
+# -- stretched bones (Motion.stretch) -------------------------------------------------------
+
+def _stretched(m, amount=0.04):
+    st = np.ones((m.num_frames, m.skeleton.num_joints))
+    leg = m.skeleton.legs["left"]
+    st[:, leg.knee] = 1.0 + amount * (0.5 + 0.5 * np.sin(np.arange(m.num_frames) / 7.0))
+    return m.with_(stretch=st), leg
+
+
+def test_stretch_lengthens_the_bone_and_every_operation_keeps_it():
+    m = load("dataset-2_walk_normal_001")[:120]
+    s, leg = _stretched(m)
+    length = lambda x: np.linalg.norm(x.positions[:, leg.knee] - x.positions[:, leg.hip], axis=1)  # noqa: E731
+    rest = np.linalg.norm(m.skeleton.offsets[leg.knee])
+    assert np.allclose(length(s) / rest, s.stretch[:, leg.knee])
+    # unstretched joints do not move relative to their parents; the rest are carried along
+    assert np.allclose(s.positions[:, leg.hip], m.positions[:, leg.hip])
+    assert np.allclose(s[10:50].positions, s.positions[10:50])
+    both = mg.concatenate([m[:30], s[30:]])
+    assert both.stretch is not None and np.all(both.stretch[:30] == 1.0)
+    assert np.allclose(both.positions[30:], s.positions[30:])
+    up = s.resample(60)
+    assert np.allclose(length(up)[::2] / rest, s.stretch[:, leg.knee], atol=1e-9)
+    right = m.skeleton.legs["right"]
+    mir = s.mirror()
+    assert np.allclose(np.linalg.norm(mir.positions[:, right.knee] - mir.positions[:, right.hip], axis=1), length(s))
+    # all ones is no stretch at all
+    assert m.with_(stretch=np.ones((m.num_frames, m.skeleton.num_joints))).stretch is None
+
+
+def test_bad_stretch_is_refused_saying_what_was_expected():
+    m = load("dataset-2_walk_normal_001")[:20]
+    J = m.skeleton.num_joints
+    for bad, words in ((np.ones((19, J)), "expected (20"), (np.full((20, J), np.nan), "finite"),
+                       (np.full((20, J), 3.0), "within"), (np.zeros((20, J)), "within")):
+        with pytest.raises(MotionGraphError, match=words.replace("(", r"\(")):
+            m.with_(stretch=bad)
+    top = np.ones((20, J))
+    top[:, 0] = 1.1          # joint_Root, above the trajectory joint
+    with pytest.raises(MotionGraphError, match="above the root"):
+        m.with_(stretch=top)
+
+
+def test_bvh_keeps_a_stretch_and_refuses_other_animated_translation(tmp_path):
+    m = load("dataset-2_walk_normal_001")[:40]
+    s, leg = _stretched(m)
+    back = mg.read_bvh(mg.write_bvh(s, tmp_path / "s.bvh"))
+    assert back.stretch is not None and np.abs(back.positions - s.positions).max() < 1e-4
+    # the same joint translated off its bone's line is no stretch: refused, naming the joint
+    text = (tmp_path / "s.bvh").read_text().splitlines()
+    cols = []
+    for line in text:
+        if "CHANNELS" in line:
+            cols.append(line.split()[2:])
+        if line.strip().startswith("MOTION"):
+            break
+    knee_col = sum(len(c) for c in cols[:leg.knee])       # its Xposition
+    start = text.index("MOTION") + 3
+    for i in range(start, len(text), 2):
+        row = text[i].split()
+        row[knee_col + 1] = f"{float(row[knee_col + 1]) + 5.0:.6f}"      # y, every other frame
+        text[i] = " ".join(row)
+    (tmp_path / "t.bvh").write_text("\n".join(text) + "\n")
+    with pytest.raises(mg.BVHError, match=f"{m.skeleton.names[leg.knee]}.*not a stretch"):
+        mg.read_bvh(tmp_path / "t.bvh")
