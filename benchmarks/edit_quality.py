@@ -58,7 +58,8 @@ def measure(motion, edited, seconds):
     d0, d1 = metrics.footplant_drift(motion), metrics.footplant_drift(edited)
     return {"drift_cm": round(d1.mean, 3), "capture_drift_cm": round(d0.mean, 3),
             "skate_cm_s": round(metrics.foot_skate(edited), 2), "new_pops": new,
-            "max_accel": round(p1.max, 1), "capture_max_accel": round(p0.max, 1),
+            "max_accel": round(p1.max, 1), "p99_accel": round(float(np.percentile(p1.per_frame, 99)), 2),
+            "capture_max_accel": round(p0.max, 1),
             "accel_ratio": round(p1.max / max(p0.max, 1e-9), 3), "time_s": round(seconds, 3)}
 
 
@@ -108,7 +109,7 @@ def main():
                     rr = refine(res, joints=fp.joints, targets=tg, reference=apply_path(f, path, timing=timing))
                     rows.append({"clip": c["file"], "fps": rate, "edit": name, "refine": True,
                                  **measure(m, rr.motion, time.perf_counter() - t), "warned": r["warned"]})
-    cols = ["fps", "edit", "refine", "drift_cm", "capture_drift_cm", "skate_cm_s", "new_pops", "max_accel",
+    cols = ["fps", "edit", "refine", "drift_cm", "capture_drift_cm", "skate_cm_s", "new_pops", "max_accel", "p99_accel",
             "capture_max_accel", "accel_ratio", "warned", "time_s"]
     print(f"{'clip':52s} " + " ".join(f"{c[:10]:>10s}" for c in cols))
     for r in rows:
@@ -130,11 +131,17 @@ def main():
         print(f"\n--refine on {len(pairs)} edits: drift at most {max(q['drift_cm'] for _, q in pairs):.2f} cm, "
               f"edits with new pops {sum(q['new_pops'] > 0 for _, q in pairs)} (without: "
               f"{sum(p['new_pops'] > 0 for p, _ in pairs)}), largest acceleration lower on "
-              f"{sum(q['max_accel'] < p['max_accel'] for p, q in pairs)}, median {np.median([q['time_s'] for _, q in pairs]):.2f} s")
+              f"{sum(q['max_accel'] < p['max_accel'] for p, q in pairs)}, 99th-percentile acceleration at or "
+              f"below per-frame IK's on {sum(q['p99_accel'] <= p['p99_accel'] for p, q in pairs)}, drift at most "
+              f"1 cm on {sum(q['drift_cm'] <= 1.0 for _, q in pairs)}, "
+              f"median {np.median([q['time_s'] for _, q in pairs]):.2f} s, "
+              f"slowest {max(q['time_s'] for _, q in pairs):.2f} s")
     print(json.dumps({
         "edits": len(plain), "clips": len({r["clip"] for r in plain}),
         "refined_edits": len(refined),
         "refined_max_drift_cm": max((r["drift_cm"] for r in refined), default=None),
+        "refined_p99_not_above_ik": sum(q["p99_accel"] <= p["p99_accel"]
+                                        for p, q in zip(rows, rows[1:]) if not p["refine"] and q["refine"]),
         "edits_with_new_pops": sum(r["new_pops"] > 0 for r in plain),
         "edits_accel_over_1_5x": sum(r["accel_ratio"] > 1.5 for r in plain),
         "edits_accel_over_1_5x_unwarned": sum(r["accel_ratio"] > 1.5 and not r["warned"] for r in plain),

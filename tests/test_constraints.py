@@ -213,6 +213,25 @@ def test_refine_smooths_the_legs_and_holds_the_plants(clip, fps):
     assert np.percentile(r2.motion.positions[:, toe, 1], 90) >= 0.8 * np.percentile(r.motion.positions[:, toe, 1], 90)
 
 
+def test_refine_takes_accelerations_down_not_back_to_the_raw_edit():
+    # the displacement-smoothness term alone pulls planted legs back towards the raw edit's
+    # (skating) accelerations: on this backwards walk it raised the 99th percentile above
+    # per-frame IK's; the excess-acceleration term keeps it at or below, and the peak lower
+    from motiongraph.edit import apply_path
+    m = load("dataset-1_walk-back_active_001")
+    f = factor(m)
+    circle = load_curve("circle:radius=3")
+    fp = detect_footplants(m)
+    r = edit_with_constraints(f, circle, footplants=fp)
+    targets = edit_targets(m, fp, edit_transform(f, circle))
+    ref = apply_path(f, circle)
+    kept = refine(r, joints=fp.joints, targets=targets, reference=ref)
+    plain = refine(r, joints=fp.joints, targets=targets, reference=ref, excess=0.0)
+    assert _p99_accel(kept.motion) <= _p99_accel(r.motion) < _p99_accel(plain.motion)
+    assert metrics.pops(kept.motion).max < metrics.pops(r.motion).max
+    assert kept.max_error < 0.01 and metrics.footplant_drift(kept.motion).mean <= 0.1
+
+
 class _Case:
     fps = 30.0
 
