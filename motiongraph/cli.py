@@ -190,8 +190,8 @@ def _edit_with_constraints(f, new, args):
     r = edit_with_constraints(f, new, timing=args.timing, offset=args.offset, instant=args.plant_time, footplants=fp,
                               max_crouch=args.max_crouch, max_stretch=args.max_stretch)
     if r.stretch:
-        print(f"motiongraph: warning: {r.stretch.describe()}, past what --max-crouch lets the pelvis "
-              "lower (--max-stretch)", file=sys.stderr)
+        print(f"motiongraph: warning: {r.stretch.describe()} (the pelvis is at its --max-crouch; "
+              "--max-stretch caps the stretch)", file=sys.stderr)
     if r.reach:
         print(f"motiongraph: warning: {r.reach.describe()} (--max-crouch)", file=sys.stderr)
     elif r.crouch:
