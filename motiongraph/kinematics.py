@@ -53,28 +53,37 @@ def fk(skeleton, rotations: np.ndarray, root_translation: np.ndarray, *, stretch
             G[j] = L[j]
             P[j] = root_translation.T if j == root else offsets[j][:, None]
             continue
-        ax, ay, az, aw = G[p]
-        bx, by, bz, bw = L[j]
-        G[j, 0] = aw * bx + ax * bw + ay * bz - az * by
-        G[j, 1] = aw * by - ax * bz + ay * bw + az * bx
-        G[j, 2] = aw * bz + ax * by - ay * bx + az * bw
-        G[j, 3] = aw * bw - ax * bx - ay * by - az * bz
         if j == root:
-            vx, vy, vz = root_translation.T
+            v = root_translation.T
         elif j in stretched:
-            vx, vy, vz = offsets[j][:, None] * stretch[:, j]
+            v = offsets[j][:, None] * stretch[:, j]
         else:
-            vx, vy, vz = offsets[j]
-        # v + 2w (u x v) + 2 u x (u x v), u = (ax, ay, az)
-        tx = 2.0 * (ay * vz - az * vy)
-        ty = 2.0 * (az * vx - ax * vz)
-        tz = 2.0 * (ax * vy - ay * vx)
-        P[j, 0] = P[p, 0] + vx + aw * tx + (ay * tz - az * ty)
-        P[j, 1] = P[p, 1] + vy + aw * ty + (az * tx - ax * tz)
-        P[j, 2] = P[p, 2] + vz + aw * tz + (ax * ty - ay * tx)
+            v = offsets[j]
+        _compose(G[p], P[p], L[j], v, G[j], P[j])
     grot = np.ascontiguousarray(G.transpose(2, 0, 1))
     gpos = np.ascontiguousarray(P.transpose(2, 0, 1))
     return GlobalPose(grot, gpos)
+
+
+def _compose(a, pa, b, v, g, pos) -> None:
+    """One joint of forward kinematics in component-major layout: its world rotation
+    ``g`` (4, n) = ``a b`` and position ``pos`` (3, n) = ``pa + a v``, from its parent's
+    world rotation ``a`` (4, n) and position ``pa`` (3, n), its local rotation ``b`` (4, n)
+    and offset ``v`` ((3,) or (3, n)). Written into ``g`` and ``pos``."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    g[0] = aw * bx + ax * bw + ay * bz - az * by
+    g[1] = aw * by - ax * bz + ay * bw + az * bx
+    g[2] = aw * bz + ax * by - ay * bx + az * bw
+    g[3] = aw * bw - ax * bx - ay * by - az * bz
+    vx, vy, vz = v
+    # v + 2w (u x v) + 2 u x (u x v), u = (ax, ay, az)
+    tx = 2.0 * (ay * vz - az * vy)
+    ty = 2.0 * (az * vx - ax * vz)
+    tz = 2.0 * (ax * vy - ay * vx)
+    pos[0] = pa[0] + vx + aw * tx + (ay * tz - az * ty)
+    pos[1] = pa[1] + vy + aw * ty + (az * tx - ax * tz)
+    pos[2] = pa[2] + vz + aw * tz + (ax * ty - ay * tx)
 
 
 def _stretched_joints(stretch) -> frozenset:
@@ -115,14 +124,33 @@ def fk_update(skeleton, rotations: np.ndarray, base: GlobalPose, joints, frames=
     f = slice(None) if frames is None else np.flatnonzero(frames) if np.asarray(frames).dtype == bool else frames
     if frames is not None and len(f) > 0.7 * rotations.shape[0]:
         f = slice(None)             # most frames: whole columns are cheaper than gathers
-    n = rotations.shape[0] if isinstance(f, slice) else len(f)
-    for j in subtree(skeleton, joints):
-        p = skeleton.parents[j]
-        if p < 0 or j == skeleton.root:
+    sub = subtree(skeleton, joints)
+    for j in sub:
+        if skeleton.parents[j] < 0 or j == skeleton.root:
             raise ValueError("fk_update: the root and joints above it cannot change; use fk")
-        gp = G[f, p]
-        G[f, j] = quat.mul(gp, rotations[f, j])
-        P[f, j] = P[f, p] + quat.mul_vec(gp, np.broadcast_to(bone_offsets(skeleton, j, stretch, f), (n, 3)))
+    if not len(sub) or (not isinstance(f, slice) and not len(f)):
+        return GlobalPose(G, P)
+    # the subtree on those frames, component-major (k, 4, n) as in fk
+    L = np.ascontiguousarray((rotations[f][:, sub] if isinstance(f, slice) else rotations[f[:, None], sub])
+                             .transpose(1, 2, 0))
+    n = L.shape[2]
+    Gs = np.empty_like(L)
+    Ps = np.empty((len(sub), 3, n))
+    at = {int(j): i for i, j in enumerate(sub)}
+    for i, j in enumerate(sub):
+        p = int(skeleton.parents[j])
+        if p in at:
+            a, pa = Gs[at[p]], Ps[at[p]]
+        else:
+            a, pa = np.ascontiguousarray(G[f, p].T), np.ascontiguousarray(P[f, p].T)
+        v = bone_offsets(skeleton, j, stretch, f)
+        _compose(a, pa, L[i], v.T if v.ndim == 2 else v, Gs[i], Ps[i])
+    if isinstance(f, slice):
+        G[:, sub] = Gs.transpose(2, 0, 1)
+        P[:, sub] = Ps.transpose(2, 0, 1)
+    else:
+        G[f[:, None], sub] = Gs.transpose(2, 0, 1)
+        P[f[:, None], sub] = Ps.transpose(2, 0, 1)
     return GlobalPose(G, P)
 
 

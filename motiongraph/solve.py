@@ -184,50 +184,101 @@ def _ease(values: np.ndarray, active: np.ndarray, blend: int) -> np.ndarray:
     """
     if not np.any(active):
         return np.zeros_like(values)
-    T = len(active)
-    left, right, wl, wr = ease_weights(active, blend)
-    idx = np.arange(T)
-    prev_ok = np.r_[False, active[:-1]] & active
-    next_ok = np.r_[active[1:], False] & active
-    slope_in = np.zeros_like(values)      # v[t] - v[t-1] on active frames inside a run
-    slope_in[1:][prev_ok[1:]] = values[1:][prev_ok[1:]] - values[:-1][prev_ok[1:]]
-    slope_out = np.zeros_like(values)     # v[t+1] - v[t]
-    slope_out[:-1][next_ok[:-1]] = values[1:][next_ok[:-1]] - values[:-1][next_ok[:-1]]
+    e = _ease_plan(active, blend)
     shape = (-1,) + (1,) * (values.ndim - 1)
-    vl, vr = values[left], values[right]
-    free = ~active
-    has_l = free & (wl > 0) & (left <= idx)
-    has_r = free & (wr > 0) & (right >= idx)
-    bridge = has_l & has_r
-    out = np.where(active.reshape(shape), values, 0.0)
+    slope_in = np.zeros_like(values)      # v[t] - v[t-1] on active frames inside a run
+    slope_in[e.prev_ok] = values[e.prev_ok] - values[e.prev_ok - 1]
+    slope_out = np.zeros_like(values)     # v[t+1] - v[t]
+    slope_out[e.next_ok] = values[e.next_ok + 1] - values[e.next_ok]
+    out = np.zeros_like(values)
+    out[e.active] = values[e.active]
 
     def clamp(m, v):
         lim = 3.0 * np.abs(v) + _SLOPE_SLACK
         return np.clip(m, -lim, lim)
 
     # one-sided ease out after a run / in before a run
-    only_l = has_l & ~bridge
-    if only_l.any():
-        x = ((idx - left) / blend)[only_l].reshape(shape)
-        v = vl[only_l]
-        m = clamp(slope_in[left[only_l]] * blend, v)
-        out[only_l] = v * (2 * x**3 - 3 * x**2 + 1) + m * (x**3 - 2 * x**2 + x)
-    only_r = has_r & ~bridge
-    if only_r.any():
-        x = ((right - idx) / blend)[only_r].reshape(shape)
-        v = vr[only_r]
-        m = clamp(-slope_out[right[only_r]] * blend, v)
-        out[only_r] = v * (2 * x**3 - 3 * x**2 + 1) + m * (x**3 - 2 * x**2 + x)
-    if bridge.any():
-        span = (right - left)[bridge].astype(float)
-        x = ((idx - left)[bridge] / span).reshape(shape)
-        sp = span.reshape(shape)
-        v0, v1 = vl[bridge], vr[bridge]
-        m0 = clamp(slope_in[left[bridge]] * sp, np.abs(v0) + np.abs(v1))
-        m1 = clamp(slope_out[right[bridge]] * sp, np.abs(v0) + np.abs(v1))
-        out[bridge] = (v0 * (2 * x**3 - 3 * x**2 + 1) + m0 * (x**3 - 2 * x**2 + x)
-                       + v1 * (-2 * x**3 + 3 * x**2) + m1 * (x**3 - x**2))
+    if len(e.only_l):
+        v = values[e.from_l]
+        m = clamp(slope_in[e.from_l] * blend, v)
+        out[e.only_l] = v * e.l00.reshape(shape) + m * e.l10.reshape(shape)
+    if len(e.only_r):
+        v = values[e.from_r]
+        m = clamp(-slope_out[e.from_r] * blend, v)
+        out[e.only_r] = v * e.r00.reshape(shape) + m * e.r10.reshape(shape)
+    if len(e.bridge):
+        sp = e.span.reshape(shape)
+        v0, v1 = values[e.bridge_l], values[e.bridge_r]
+        size = np.abs(v0) + np.abs(v1)
+        m0 = clamp(slope_in[e.bridge_l] * sp, size)
+        m1 = clamp(slope_out[e.bridge_r] * sp, size)
+        out[e.bridge] = (v0 * e.b00.reshape(shape) + m0 * e.b10.reshape(shape)
+                         + v1 * e.b01.reshape(shape) + m1 * e.b11.reshape(shape))
     return out
+
+
+class _EasePlan(NamedTuple):
+    """What :func:`_ease` needs of a mask, computed once per mask: frame indices of the
+    constrained frames, of run frames with an in-run neighbour before/after, and of the
+    free frames eased from the run on their left only, their right only, or bridged
+    between both, each with the run frame it continues and its Hermite basis values."""
+
+    active: np.ndarray
+    prev_ok: np.ndarray
+    next_ok: np.ndarray
+    only_l: np.ndarray
+    from_l: np.ndarray
+    l00: np.ndarray
+    l10: np.ndarray
+    only_r: np.ndarray
+    from_r: np.ndarray
+    r00: np.ndarray
+    r10: np.ndarray
+    bridge: np.ndarray
+    bridge_l: np.ndarray
+    bridge_r: np.ndarray
+    span: np.ndarray
+    b00: np.ndarray
+    b10: np.ndarray
+    b01: np.ndarray
+    b11: np.ndarray
+
+
+_PLAN_MEMO: dict = {}
+
+
+def _ease_plan(active: np.ndarray, blend: int) -> _EasePlan:
+    key = (active.tobytes(), len(active), int(blend))
+    hit = _PLAN_MEMO.get(key)
+    if hit is not None:
+        return hit
+    T = len(active)
+    left, right, wl, wr = ease_weights(active, blend)
+    idx = np.arange(T)
+    prev_ok = np.r_[False, active[:-1]] & active
+    next_ok = np.r_[active[1:], False] & active
+    free = ~active
+    has_l = free & (wl > 0) & (left <= idx)
+    has_r = free & (wr > 0) & (right >= idx)
+    bridge = has_l & has_r
+    only_l = np.flatnonzero(has_l & ~bridge)
+    only_r = np.flatnonzero(has_r & ~bridge)
+    b = np.flatnonzero(bridge)
+    xl = (only_l - left[only_l]) / blend
+    xr = (right[only_r] - only_r) / blend
+    span = (right[b] - left[b]).astype(float)
+    xb = (b - left[b]) / span
+    h00 = lambda x: 2 * x**3 - 3 * x**2 + 1          # noqa: E731  (Hermite basis)
+    h10 = lambda x: x**3 - 2 * x**2 + x              # noqa: E731
+    plan = _EasePlan(np.flatnonzero(active), np.flatnonzero(prev_ok), np.flatnonzero(next_ok),
+                     only_l, left[only_l], h00(xl), h10(xl), only_r, right[only_r], h00(xr), h10(xr),
+                     b, left[b], right[b], span, h00(xb), h10(xb), -2 * xb**3 + 3 * xb**2, xb**3 - xb**2)
+    for a in plan:
+        a.setflags(write=False)
+    if len(_PLAN_MEMO) >= _EASE_MEMO_SIZE:
+        _PLAN_MEMO.pop(next(iter(_PLAN_MEMO)))
+    _PLAN_MEMO[key] = plan
+    return plan
 
 
 def hinge_axes(motion, legs) -> dict:

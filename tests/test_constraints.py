@@ -641,6 +641,74 @@ def test_bones_stretch_only_as_the_last_resort_bounded_smooth_and_reported(tmp_p
     assert near.motion.stretch is None and not near.stretch
 
 
+def _ease_reference(values, active, blend):
+    """The eased displacements computed from scratch on every call (before the masks'
+    plans were remembered): the reference the planned :func:`_ease` must equal."""
+    from motiongraph.solve import _SLOPE_SLACK, ease_weights
+
+    if not np.any(active):
+        return np.zeros_like(values)
+    T = len(active)
+    left, right, wl, wr = ease_weights(active, blend)
+    idx = np.arange(T)
+    prev_ok = np.r_[False, active[:-1]] & active
+    next_ok = np.r_[active[1:], False] & active
+    slope_in = np.zeros_like(values)      # v[t] - v[t-1] on active frames inside a run
+    slope_in[1:][prev_ok[1:]] = values[1:][prev_ok[1:]] - values[:-1][prev_ok[1:]]
+    slope_out = np.zeros_like(values)     # v[t+1] - v[t]
+    slope_out[:-1][next_ok[:-1]] = values[1:][next_ok[:-1]] - values[:-1][next_ok[:-1]]
+    shape = (-1,) + (1,) * (values.ndim - 1)
+    vl, vr = values[left], values[right]
+    free = ~active
+    has_l = free & (wl > 0) & (left <= idx)
+    has_r = free & (wr > 0) & (right >= idx)
+    bridge = has_l & has_r
+    out = np.where(active.reshape(shape), values, 0.0)
+
+    def clamp(m, v):
+        lim = 3.0 * np.abs(v) + _SLOPE_SLACK
+        return np.clip(m, -lim, lim)
+
+    # one-sided ease out after a run / in before a run
+    only_l = has_l & ~bridge
+    if only_l.any():
+        x = ((idx - left) / blend)[only_l].reshape(shape)
+        v = vl[only_l]
+        m = clamp(slope_in[left[only_l]] * blend, v)
+        out[only_l] = v * (2 * x**3 - 3 * x**2 + 1) + m * (x**3 - 2 * x**2 + x)
+    only_r = has_r & ~bridge
+    if only_r.any():
+        x = ((right - idx) / blend)[only_r].reshape(shape)
+        v = vr[only_r]
+        m = clamp(-slope_out[right[only_r]] * blend, v)
+        out[only_r] = v * (2 * x**3 - 3 * x**2 + 1) + m * (x**3 - 2 * x**2 + x)
+    if bridge.any():
+        span = (right - left)[bridge].astype(float)
+        x = ((idx - left)[bridge] / span).reshape(shape)
+        sp = span.reshape(shape)
+        v0, v1 = vl[bridge], vr[bridge]
+        m0 = clamp(slope_in[left[bridge]] * sp, np.abs(v0) + np.abs(v1))
+        m1 = clamp(slope_out[right[bridge]] * sp, np.abs(v0) + np.abs(v1))
+        out[bridge] = (v0 * (2 * x**3 - 3 * x**2 + 1) + m0 * (x**3 - 2 * x**2 + x)
+                       + v1 * (-2 * x**3 + 3 * x**2) + m1 * (x**3 - x**2))
+    return out
+
+
+def test_eased_displacements_from_remembered_plans_equal_the_direct_computation():
+    from motiongraph.solve import _ease
+    rng = np.random.default_rng(3)
+    for k in range(300):
+        T = int(rng.integers(1, 80))
+        act = rng.random(T) < rng.random()
+        if k % 5 == 0:
+            act = np.zeros(T, bool)
+            act[rng.integers(0, T):][:int(rng.integers(1, 20))] = True
+        v = rng.normal(size=(T, 3)) if k % 2 else rng.normal(size=T)
+        blend = int(rng.integers(1, 12))
+        for _ in range(2):                         # the second call uses the remembered plan
+            assert np.array_equal(_ease(v, act, blend), _ease_reference(v, act, blend))
+
+
 def test_batched_run_steps_match_the_per_run_definitions():
     # the footplant detector's run steps work on all runs of a column at once; on random
     # masks (empty, single-frame, touching the ends) they equal the per-run definitions
