@@ -58,9 +58,11 @@ class Reach(NamedTuple):
 
     def describe(self) -> str:
         f = self.frames
-        return (f"{len(f)} frames ({int(f[0])}-{int(f[-1])}) need the pelvis lowered up to {self.needed:.2f} m, "
-                f"past the {self.limit:.2f} m limit; their footplants are missed by up to "
-                f"{100 * self.missed:.1f} cm")
+        text = (f"{len(f)} frames ({int(f[0])}-{int(f[-1])}) need the pelvis lowered up to {self.needed:.2f} m, "
+                f"past the {self.limit:.2f} m limit; ")
+        if self.missed < 0.0005:
+            return text + "moving it sideways (or lengthening the legs) keeps every footplant"
+        return text + f"their footplants are missed by up to {100 * self.missed:.1f} cm"
 
 
 class Crouch(NamedTuple):

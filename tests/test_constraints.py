@@ -743,3 +743,12 @@ def test_batched_run_steps_match_the_per_run_definitions():
             b = runs(m[:, 0])
             if len(b):
                 assert np.array_equal(_planted_positions(p, b), np.array([planted_position(p[x:y]) for x, y in b]))
+
+
+def test_reach_says_whether_plants_were_missed_or_kept_another_way():
+    from motiongraph.solve import Reach
+    kept = Reach(np.array([3, 4, 9]), 0.25, 0.2, 0.0).describe()
+    missed = Reach(np.array([3, 4, 9]), 0.25, 0.2, 0.012).describe()
+    assert kept.startswith("3 frames (3-9) need the pelvis lowered up to 0.25 m, past the 0.20 m limit")
+    assert "keeps every footplant" in kept and "missed" not in kept
+    assert "missed by up to 1.2 cm" in missed
