@@ -147,3 +147,20 @@ def test_styles_come_from_file_names_without_a_manifest(tmp_path):
     assert {c.name: c.style for c in lib.clips} == {"dataset-1_walk_giant_001": "giant",
                                                    "dataset-2_walk_normal_001": "normal"}
     assert set(lib.styles) == {"giant", "normal"}
+
+
+def test_a_stretched_edit_is_not_taken_for_a_capture(tmp_path):
+    # a constrained edit's output with lengthened legs (its knees and ankles translated
+    # along their bones, by a changing amount) is accounted for and left out; the captures
+    # beside it are kept (a constant lengthening is just another skeleton's bone length)
+    import numpy as np
+    for name in ("dataset-2_walk_normal_001", "dataset-2_walk_normal_002"):
+        shutil.copy(shipped_clip(name), tmp_path / f"{name}.bvh")
+    m = bvh.read(shipped_clip("dataset-2_walk_normal_003"))
+    st = np.ones((m.num_frames, m.skeleton.num_joints))
+    st[:, m.skeleton.legs["left"].knee] = 1.0 + 0.02 * np.sin(np.arange(m.num_frames) / 9.0) ** 2
+    bvh.write(m.with_(stretch=st), tmp_path / "edited.bvh")
+    lib = build([tmp_path])
+    rows = {r["file"].split("/")[-1]: r for r in lib.info()["clips_report"]}
+    assert rows["edited.bvh"]["kept"] is False and "stretch" in rows["edited.bvh"]["why"]
+    assert sorted(c.name for c in lib.clips) == ["dataset-2_walk_normal_001", "dataset-2_walk_normal_002"]
