@@ -1,7 +1,8 @@
 """The constraint solver: per-frame IK plus filtering (Gleicher 2001 section 5.1, after
 Lee and Shin 1999), with the footskate-cleanup steps of Kovar, Schreiner and Gleicher 2002.
 
-For every frame with a constrained heel or toe:
+For every frame with a constrained heel or toe (its heel and toe targets first made a
+rigid foot's length apart, :func:`rigid_foot_targets`):
 
 1. the root is lowered where a leg cannot reach its target (the drop is dilated and
    smoothed over time, so the pelvis never bobs); past ``max_crouch`` it moves on the
@@ -19,7 +20,7 @@ For every frame with a constrained heel or toe:
    level, so cleanup never makes a swinging foot scuff.
 
 Constrained frames end exactly on their targets (up to the reach of the leg). Each step is
-a pure function, testable alone: :func:`leg_plans` (targets and easing), :func:`pelvis_drop`,
+a pure function, testable alone: :func:`rigid_foot_targets` and :func:`leg_plans` (targets and easing), :func:`pelvis_drop`,
 :func:`pelvis_shift` and :func:`lowered_root` (the pelvis), :func:`leg_stretch` (bones), :func:`solve_legs` (IK), :func:`floor_guard` (the
 filter on free feet); :func:`solve` composes them. Optional spacetime refinement
 (:func:`refine`) smooths the displacement the constraints add, by Levenberg-Marquardt with
@@ -346,6 +347,44 @@ class PelvisDrop(NamedTuple):
     too_deep: np.ndarray
 
 
+def rigid_foot_targets(P, legs, joints, targets, *, tolerance: float = 0.001) -> np.ndarray:
+    """Step 0, targets a rigid foot can meet: where a leg's heel (ankle) and toe are planted
+    together, their targets must lie a foot's length apart. Planted positions are found per
+    run (:func:`motiongraph.constraints.planted_position`), each over its own slow frames;
+    on a foot that slid in the input (a blended seam, a looped clip) heel and toe then rest
+    where the foot was at different times, and no rigid foot reaches both: the toe stayed
+    off its target while the heel was down, then snapped to it. Each heel run's target is
+    moved along the heel-toe line to the foot's length (``P`` (T, J, 3): the pose whose
+    ankle-toe distance is the foot's) from the target of the toe run it overlaps most,
+    over the whole heel run, so nothing jumps. Differences under ``tolerance`` metres are
+    left alone. Returns new targets (T, F, 3). Pure."""
+    targets = np.array(targets, dtype=float)
+    has = np.all(np.isfinite(targets), axis=-1)
+    from .constraints import runs
+    for leg in legs.values():
+        ca, ct = np.flatnonzero(joints == leg.ankle), np.flatnonzero(joints == leg.toe)
+        if not (len(ca) and len(ct)):
+            continue
+        ca, ct = ca[0], ct[0]
+        both = has[:, ca] & has[:, ct]
+        if not both.any():
+            continue
+        foot = float(np.median(np.linalg.norm(P[:, leg.toe] - P[:, leg.ankle], axis=-1)))
+        for a, b in runs(has[:, ca]):
+            overlap = np.flatnonzero(both[a:b]) + a
+            if not len(overlap):
+                continue
+            # the toe target of the overlap (constant per toe run; the most common one)
+            toes, count = np.unique(targets[overlap, ct], axis=0, return_counts=True)
+            T = toes[np.argmax(count)]
+            H = targets[overlap[0], ca]
+            d = np.linalg.norm(H - T)
+            if d < 1e-9 or abs(d - foot) < tolerance:
+                continue
+            targets[a:b, ca] = T + (targets[a:b, ca] - T) * (foot / d)
+    return targets
+
+
 def leg_plans(P, legs, joints, targets, nblend: int) -> list:
     """Step 1, targets and easing: per leg with a constraint, the ankle target on every
     frame its correction reaches: the ankle's displacement (and the foot's turn putting the
@@ -626,6 +665,8 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     if not has.any():
         return SolveResult(motion, 0.0, np.full(has.shape, np.nan))
     nblend = max(1, int(round(blend * motion.fps)))
+    given = targets
+    targets = rigid_foot_targets(motion.positions, legs, joints, targets)                  # 0. a rigid foot
     plan = leg_plans(motion.positions, legs, joints, targets, nblend)                      # 1. targets, easing
     pd = pelvis_drop(plan, sk, motion.positions, reach=reach, tolerance=tolerance,        # 2. pelvis
                      max_crouch=max_crouch, nblend=nblend)
@@ -662,7 +703,7 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
         if lifted.any():                         # else keep `out`, whose pose floor_guard computed
             out = _set_pose(dropped._derive(rotations=guarded), fk_update(sk, guarded, out.fk(), hips, lifted,
                                                                           stretch=dropped.stretch))
-    err = np.linalg.norm(out.positions[:, joints] - targets, axis=-1)
+    err = np.linalg.norm(out.positions[:, joints] - given, axis=-1)      # against the targets asked for
     finite = err[np.isfinite(err)]
     reach_ = Reach(np.zeros(0, dtype=int), 0.0, float(max_crouch), 0.0)
     if len(pd.too_deep):

@@ -14,7 +14,7 @@ from motiongraph.curves import load_curve
 from motiongraph.edit import apply_path, edit_transform, factor
 from motiongraph.errors import MotionGraphError
 from motiongraph.ik import two_bone
-from motiongraph.solve import edit_with_constraints, refine, solve
+from motiongraph.solve import cleanup, edit_with_constraints, refine, solve
 
 from conftest import load
 
@@ -752,3 +752,50 @@ def test_reach_says_whether_plants_were_missed_or_kept_another_way():
     assert kept.startswith("3 frames (3-9) need the pelvis lowered up to 0.25 m, past the 0.20 m limit")
     assert "keeps every footplant" in kept and "missed" not in kept
     assert "missed by up to 1.2 cm" in missed
+
+
+def test_heel_and_toe_targets_are_made_a_rigid_foot_apart():
+    # a heel run and the toe run it overlaps, their targets 2 cm too far apart for the foot
+    # (planted positions found over different frames of a foot that slid): the heel's is
+    # moved along the heel-toe line over its whole run, the toe's is kept
+    from motiongraph.solve import rigid_foot_targets
+    walk = load("dataset-2_walk_normal_001")
+    sk = walk.skeleton
+    leg = sk.legs["left"]
+    P = walk.positions
+    foot = float(np.median(np.linalg.norm(P[:, leg.toe] - P[:, leg.ankle], axis=-1)))
+    joints = np.array([leg.ankle, leg.toe])
+    T = walk.num_frames
+    targets = np.full((T, 2, 3), np.nan)
+    toe = np.array([1.0, 0.02, 2.0])
+    heel = toe + np.array([0.0, 0.05, -(foot + 0.02)])
+    heel = toe + (heel - toe) * (foot + 0.02) / np.linalg.norm(heel - toe)
+    targets[10:30, 0] = heel
+    targets[20:45, 1] = toe
+    out = rigid_foot_targets(P, sk.legs, joints, targets)
+    assert np.allclose(out[:, 1], targets[:, 1], equal_nan=True)                 # the toe kept
+    assert np.isnan(out[:10, 0]).all() and np.isnan(out[30:, 0]).all()
+    assert np.allclose(out[10:30, 0], out[10, 0])                                 # one target a run
+    assert abs(np.linalg.norm(out[10, 0] - toe) - foot) < 1e-9
+    assert np.allclose(np.cross(out[10, 0] - toe, heel - toe), 0.0, atol=1e-9)    # along the line
+    # targets a rigid foot can meet already are left as they are
+    ok = targets.copy()
+    ok[10:30, 0] = toe + (heel - toe) * foot / np.linalg.norm(heel - toe)
+    assert np.array_equal(rigid_foot_targets(P, sk.legs, joints, ok), ok, equal_nan=True)
+
+
+@pytest.mark.parametrize("clip", ["02_01", "12_01"])
+def test_cleanup_of_a_sliding_walk_holds_the_toe_through_the_heel_phase(clip):
+    # a raw edit onto a tight circle slides the feet; cleaned up, each plant's heel and toe
+    # come from different frames of the slide. Before the targets were made rigid, the toe
+    # stayed 1-2 cm off its target while the heel was down and then snapped onto it
+    # (drift 0.25-0.49 cm here; 1.7 cm on synthesized walks of an unseen library)
+    m = load(clip)
+    slid = apply_path(factor(m), load_curve("circle:radius=1.5"))
+    r = cleanup(slid)
+    assert metrics.footplant_drift(slid).mean > 1.0
+    assert metrics.footplant_drift(r.motion).mean < 0.1
+    fp = detect_footplants(slid)
+    toe_cols = [c for c, j in enumerate(fp.joints) if j in {leg.toe for leg in m.skeleton.legs.values()}]
+    err = r.errors[:, toe_cols]
+    assert np.nanmax(err) < 0.005
