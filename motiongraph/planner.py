@@ -177,7 +177,7 @@ class _Out(NamedTuple):
 def plan(library, target, *, categories=None, horizon: float = 3.0, window: float = 1.5, dwell: float = 0.3,
          transition_penalty: float = 0.5, pull: float = 0.25, seed: int = 0,
          start_facing: float | None = None, end_facing: float | None = None, facing_weight: float = 20.0,
-         styles=None, max_frames: int | None = None) -> Plan:
+         styles=None, max_frames: int | None = None, overrun: float | None = None) -> Plan:
     """Plan a walk along ``target`` (a :class:`~motiongraph.path.Path`).
 
     Parameters
@@ -201,6 +201,13 @@ def plan(library, target, *, categories=None, horizon: float = 3.0, window: floa
         ``facing_weight`` squared metres of error per squared radian of mismatch. After the
         path edit the body faces the target's tangent plus the clip's own facing relative
         to its path, so a walking library reaches only facings close to the tangent.
+    overrun : metres the walk goes on past the target's end, along its end tangent
+        (default 1 m plus 5% of the target's length). The walk measures its own length
+        along the root's ground track, which sways and, across many blended seams, runs
+        longer than the smooth path a path edit fits to it (4% on a small library of short
+        clips): a walk stopped at the target's length then covered only 96% of it. The
+        caller trims the result to the target's length by its fitted path
+        (:func:`motiongraph.path.trim_to_length`).
 
     The search is a branch and bound over walks of up to two transitions within the
     horizon: every transition leaving in the window, then every transition leaving the
@@ -211,7 +218,11 @@ def plan(library, target, *, categories=None, horizon: float = 3.0, window: floa
     search = _Search(library, target, categories=categories, styles=styles, horizon=horizon, window=window,
                      dwell=dwell, transition_penalty=transition_penalty, seed=seed, end_facing=end_facing,
                      facing_weight=facing_weight)
-    return search.walk(pull=pull, start_facing=start_facing, max_frames=max_frames)
+    if overrun is None:
+        overrun = 1.0 + 0.05 * float(target.length)
+    if not (np.isfinite(overrun) and overrun >= 0):
+        raise MotionGraphError(f"overrun: expected metres >= 0, got {overrun}")
+    return search.walk(pull=pull, start_facing=start_facing, max_frames=max_frames, overrun=float(overrun))
 
 
 class _Search:
@@ -392,11 +403,11 @@ class _Search:
             raise MotionGraphError("no clip of the graph can start the walk")
         return best[1:]
 
-    def walk(self, *, pull, start_facing, max_frames) -> Plan:
+    def walk(self, *, pull, start_facing, max_frames, overrun: float = 0.0) -> Plan:
         """Search, commit the first transition of the best walk, repeat until the walk's arc
-        length reaches the target's."""
+        length reaches the target's plus ``overrun`` metres."""
         tgt, k, fps = self.tgt, self.k, self.fps
-        limit = max_frames if max_frames is not None else int(20 * fps + 3 * fps * tgt.length)
+        limit = max_frames if max_frames is not None else int(20 * fps + 3 * fps * (tgt.length + overrun))
         c, f, pl = self.start(start_facing)
         start_pl = pl
         pieces = []
@@ -404,7 +415,7 @@ class _Search:
         pending = None
         s_walk, prev, total_err, frames = 0.0, tgt.raw[0].copy(), 0.0, 0
         first_dwell = 0
-        while s_walk < tgt.length:
+        while s_walk < tgt.length + overrun:
             if frames > limit:
                 raise MotionGraphError(f"planning stopped after {frames} frames without reaching the end of the "
                                        f"{tgt.length:.1f} m curve")

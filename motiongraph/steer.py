@@ -122,7 +122,9 @@ class Planner:
     rate_weight : squared metres per squared (radian per metre) of change between slots.
     switch_penalty : squared metres for a slot that is not the captured continuation.
     overrun : metres planned past the target's end (along its end tangent), so the walk
-        can be trimmed to end exactly where the curve ends.
+        can be trimmed to end exactly where the curve ends (None: 1 m plus 5% of the
+        target's length; the walk's own length runs ahead of its fitted path on a wiggly
+        target: 1 m left a 119 m hand-jittered curve 1.4 m short).
     beam : sequences in the dive that bounds the search.
     width : most partial sequences kept at each level of the search (a beam: exact while
         fewer than this survive the bound; bounds the time per step).
@@ -137,7 +139,7 @@ class Planner:
     turn_weight: float = 20.0
     rate_weight: float = 0.5
     switch_penalty: float = 0.005
-    overrun: float = 1.0
+    overrun: float | None = None
     beam: int = 4
     width: int = 128
     snap_deg: float = 1.5
@@ -205,10 +207,13 @@ class Planner:
             raise MotionGraphError(f"horizon, samples and beam must be at least 1, got {self.horizon}, "
                                    f"{self.samples}, {self.beam}")
         tgt = _Target(target)
+        overrun = 1.0 + 0.05 * tgt.length if self.overrun is None else float(self.overrun)
+        if not (np.isfinite(overrun) and overrun >= 0):
+            raise MotionGraphError(f"overrun: expected metres >= 0, got {self.overrun}")
         halves = self._tables(family, seed)
         frac = (np.arange(self.samples) + 1.0) / self.samples
         shortest = max(min(h.length.min() for h in halves), 0.1)
-        limit = max_slots if max_slots is not None else int(20 + 3 * (tgt.length + self.overrun) / shortest)
+        limit = max_slots if max_slots is not None else int(20 + 3 * (tgt.length + overrun) / shortest)
 
         x, z, psi, s = float(tgt.pts[0, 0]), float(tgt.pts[0, 1]), float(tgt.head[0]), 0.0
         start, heading0 = (x, z), psi
@@ -216,7 +221,7 @@ class Planner:
         done, s_done = 0, 0.0
         chosen, total = [], 0.0
         cyc_rows, w_rows, starts = [], [], [0.0]   # per chosen slot; start times (s) of each
-        while s < tgt.length + self.overrun:
+        while s < tgt.length + overrun:
             n = len(chosen)
             if n >= limit:
                 raise MotionGraphError(f"planning stopped after {n} steps without reaching the end "

@@ -174,3 +174,39 @@ def test_the_cached_gait_family_is_the_built_one(tmp_path, monkeypatch):
     assert how == "cached" and np.array_equal(again.family().rotations, a.rotations)
     from motiongraph.library import load, load_family
     assert load_family(load(folder), folder)   # the saved copy is whole again
+
+
+def test_a_walk_of_many_short_pieces_still_reaches_the_end_of_the_curve(tmp_path):
+    # three walks cut to 2 s each: the graph planner's walk is 40 blended pieces, and its
+    # own length (along the root's track) runs ahead of the path the edit fits to it.
+    # Stopped at the curve's length, the result ended a metre short (96-97% covered); the
+    # walk is now planned past the end and trimmed by its fitted path
+    import shutil
+    from motiongraph.resources import shipped_clip
+    rows = ["file,category,style,start,stop"]
+    for n in ("dataset-1_walk_giant_001", "dataset-1_walk_chimpira_001", "dataset-2_walk_masculine_001"):
+        shutil.copy(shipped_clip(n), tmp_path / f"{n}.bvh")
+        rows.append(f"{n}.bvh,walk,normal,30,90")
+    (tmp_path / "manifest.csv").write_text("\n".join(rows) + "\n")
+    lib = build([tmp_path])
+    line = load_curve("line:length=30")
+    m, r = synthesize(lib, line, planner="graph")
+    assert r["end_gap_m"] < 0.1 and r["path_deviation_m"]["coverage"] > 0.99
+    assert abs(metrics.end_gap(m, line) - r["end_gap_m"]) < 1e-3
+    short, rs = synthesize(lib, line, planner="graph", overrun=0.0)     # stopped at the length
+    assert rs["end_gap_m"] > 0.5
+    with pytest.raises(Exception, match="overrun"):
+        synthesize(lib, line, planner="graph", overrun=-1.0)
+
+
+def test_a_jittered_hand_drawn_curve_is_covered_to_its_end(library, tmp_path):
+    # a 119 m curve drawn with a shaky hand (30 cm jitter every 30 cm): the gait planner's
+    # steps run ahead of the smooth path fitted to them; 1 m of overrun left it 1.4 m short
+    rng = np.random.default_rng(5)
+    pts = np.cumsum(rng.normal(size=(300, 2)) * 0.3 + [0.3, 0.0], axis=0)
+    (tmp_path / "shaky.json").write_text(json.dumps({"points": pts.tolist()}))
+    curve = load_curve(tmp_path / "shaky.json")
+    m, r = synthesize(library, curve)
+    assert r["planner"] == "gait" and r["end_gap_m"] < 0.3
+    _, old = synthesize(library, curve, planner_options={"overrun": 1.0})
+    assert old["end_gap_m"] > 1.0
