@@ -152,12 +152,17 @@ def cmd_edit(args) -> int:
     m = _read(args.input, args)
     f = factor(m, knots=args.knots)
     new = f.path.straightened() if args.straighten else load_curve(args.path, svg_scale=args.svg_scale)
-    edited = _edit_with_constraints(f, new, args)
+    edited, solved = _edit_with_constraints(f, new, args)
     bvh.write(edited, out, units=args.units)
     cov = coverage(f, new, timing=args.timing, offset=args.offset)
+    reach = ""
+    if solved is not None:       # how far the solver went to keep the plants (DESIGN: the edit's reach)
+        reach = f"; pelvis lowered up to {100 * solved.crouch.depth:.1f} cm"
+        if solved.stretch:
+            reach += f", legs stretched up to {100 * solved.stretch.amount:.1f}%"
     print(f"wrote {out}: {edited.num_frames} frames along a {new.length:.2f} m path ({args.timing} timing), "
           f"covering {100 * cov.covered:.0f}% of it" + (f", {cov.overshoot:.1f} m past its end" if cov.overshoot > 0.05
-                                                          else ""))
+                                                          else "") + reach)
     for w in coverage_warnings(cov):
         print(f"motiongraph: warning: {w}", file=sys.stderr)
     return 0
@@ -182,7 +187,7 @@ def coverage_warnings(cov) -> list:
 def _edit_with_constraints(f, new, args):
     from .edit import apply_path
     if args.no_constraints:
-        return apply_path(f, new, timing=args.timing, offset=args.offset)
+        return apply_path(f, new, timing=args.timing, offset=args.offset), None
     from .constraints import edit_targets, footplants_for
     from .edit import edit_transform
     from .solve import edit_with_constraints, refine
@@ -199,9 +204,10 @@ def _edit_with_constraints(f, new, args):
               "tall (a shorter path in --timing time, or --max-crouch to cap it)", file=sys.stderr)
     if args.refine:
         tr = edit_transform(f, new, timing=args.timing, offset=args.offset)
-        r = refine(r, joints=fp.joints, targets=edit_targets(f.motion, fp, tr, instant=args.plant_time),
-                   reference=apply_path(f, new, timing=args.timing, offset=args.offset))
-    return r.motion
+        refined = refine(r, joints=fp.joints, targets=edit_targets(f.motion, fp, tr, instant=args.plant_time),
+                         reference=apply_path(f, new, timing=args.timing, offset=args.offset))
+        return refined.motion, r
+    return r.motion, r
 
 
 def cmd_plants(args) -> int:

@@ -69,8 +69,9 @@ class Reach(NamedTuple):
 class Crouch(NamedTuple):
     """Where the pelvis was lowered more than ``threshold`` metres (a share of the leg's
     length, :func:`solve`'s ``crouch_notice``) to keep the plants (the stride asks more of
-    the legs than the capture's stance gives): those frames and the deepest drop (m). Not
-    an error: the plants are held, but the figure visibly crouches."""
+    the legs than the capture's stance gives): those frames, and the deepest drop of the
+    whole motion (m; also when no frame is deep). Not an error: the plants are held, but
+    the figure visibly crouches."""
 
     frames: np.ndarray
     depth: float
@@ -712,7 +713,7 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     leg = max((np.linalg.norm(sk.offsets[lp.leg.knee]) + np.linalg.norm(sk.offsets[lp.leg.ankle]) for lp in plan),
               default=0.0)
     deep = np.flatnonzero(pd.drop > crouch_notice * leg)
-    crouch = Crouch(deep, float(pd.drop.max()) if len(deep) else 0.0, float(crouch_notice * leg))
+    crouch = Crouch(deep, float(pd.drop.max()), float(crouch_notice * leg))
     stretch = Stretch(np.zeros(0, dtype=int), 0.0, float(max_stretch))
     if ls.stretch is not None:
         stretch = Stretch(np.flatnonzero(np.any(ls.stretch > 1.0 + 1e-4, axis=1)), ls.amount, float(max_stretch),

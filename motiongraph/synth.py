@@ -92,6 +92,18 @@ def _plan_graph(library, curve, seed, categories, plan_options):
     return m, contacts, dict(used), transitions, info, p.length
 
 
+def _reach_report(res) -> dict | None:
+    """How far the constraint solver went to keep the plants (``../DESIGN``: the edit's
+    reach): the deepest pelvis drop (m), the largest bone lengthening (a share), and the
+    frames whose plants stayed out of reach with how far they were missed (m)."""
+    if res is None:
+        return None
+    return {"pelvis_drop_max_m": round(float(res.crouch.depth), 4),
+            "deep_crouch_frames": int(len(res.crouch.frames)),
+            "stretch_max": round(float(res.stretch.amount), 4), "stretched_frames": int(len(res.stretch.frames)),
+            "out_of_reach_frames": int(len(res.reach.frames)), "missed_max_m": round(float(res.reach.missed), 4)}
+
+
 def synthesize(library, curve, *, seed: int = 0, categories=None, clean: bool = True, instant: str = "middle",
                planner: str = "auto", raw: bool = False, planner_options: dict | None = None, progress=None,
                **plan_options):
@@ -171,6 +183,7 @@ def synthesize(library, curve, *, seed: int = 0, categories=None, clean: bool = 
         "foot_skate_cm_s": round(metrics.foot_skate(motion), 3), "skate_ratio": round(metrics.skate_ratio(motion), 4),
         "max_accel_m_s2": round(pops.max, 2), "max_accel_frame": pops.frame,
         "constraint_error_mm": round(1000 * cerr, 3) if np.isfinite(cerr) else None,
+        "reach": _reach_report(res if clean else None),
         "facing": facings,
         "seed": seed, "time_s": {"total": round(elapsed, 3), "plan": round(t_plan, 3), "edit_and_clean": round(t_edit, 3)},
         "output_fps_per_s": round(motion.num_frames / max(elapsed, 1e-9), 1),

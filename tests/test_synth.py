@@ -33,6 +33,10 @@ def test_synthesis_follows_and_stays_clean(library, spec):
     assert metrics.pops(motion).max <= 100.0
     assert report["frames"] == motion.num_frames
     assert report["path_deviation_m"]["mean"] == pytest.approx(f.mean, abs=1e-4)
+    # the edit's reach: a walk planned to follow the curve needs no deep crouch or stretch
+    reach = report["reach"]
+    assert 0.0 <= reach["pelvis_drop_max_m"] < 0.1 and reach["deep_crouch_frames"] == 0
+    assert reach["stretch_max"] == 0.0 and reach["out_of_reach_frames"] == 0
 
 
 def test_synthesis_is_deterministic(library):
