@@ -30,7 +30,8 @@ CURVE_SUFFIXES = (".json", ".csv", ".svg")
 MAX_JOBS = 100_000
 MANIFEST_FIELDS = ("name", "curve", "seed", "status", "error", "bvh", "frames", "seconds", "target_length_m",
                    "walk_length_m", "planner", "deviation_mean_m", "deviation_p95_m", "end_gap_m",
-                   "footplant_drift_mean_cm", "foot_skate_cm_s", "max_accel_m_s2", "turn_agreement")
+                   "footplant_drift_mean_cm", "foot_skate_cm_s", "max_accel_m_s2", "turn_agreement",
+                   "pelvis_drop_max_m", "stretch_max", "out_of_reach_frames")
 
 
 class Job(NamedTuple):
@@ -110,7 +111,8 @@ def run_job(job: Job, out_dir: str, library: str | None = None, options: dict | 
             "walk_length_m": rep["walk_length_m"], "planner": rep["planner"], "deviation_mean_m": d["mean"],
             "deviation_p95_m": d["p95"], "end_gap_m": rep["end_gap_m"],
             "footplant_drift_mean_cm": rep["footplant_drift_cm"]["mean"], "foot_skate_cm_s": rep["foot_skate_cm_s"],
-            "max_accel_m_s2": rep["max_accel_m_s2"], "turn_agreement": rep["plan"]["turn_agreement"]}
+            "max_accel_m_s2": rep["max_accel_m_s2"], "turn_agreement": rep["plan"]["turn_agreement"],
+            **{k: (rep["reach"] or {}).get(k) for k in ("pelvis_drop_max_m", "stretch_max", "out_of_reach_frames")}}
 
 
 def run_batch(jobs, out_dir, *, library: str | None = None, options: dict | None = None, workers: int | None = None,

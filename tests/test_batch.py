@@ -41,6 +41,7 @@ def test_batch_writes_every_curve_and_seed_with_a_manifest(serial):
         assert r["status"] == "ok" and (serial / r["bvh"]).is_file() and (serial / f"{r['name']}.json").is_file()
         assert float(r["deviation_mean_m"]) < 0.05 and float(r["footplant_drift_mean_cm"]) < 1.0
         assert int(r["frames"]) > 100
+        assert 0.0 <= float(r["pelvis_drop_max_m"]) < 0.1 and int(r["out_of_reach_frames"]) == 0   # the edit's reach
     # other seeds walk the same curve with other captured steps
     assert (serial / "bend_s0.bvh").read_bytes() != (serial / "bend_s1.bvh").read_bytes()
 
