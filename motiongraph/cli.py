@@ -247,7 +247,7 @@ def _register_path_commands(sub):
                    "plants that need more are missed, with a warning naming the frames")
     s.add_argument("--max-stretch", type=float, default=0.03, metavar="SHARE",
                    help="the last resort past --max-crouch: lengthen thigh and shin by at most this "
-                   "share (default 0.03, 3%%; 0 never), written as the joints' translation; "
+                   "share (default 0.03, 3%%; 0 never; at most 0.25), written as the joints' translation; "
                    "warned with the frames")
     s.add_argument("--out", required=True)
     s.add_argument("--timing", choices=["arclength", "time"], default="arclength")

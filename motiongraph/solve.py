@@ -38,7 +38,6 @@ from .constraints import Footplants, detect_footplants, edit_targets, plant_targ
 from .errors import MotionGraphError
 from .ik import hinge_axis, two_bone
 from .kinematics import bone_offsets, fk_update, local_from_world_root, root_world, translated
-from .motion import MAX_STRETCH
 from .util import smoothstep
 
 __all__ = ["SolveResult", "Reach", "Crouch", "Stretch", "solve", "cleanup", "edit_with_constraints", "ease_weights", "refine"]
@@ -655,7 +654,7 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     targets = np.asarray(targets, dtype=float)
     T = motion.num_frames
     for name, v, top in (("max_crouch", max_crouch, np.inf), ("max_shift", max_shift, np.inf),
-                         ("max_stretch", max_stretch, MAX_STRETCH - 1.0)):
+                         ("max_stretch", max_stretch, STRETCH_LIMIT)):
         if not (np.isfinite(v) and 0.0 <= v <= top):
             raise MotionGraphError(f"{name}: expected a finite value from 0 to {top:g}, got {v}")
     if targets.shape != (T, len(joints), 3):
@@ -726,6 +725,9 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
 #: pelvis leaves further out would be reached short, and a knee swept into the last
 #: millimetres of its reach snaps
 FULL_REACH = 0.99
+#: the most ``max_stretch`` may ask: a quarter of a bone (a few percent already reads as
+#: long legs; the solver stretches only past every other limit)
+STRETCH_LIMIT = 0.25
 _SLOPE_SLACK = 0.05   # metres (or radians) of slope an ease may keep however small its value
 
 
