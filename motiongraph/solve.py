@@ -34,7 +34,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
 from . import quat
-from .constraints import Footplants, detect_footplants, edit_targets, plant_targets
+from .constraints import Footplants, _run_frames, detect_footplants, edit_targets, plant_targets, runs
 from .errors import MotionGraphError
 from .ik import hinge_axis, two_bone
 from .kinematics import bone_offsets, fk_update, local_from_world_root, root_world, translated
@@ -356,11 +356,11 @@ def rigid_foot_targets(P, legs, joints, targets, *, tolerance: float = 0.001) ->
     off its target while the heel was down, then snapped to it. Each heel run's target is
     moved along the heel-toe line to the foot's length (``P`` (T, J, 3): the pose whose
     ankle-toe distance is the foot's) from the target of the toe run it overlaps most,
-    over the whole heel run, so nothing jumps. Differences under ``tolerance`` metres are
-    left alone. Returns new targets (T, F, 3). Pure."""
+    over the whole heel run, so nothing jumps (where a heel run overlaps two toe runs, the
+    one planted at the middle of their overlap). Differences under ``tolerance`` metres
+    are left alone. Returns new targets (T, F, 3). Pure."""
     targets = np.array(targets, dtype=float)
     has = np.all(np.isfinite(targets), axis=-1)
-    from .constraints import runs
     for leg in legs.values():
         ca, ct = np.flatnonzero(joints == leg.ankle), np.flatnonzero(joints == leg.toe)
         if not (len(ca) and len(ct)):
@@ -369,19 +369,27 @@ def rigid_foot_targets(P, legs, joints, targets, *, tolerance: float = 0.001) ->
         both = has[:, ca] & has[:, ct]
         if not both.any():
             continue
+        # every heel run at once: its frames, and the middle one of its frames with the toe
+        bounds = runs(has[:, ca])
+        frames, run_of = _run_frames(bounds)
+        shared = both[frames]
+        count = np.bincount(run_of[shared], minlength=len(bounds))
+        hit = np.flatnonzero(count)
+        first = np.searchsorted(run_of[shared], hit)           # each hit run's first shared sample
+        mid = frames[shared][first + count[hit] // 2]
+        T = targets[mid, ct]                                  # the toe's target there (one a toe run)
+        H = targets[bounds[hit, 0], ca]                       # the heel's (one a heel run)
         foot = float(np.median(np.linalg.norm(P[:, leg.toe] - P[:, leg.ankle], axis=-1)))
-        for a, b in runs(has[:, ca]):
-            overlap = np.flatnonzero(both[a:b]) + a
-            if not len(overlap):
-                continue
-            # the toe target of the overlap (constant per toe run; the most common one)
-            toes, count = np.unique(targets[overlap, ct], axis=0, return_counts=True)
-            T = toes[np.argmax(count)]
-            H = targets[overlap[0], ca]
-            d = np.linalg.norm(H - T)
-            if d < 1e-9 or abs(d - foot) < tolerance:
-                continue
-            targets[a:b, ca] = T + (targets[a:b, ca] - T) * (foot / d)
+        d = np.linalg.norm(H - T, axis=-1)
+        fix = (d > 1e-9) & (np.abs(d - foot) >= tolerance)
+        if not fix.any():
+            continue
+        scale = np.ones(len(bounds))
+        anchor = np.zeros((len(bounds), 3))
+        scale[hit[fix]] = foot / d[fix]
+        anchor[hit[fix]] = T[fix]
+        a = anchor[run_of]
+        targets[frames, ca] = a + (targets[frames, ca] - a) * scale[run_of][:, None]
     return targets
 
 

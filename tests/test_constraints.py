@@ -783,6 +783,13 @@ def test_heel_and_toe_targets_are_made_a_rigid_foot_apart():
     ok = targets.copy()
     ok[10:30, 0] = toe + (heel - toe) * foot / np.linalg.norm(heel - toe)
     assert np.array_equal(rigid_foot_targets(P, sk.legs, joints, ok), ok, equal_nan=True)
+    # a heel run over two toe runs follows the one planted at the middle of their overlap
+    two = np.full((T, 2, 3), np.nan)
+    two[10:40, 0] = heel
+    two[15:20, 1] = toe - [0.0, 0.0, 0.05]
+    two[25:45, 1] = toe
+    out = rigid_foot_targets(P, sk.legs, joints, two)
+    assert abs(np.linalg.norm(out[10, 0] - toe) - foot) < 1e-9 and np.allclose(out[10:40, 0], out[10, 0])
 
 
 @pytest.mark.parametrize("clip", ["02_01", "12_01"])
