@@ -43,6 +43,8 @@ def _unwrap(h: np.ndarray) -> np.ndarray:
     if len(h) < 2:
         return h
     dd = np.diff(h)
+    if np.abs(dd).max() < np.pi:              # the usual case: nothing to unwrap
+        return h.copy()
     corr = -2.0 * np.pi * np.round(dd / (2.0 * np.pi))
     corr[np.abs(dd) < np.pi] = 0.0
     out = h.copy()
