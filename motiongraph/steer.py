@@ -281,7 +281,8 @@ class Planner:
             h = halves[(parity + d) % 2]
             rows = self._score(*self._expand(*(a[keep] for a in rows), h), h, halves[(parity + d + 1) % 2],
                                frac, tgt)
-        bound = float(rows[3].min())
+        best = int(np.argmin(rows[3]))
+        bound, beam_first = float(rows[3][best]), int(rows[0][best, 0])
         # the search below the bound, at most `width` partial sequences a level
         rows = first_rows
         first_cost = rows[3]
@@ -289,11 +290,17 @@ class Planner:
             keep = np.flatnonzero(rows[3] <= bound * (1 + 1e-12) + 1e-15)
             if len(keep) > self.width:
                 keep = keep[np.argsort(rows[3][keep], kind="stable")[:self.width]]
+            if not len(keep):
+                # the width cut every prefix of the bound's own walk: that walk is the best known
+                rows = None
+                break
             h = halves[(parity + d) % 2]
             rows = self._score(*self._expand(*(a[keep] for a in rows), h), h, halves[(parity + d + 1) % 2],
                                frac, tgt)
-        seq, _, _, cost = rows
-        first = int(seq[int(np.argmin(cost)), 0])
+        if rows is None or float(rows[3].min()) > bound:
+            first = beam_first
+        else:
+            first = int(rows[0][int(np.argmin(rows[3])), 0])
         return first, float(first_cost[np.flatnonzero(level1 == first)[0]])
 
     @staticmethod

@@ -228,3 +228,16 @@ def test_planner_reports_progress(family):
     Planner().plan(family, curve, progress=lambda done, total: seen.append((done, total)))
     assert len(seen) >= 2 and all(t == pytest.approx(curve.length) for _, t in seen)
     assert [d for d, _ in seen] == sorted(d for d, _ in seen) and seen[-1][0] > 0.5 * curve.length
+
+
+@pytest.mark.parametrize("width", [1, 8, 32])
+def test_a_narrow_search_width_still_plans(family, width):
+    # with few partial walks kept a level, the width can cut every prefix of the walk that
+    # set the bound; the search then falls back to that walk (it stopped with an empty
+    # argmin before, at every one of these widths)
+    for spec in ("circle:radius=3", "zigzag:length=30,amplitude=2,wavelength=10"):
+        curve = load_curve(spec)
+        p = Planner(width=width).plan(family, curve)
+        assert p.length >= curve.length
+        wide = Planner().plan(family, curve)
+        assert np.isfinite(p.error) and p.error >= 0 and np.isfinite(wide.error)
