@@ -662,9 +662,13 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     targets = np.asarray(targets, dtype=float)
     T = motion.num_frames
     for name, v, top in (("max_crouch", max_crouch, np.inf), ("max_shift", max_shift, np.inf),
-                         ("max_stretch", max_stretch, STRETCH_LIMIT)):
+                         ("max_stretch", max_stretch, STRETCH_LIMIT), ("blend", blend, np.inf),
+                         ("tolerance", tolerance, np.inf), ("crouch_notice", crouch_notice, np.inf),
+                         ("reach", reach, 1.0), ("clearance", 0.0 if clearance is None else clearance, np.inf)):
         if not (np.isfinite(v) and 0.0 <= v <= top):
             raise MotionGraphError(f"{name}: expected a finite value from 0 to {top:g}, got {v}")
+    if np.isinf(targets).any():
+        raise MotionGraphError("targets: infinite values (NaN marks a free joint; a target is a position in metres)")
     if targets.shape != (T, len(joints), 3):
         raise MotionGraphError(f"targets: expected ({T}, {len(joints)}, 3), got {targets.shape}")
     sk = motion.skeleton
@@ -868,6 +872,11 @@ def refine(result: SolveResult, *, joints, targets, smooth: float = 0.3, excess:
     solve. It trades a little constraint accuracy for smoother legs where per-frame IK leaves
     a kink.
     """
+    for name, v in (("smooth", smooth), ("excess", excess), ("tol", tol)):
+        if not (np.isfinite(v) and v >= 0):
+            raise MotionGraphError(f"refine: {name} must be a finite value >= 0, got {v}")
+    if int(iterations) != iterations or iterations < 0:
+        raise MotionGraphError(f"refine: iterations must be a whole number >= 0, got {iterations}")
     m = result.motion
     sk = m.skeleton
     T = m.num_frames

@@ -807,3 +807,28 @@ def test_cleanup_of_a_sliding_walk_holds_the_toe_through_the_heel_phase(clip):
     toe_cols = [c for c, j in enumerate(fp.joints) if j in {leg.toe for leg in m.skeleton.legs.values()}]
     err = r.errors[:, toe_cols]
     assert np.nanmax(err) < 0.005
+
+
+@pytest.mark.parametrize("bad", [{"blend": float("nan")}, {"blend": -1.0}, {"reach": float("nan")}, {"reach": 1.5},
+                                 {"tolerance": -0.01}, {"clearance": float("inf")}, {"crouch_notice": float("nan")},
+                                 {"max_crouch": -0.1}, {"max_stretch": 0.5}])
+def test_solver_parameters_are_checked_at_the_boundary(bad):
+    # NaN reach used to come back as a motion of NaN rotations, NaN blend as a ValueError
+    m = load("dataset-2_walk_normal_001")[:60]
+    fp = detect_footplants(m)
+    with pytest.raises(MotionGraphError, match=next(iter(bad))):
+        solve(m, joints=fp.joints, targets=plant_targets(m, fp), **bad)
+
+
+def test_infinite_targets_and_bad_refine_options_are_refused():
+    m = load("dataset-2_walk_normal_001")[:60]
+    fp = detect_footplants(m)
+    tg = plant_targets(m, fp)
+    bad = tg.copy()
+    bad[np.isfinite(bad[..., 0])[:, 0].argmax(), 0] = np.inf
+    with pytest.raises(MotionGraphError, match="infinite"):
+        solve(m, joints=fp.joints, targets=bad)
+    r = solve(m, joints=fp.joints, targets=tg)
+    for opt in ({"smooth": float("nan")}, {"excess": -1.0}, {"iterations": -1}, {"tol": float("inf")}):
+        with pytest.raises(MotionGraphError, match=next(iter(opt))):
+            refine(r, joints=fp.joints, targets=tg, **opt)
