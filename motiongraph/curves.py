@@ -147,6 +147,13 @@ _LENGTH = {
 }
 
 
+#: the parameters each built-in curve takes
+SPEC_KEYS = {"line": ("length",), "arc": ("radius", "angle"), "circle": ("radius",),
+             "sine": ("length", "amplitude", "wavelength"), "figure8": ("radius",),
+             "spiral": ("r0", "r1", "turns"), "wander": ("length", "seed", "turn"),
+             "zigzag": ("length", "amplitude", "wavelength")}
+
+
 def _parse_spec(spec: str):
     kind, _, rest = spec.partition(":")
     if kind not in SPECS:
@@ -164,7 +171,10 @@ def _parse_spec(spec: str):
             raise CurveError(f"curve spec {spec[:60]!r}: {key} must be finite")
         if abs(v) > 1e9:
             raise CurveError(f"curve spec {spec[:60]!r}: {key}={val[:20]} is beyond the 1e9 any curve needs")
-        params[key.strip()] = v
+        key = key.strip()
+        if key not in SPEC_KEYS[kind]:
+            raise CurveError(f"curve spec {spec[:60]!r}: {kind} takes {', '.join(SPEC_KEYS[kind])}, not {key[:20]!r}")
+        params[key] = v
     return kind, params
 
 

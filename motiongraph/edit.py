@@ -146,6 +146,8 @@ def _new_params(f: Factored, new_path: Path, timing: str, offset: float) -> np.n
 
 def edit_transform(f: Factored, new_path: Path, *, timing: str = "arclength", offset: float = 0.0) -> EditTransform:
     """``P(t) R(t) R0(t)^-1 P0(t)^-1`` (equation 1) as yaw rotations and translations."""
+    if not np.isfinite(offset):
+        raise MotionGraphError(f"offset: expected metres along the path, got {offset}")
     u = _new_params(f, new_path, timing, float(offset))
     p = new_path.point(u)
     angle = continuous_heading(new_path.heading(u), f.motion.fps) - f.frame_heading
@@ -175,6 +177,8 @@ def coverage(f: Factored, new_path: Path, *, timing: str = "arclength", offset: 
     """The :class:`Coverage` of an edit (before it is made): in arc-length timing the motion
     covers as much of the new path as it travelled along its own (plus ``offset``); in time
     timing it spans the whole path."""
+    if not np.isfinite(offset):
+        raise MotionGraphError(f"offset: expected metres along the path, got {offset}")
     L = float(new_path.length)
     if timing == "arclength":
         s = f.s + float(offset)

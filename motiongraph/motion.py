@@ -41,6 +41,9 @@ UNITS = {
 }
 
 
+#: the most memory a resampled motion may take (its rotations and world positions)
+MAX_RESAMPLED_BYTES = 1e9
+
 #: the range of bone-length factors a motion may hold (:attr:`Motion.stretch`)
 MIN_STRETCH, MAX_STRETCH = 0.5, 2.0
 
@@ -156,6 +159,8 @@ class Motion:
     def __getitem__(self, frames) -> "Motion":
         if isinstance(frames, (int, np.integer)):
             frames = slice(int(frames), int(frames) + 1)
+        if isinstance(frames, slice) and frames.step == 0:
+            raise MotionGraphError("frame selection: a slice step cannot be zero")
         rot = self.rotations[frames]
         if len(rot) == 0:
             raise MotionGraphError(f"frame selection {frames!r} of a {self.num_frames}-frame motion is empty")
@@ -164,7 +169,11 @@ class Motion:
                           fps=self.fps / abs(step), stretch=None if self.stretch is None else self.stretch[frames])
 
     def between(self, start: float, stop: float) -> "Motion":
-        """Frames with ``start <= t <= stop`` seconds."""
+        """Frames with ``start <= t <= stop`` seconds (either may be infinite)."""
+        if np.isnan(start) or np.isnan(stop):
+            raise MotionGraphError(f"between: times must be numbers, got {start} and {stop}")
+        start = float(np.clip(start, -1.0, self.duration + 1.0))
+        stop = float(np.clip(stop, -1.0, self.duration + 1.0))
         i0 = int(np.ceil(start * self.fps - 1e-9))
         i1 = int(np.floor(stop * self.fps + 1e-9)) + 1
         return self[max(i0, 0):min(i1, self.num_frames)]
@@ -183,6 +192,11 @@ class Motion:
             raise MotionGraphError(f"fps must be positive, got {fps}")
         if abs(fps - self.fps) < 1e-9:
             return self
+        frames = self.duration * fps + 1.0
+        size = frames * self.skeleton.num_joints * 7 * 8      # rotations and world positions, bytes
+        if size > MAX_RESAMPLED_BYTES:
+            raise MotionGraphError(f"resampling {self.duration:.1f} s to {fps:g} fps makes {frames:.3g} frames, "
+                                   f"about {size / 1e9:.1f} GB; at most {MAX_RESAMPLED_BYTES / 1e9:.0f} GB")
         n = int(np.floor(self.duration * fps + 1e-6)) + 1
         t_new = np.minimum(np.arange(n) / fps, self.duration)
         t_old = self.times

@@ -229,3 +229,15 @@ def test_bvh_keeps_a_stretch_and_refuses_other_animated_translation(tmp_path):
     (tmp_path / "t.bvh").write_text("\n".join(text) + "\n")
     with pytest.raises(mg.BVHError, match=f"{m.skeleton.names[leg.knee]}.*not a stretch"):
         mg.read_bvh(tmp_path / "t.bvh")
+
+
+def test_hostile_selections_and_rates_are_refused_before_allocating():
+    m = load("dataset-2_walk_normal_001")[:90]
+    with pytest.raises(MotionGraphError, match="GB"):            # 3 s at 10 MHz: 36 GB, not a crash
+        m.resample(1e7)
+    with pytest.raises(MotionGraphError, match="numbers"):
+        m.between(float("nan"), 1.0)
+    assert m.between(0.0, float("inf")).num_frames == m.num_frames      # infinite bounds: to the end
+    assert m.between(float("-inf"), 1.0).num_frames == 31
+    with pytest.raises(MotionGraphError, match="step"):
+        m[::0]

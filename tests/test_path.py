@@ -283,3 +283,19 @@ def test_deep_json_and_special_curve_files_are_refused(tmp_path):
     os.mkfifo(pipe)
     with pytest.raises(CurveError, match="not a regular file"):
         load_curve(pipe)
+
+
+def test_curve_specs_name_their_parameters_and_offsets_must_be_numbers():
+    import numpy as np
+    import pytest
+    from motiongraph.curves import CurveError, load_curve
+    from motiongraph.edit import apply_path, coverage, factor
+    from motiongraph.errors import MotionGraphError
+    with pytest.raises(CurveError, match="circle takes radius, not 'raduis'"):   # a typo is not ignored
+        load_curve("circle:raduis=3")
+    from conftest import load
+    f = factor(load("dataset-2_walk_normal_001")[:90])
+    for call in (apply_path, coverage):
+        with pytest.raises(MotionGraphError, match="offset"):
+            call(f, load_curve("circle:radius=3"), offset=float("nan"))
+    assert np.isfinite(apply_path(f, load_curve("circle:radius=3"), offset=2.0).rotations).all()
