@@ -483,6 +483,8 @@ def dumps(motion: Motion, *, units: str | float | None = None) -> str:
         scale = UNITS[units].scale
     else:
         scale = float(units)
+        if not (np.isfinite(scale) and scale > 0):
+            raise BVHError(f"units: expected metres per file unit > 0, got {units}")
     sk = motion.skeleton
     inv = 1.0 / scale
     out = ["HIERARCHY"]

@@ -257,7 +257,19 @@ def build_params(*, fps: float = 30.0, mirror: bool = False, categories=DEFAULT_
                  threshold: float | None = None, threshold_factor: float = 2.5, separation: float = 0.5,
                  min_loop: float = 1.0) -> dict:
     """The build parameters as a library records them (and hashes them into its key);
-    the same defaults as :func:`build`."""
+    the same defaults as :func:`build`. Raises :class:`MotionGraphError` for a value out of
+    its range (a NaN window or separation, a threshold that is not a positive distance)."""
+    checks = (("fps", fps, False), ("window", window, False), ("threshold_factor", threshold_factor, False),
+              ("separation", separation, True), ("min_loop", min_loop, True))
+    if threshold is not None:
+        checks += (("threshold", threshold, False),)
+    for name, v, zero_ok in checks:
+        try:
+            v = float(v)
+        except (TypeError, ValueError):
+            raise MotionGraphError(f"{name}: expected a number, got {v!r}") from None
+        if not (np.isfinite(v) and (v >= 0 if zero_ok else v > 0)):
+            raise MotionGraphError(f"{name}: expected a finite value {'>= 0' if zero_ok else '> 0'}, got {v}")
     extra = {"mirror_reference": True} if mirror else {}   # mirrors made through a reference pose
     return {**extra, "fps": float(fps), "mirror": bool(mirror), "categories": sorted(categories) if categories else None,
             "window_s": float(window), "threshold": threshold, "threshold_factor": float(threshold_factor),

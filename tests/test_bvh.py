@@ -224,3 +224,12 @@ def test_too_short_for_a_path_edit_is_refused_cleanly(tmp_path):
                         "circle:radius=3", "--out", str(tmp_path / "o.bvh")], capture_output=True, text=True)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
     assert not (tmp_path / "o.bvh").exists()
+
+
+@pytest.mark.parametrize("units", [0.0, -1.0, float("nan"), float("inf")])
+def test_writing_refuses_units_that_are_not_a_positive_length(units):
+    # 0 divided by zero; a negative or NaN scale wrote a mirrored or NaN file
+    from motiongraph.resources import shipped_clip
+    m = mg.read_bvh(shipped_clip("dataset-2_walk_normal_001"))[:5]
+    with pytest.raises(BVHError, match="units"):
+        bvh.dumps(m, units=units)

@@ -263,3 +263,16 @@ def test_saved_library_parameters_are_validated_even_with_a_valid_checksum(small
     (folder / "library.json").write_text(json.dumps(meta))
     with pytest.raises(LibraryError, match="'window' is missing or invalid"):
         load(folder)
+
+
+@pytest.mark.parametrize("bad", [{"window": float("nan")}, {"window": 0.0}, {"separation": float("nan")},
+                                 {"threshold": float("nan")}, {"threshold": -0.1}, {"threshold_factor": -1.0},
+                                 {"min_loop": -1.0}, {"fps": float("inf")}])
+def test_build_parameters_are_checked_before_any_work(bad):
+    # a NaN window or separation raised a bare ValueError deep in the search; a negative
+    # threshold built a library with no transitions
+    from motiongraph.errors import MotionGraphError
+    from motiongraph.library import build
+    from motiongraph.resources import shipped_clip
+    with pytest.raises(MotionGraphError, match=next(iter(bad))):
+        build([shipped_clip("dataset-2_walk_normal_001")], **bad)
