@@ -34,6 +34,8 @@ def _out_path(path: str) -> Path:
         raise MotionGraphError(f"cannot write {p}: folder {parent} does not exist")
     if p.is_dir():
         raise MotionGraphError(f"cannot write {p}: it is a folder")
+    if p.exists() and not p.is_file():
+        raise MotionGraphError(f"cannot write {p}: not a regular file (a device, pipe or socket)")
     return p
 
 

@@ -123,6 +123,12 @@ def synthesize(library, curve, *, seed: int = 0, categories=None, clean: bool = 
     """
     if planner not in PLANNERS:
         raise MotionGraphError(f"planner must be one of {', '.join(PLANNERS)}, got {planner!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) < 2 ** 63:
+        raise MotionGraphError(f"seed: expected a whole number from 0, got {seed!r}")
+    for key in ("start_facing", "end_facing"):
+        v = plan_options.get(key)
+        if v is not None and not np.isfinite(v):
+            raise MotionGraphError(f"{key}: expected a heading in radians, got {v}")
     t0 = time.perf_counter()
     styles = plan_options.get("styles")
     fam = None

@@ -11,7 +11,13 @@ __all__ = ["atomic_write_text", "atomic_write_bytes", "make_folder", "smoothstep
 def atomic_write_bytes(path, data: bytes) -> Path:
     """Write ``data`` to ``path`` through a temporary file in the same folder and a rename,
     so readers never see a half-written file and a failure leaves nothing behind."""
+    from .errors import MotionGraphError
     path = Path(path)
+    if path.is_symlink():              # write where the link points, keep the link
+        path = path.resolve()
+    if path.exists() and not path.is_file():
+        # a rename would put a plain file in place of a device, pipe or socket (/dev/null)
+        raise MotionGraphError(f"cannot write {path}: not a regular file (a device, pipe, socket or folder)")
     folder = path.parent if str(path.parent) else Path(".")
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
     try:

@@ -140,3 +140,38 @@ def test_cli_refine_holds_plants_and_smooths(tmp_path, capsys):
     acc = {k: np.percentile(np.linalg.norm(p[2:] - 2 * p[1:-1] + p[:-2], axis=-1), 99) for k, p in P.items()}
     assert acc[True] <= acc[False] * 1.02
     assert np.abs(P[True] - P[False]).max() > 1e-3          # it did something
+
+
+def test_output_paths_that_are_not_regular_files_are_refused(tmp_path):
+    # the temporary-file-and-rename write replaced /dev/null itself with a plain file
+    import os
+    import subprocess
+    import sys
+    fifo = tmp_path / "pipe.bvh"
+    os.mkfifo(fifo)
+    r = subprocess.run([sys.executable, "-m", "motiongraph", "synth", "--path", "circle:radius=3", "--out", str(fifo)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "not a regular file" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert fifo.is_fifo()
+    from motiongraph.errors import MotionGraphError
+    from motiongraph.util import atomic_write_text
+    import pytest
+    with pytest.raises(MotionGraphError, match="not a regular file"):
+        atomic_write_text(fifo, "x")
+    # a link is written through, and stays a link
+    target = tmp_path / "target.txt"
+    link = tmp_path / "link.txt"
+    link.symlink_to(target)
+    atomic_write_text(link, "hello")
+    assert link.is_symlink() and target.read_text() == "hello"
+
+
+def test_synth_refuses_negative_seeds_and_non_finite_facings(tmp_path):
+    import subprocess
+    import sys
+    for extra, words in ((["--seed", "-1"], "seed"), (["--start-facing", "nan"], "start_facing"),
+                         (["--end-facing", "inf"], "end_facing")):
+        r = subprocess.run([sys.executable, "-m", "motiongraph", "synth", "--path", "circle:radius=3", "--out",
+                            str(tmp_path / "o.bvh"), *extra], capture_output=True, text=True, timeout=120)
+        assert r.returncode == 2 and words in r.stderr and "Traceback" not in r.stderr, r.stderr
+        assert not (tmp_path / "o.bvh").exists()
