@@ -62,8 +62,13 @@ class Motion:
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self):
-        rot = np.asarray(self.rotations, dtype=float)
-        tr = np.asarray(self.root_translation, dtype=float)
+        try:
+            rot = np.asarray(self.rotations, dtype=float)
+            tr = np.asarray(self.root_translation, dtype=float)
+            fps = float(self.fps)
+        except (TypeError, ValueError) as e:
+            raise MotionGraphError(f"motion: expected numeric rotations, root translation and fps ({e})") from None
+        object.__setattr__(self, "fps", fps)
         J = self.skeleton.num_joints
         if rot.ndim != 3 or rot.shape[1:] != (J, 4):
             raise MotionGraphError(f"rotations: expected (T, {J}, 4), got {rot.shape}")
@@ -73,6 +78,10 @@ class Motion:
             raise MotionGraphError(f"fps must be positive, got {self.fps}")
         if not (np.all(np.isfinite(rot)) and np.all(np.isfinite(tr))):
             raise MotionGraphError("motion has NaN or infinite values")
+        norms = np.linalg.norm(rot, axis=-1)
+        if norms.size and (norms.min() < 0.9 or norms.max() > 1.1):
+            raise MotionGraphError(f"rotations: expected unit quaternions (x, y, z, w), got norms from "
+                                   f"{norms.min():.3g} to {norms.max():.3g}")
         rot = rot.copy()
         tr = tr.copy()
         rot.setflags(write=False)
@@ -81,7 +90,10 @@ class Motion:
         object.__setattr__(self, "root_translation", tr)
         object.__setattr__(self, "fps", float(self.fps))
         if self.stretch is not None:
-            st = np.array(self.stretch, dtype=float)
+            try:
+                st = np.array(self.stretch, dtype=float)
+            except (TypeError, ValueError):
+                raise MotionGraphError(f"stretch: expected ({rot.shape[0]}, {J}) numbers") from None
             if st.shape != (rot.shape[0], J):
                 raise MotionGraphError(f"stretch: expected ({rot.shape[0]}, {J}) bone-length factors, got {st.shape}")
             if not (np.all(np.isfinite(st)) and st.min() >= MIN_STRETCH and st.max() <= MAX_STRETCH):

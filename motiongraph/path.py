@@ -37,6 +37,11 @@ def default_knot_count(distance: float, spacing: float = 1.5) -> int:
     return int(max(1, round(distance / spacing)))
 
 
+#: the closest knots :meth:`Path.from_polyline` places (metres): closer ones fit every wobble
+#: of a drawn line, and on a long curve ask for millions of knots
+MIN_SPACING = 0.05
+
+
 def _unwrap(h: np.ndarray) -> np.ndarray:
     """Angles (N,) with every jump of more than pi between neighbours taken the short way
     round (as ``np.unwrap``, without its generality)."""
@@ -120,6 +125,8 @@ class Path:
     def from_polyline(cls, points, *, spacing: float = 0.5) -> "Path":
         """A smooth path following a polyline (N, 2) of (x, z) metres from first to last point,
         parameterised by the polyline's arc length, with a knot every ``spacing`` metres."""
+        if not (np.isfinite(spacing) and MIN_SPACING <= spacing):
+            raise CurveError(f"spacing: expected metres between knots, at least {MIN_SPACING:g}, got {spacing}")
         pts = validate_points(points)
         seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
         s = np.r_[0.0, np.cumsum(seg)]

@@ -241,3 +241,25 @@ def test_hostile_selections_and_rates_are_refused_before_allocating():
     assert m.between(float("-inf"), 1.0).num_frames == 31
     with pytest.raises(MotionGraphError, match="step"):
         m[::0]
+
+
+def test_the_constructor_says_what_it_expected():
+    # strings, None and zero quaternions raised bare numpy errors or made garbage poses
+    m = load("dataset-2_walk_normal_001")[:20]
+    with pytest.raises(MotionGraphError, match="numeric"):
+        m.with_(rotations="abc")
+    with pytest.raises(MotionGraphError, match="numeric"):
+        m.with_(fps=None)
+    with pytest.raises(MotionGraphError, match="unit quaternions"):
+        m.with_(rotations=np.zeros_like(m.rotations))
+    with pytest.raises(MotionGraphError, match="stretch"):
+        m.with_(stretch="x")
+    assert m.with_(rotations=m.rotations * 1.001).num_frames == 20          # rounding is fine
+
+
+def test_polyline_knot_spacing_is_bounded():
+    from motiongraph.curves import CurveError
+    from motiongraph.path import Path
+    for bad in (0.0, float("nan"), 0.001):
+        with pytest.raises(CurveError, match="spacing"):
+            Path.from_polyline([[0, 0], [1, 1], [2, 0]], spacing=bad)
