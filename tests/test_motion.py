@@ -263,3 +263,19 @@ def test_polyline_knot_spacing_is_bounded():
     for bad in (0.0, float("nan"), 0.001):
         with pytest.raises(CurveError, match="spacing"):
             Path.from_polyline([[0, 0], [1, 1], [2, 0]], spacing=bad)
+
+
+def test_partial_fk_with_stretch_on_some_frames_equals_full_fk():
+    from motiongraph.kinematics import fk, fk_update
+    m = load("dataset-2_walk_normal_001")[:100]
+    sk = m.skeleton
+    leg = sk.legs["left"]
+    st = np.ones((100, sk.num_joints))
+    st[:, leg.knee] = 1 + 0.05 * np.random.default_rng(0).random(100)
+    base = fk(sk, m.rotations, m.root_translation)
+    frames = np.flatnonzero(np.random.default_rng(1).random(100) < 0.3)      # the gather path
+    part = fk_update(sk, m.rotations, base, [leg.hip], frames, stretch=st)
+    full = fk(sk, m.rotations, m.root_translation, stretch=st)
+    assert np.allclose(part.positions[frames], full.positions[frames], atol=1e-12)
+    others = np.setdiff1d(np.arange(100), frames)
+    assert np.array_equal(part.positions[others], base.positions[others])   # untouched frames kept
