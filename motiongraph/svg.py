@@ -45,8 +45,16 @@ def svg_points(spec: str, *, scale: float | None = None, step: float = 0.05) -> 
         raise CurveError(f"{file}: larger than the 64 MiB limit for a curve file")
     if scale is not None and not (np.isfinite(scale) and 0 < scale <= 1e3):
         raise CurveError(f"--svg-scale must be a positive number of metres per unit, got {scale}")
+    import warnings
+    with warnings.catch_warnings():     # svgelements and scipy's quadrature warn on odd drawings
+        warnings.simplefilter("ignore")
+        return _svg_points(svg_parse=SVG.parse, Path=Path, Shape=Shape, f=f, file=file, ident=ident, scale=scale,
+                           step=step)
+
+
+def _svg_points(*, svg_parse, Path, Shape, f, file, ident, scale, step) -> np.ndarray:
     try:
-        svg = SVG.parse(str(f), reify=True)
+        svg = svg_parse(str(f), reify=True)
         shapes = [e for e in svg.elements() if isinstance(e, Shape)]
     except Exception as e:  # svgelements raises many kinds on malformed documents
         raise CurveError(f"{file}: not a readable SVG ({type(e).__name__}: {str(e)[:80]})") from None

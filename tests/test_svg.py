@@ -80,3 +80,17 @@ def test_bad_drawings_are_refused(tmp_path, text, suffix, pattern):
     r = subprocess.run([sys.executable, "-m", "motiongraph", "synth", "--path", f"{f}{suffix}", "--out",
                         str(tmp_path / "o.bvh")], capture_output=True, text=True)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "o.bvh").exists()
+
+
+def test_an_svg_that_makes_the_reader_warn_still_fails_in_one_line(tmp_path):
+    # a cubic with 1e308 control points: svgelements' length quadrature warned on stderr
+    # (four lines of IntegrationWarning) before the one-line error
+    import subprocess
+    import sys
+    from motiongraph.resources import shipped_clip
+    f = tmp_path / "huge.svg"
+    f.write_text('<svg xmlns="http://www.w3.org/2000/svg"><path d="M0 0 C 1e308 1e308 -1e308 1e308 0 100"/></svg>')
+    r = subprocess.run([sys.executable, "-m", "motiongraph", "edit", str(shipped_clip("dataset-2_walk_normal_001")),
+                        "--path", str(f), "--out", str(tmp_path / "o.bvh")], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert not (tmp_path / "o.bvh").exists()
