@@ -28,7 +28,7 @@ from pathlib import Path as FilePath
 import numpy as np
 
 from .errors import CurveError
-from .path import MAX_CURVE_LENGTH, Path, validate_points
+from .path import MAX_CURVE_LENGTH, MAX_CURVE_POINTS, Path, validate_points
 
 __all__ = ["load_curve", "curve_points", "SPECS"]
 
@@ -205,6 +205,10 @@ def load_curve(spec_or_file, *, spacing: float = 0.5, svg_scale: float | None = 
             raw = f.read_text()
         except (OSError, UnicodeDecodeError) as e:
             raise CurveError(f"{f}: cannot read: {getattr(e, 'strerror', None) or e}") from None
+        # count before parsing: a point costs a few hundred bytes as Python lists
+        rough = raw.count("\n") if f.suffix.lower() == ".csv" else raw.count("[") - 1
+        if rough > MAX_CURVE_POINTS + 1:
+            raise CurveError(f"{f}: about {rough:,} points; a curve may have at most {MAX_CURVE_POINTS:,}")
         if f.suffix.lower() == ".csv":
             return Path.from_polyline(_csv_points(raw, f), spacing=spacing)
         try:

@@ -299,3 +299,18 @@ def test_curve_specs_name_their_parameters_and_offsets_must_be_numbers():
         with pytest.raises(MotionGraphError, match="offset"):
             call(f, load_curve("circle:radius=3"), offset=float("nan"))
     assert np.isfinite(apply_path(f, load_curve("circle:radius=3"), offset=2.0).rotations).all()
+
+
+def test_curve_files_with_too_many_points_are_refused_before_parsing(tmp_path):
+    # 3 million CSV rows took 1.4 GB and 10 s to parse before the point limit was checked
+    import pytest
+    from motiongraph.curves import CurveError, load_curve
+    from motiongraph.path import MAX_CURVE_POINTS
+    f = tmp_path / "long.csv"
+    f.write_text("x,z\n" + "0.1,0.2\n" * (MAX_CURVE_POINTS + 10))
+    with pytest.raises(CurveError, match="at most 1,000,000"):
+        load_curve(f)
+    g = tmp_path / "long.json"
+    g.write_text('{"points": [' + ",".join(["[0.1,0.2]"] * (MAX_CURVE_POINTS + 10)) + "]}")
+    with pytest.raises(CurveError, match="at most 1,000,000"):
+        load_curve(g)
