@@ -60,6 +60,7 @@ def _travelled(m) -> float:
 
 # -- commands --------------------------------------------------------------------
 def cmd_info(args) -> int:
+    import numpy as np
     m = _read(args.file, args)
     sk = m.skeleton
     try:
@@ -73,6 +74,9 @@ def cmd_info(args) -> int:
         "root": sk.names[sk.root], "feet": legs,
         "distance_m": round(_travelled(m), 4),
         "rotation_orders": sorted({sk.rotation_order(j) for j in range(sk.num_joints)} - {""}),
+        "stretch": None if m.stretch is None else {
+            "joints": [sk.names[j] for j in np.flatnonzero(np.any(m.stretch != 1.0, axis=0))],
+            "max": round(float(m.stretch.max() - 1.0), 4), "min": round(float(m.stretch.min() - 1.0), 4)},
     }
     if args.json:
         print(json.dumps(info, indent=1))
@@ -83,6 +87,10 @@ def cmd_info(args) -> int:
         print(f"  units: {m.units.name} ({m.units.scale:g} m per unit), root joint {info['root']}")
         print(f"  feet: {feet}")
         print(f"  distance travelled: {info['distance_m']:.2f} m")
+        if info["stretch"]:
+            st = info["stretch"]
+            print(f"  bones stretched (a constrained edit's output): {', '.join(st['joints'])}, "
+                  f"by up to {100 * st['max']:.1f}%")
     return 0
 
 

@@ -448,6 +448,9 @@ def test_a_stretch_beyond_reach_is_reported_not_crumpled(tmp_path):
     # the last resort is on by default, bounded (3%) and said; a bad bound is refused in one line
     assert "stretch the legs' bones up to 3.0% (limit 3.0%)" in r.stderr, r.stderr
     assert "pelvis lowered up to 2.0 cm, legs stretched up to 3.0%" in r.stdout, r.stdout     # the edit's reach
+    info = subprocess.run([sys.executable, "-m", "motiongraph", "info", str(tmp_path / "o.bvh")],
+                          capture_output=True, text=True)
+    assert "bones stretched" in info.stdout and "by up to 3.0%" in info.stdout, info.stdout
     r = subprocess.run([sys.executable, "-m", "motiongraph", "edit", str(shipped_clip("dataset-2_walk_normal_001")),
                         "--path", str(tmp_path / "p.json"), "--timing", "time", "--max-stretch", "-1",
                         "--out", str(tmp_path / "bad.bvh")], capture_output=True, text=True)
