@@ -309,11 +309,23 @@ def _build_progress():
     return show, lambda: (sys.stderr.write("\r" + " " * 90 + "\r"), sys.stderr.flush())
 
 
+def _check_workers(command: str, workers) -> None:
+    """A local cluster of at most four worker processes a core (999 workers on two cores
+    hung the machine starting them)."""
+    if workers is None:
+        return
+    import os
+    most = max(1, 4 * (os.cpu_count() or 1))
+    if not 1 <= workers <= most:
+        raise _UsageError(f"motiongraph {command}: --workers must be 1 to {most} (four a core here), got {workers}")
+
+
 def cmd_library_build(args) -> int:
     from .library import DEFAULT_CATEGORIES, load_or_build
     cats = _parse_categories(args.categories) or list(DEFAULT_CATEGORIES)
     if args.scheduler and args.workers:
         raise _UsageError("motiongraph library build: give --scheduler or --workers, not both")
+    _check_workers("library build", args.workers)
     show, done = _build_progress()
     try:
         lib, rebuilt = load_or_build(args.out, args.sources or None, force=args.force, fps=args.fps,
@@ -517,6 +529,8 @@ def cmd_view(args) -> int:
 
 def cmd_studio(args) -> int:
     from .studio import Studio, serve
+    if not 0 <= args.port <= 65535:
+        raise _UsageError(f"motiongraph studio: --port must be 0 to 65535, got {args.port}")
     for c in args.clips:
         if not Path(c).is_file():
             raise MotionGraphError(f"{c}: no such clip")
@@ -566,8 +580,7 @@ def cmd_synth_batch(args) -> int:
     from .batch import jobs_for, parse_seeds, run_batch, write_manifest
     if args.scheduler and args.workers:
         raise _UsageError("motiongraph synth-batch: give --scheduler or --workers, not both")
-    if args.workers is not None and not 1 <= args.workers <= 256:
-        raise _UsageError(f"motiongraph synth-batch: --workers must be 1 to 256, got {args.workers}")
+    _check_workers("synth-batch", args.workers)
     jobs = jobs_for(args.curves, parse_seeds(args.seeds))
     if args.library:
         from .library import read_meta

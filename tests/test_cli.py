@@ -175,3 +175,15 @@ def test_synth_refuses_negative_seeds_and_non_finite_facings(tmp_path):
                             str(tmp_path / "o.bvh"), *extra], capture_output=True, text=True, timeout=120)
         assert r.returncode == 2 and words in r.stderr and "Traceback" not in r.stderr, r.stderr
         assert not (tmp_path / "o.bvh").exists()
+
+
+def test_ports_and_worker_counts_out_of_range_are_usage_errors(tmp_path):
+    # --port 99999 was a traceback; --workers 999 started 999 Dask processes
+    from motiongraph.cli import main
+    from motiongraph.resources import shipped_clip
+    clip = str(shipped_clip("dataset-2_walk_normal_001"))
+    assert main(["studio", "--port", "99999"]) == 2
+    assert main(["studio", "--port", "-5"]) == 2
+    assert main(["library", "build", clip, "--out", str(tmp_path / "lib"), "--workers", "999"]) == 2
+    assert main(["synth-batch", str(tmp_path), "--out", str(tmp_path / "b"), "--workers", "0"]) == 2
+    assert not (tmp_path / "lib").exists()
