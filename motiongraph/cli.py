@@ -370,7 +370,11 @@ def _library_for(args):
     from .library import cached, load
     if args.library:
         return load(args.library)
-    return cached()[0]
+    lib, how = cached()
+    if how.startswith("built, not cached"):
+        print(f"motiongraph: warning: the default library was {how}; every run builds it again "
+              "(MOTIONGRAPH_CACHE names another cache folder)", file=sys.stderr)
+    return lib
 
 
 def _progress_line(curve):

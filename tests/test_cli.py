@@ -187,3 +187,17 @@ def test_ports_and_worker_counts_out_of_range_are_usage_errors(tmp_path):
     assert main(["library", "build", clip, "--out", str(tmp_path / "lib"), "--workers", "999"]) == 2
     assert main(["synth-batch", str(tmp_path), "--out", str(tmp_path / "b"), "--workers", "0"]) == 2
     assert not (tmp_path / "lib").exists()
+
+
+def test_synth_says_when_the_default_library_cannot_be_cached(tmp_path):
+    import os
+    import subprocess
+    import sys
+    blocker = tmp_path / "not-a-folder"
+    blocker.write_text("x")
+    env = dict(os.environ, MOTIONGRAPH_CACHE=str(blocker))
+    r = subprocess.run([sys.executable, "-m", "motiongraph", "synth", "--path", "circle:radius=3", "--out",
+                        str(tmp_path / "o.bvh")], capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 0 and (tmp_path / "o.bvh").is_file()
+    assert "not cached" in r.stderr and "MOTIONGRAPH_CACHE" in r.stderr
+    assert blocker.read_text() == "x"                      # the file in the way is left alone
