@@ -98,7 +98,7 @@ def cmd_convert(args) -> int:
     from . import bvh
     out = _out_path(args.out)
     m = _read(args.input, args)
-    if args.fps:
+    if args.fps is not None:
         m = m.resample(args.fps)
     if args.mirror:
         m = m.mirror()

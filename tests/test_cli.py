@@ -201,3 +201,13 @@ def test_synth_says_when_the_default_library_cannot_be_cached(tmp_path):
     assert r.returncode == 0 and (tmp_path / "o.bvh").is_file()
     assert "not cached" in r.stderr and "MOTIONGRAPH_CACHE" in r.stderr
     assert blocker.read_text() == "x"                      # the file in the way is left alone
+
+
+def test_convert_refuses_a_zero_rate_instead_of_ignoring_it(tmp_path):
+    # `--fps 0` was read as "no --fps" and wrote the clip unchanged
+    from motiongraph.cli import main
+    from motiongraph.resources import shipped_clip
+    clip = str(shipped_clip("dataset-2_walk_normal_001"))
+    assert main(["convert", clip, str(tmp_path / "c.bvh"), "--fps", "0"]) == 2
+    assert not (tmp_path / "c.bvh").exists()
+    assert main(["convert", clip, str(tmp_path / "c.bvh"), "--fps", "60"]) == 0
