@@ -269,7 +269,7 @@ def _loads(text, *, path, scale, units, up, name) -> Motion:
             offsets[j] = v[0]
             continue
         s = _stretch_of(v, offsets[j])
-        if s is None or _is_above(parents, j, root):
+        if s is None:
             raise BVHError(f"joint {names[j]!r} has animated position channels that are not a stretch of its "
                            f"bone; only the trajectory joint ({names[root]!r}) may translate", path=path)
         if stretch is None:
@@ -339,16 +339,6 @@ def _stretch_of(v: np.ndarray, rest: np.ndarray):
     if off.max() > 1e-4 * np.sqrt(n2) + 2e-6 or s.min() < MIN_STRETCH or s.max() > MAX_STRETCH:
         return None
     return s
-
-
-def _is_above(parents, j: int, root: int) -> bool:
-    """Whether joint ``j`` is an ancestor of ``root``."""
-    p = parents[root]
-    while p >= 0:
-        if p == j:
-            return True
-        p = parents[p]
-    return False
 
 
 def _snap_fps(fps: float) -> float:

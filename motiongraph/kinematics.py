@@ -165,14 +165,9 @@ def translated(skeleton, base: GlobalPose, shift: np.ndarray) -> GlobalPose:
 def ancestors_transform(skeleton, rotations0: np.ndarray):
     """World rotation and position of the root's parent frame from one frame's rotations
     (the joints above the root are static by construction of the reader)."""
-    chain = []
-    j = int(skeleton.parents[skeleton.root])
-    while j >= 0:
-        chain.append(j)
-        j = int(skeleton.parents[j])
     q = quat.identity()
     p = np.zeros(3)
-    for j in reversed(chain):
+    for j in reversed(skeleton.ancestors(skeleton.root)):
         p = p + quat.mul_vec(q, skeleton.offsets[j])
         q = quat.mul(q, rotations0[j])
     return q, p

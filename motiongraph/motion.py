@@ -99,12 +99,10 @@ class Motion:
             if not (np.all(np.isfinite(st)) and st.min() >= MIN_STRETCH and st.max() <= MAX_STRETCH):
                 raise MotionGraphError(f"stretch: bone-length factors must be finite and within "
                                        f"{MIN_STRETCH}-{MAX_STRETCH}")
-            above = self.skeleton.parents[self.skeleton.root]
-            while above >= 0:
+            for above in self.skeleton.ancestors(self.skeleton.root):
                 if np.any(st[:, above] != 1.0):
                     raise MotionGraphError(f"stretch: joint {self.skeleton.names[above]!r} above the root "
                                            "cannot stretch")
-                above = self.skeleton.parents[above]
             st.setflags(write=False)
             object.__setattr__(self, "stretch", st if np.any(st != 1.0) else None)
 
@@ -303,10 +301,7 @@ def _mirror_corrections(sk, reference: np.ndarray | None = None) -> np.ndarray:
     C = np.tile(quat.identity(), (sk.num_joints, 1))
     # the root and the static joints above it face the world, not the character: their
     # reference rotations carry the heading, so they keep the shortest arc
-    above, j = set(), sk.root
-    while j >= 0:
-        above.add(int(j))
-        j = sk.parents[j]
+    above = {sk.root, *sk.ancestors(sk.root)}
     for j in range(sk.num_joints):
         p = sk.parents[j]
         base = C[p] if p >= 0 else quat.identity()

@@ -446,6 +446,18 @@ def fit_path(motion, *, knots: int | None = None, source: str = "root", knot_spa
     return Fit(Path.fit(u, g, n), u)
 
 
+def walk_overrun(overrun, length: float) -> float:
+    """Metres a planner walks past a target of ``length`` metres before the result is
+    trimmed by its fitted path (:func:`trim_to_length`): ``overrun``, or by default 1 m plus
+    5% of the length. A walk measures itself along its swaying root, which runs ahead of
+    the smooth path a path edit fits to it (4% on a graph of short blended pieces); stopped
+    at the target's length, it ended short."""
+    v = 1.0 + 0.05 * float(length) if overrun is None else overrun
+    if not (np.isfinite(v) and v >= 0):
+        raise CurveError(f"overrun: expected metres >= 0, got {overrun}")
+    return float(v)
+
+
 def trim_to_length(motion, length: float) -> int:
     """The number of frames to keep so that the motion's fitted path (the one a path edit
     factors it by, :func:`motiongraph.path.fit_path`) is ``length`` metres long: in

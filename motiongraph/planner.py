@@ -22,7 +22,7 @@ import numpy as np
 
 from .blend import Piece, Placement, compose
 from .errors import MotionGraphError
-from .path import fit_path
+from .path import fit_path, walk_overrun
 
 __all__ = ["Plan", "plan"]
 
@@ -202,11 +202,8 @@ def plan(library, target, *, categories=None, horizon: float = 3.0, window: floa
         path edit the body faces the target's tangent plus the clip's own facing relative
         to its path, so a walking library reaches only facings close to the tangent.
     overrun : metres the walk goes on past the target's end, along its end tangent
-        (default 1 m plus 5% of the target's length). The walk measures its own length
-        along the root's ground track, which sways and, across many blended seams, runs
-        longer than the smooth path a path edit fits to it (4% on a small library of short
-        clips): a walk stopped at the target's length then covered only 96% of it. The
-        caller trims the result to the target's length by its fitted path
+        (:func:`motiongraph.path.walk_overrun`; default 1 m plus 5% of the target's
+        length). The caller trims the result to the target's length by its fitted path
         (:func:`motiongraph.path.trim_to_length`).
 
     The search is a branch and bound over walks of up to two transitions within the
@@ -218,11 +215,8 @@ def plan(library, target, *, categories=None, horizon: float = 3.0, window: floa
     search = _Search(library, target, categories=categories, styles=styles, horizon=horizon, window=window,
                      dwell=dwell, transition_penalty=transition_penalty, seed=seed, end_facing=end_facing,
                      facing_weight=facing_weight)
-    if overrun is None:
-        overrun = 1.0 + 0.05 * float(target.length)
-    if not (np.isfinite(overrun) and overrun >= 0):
-        raise MotionGraphError(f"overrun: expected metres >= 0, got {overrun}")
-    return search.walk(pull=pull, start_facing=start_facing, max_frames=max_frames, overrun=float(overrun))
+    return search.walk(pull=pull, start_facing=start_facing, max_frames=max_frames,
+                       overrun=walk_overrun(overrun, target.length))
 
 
 class _Search:

@@ -141,6 +141,15 @@ class Skeleton:
     def children(self, j: int) -> list[int]:
         return [int(c) for c in np.flatnonzero(self.parents == j)]
 
+    def ancestors(self, j: int) -> list[int]:
+        """The joints above ``j``, its parent first (``[]`` for a top joint)."""
+        out = []
+        p = int(self.parents[j])
+        while p >= 0:
+            out.append(p)
+            p = int(self.parents[p])
+        return out
+
     def rotation_order(self, j: int) -> str:
         """Euler order of joint ``j``'s rotation channels, e.g. ``"ZXY"`` (``""`` if none)."""
         return "".join(c[0].upper() for c in self.channels[j] if c.lower().endswith("rotation"))

@@ -43,6 +43,11 @@ from .util import smoothstep
 __all__ = ["SolveResult", "Reach", "Crouch", "Stretch", "solve", "cleanup", "edit_with_constraints", "ease_weights", "refine"]
 
 
+def _span(frames) -> str:
+    """``"N frames (first-last)"`` for a report."""
+    return f"{len(frames)} frames ({int(frames[0])}-{int(frames[-1])})"
+
+
 class Reach(NamedTuple):
     """Where plants were out of reach: the frames whose pelvis would have had to drop past
     ``limit`` metres to reach them (the solver stops at the limit), the deepest drop they
@@ -57,8 +62,7 @@ class Reach(NamedTuple):
         return len(self.frames) > 0
 
     def describe(self) -> str:
-        f = self.frames
-        text = (f"{len(f)} frames ({int(f[0])}-{int(f[-1])}) need the pelvis lowered up to {self.needed:.2f} m, "
+        text = (f"{_span(self.frames)} need the pelvis lowered up to {self.needed:.2f} m, "
                 f"past the {self.limit:.2f} m limit; ")
         if self.missed < 0.0005:
             return text + "moving it sideways (or lengthening the legs) keeps every footplant"
@@ -80,8 +84,7 @@ class Crouch(NamedTuple):
         return len(self.frames) > 0
 
     def describe(self) -> str:
-        f = self.frames
-        return (f"{len(f)} frames ({int(f[0])}-{int(f[-1])}) crouch: the pelvis is lowered up to "
+        return (f"{_span(self.frames)} crouch: the pelvis is lowered up to "
                 f"{self.depth:.2f} m (more than {self.threshold:.2f} m) to keep the footplants")
 
 
@@ -101,12 +104,10 @@ class Stretch(NamedTuple):
         return len(self.frames) > 0
 
     def describe(self) -> str:
-        f = self.frames
-        text = (f"{len(f)} frames ({int(f[0])}-{int(f[-1])}) stretch the legs' bones up to "
+        text = (f"{_span(self.frames)} stretch the legs' bones up to "
                 f"{100 * self.amount:.1f}% (limit {100 * self.limit:.1f}%) to reach footplants")
         if len(self.beyond):
-            b = self.beyond
-            text += f"; {len(b)} frames ({int(b[0])}-{int(b[-1])}) need more than the limit"
+            text += f"; {_span(self.beyond)} need more than the limit"
         return text
 
 
@@ -139,15 +140,21 @@ def ease_weights(active: np.ndarray, blend: int):
     plants, so the same masks).
     """
     active = np.asarray(active, dtype=bool)
-    key = (active.tobytes(), len(active), int(blend))
-    hit = _EASE_MEMO.get(key)
+    return _remembered(_EASE_MEMO, (active.tobytes(), len(active), int(blend)),
+                       lambda: _ease_weights(active, int(blend)))
+
+
+def _remembered(memo: dict, key, make):
+    """``memo[key]``, made by ``make()`` (a tuple of arrays, then made read-only) the first
+    time; at most :data:`_EASE_MEMO_SIZE` entries, the oldest dropped first."""
+    hit = memo.get(key)
     if hit is None:
-        hit = _ease_weights(active, int(blend))
+        hit = make()
         for a in hit:
             a.setflags(write=False)
-        if len(_EASE_MEMO) >= _EASE_MEMO_SIZE:
-            _EASE_MEMO.pop(next(iter(_EASE_MEMO)))
-        _EASE_MEMO[key] = hit
+        if len(memo) >= _EASE_MEMO_SIZE:
+            memo.pop(next(iter(memo)))
+        memo[key] = hit
     return hit
 
 
@@ -251,10 +258,10 @@ _PLAN_MEMO: dict = {}
 
 
 def _ease_plan(active: np.ndarray, blend: int) -> _EasePlan:
-    key = (active.tobytes(), len(active), int(blend))
-    hit = _PLAN_MEMO.get(key)
-    if hit is not None:
-        return hit
+    return _remembered(_PLAN_MEMO, (active.tobytes(), len(active), int(blend)), lambda: _make_plan(active, blend))
+
+
+def _make_plan(active: np.ndarray, blend: int) -> _EasePlan:
     T = len(active)
     left, right, wl, wr = ease_weights(active, blend)
     idx = np.arange(T)
@@ -273,15 +280,9 @@ def _ease_plan(active: np.ndarray, blend: int) -> _EasePlan:
     xb = (b - left[b]) / span
     h00 = lambda x: 2 * x**3 - 3 * x**2 + 1          # noqa: E731  (Hermite basis)
     h10 = lambda x: x**3 - 2 * x**2 + x              # noqa: E731
-    plan = _EasePlan(np.flatnonzero(active), np.flatnonzero(prev_ok), np.flatnonzero(next_ok),
+    return _EasePlan(np.flatnonzero(active), np.flatnonzero(prev_ok), np.flatnonzero(next_ok),
                      only_l, left[only_l], h00(xl), h10(xl), only_r, right[only_r], h00(xr), h10(xr),
                      b, left[b], right[b], span, h00(xb), h10(xb), -2 * xb**3 + 3 * xb**2, xb**3 - xb**2)
-    for a in plan:
-        a.setflags(write=False)
-    if len(_PLAN_MEMO) >= _EASE_MEMO_SIZE:
-        _PLAN_MEMO.pop(next(iter(_PLAN_MEMO)))
-    _PLAN_MEMO[key] = plan
-    return plan
 
 
 def hinge_axes(motion, legs) -> dict:
@@ -531,9 +532,9 @@ def leg_stretch(plan, sk, P, drop: np.ndarray, shift: np.ndarray, *, max_stretch
         need = np.where(short, c / (FULL_REACH * full) - 1.0, 0.0)
         beyond |= need > max_stretch
         need = np.minimum(need, max_stretch)
-        need = gaussian_filter1d(maximum_filter1d(need, size=2 * nblend + 1), sigma=nblend / 3.0,
-                                 mode="nearest", truncate=3.0)
-        factors[leg] = np.minimum(need, max_stretch)
+        # a smoothed cap stays under the cap
+        factors[leg] = gaussian_filter1d(maximum_filter1d(need, size=2 * nblend + 1), sigma=nblend / 3.0,
+                                         mode="nearest", truncate=3.0)
     if not factors:
         return LegStretch(None, 0.0, np.zeros(0, dtype=int))
     st = np.ones((T, sk.num_joints))

@@ -38,6 +38,7 @@ import numpy as np
 
 from .errors import MotionGraphError
 from .gait import GaitFamily, _rot2
+from .path import walk_overrun
 
 __all__ = ["Planner", "RandomPlanner", "GaitPlan", "DEFAULT_RATES_DEG"]
 
@@ -122,9 +123,9 @@ class Planner:
     rate_weight : squared metres per squared (radian per metre) of change between slots.
     switch_penalty : squared metres for a slot that is not the captured continuation.
     overrun : metres planned past the target's end (along its end tangent), so the walk
-        can be trimmed to end exactly where the curve ends (None: 1 m plus 5% of the
-        target's length; the walk's own length runs ahead of its fitted path on a wiggly
-        target: 1 m left a 119 m hand-jittered curve 1.4 m short).
+        can be trimmed to end exactly where the curve ends (None:
+        :func:`motiongraph.path.walk_overrun`'s default; 1 m alone left a 119 m
+        hand-jittered curve 1.4 m short).
     beam : sequences in the dive that bounds the search.
     width : most partial sequences kept at each level of the search (a beam: exact while
         fewer than this survive the bound; bounds the time per step).
@@ -207,9 +208,7 @@ class Planner:
             raise MotionGraphError(f"horizon, samples and beam must be at least 1, got {self.horizon}, "
                                    f"{self.samples}, {self.beam}")
         tgt = _Target(target)
-        overrun = 1.0 + 0.05 * tgt.length if self.overrun is None else float(self.overrun)
-        if not (np.isfinite(overrun) and overrun >= 0):
-            raise MotionGraphError(f"overrun: expected metres >= 0, got {self.overrun}")
+        overrun = walk_overrun(self.overrun, tgt.length)
         halves = self._tables(family, seed)
         frac = (np.arange(self.samples) + 1.0) / self.samples
         shortest = max(min(h.length.min() for h in halves), 0.1)
