@@ -95,7 +95,7 @@ def _search_inputs():
     clips = clips_for(1)
     sk = clips[0].motion.skeleton
     feats = [window_features(c.motion.positions, 10, np.arange(sk.root, sk.num_joints)) for c in clips]
-    return feats, relative_threshold(feats, min_gap=30)
+    return clips, feats, relative_threshold(feats, min_gap=30)
 
 
 def row_loop_search(feats, thr, separation=15, min_gap=30):
@@ -118,8 +118,9 @@ def row_loop_search(feats, thr, separation=15, min_gap=30):
 
 
 def serial_free_blas(feats, thr, separation=15, min_gap=30):
-    """Baseline: this project's block search before it held BLAS: one Python thread, clip
-    pair by clip pair, each block's products on however many threads BLAS starts."""
+    """Baseline: this project's block search before it held BLAS and before the few-frame
+    products: one Python thread, clip pair by clip pair, whole-window products
+    (``distance_block``) on however many threads BLAS starts."""
     from motiongraph.graph import block_transitions, distance_block
     out = [t for a, fa in enumerate(feats) for b, fb in enumerate(feats)
            for t in block_transitions(distance_block(fa, fb), fa, a, fb, b, threshold=thr, separation=separation,
@@ -130,10 +131,12 @@ def serial_free_blas(feats, thr, separation=15, min_gap=30):
 def search_table(loaded: bool) -> dict:
     """Seconds (best of 3, warmed up) of the shipped library's transition search: ours
     (threads over clip pairs, one BLAS thread each), the serial search with BLAS free, and
-    the row loop; quiet or with two busy processes competing for the 2 cores."""
+    the row loop; quiet or with two busy processes competing for the 2 cores. Also the
+    whole build (features, threshold, search, pruned graph) in a warm process."""
     from _timing import best_of
     from motiongraph.graph import find_transitions
-    feats, thr = _search_inputs()
+    from motiongraph.library import from_clips
+    clips, feats, thr = _search_inputs()
     busy = []
     if loaded:
         busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
@@ -143,6 +146,7 @@ def search_table(loaded: bool) -> dict:
         same = serial_free_blas(feats, thr) == ours
         t = {"ours": best_of(lambda: find_transitions(feats, threshold=thr, separation=15, min_gap=30)),
              "serial, BLAS free": best_of(lambda: serial_free_blas(feats, thr))}
+        build_s = best_of(lambda: from_clips(clips).graph())
         if not loaded:
             same = same and row_loop_search(feats, thr) == ours
             # one timed run (tens of seconds, so already warm within)
@@ -151,7 +155,7 @@ def search_table(loaded: bool) -> dict:
         for p in busy:
             p.kill()
             p.wait()
-    return {"seconds": t, "same_result": same, "transitions": len(ours)}
+    return {"seconds": t, "same_result": same, "transitions": len(ours), "build_s": build_s}
 
 
 def main():
@@ -168,14 +172,18 @@ def main():
         r = subprocess.run([sys.executable, __file__, "--one", str(s)], capture_output=True, text=True, check=True)
         rows.append(json.loads(r.stdout.strip().splitlines()[-1]))
     quiet, loaded = search_table(False), search_table(True)
+    print("build s: the first build in a fresh process (lazy imports included)")
     print(f"{'size':>5s} {'clips':>6s} {'frames':>7s} {'build s':>8s} {'peak MB':>8s} {'transitions':>12s} {'nodes kept':>11s}")
     for r in rows:
         print(f"{r['scale']:>4d}x {r['clips']:6d} {r['frames']:7d} {r['seconds']:8.2f} {r['peak_mb']:8.0f} "
               f"{r['transitions']:12d} {r['nodes_kept']:11d}")
     f = np.array([r["frames"] for r in rows], float)
     sec = np.array([r["seconds"] for r in rows], float)
-    growth = float(np.polyfit(np.log(f), np.log(sec), 1)[0]) if len(rows) > 1 else float("nan")
-    print(f"time grows as frames^{growth:.2f}")
+    growth = float(np.polyfit(np.log(f), np.log(sec), 1)[0]) if len(rows) > 1 else None
+    if growth is not None:
+        print(f"time grows as frames^{growth:.2f}")
+    print(f"\nwhole build of the shipped library in a warm process, best of 3: {quiet['build_s']:.2f} s quiet, "
+          f"{loaded['build_s']:.2f} s with 2 busy processes")
     print(f"\ntransition search of the shipped library ({quiet['transitions']} transitions), best of 3:")
     print(f"{'method':28s} {'quiet s':>8s} {'2 busy s':>9s}")
     for name, sq in quiet["seconds"].items():
@@ -205,11 +213,12 @@ def main():
               f"(quadratic in frames; divide by the workers)")
         extra["million_frames_h_one_worker"] = round(pr["million_frames_h_one_worker"], 2)
     print(json.dumps({**extra, "frames": rows[0]["frames"], "seconds": round(rows[0]["seconds"], 3),
+                      "warm_build_quiet_s": round(quiet["build_s"], 3), "warm_build_loaded_s": round(loaded["build_s"], 3),
                       "speedup_vs_row_loop": round(speedup, 1), "search_quiet_s": round(ours_q, 3),
                       "search_loaded_s": round(ours_l, 3),
                       "serial_free_blas_loaded_s": round(loaded["seconds"]["serial, BLAS free"], 3), "peak_mb": round(max(r["peak_mb"] for r in rows), 1),
                       "peak_mb_by_size": {f"{r['scale']}x": round(r["peak_mb"], 1) for r in rows},
-                      "growth_exponent": round(growth, 3)}))
+                      "growth_exponent": None if growth is None else round(growth, 3)}))
     return 0
 
 

@@ -14,8 +14,10 @@ own centroid the optimum is closed form::
 
 (``q`` the centred ground coordinates), and the translation maps B's centroid, rotated,
 onto A's. The sums are dot products, so a whole block of frame pairs is three matrix
-products (:func:`distance_block`). Distances are reported as RMS metres,
-``sqrt(D / points)``.
+products (:func:`distance_block`). Between two whole clips the window sums are sums along
+the diagonals of per-frame (or few-frame) products, less the centroids' share
+(:func:`clip_distances`): the same distances from products a window-length narrower.
+Distances are reported as RMS metres, ``sqrt(D / points)``.
 
 **Candidates.** Local minima of each clip pair's distance image (non-maximum suppression
 over ``separation`` seconds) below a threshold: absolute (metres), or by default relative
@@ -34,14 +36,14 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
-from scipy.ndimage import minimum_filter
+from scipy.ndimage import minimum_filter1d
 
 from .errors import LibraryError
 
 if TYPE_CHECKING:                   # networkx is imported where a graph is made
     import networkx as nx
 
-__all__ = ["Features", "Transition", "window_features", "distance_block", "alignment", "find_transitions",
+__all__ = ["Features", "Slices", "Transition", "window_features", "distance_block", "clip_distances", "alignment", "find_transitions",
            "build_graph", "prune", "relative_threshold", "align_point_clouds"]
 
 
@@ -55,6 +57,19 @@ class Features(NamedTuple):
     centroid: np.ndarray
     sq: np.ndarray
     k: int
+
+
+class Slices(NamedTuple):
+    """A clip's points over every run of ``width`` frames (n = T - width + 1 rows), ground
+    coordinates taken from ``origin`` (2,) (the mean window centroid, so nothing large
+    cancels): ground (n, 2 width J), the same turned a quarter so that products give
+    ``x z' - z x'`` (n, 2 width J), and heights (n, width J)."""
+
+    ground: np.ndarray
+    turned: np.ndarray
+    heights: np.ndarray
+    width: int
+    origin: np.ndarray
 
 
 class Transition(NamedTuple):
@@ -102,6 +117,83 @@ def distance_block(fa: Features, fb: Features) -> np.ndarray:
     yy = fa.y @ fb.y.T
     D = fa.sq[:, None] + fb.sq[None, :] - 2.0 * yy - 2.0 * np.sqrt(num.astype(np.float64) ** 2 + den.astype(np.float64) ** 2)
     return np.sqrt(np.maximum(D, 0.0) / P)
+
+
+def _shift_width(k: int) -> int:
+    """Frames per product in :func:`clip_distances`: a ``k``-frame window is summed from
+    ``k / r`` products of ``r``-frame slices (``r`` divides ``k``, near ``sqrt(k) / 1.5``).
+    Measured on eight shipped clips, one thread, against whole-window products: ``k = 10``
+    (30 fps) 0.044 s with r = 2 (0.049 one frame, 0.107 whole windows); ``k = 40`` (120 fps)
+    1.30 s with r = 4 (2.39 one frame, 5.24 whole windows)."""
+    r = max(1, min(int(k), int(round(np.sqrt(k) / 1.5))))
+    while k % r:
+        r -= 1
+    return r
+
+
+def clip_slices(f: Features) -> Slices:
+    """:class:`Slices` of a whole clip's :class:`Features` (:func:`_shift_width` frames),
+    its frames read back from the windows: frame ``t`` is the first frame of window ``t``,
+    the last ``k - 1`` frames those of the last window."""
+    n, P = f.y.shape
+    k = f.k
+    J = P // k
+    origin = f.centroid.mean(axis=0)
+    xz = np.concatenate([f.xz[:, :J], f.xz[-1, J:].reshape(k - 1, J, 2)]).astype(np.float64)
+    xz += np.concatenate([f.centroid, np.repeat(f.centroid[-1:], k - 1, axis=0)])[:, None] - origin
+    y = np.concatenate([f.y[:, :J], f.y[-1, J:].reshape(k - 1, J)]).astype(np.float64)
+    frames = np.concatenate([xz, y[..., None]], axis=-1)[..., [0, 2, 1]]      # (T, J, 3), x y z
+    r = _shift_width(k)
+    T = len(frames)
+    w = np.moveaxis(sliding_window_view(frames, r, axis=0), -1, 1).reshape(T - r + 1, -1, 3)
+    g = np.ascontiguousarray(w[:, :, [0, 2]]).reshape(T - r + 1, -1)
+    turned = np.ascontiguousarray(np.stack([w[:, :, 2], -w[:, :, 0]], axis=-1)).reshape(T - r + 1, -1)
+    return Slices(g, turned, np.ascontiguousarray(w[:, :, 1]), int(r), origin)
+
+
+def clip_distances(fa: Features, fb: Features, sa: Slices | None = None, sb: Slices | None = None) -> np.ndarray:
+    """RMS distance (m) between every window of clip A and every window of clip B,
+    aligned: (na, nb), as :func:`distance_block` but from products of a few frames.
+
+    A window's sum ``sum_p a_p . b_p`` over its ``k`` frames is a sum along a diagonal of
+    the frame-by-frame products, and with centred points
+    ``sum (a - ca) . (b - cb) = sum a . b - P ca . cb``; ground coordinates are taken from
+    each clip's mean ground point so nothing large cancels. The products are ``k / r``
+    times narrower than whole windows' (:func:`_shift_width`). ``sa`` and ``sb`` are the
+    clips' :func:`clip_slices` (made here when not given).
+    """
+    if fa.k != fb.k:
+        raise LibraryError(f"windows of {fa.k} and {fb.k} frames cannot be compared")
+    sa = clip_slices(fa) if sa is None else sa
+    sb = clip_slices(fb) if sb is None else sb
+    k, r = fa.k, sa.width
+    na, nb, P = len(fa.sq), len(fb.sq), fa.y.shape[1]
+    ga, ya = sa.ground, sa.heights
+    gb, tb, yb = sb.ground, sb.turned, sb.heights
+    M = np.empty((3, len(ga), len(gb)))
+    np.matmul(ga, gb.T, out=M[0])
+    np.matmul(ga, tb.T, out=M[1])
+    np.matmul(ya, yb.T, out=M[2])
+    S = M[:, :na, :nb].copy()
+    for q in range(1, k // r):
+        S += M[:, q * r:q * r + na, q * r:q * r + nb]
+    del M
+    ca = fa.centroid - sa.origin
+    cb = fb.centroid - sb.origin
+    S[0] -= P * (ca @ cb.T)
+    S[1] -= P * (ca @ np.stack([cb[:, 1], -cb[:, 0]], axis=-1).T)
+    np.square(S[0], out=S[0])
+    np.square(S[1], out=S[1])
+    S[0] += S[1]
+    np.sqrt(S[0], out=S[0])
+    D = S[2]
+    D += S[0]
+    D *= -2.0
+    D += fa.sq[:, None]
+    D += fb.sq[None, :]
+    np.maximum(D, 0.0, out=D)
+    D /= P
+    return np.sqrt(D, out=D)
 
 
 def align_point_clouds(p: np.ndarray, q: np.ndarray, w=None):
@@ -173,22 +265,43 @@ def transitions_at(fa: Features, a: int, i, fb: Features, b: int, w) -> list:
                                             al.tolist())]
 
 
-def _minima(D: np.ndarray, size: int) -> np.ndarray:
-    finite = np.isfinite(D)
-    return finite & (D <= minimum_filter(np.where(finite, D, np.inf), size=size, mode="constant", cval=np.inf))
+def minima_below(D: np.ndarray, threshold: float, size: int, keep=None):
+    """``(i, w)``: the entries of ``D`` (n, m) below ``threshold`` that are at most every
+    entry of their ``size`` x ``size`` neighbourhood (edges padded with inf; non-finite
+    entries and those ``keep(i, w)`` rejects count as inf).
 
-
-def self_mask(n: int, min_gap: int) -> np.ndarray:
-    """Pairs of one clip too close in time to be a transition (``|i - w| < min_gap``)."""
-    ii, ww = np.indices((n, n))
-    return np.abs(ii - ww) < min_gap
+    Only entries below the threshold can be such minima or beat one, so the row pass of
+    the separable minimum filter runs on the rows that hold one and the column pass at
+    the entries themselves: about 1% of a clip pair's entries are below a transition
+    threshold, on a fifth of its rows.
+    """
+    i, w = np.nonzero(D < threshold)
+    if keep is not None and len(i):
+        ok = keep(i, w)
+        i, w = i[ok], w[ok]
+    if not len(i):
+        return i, w
+    rows, at = np.unique(i, return_inverse=True)
+    sub = np.full((len(rows) + 1, D.shape[1]), np.inf)      # the last row stands for any other row
+    v = D[i, w]
+    sub[at, w] = v
+    sub[:-1] = minimum_filter1d(sub[:-1], size, axis=1, mode="constant", cval=np.inf)
+    h = size // 2
+    row_of = np.full(D.shape[0] + 2 * h, len(rows))
+    row_of[rows + h] = np.arange(len(rows))
+    best = np.full(len(i), np.inf)
+    for d in range(size):
+        np.minimum(best, sub[row_of[i + d], w], out=best)
+    ok = v <= best
+    return i[ok], w[ok]
 
 
 def relative_threshold(features: list, *, factor: float = 2.5, min_gap: int = 30) -> float:
     """``factor`` times the median over clips of each clip's best cyclic transition (RMS m)."""
     def best_cyclic(f):
-        D = distance_block(f, f)
-        D[self_mask(len(D), min_gap)] = np.inf
+        D = clip_distances(f, f)
+        for d in range(-min_gap + 1, min_gap):                  # |i - w| < min_gap: too close in time
+            np.fill_diagonal(D[max(0, -d):, max(0, d):], np.inf)
         return float(np.min(D))
 
     best = blas_parallel(best_cyclic, [f for f in features if len(f.y) > min_gap + 2])
@@ -216,11 +329,12 @@ def find_transitions(features: list, *, threshold: float, separation: int = 8, m
     if not present:
         return []
     pairs = [(a, b) for a in present for b in present] if pairs is None else list(pairs)
+    slices = {n: clip_slices(features[n]) for n in sorted({n for p in pairs for n in p})}
 
     def one(pair):
         a, b = pair
         fa, fb = features[a], features[b]
-        out = block_transitions(distance_block(fa, fb), fa, a, fb, b, threshold=threshold,
+        out = block_transitions(clip_distances(fa, fb, slices[a], slices[b]), fa, a, fb, b, threshold=threshold,
                                 separation=separation, min_gap=min_gap)
         if tick is not None:
             tick()
@@ -235,15 +349,18 @@ def find_transitions(features: list, *, threshold: float, separation: int = 8, m
 def block_transitions(D: np.ndarray, fa: Features, a: int, fb: Features, b: int, *, threshold: float,
                       separation: int, min_gap: int) -> list:
     """The transitions of one clip pair from its distance image ``D`` (na, nb) (as
-    :func:`distance_block` makes it): windows of one clip closer than ``min_gap`` masked,
+    :func:`clip_distances` makes it): windows of one clip closer than ``min_gap`` left out,
     A left at ``i >= 1`` and B continued after its window (``j + 1`` must exist), local
-    minima over ``2 separation + 1`` below ``threshold``, with exact costs. ``D`` is
-    changed in place."""
+    minima over ``2 separation + 1`` below ``threshold`` (:func:`minima_below`), with exact
+    costs."""
+    nb = D.shape[1]
     if a == b:
-        D[self_mask(len(D), min_gap)] = np.inf
-    D[0, :] = np.inf
-    D[:, -1] = np.inf
-    i, w = np.nonzero(_minima(D, 2 * separation + 1) & (D < threshold))
+        def keep(i, w):
+            return (i >= 1) & (w < nb - 1) & (np.abs(i - w) >= min_gap)
+    else:
+        def keep(i, w):
+            return (i >= 1) & (w < nb - 1)
+    i, w = minima_below(D, threshold, 2 * separation + 1, keep)
     return transitions_at(fa, a, i, fb, b, w)
 
 
@@ -333,8 +450,11 @@ def prune(G: "nx.DiGraph", categories=None, styles=None) -> "nx.DiGraph":
     import networkx as nx
     nodes = [n for n, d in G.nodes(data=True) if (categories is None or d.get("category") in categories)
              and (styles is None or d.get("style") in styles)]
-    sub = G.subgraph(nodes)
-    if sub.number_of_nodes() == 0:
+    if not nodes:
         return nx.DiGraph()
+    sub = G if len(nodes) == G.number_of_nodes() else G.subgraph(nodes)    # a view is 4x slower to walk
     comp = max(nx.strongly_connected_components(sub), key=lambda c: (sum(n[2] - n[1] for n in c), len(c)))
-    return G.subgraph(comp).copy()
+    out = nx.DiGraph()              # what G.subgraph(comp).copy() makes, in the same order, without the view
+    out.add_nodes_from((n, d) for n, d in G.nodes(data=True) if n in comp)
+    out.add_edges_from((u, v, d) for u, v, d in G.edges(data=True) if u in comp and v in comp)
+    return out

@@ -10,7 +10,8 @@ import motiongraph as mg
 from motiongraph import metrics, quat
 from motiongraph.blend import Piece, alpha, assemble
 from motiongraph.errors import LibraryError
-from motiongraph.graph import align_point_clouds, alignment, distance_block, window_features
+from motiongraph.graph import (align_point_clouds, alignment, clip_distances, distance_block, minima_below,
+                               window_features)
 from motiongraph.library import build, load, load_or_build, save
 from motiongraph.resources import shipped_clip
 
@@ -53,6 +54,46 @@ def test_distance_zero_to_itself_and_symmetric():
     other = load_clip("dataset-2_walk_normal_001")
     g = window_features(other.positions[:, other.skeleton.root:], 10)
     assert np.allclose(distance_block(f, g), distance_block(g, f).T, atol=1e-6)
+
+
+def test_clip_distances_match_whole_window_products_on_real_clips():
+    """The diagonal sums of few-frame products are the windows' distances: on two real clips
+    (one moved far from the origin and turned, so a careless sum would cancel), at the
+    shipped window and at 120 fps's, where the slices are four frames wide."""
+    a, b = load_clip("dataset-2_walk_normal_003"), load_clip("dataset-2_walk-turn-left_normal_001")
+    far = quat.yaw_rotate(1.1, a.positions[:, a.skeleton.root:]) + np.array([250.0, 0.0, -80.0])
+    for k in (10, 40, 7):
+        fa, fb = window_features(far, k), window_features(b.positions[:, b.skeleton.root:], k)
+        for x, y in ((fa, fb), (fb, fa), (fa, fa)):
+            D = clip_distances(x, y)
+            assert D.shape == (len(x.sq), len(y.sq))
+            assert np.abs(D - distance_block(x, y)).max() < 1e-5
+    with pytest.raises(LibraryError, match="10 and 40"):
+        clip_distances(window_features(far, 10), window_features(far, 40))
+
+
+def test_sparse_minima_are_the_minimum_filters_minima():
+    """minima_below picks exactly what a dense minimum filter picks, ties, NaN, infinities and
+    rejected entries included."""
+    from scipy.ndimage import minimum_filter
+    rng = np.random.default_rng(7)
+    for trial in range(40):
+        n, m = rng.integers(1, 60, size=2)
+        D = np.round(rng.random((n, m)), 1 if trial % 2 else 6)      # coarse values make ties
+        D[rng.random((n, m)) < 0.05] = np.nan
+        D[rng.random((n, m)) < 0.05] = np.inf
+        size = int(rng.choice([1, 3, 5, 17]))
+        thr = float(rng.random())
+        keep = (lambda i, w: (i >= 1) & (np.abs(i - w) >= 2)) if trial % 3 == 0 else None
+        ref = np.where(np.isfinite(D), D, np.inf)
+        if keep is not None:
+            ii, ww = np.indices((n, m))
+            ref[~keep(ii, ww)] = np.inf
+        want = np.isfinite(ref) & (ref <= minimum_filter(ref, size=size, mode="constant", cval=np.inf)) & (ref < thr)
+        i, w = minima_below(D, thr, size, keep)
+        got = np.zeros((n, m), bool)
+        got[i, w] = True
+        assert np.array_equal(got, want), trial
 
 
 def test_transitions_are_local_minima_below_threshold(small_library):
