@@ -43,8 +43,8 @@ def hinge_axis(hip_rot, hip, knee, ankle, eps: float = 1e-3) -> np.ndarray:
     the leg is bent; a fallback for straight-leg frames."""
     u, v = hip - knee, ankle - knee
     n = quat.cross(u, v)
-    norm = np.linalg.norm(n, axis=-1)
-    ok = norm > eps * np.linalg.norm(u, axis=-1) * np.linalg.norm(v, axis=-1)
+    norm = quat.length(n)
+    ok = norm > eps * quat.length(u) * quat.length(v)
     if not np.any(ok):
         return np.array([1.0, 0.0, 0.0])
     local = quat.inv_mul_vec(hip_rot[ok], n[ok] / norm[ok, None])
@@ -92,14 +92,15 @@ def two_bone(hip_rot, knee_rot, hip, knee, ankle, target, *, axis_local=None, ep
     that weight (:func:`_soften_weighted`; the solver passes each correction's ease).
     """
     u, v = hip - knee, ankle - knee
-    a = np.linalg.norm(u, axis=-1)
-    b = np.linalg.norm(v, axis=-1)
+    uxv, uv = quat.cross(u, v), quat.dot(u, v)
+    a = quat.length(u)
+    b = quat.length(v)
     d = target - hip
-    c = np.linalg.norm(d, axis=-1)
+    c = quat.length(d)
     if soft is not None and soft_weight is not None:
         c = _soften_weighted(c, a + b, soft, np.asarray(soft_weight, dtype=float))
     elif soft is not None:
-        c = _soften(c, np.linalg.norm(ankle - hip, axis=-1), a + b, soft)
+        c = _soften(c, quat.length(ankle - hip), a + b, soft)
     c = np.clip(c, np.abs(a - b) + eps * (a + b), (a + b) * (1.0 - eps))
     cos1 = np.clip((a * a + b * b - c * c) / np.maximum(2 * a * b, 1e-12), -1.0, 1.0)
     if axis_local is None:
@@ -110,34 +111,34 @@ def two_bone(hip_rot, knee_rot, hip, knee, ankle, target, *, axis_local=None, ep
     elif bend == "plane":
         # the leg's own bend plane where it is clearly bent, blending into the hinge as it
         # straightens, on the hinge's side
-        n = quat.cross(u, v)
-        sin_bend = np.linalg.norm(n, axis=-1) / np.maximum(a * b, 1e-12)
-        n = np.where((np.sum(n * hinge, axis=-1) < 0)[:, None], -n, n)
-        n = n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-300)
+        n = uxv
+        sin_bend = quat.length(n) / np.maximum(a * b, 1e-12)
+        n = np.where((quat.dot(n, hinge) < 0)[:, None], -n, n)
+        n = n / np.maximum(quat.length(n)[..., None], 1e-300)
         x = np.clip(sin_bend / _CLEAR_BEND, 0.0, 1.0)
         w = (x * x * (3 - 2 * x))[:, None]
         axis = w * n + (1 - w) * hinge
-        axis = axis / np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-12)
+        axis = axis / np.maximum(quat.length(axis)[..., None], 1e-12)
     else:
         raise ValueError(f"bend must be 'hinge' or 'plane', got {bend!r}")
     # interior knee angle, signed about that axis, now and wanted; the change wrapped
-    phi0 = np.arctan2(np.sum(quat.cross(u, v) * axis, axis=-1), np.sum(u * v, axis=-1))
-    delta = np.angle(np.exp(1j * (np.arccos(cos1) - phi0)))
+    phi0 = np.arctan2(quat.dot(uxv, axis), uv)
+    delta = quat.wrap(np.arccos(cos1) - phi0)
     # Exact where the bones are not at right angles to the axis: turning the shin by theta
     # about it gives u . R(theta) v = A cos(theta) + B sin(theta) + C, which must equal
     # a b cos1 (the wanted hip-ankle distance); of its two roots take the one nearest the
     # planar estimate (the same where the bones are at right angles to the axis)
-    ku, kv = np.sum(axis * u, axis=-1), np.sum(axis * v, axis=-1)
-    A = np.sum(u * v, axis=-1) - ku * kv
-    B = np.sum(u * quat.cross(axis, v), axis=-1)
+    ku, kv = quat.dot(axis, u), quat.dot(axis, v)
+    A = uv - ku * kv
+    B = quat.dot(u, quat.cross(axis, v))
     R = np.hypot(A, B)
     ok = R > 1e-9 * a * b
     spread = np.arccos(np.clip((a * b * cos1 - ku * kv) / np.where(ok, R, 1.0), -1.0, 1.0))
     base = np.arctan2(B, A)
     roots = np.stack([base + spread, base - spread])
-    off = np.abs(np.angle(np.exp(1j * (roots - delta))))
+    off = np.abs(quat.wrap(roots - delta))
     exact = np.where(off[0] <= off[1], roots[0], roots[1])
-    delta = np.where(ok, np.angle(np.exp(1j * exact)), delta)
+    delta = np.where(ok, quat.wrap(exact), delta)
     r_knee = quat.from_axis_angle(axis, delta)
     ankle1 = knee + quat.mul_vec(r_knee, v)
     r_hip = quat.between(ankle1 - hip, d)

@@ -380,8 +380,8 @@ def rigid_foot_targets(P, legs, joints, targets, *, tolerance: float = 0.001) ->
         mid = frames[shared][first + count[hit] // 2]
         T = targets[mid, ct]                                  # the toe's target there (one a toe run)
         H = targets[bounds[hit, 0], ca]                       # the heel's (one a heel run)
-        foot = float(np.median(np.linalg.norm(P[:, leg.toe] - P[:, leg.ankle], axis=-1)))
-        d = np.linalg.norm(H - T, axis=-1)
+        foot = float(np.median(quat.length(P[:, leg.toe] - P[:, leg.ankle])))
+        d = quat.length(H - T)
         fix = (d > 1e-9) & (np.abs(d - foot) >= tolerance)
         if not fix.any():
             continue
@@ -476,7 +476,7 @@ def pelvis_shift(plan, sk, P, drop: np.ndarray, *, reach: float, max_shift: floa
         legs.append((lp.support, H, L, lp.ankle_target))
     short = np.zeros(T, bool)
     for support, H, L, A in legs:
-        short |= support & (np.linalg.norm(H - A, axis=-1) > L + tolerance + 1e-3)
+        short |= support & (quat.length(H - A) > L + tolerance + 1e-3)
     if not short.any():
         return shift
     s = np.zeros((T, 2))
@@ -485,10 +485,10 @@ def pelvis_shift(plan, sk, P, drop: np.ndarray, *, reach: float, max_shift: floa
             v = (H - A)[:, [0, 2]] + s
             vy = (H - A)[:, 1]
             R = np.sqrt(np.maximum(L * L - vy * vy, 0.0))
-            n = np.linalg.norm(v, axis=-1)
+            n = quat.length(v)
             over = short & support & (n > R)
             s[over] -= v[over] * (1.0 - R[over] / np.maximum(n[over], 1e-12))[:, None]
-    n = np.linalg.norm(s, axis=-1)
+    n = quat.length(s)
     s *= np.minimum(1.0, max_shift / np.maximum(n, 1e-12))[:, None]
     s = gaussian_filter1d(s, sigma=max(nblend / 3.0, 1.0), axis=0, mode="nearest", truncate=3.0)
     shift[:, 0], shift[:, 2] = s[:, 0], s[:, 1]
@@ -523,9 +523,9 @@ def leg_stretch(plan, sk, P, drop: np.ndarray, shift: np.ndarray, *, max_stretch
     for lp in plan:
         leg = lp.leg
         H = P[:, leg.hip] - drop[:, None] * up + shift
-        full = (np.linalg.norm(P[:, leg.knee] - P[:, leg.hip], axis=-1)
-                + np.linalg.norm(P[:, leg.ankle] - P[:, leg.knee], axis=-1))
-        c = np.linalg.norm(lp.ankle_target - H, axis=-1)
+        full = (quat.length(P[:, leg.knee] - P[:, leg.hip])
+                + quat.length(P[:, leg.ankle] - P[:, leg.knee]))
+        c = quat.length(lp.ankle_target - H)
         short = lp.support & (c > FULL_REACH * full + tolerance)
         if not short.any():
             continue
@@ -716,7 +716,7 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
         if lifted.any():                         # else keep `out`, whose pose floor_guard computed
             out = _set_pose(dropped._derive(rotations=guarded), fk_update(sk, guarded, out.fk(), hips, lifted,
                                                                           stretch=dropped.stretch))
-    err = np.linalg.norm(out.positions[:, joints] - given, axis=-1)      # against the targets asked for
+    err = quat.length(out.positions[:, joints] - given)      # against the targets asked for
     finite = err[np.isfinite(err)]
     reach_ = Reach(np.zeros(0, dtype=int), 0.0, float(max_crouch), 0.0)
     if len(pd.too_deep):
@@ -757,7 +757,7 @@ def _reach_limit(sk, leg, P, reach, slack: float = 0.01):
     captured pose itself reaches, but never past :data:`FULL_REACH` of the leg."""
     a = np.linalg.norm(sk.offsets[leg.knee])
     b = np.linalg.norm(sk.offsets[leg.ankle])
-    own = np.linalg.norm(P[:, leg.ankle] - P[:, leg.hip], axis=-1)
+    own = quat.length(P[:, leg.ankle] - P[:, leg.hip])
     # a centimetre-scale margin over the captured extension: targets a few millimetres
     # off (a heel still settling at heel strike) are reached by the knee, not the pelvis
     return np.minimum(np.maximum(reach * (a + b), own + slack * (a + b)), (a + b) * FULL_REACH)
@@ -939,7 +939,7 @@ def refine(result: SolveResult, *, joints, targets, smooth: float = 0.3, excess:
         # per-frame IK pose keeps unconstrained stretches (and the clip's ends) where they were
         # and a free foot may not sink below its per-frame IK height (no dragged swings)
         sink = lift * np.maximum(h_ik - p[:, fi, 1], 0.0) * free
-        a = np.linalg.norm(p[2:, wi] - 2 * p[1:-1, wi] + p[:-2, wi], axis=-1)
+        a = quat.length(p[2:, wi] - 2 * p[1:-1, wi] + p[:-2, wi])
         over = w_excess * soft_k * np.logaddexp(0.0, (a - a_ref) / soft_k)
         return np.r_[e.ravel(), acc.ravel(), stay * x, sink.ravel(), over.ravel()]
 
@@ -966,7 +966,7 @@ def refine(result: SolveResult, *, joints, targets, smooth: float = 0.3, excess:
                       np.repeat(np.arange(1, T - 1), nW)]
     x = _levenberg_marquardt(residuals, row_frame, T, J * 3, iterations=iterations, tol=tol)
     out = pose(x)
-    err = np.linalg.norm(out.positions[:, joints] - targets, axis=-1)
+    err = quat.length(out.positions[:, joints] - targets)
     finite = err[np.isfinite(err)]
     return SolveResult(out, float(finite.max()) if finite.size else 0.0, err)
 
