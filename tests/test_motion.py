@@ -43,6 +43,13 @@ def test_quat_basics():
     assert np.allclose(quat.yaw(quat.from_yaw(t)), t)
     e = quat.to_euler("ZXY", q)
     assert np.allclose(quat.canonical(quat.from_euler("ZXY", e)), quat.canonical(q))
+    # lengths, dot products (broadcasting) and angle wraps against numpy's own
+    w = rng.normal(size=(7, 50, 3)) * 100
+    assert np.allclose(quat.length(w), np.linalg.norm(w, axis=-1), rtol=1e-14)
+    assert np.allclose(quat.dot(w, v), np.sum(w * v, axis=-1), rtol=1e-12)
+    assert quat.length([3.0, 4.0]) == 5.0 and np.isnan(quat.length([np.nan, 1.0]))
+    a = rng.uniform(-50, 50, 200)
+    assert np.allclose(np.exp(1j * quat.wrap(a)), np.exp(1j * a)) and np.all(np.abs(quat.wrap(a)) <= np.pi)
 
 
 def test_legs_found_for_every_naming_scheme():
