@@ -28,7 +28,6 @@ from __future__ import annotations
 import csv
 import json
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -38,6 +37,7 @@ from .constraints import Footplants
 from .errors import LibraryError, MotionGraphError
 from .graph import Transition, alignment, window_features
 from .kinematics import local_from_world_root, root_world
+from .util import read_regular
 from .solve import cleanup
 from .util import atomic_write_text, make_folder
 
@@ -78,7 +78,10 @@ def read_transition_csv(library, path) -> list:
     out = []
     feats = {}  # window features of each clip named, computed once
     try:
-        rows = list(csv.reader(Path(path).read_text().splitlines()))
+        rows = list(csv.reader(read_regular(path, 64 << 20, "CSV of transitions").decode("utf-8", "replace")
+                               .splitlines()))
+    except csv.Error as e:
+        raise MotionGraphError(f"{path}: not a CSV file ({e})") from None
     except OSError as e:
         raise MotionGraphError(f"{path}: cannot read ({e.strerror or e})") from None
     for n, r in enumerate(rows):

@@ -33,7 +33,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .errors import MotionGraphError
-from .util import atomic_write_text
+from .util import atomic_write_text, read_regular
 
 __all__ = ["Footplants", "Plant", "Anchors", "plant_anchors", "detect_footplants", "plant_targets", "planted_position", "edit_targets", "add_absolute",
            "save_footplants", "load_footplants", "footplants_for", "INSTANTS", "runs"]
@@ -364,8 +364,8 @@ def load_footplants(path, motion) -> Footplants:
     """Read an annotation file for ``motion``; ``MotionGraphError`` if it does not fit."""
     path = FilePath(path)
     try:
-        data = json.loads(path.read_text())
-        if data.get("format") != "motiongraph-footplants":
+        data = json.loads(read_regular(path, 64 << 20, "footplants file"))
+        if not isinstance(data, dict) or data.get("format") != "motiongraph-footplants":
             raise ValueError("not a motiongraph footplants file")
         T = int(data["frames"])
         if T != motion.num_frames:
@@ -378,8 +378,10 @@ def load_footplants(path, motion) -> Footplants:
             if not col or not 0 <= a < b <= T:
                 raise ValueError(f"bad entry {e}")
             c[a:b, col[0]] = True
-    except (OSError, ValueError, KeyError, TypeError) as e:
-        raise MotionGraphError(f"{path}: {e}") from None
+    except MotionGraphError:
+        raise
+    except (OSError, ValueError, KeyError, TypeError, RecursionError, OverflowError) as e:
+        raise MotionGraphError(f"{path}: {str(e)[:120]}") from None
     return Footplants(joints, legs, roles, c, motion.fps)
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -211,3 +212,44 @@ def test_convert_refuses_a_zero_rate_instead_of_ignoring_it(tmp_path):
     assert main(["convert", clip, str(tmp_path / "c.bvh"), "--fps", "0"]) == 2
     assert not (tmp_path / "c.bvh").exists()
     assert main(["convert", clip, str(tmp_path / "c.bvh"), "--fps", "60"]) == 0
+
+
+def test_library_inputs_that_are_not_regular_files_or_lie_are_refused(tmp_path):
+    """A clip folder holding /dev/zero or a pipe under a .bvh name (hashing the inputs read
+    /dev/zero until memory ran out, and waited on the pipe for ever), a folder named .bvh,
+    and footplant annotations that are a list, nest without end or give infinite frames:
+    each one line on stderr and exit 2, no traceback. A saved library whose arrays are
+    /dev/zero is refused too."""
+    import os
+    lib = tmp_path / "clips"
+    lib.mkdir()
+    src = Path(shipped_clip("dataset-2_walk_normal_001"))
+    (lib / "a.bvh").write_bytes(src.read_bytes())
+
+    def build(*extra):
+        r = subprocess.run([sys.executable, "-m", "motiongraph", "library", "build", str(lib), "--out",
+                            str(tmp_path / "out"), *extra], capture_output=True, text=True, timeout=120,
+                           env={**os.environ, "MOTIONGRAPH_CACHE": str(tmp_path / "cache")})
+        return r
+
+    for make in (lambda p: p.symlink_to("/dev/zero"), lambda p: os.mkfifo(p), lambda p: p.mkdir()):
+        bad = lib / "z.bvh"
+        make(bad)
+        r = build()
+        assert r.returncode == 2 and "not a regular file" in r.stderr, r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "out").exists()
+        bad.rmdir() if bad.is_dir() and not bad.is_symlink() else bad.unlink()
+    ann = lib / "a.plants.json"
+    for text, why in (("[1, 2, 3]", "not a motiongraph footplants file"), ("[" * 100000 + "]" * 100000, "recursion"),
+                      ('{"format": "motiongraph-footplants", "frames": 1e400, "plants": []}', "infinity")):
+        ann.write_text(text)
+        r = build()
+        assert r.returncode == 2 and why in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    ann.unlink()
+    assert build().returncode == 0
+    from motiongraph.errors import LibraryError
+    from motiongraph.library import load
+    (tmp_path / "out" / "arrays.npz").unlink()
+    (tmp_path / "out" / "arrays.npz").symlink_to("/dev/zero")
+    with pytest.raises(LibraryError, match="not a regular file"):
+        load(tmp_path / "out")
