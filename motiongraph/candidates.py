@@ -33,7 +33,7 @@ import numpy as np
 from scipy.ndimage import minimum_filter
 
 from .errors import LibraryError
-from .graph import Features, _ticker, blas_parallel, distance_block, transitions_at
+from .graph import _ticker, blas_parallel, transitions_at
 
 __all__ = ["CandidateSearch", "SearchStats", "recall"]
 
@@ -55,14 +55,105 @@ class _Index(NamedTuple):
     clip_of: np.ndarray     # (N,) clip of each window
     win: np.ndarray         # (N,) window index within its clip
     last: np.ndarray        # (N,) last window index of its clip
-    XZ: np.ndarray          # (N, P, 2) centred ground coordinates
-    Y: np.ndarray           # (N, P) heights
+    frames: "_Frames"       # every clip's points frame by frame (for the exact distances)
     sq: np.ndarray          # (N,) squared norms
     Z: np.ndarray           # (N, d) PCA coordinates of the canonical features
     nn: object              # sklearn NearestNeighbors over Z
     threshold: float
     components: int
     explained: float
+
+
+class _Frames(NamedTuple):
+    """Every indexed clip's points frame by frame, stacked clip after clip (F frames):
+    ground coordinates from the clip's own origin (F, 2J), the same turned a quarter
+    (F, 2J), heights (F, J); the first frame of each window (N,), and each window's
+    centroid from its clip's origin (N, 2)."""
+
+    ground: np.ndarray
+    turned: np.ndarray
+    heights: np.ndarray
+    first: np.ndarray
+    centroid: np.ndarray
+    k: int
+    points: int
+
+
+def _frames_of(features: list, present: list) -> _Frames:
+    from .graph import clip_slices
+    parts, first, cents, at = [], [], [], 0
+    k = features[present[0]].k
+    for n in present:
+        f = features[n]
+        s = clip_slices(f, width=1)
+        parts.append(s)
+        first.append(at + np.arange(len(f.sq)))
+        cents.append(f.centroid - s.origin)
+        at += len(s.ground)
+    return _Frames(np.concatenate([s.ground for s in parts]), np.concatenate([s.turned for s in parts]),
+                   np.concatenate([s.heights for s in parts]), np.concatenate(first), np.concatenate(cents),
+                   int(k), int(features[present[0]].y.shape[1]))
+
+
+#: frames gathered at a time by :func:`_pair_distances` (bounds its memory: about 1 KB a frame)
+_GATHER_FRAMES = 1 << 17
+
+
+def _pair_distances(fr: _Frames, sq: np.ndarray, r: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Kovar's RMS distance (n,) of window pairs ``(r[n], c[n])`` (indices into the index's
+    windows), from per-frame products summed along diagonals.
+
+    A pair's window sums are the sums over its ``k`` frame pairs ``(r + d, c + d)``, so pairs
+    on one diagonal of one clip pair, at consecutive windows, share all but one frame pair:
+    the pairs are sorted into such runs, each run's frame pairs multiplied once, and each
+    pair's sums added from its run's products (about one frame's products a pair, where
+    whole windows cost ``k``; windows of two clips are ``k`` frames apart in the stack, so no
+    run crosses a clip's end). Centred as in :func:`~motiongraph.graph.clip_distances`.
+    """
+    n = len(r)
+    if n == 0:
+        return np.zeros(0)
+    k, P = fr.k, fr.points
+    fa, fb = fr.first[r], fr.first[c]
+    order = np.lexsort((fa, fb - fa))               # by diagonal (frame offset), then along it
+    fa_s, fb_s = fa[order], fb[order]
+    new = np.r_[True, (np.diff(fa_s) != 1) | (np.diff(fb_s - fa_s) != 0)]
+    run = np.cumsum(new) - 1                        # the run of each sorted pair
+    starts = np.flatnonzero(new)
+    lengths = np.diff(np.r_[starts, n])
+    span = lengths + k - 1                          # frame pairs each run needs
+    den = np.empty(n)
+    num = np.empty(n)
+    yy = np.empty(n)
+    ends = np.cumsum(span)
+    lo = 0
+    while lo < len(starts):                         # runs in batches of about _GATHER_FRAMES frame pairs
+        hi = max(lo + 1, int(np.searchsorted(ends, (ends[lo - 1] if lo else 0) + _GATHER_FRAMES, side="right")))
+        sp = span[lo:hi]
+        base = np.cumsum(sp) - sp                   # where each run's frame pairs start, in the batch
+        within = np.arange(int(sp.sum())) - np.repeat(base, sp)
+        ia = np.repeat(fa_s[starts[lo:hi]], sp) + within
+        ib = np.repeat(fb_s[starts[lo:hi]], sp) + within
+        ga = fr.ground[ia]
+        terms = np.stack([np.einsum("ij,ij->i", ga, fr.ground[ib]), np.einsum("ij,ij->i", ga, fr.turned[ib]),
+                          np.einsum("ij,ij->i", fr.heights[ia], fr.heights[ib])], axis=-1)
+        p0 = starts[lo]
+        p1 = starts[hi] if hi < len(starts) else n
+        pr = run[p0:p1]
+        at = base[pr - lo] + (np.arange(p0, p1) - starts[pr])     # each pair's first frame pair in the batch
+        w = terms[at].copy()                        # k shifted adds, not a running sum's differences
+        for d in range(1, k):                       # (which lose digits over a long batch)
+            w += terms[at + d]
+        den[p0:p1], num[p0:p1], yy[p0:p1] = w[:, 0], w[:, 1], w[:, 2]
+        lo = hi
+    inv = np.empty(n, dtype=np.int64)
+    inv[order] = np.arange(n)
+    den, num, yy = den[inv], num[inv], yy[inv]
+    ca, cb = fr.centroid[r], fr.centroid[c]
+    den -= P * (ca[:, 0] * cb[:, 0] + ca[:, 1] * cb[:, 1])
+    num -= P * (ca[:, 0] * cb[:, 1] - ca[:, 1] * cb[:, 0])
+    D = sq[r] + sq[c] - 2.0 * yy - 2.0 * np.sqrt(num * num + den * den)
+    return np.sqrt(np.maximum(D, 0.0) / P)
 
 
 def _rotate(xz: np.ndarray, theta: np.ndarray) -> np.ndarray:
@@ -140,9 +231,10 @@ class CandidateSearch:
         pca = PCA(n_components=d, svd_solver="full", random_state=self.random_state).fit(feat[pick])
         Z = pca.transform(feat).astype(np.float32)
         del feat
-        sq = np.einsum("npc,npc->n", XZ, XZ, dtype=np.float64) + np.einsum("np,np->n", Y, Y, dtype=np.float64)
+        sq = np.concatenate([features[n].sq for n in present])
+        del XZ, Y
         self.index_ = _Index(features=features, clip_of=clip_of, win=np.arange(len(clip_of)) - first,
-                             last=np.repeat(counts - 1, counts), XZ=XZ, Y=Y, sq=sq, Z=Z,
+                             last=np.repeat(counts - 1, counts), frames=_frames_of(features, present), sq=sq, Z=Z,
                              nn=NearestNeighbors(radius=self.slack * threshold).fit(Z), threshold=float(threshold),
                              components=int(d), explained=float(pca.explained_variance_ratio_.sum()))
         return self
@@ -197,7 +289,7 @@ class CandidateSearch:
                 if tick is not None:
                     tick()
                 return [], n_cand, 0
-            D = self._distances(ix.XZ, ix.Y, ix.sq, qlo, qhi, r, c)
+            D = _pair_distances(ix.frames, ix.sq, r, c)
             under = D < threshold
             r, c, D = r[under], c[under], D[under]
             mins = []
@@ -226,16 +318,6 @@ class CandidateSearch:
         return ix
 
     # -- exact distances and local minima on the candidates ------------------------------
-    @staticmethod
-    def _distances(XZ, Y, sq, lo, hi, r, c) -> np.ndarray:
-        """Kovar's RMS distance for window pairs ``(r, c)``, every ``r`` in ``lo .. hi - 1``:
-        one block of matrix products between those rows and the union of their neighbours
-        (as :func:`~motiongraph.graph.distance_block`), read at the pairs."""
-        U, at = np.unique(c, return_inverse=True)
-        fa = Features(XZ[lo:hi], Y[lo:hi], None, sq[lo:hi], 0)
-        fb = Features(XZ[U], Y[U], None, sq[U], 0)
-        return distance_block(fa, fb)[r - lo, at]
-
     @staticmethod
     def _minima(clip_of, win, r, c, D, separation):
         """``(a, i, b, w)`` per clip pair, ``i`` and ``w`` arrays of the under-threshold

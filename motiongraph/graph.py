@@ -131,10 +131,10 @@ def _shift_width(k: int) -> int:
     return r
 
 
-def clip_slices(f: Features) -> Slices:
-    """:class:`Slices` of a whole clip's :class:`Features` (:func:`_shift_width` frames),
-    its frames read back from the windows: frame ``t`` is the first frame of window ``t``,
-    the last ``k - 1`` frames those of the last window."""
+def clip_slices(f: Features, width: int | None = None) -> Slices:
+    """:class:`Slices` of a whole clip's :class:`Features`, ``width`` frames each (default
+    :func:`_shift_width`), its frames read back from the windows: frame ``t`` is the first
+    frame of window ``t``, the last ``k - 1`` frames those of the last window."""
     n, P = f.y.shape
     k = f.k
     J = P // k
@@ -143,7 +143,7 @@ def clip_slices(f: Features) -> Slices:
     xz += np.concatenate([f.centroid, np.repeat(f.centroid[-1:], k - 1, axis=0)])[:, None] - origin
     y = np.concatenate([f.y[:, :J], f.y[-1, J:].reshape(k - 1, J)]).astype(np.float64)
     frames = np.concatenate([xz, y[..., None]], axis=-1)[..., [0, 2, 1]]      # (T, J, 3), x y z
-    r = _shift_width(k)
+    r = _shift_width(k) if width is None else int(width)
     T = len(frames)
     w = np.moveaxis(sliding_window_view(frames, r, axis=0), -1, 1).reshape(T - r + 1, -1, 3)
     g = np.ascontiguousarray(w[:, :, [0, 2]]).reshape(T - r + 1, -1)
