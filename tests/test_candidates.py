@@ -101,3 +101,36 @@ def test_builds_report_progress_to_the_end(search):
     assert [c[1] for c in reading] == [0, 1, 2] and reading[0][2] == 3
     assert searching and sorted(c[1] for c in searching) == list(range(1, searching[0][2] + 1))
     assert all(c[3] > 600 for c in searching)                 # frames searched
+
+
+def test_pair_distances_along_diagonal_runs_are_kovars_distances(real, monkeypatch):
+    """Candidate pairs in runs along diagonals, lone pairs, pairs of one clip and pairs that
+    straddle clips' ends, batched however small: each one's distance is the exact one."""
+    import motiongraph.candidates as C
+    from motiongraph.graph import exact_distances
+    _, feats, _, _ = real
+    fr = C._frames_of(feats, list(range(len(feats))))
+    counts = np.array([len(f.sq) for f in feats])
+    off = np.r_[0, np.cumsum(counts)]
+    sq = np.concatenate([f.sq for f in feats])
+    rng = np.random.default_rng(1)
+    r = [rng.integers(0, off[-1], 400)]
+    c = [rng.integers(0, off[-1], 400)]
+    for _ in range(20):                            # runs, some running to a clip's last window
+        a, b = rng.integers(0, len(feats), 2)
+        n = int(rng.integers(1, 40))
+        i0 = int(rng.integers(0, counts[a] - n + 1))
+        w0 = int(rng.integers(0, counts[b] - n + 1))
+        r.append(off[a] + i0 + np.arange(n))
+        c.append(off[b] + w0 + np.arange(n))
+    r.append(off[1:-1] - 1)                        # each clip's last window against the next one's first
+    c.append(off[1:-1])
+    r, c = np.concatenate(r), np.concatenate(c)
+    clip_of = np.repeat(np.arange(len(feats)), counts)
+    win = np.arange(off[-1]) - off[clip_of]
+    want = np.array([exact_distances(feats[clip_of[x]], win[x], feats[clip_of[y]], win[y])[0] for x, y in zip(r, c)])
+    got = C._pair_distances(fr, sq, r, c)
+    assert np.abs(got - want).max() < 1e-6
+    monkeypatch.setattr(C, "_GATHER_FRAMES", 7)
+    assert np.array_equal(C._pair_distances(fr, sq, r, c), got)
+    assert len(C._pair_distances(fr, sq, r[:0], c[:0])) == 0
