@@ -44,7 +44,9 @@ __all__ = ["SolveResult", "Reach", "Crouch", "Stretch", "solve", "cleanup", "edi
 
 
 def _span(frames) -> str:
-    """``"N frames (first-last)"`` for a report."""
+    """``"N frames (first-last)"`` for a report (``"no frames"`` when there are none)."""
+    if len(frames) == 0:
+        return "no frames"
     return f"{len(frames)} frames ({int(frames[0])}-{int(frames[-1])})"
 
 
@@ -62,6 +64,8 @@ class Reach(NamedTuple):
         return len(self.frames) > 0
 
     def describe(self) -> str:
+        if not self:
+            return f"every footplant within reach with the pelvis lowered at most {self.limit:.2f} m"
         text = (f"{_span(self.frames)} need the pelvis lowered up to {self.needed:.2f} m, "
                 f"past the {self.limit:.2f} m limit; ")
         if self.missed < 0.0005:
@@ -84,6 +88,9 @@ class Crouch(NamedTuple):
         return len(self.frames) > 0
 
     def describe(self) -> str:
+        if not self:
+            return (f"no crouch: the pelvis is lowered at most {self.depth:.2f} m (reported from "
+                    f"{self.threshold:.2f} m)")
         return (f"{_span(self.frames)} crouch: the pelvis is lowered up to "
                 f"{self.depth:.2f} m (more than {self.threshold:.2f} m) to keep the footplants")
 
@@ -104,6 +111,8 @@ class Stretch(NamedTuple):
         return len(self.frames) > 0
 
     def describe(self) -> str:
+        if not self:
+            return "no bone stretched"
         text = (f"{_span(self.frames)} stretch the legs' bones up to "
                 f"{100 * self.amount:.1f}% (limit {100 * self.limit:.1f}%) to reach footplants")
         if len(self.beyond):

@@ -756,6 +756,12 @@ def test_reach_says_whether_plants_were_missed_or_kept_another_way():
     assert kept.startswith("3 frames (3-9) need the pelvis lowered up to 0.25 m, past the 0.20 m limit")
     assert "keeps every footplant" in kept and "missed" not in kept
     assert "missed by up to 1.2 cm" in missed
+    # nothing to report is said, not an IndexError (a result of a solve that reached everything)
+    from motiongraph.solve import Crouch, Stretch
+    none = np.zeros(0, dtype=int)
+    assert Reach(none, 0.0, 0.2, 0.0).describe().startswith("every footplant within reach")
+    assert Crouch(none, 0.03, 0.09).describe().startswith("no crouch")
+    assert Stretch(none, 0.0, 0.03).describe() == "no bone stretched"
 
 
 def test_heel_and_toe_targets_are_made_a_rigid_foot_apart():
