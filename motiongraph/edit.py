@@ -19,11 +19,12 @@ Timing (section 4.1):
 A new path given in world coordinates is followed from its first point, heading along its
 initial tangent.
 
-The moving frame's heading is kept continuous in time (:func:`continuous_heading`): where a
-path barely advances (a pause, stepping on the spot, a reversal) its tangent is held, and
-when it moves on the tangent may point elsewhere; a change of heading faster than a walker
-turns (``MAX_TURN_RATE``) is spread over a fraction of a second instead of snapping the
-whole body round in one frame. The residual keeps the rest, so the edit stays exact.
+The moving frame's heading follows the path's tangent and is kept smooth in time
+(:func:`frame_heading`): where a path barely advances (a pause, stepping on the spot, a
+reversal) its tangent is unreliable and may swing round, so there the heading is smoothed,
+weighted by how well the tangent is defined; a change faster than a walker turns
+(``MAX_TURN_RATE``) is spread over a fraction of a second instead of snapping the whole body
+round in one frame. The residual keeps the rest, so the edit stays exact.
 """
 from __future__ import annotations
 
@@ -39,7 +40,7 @@ from .motion import Motion
 from .path import Fit, Path, fit_path, travel_parameter
 
 __all__ = ["Factored", "factor", "apply_path", "edit", "EditTransform", "edit_transform", "TIMINGS",
-           "continuous_heading", "MAX_TURN_RATE", "Coverage", "coverage"]
+           "continuous_heading", "frame_heading", "smooth_heading", "MAX_TURN_RATE", "Coverage", "coverage"]
 
 TIMINGS = ("arclength", "time")
 MAX_TURN_RATE = 2 * np.pi   # rad/s; a frame's heading changing faster is a jump to spread
@@ -66,6 +67,59 @@ def continuous_heading(h: np.ndarray, fps: float, *, max_rate: float = MAX_TURN_
         out[i] -= dh[i]
         out[lo:hi] += dh[i] * k / k.sum()
     return h[0] + np.r_[0.0, np.cumsum(out)]
+
+
+#: seconds: the time scale of the heading smoother where a path barely advances
+HEADING_SMOOTHING_S = 0.15
+
+
+def frame_heading(path: Path, u: np.ndarray, fps: float) -> np.ndarray:
+    """The moving frame's heading (T,) at the frames' path parameters ``u`` (T,).
+
+    The path's tangent heading (:meth:`Path.heading`), where every frame's path advances.
+    Where some barely do (``|dP/du|`` under the path's hold speed: a clip pausing, turning
+    on the spot or reversing), the tangent there is unreliable and held, and following it
+    would swing the body round at the release (800 degrees a second on a dance clip,
+    arms at 200 m/s^2). There the heading is the smoothest curve near the tangent, weighted
+    by how well the tangent is defined (:func:`smooth_heading`), so the turn the tangent
+    makes through the slow stretch is spread over it and its surroundings. Then jumps left
+    are spread (:func:`continuous_heading`). A pure function of the path and ``u``, so the
+    identity edit stays exact.
+    """
+    from .path import _HOLD_SPEED
+    u = np.asarray(u, dtype=float)
+    h = path.heading(u)
+    d = path.derivative(u)
+    speed = np.hypot(d[:, 0], d[:, 1])
+    slow = speed < _HOLD_SPEED
+    if slow.any() and not slow.all() and len(h) > 4:
+        from .path import _unwrap
+        raw = _unwrap(np.arctan2(d[:, 0], d[:, 1]))       # the tangent itself, not held
+        h = smooth_heading(raw, np.clip(speed / _HOLD_SPEED, 0.0, 1.0) ** 2, fps)
+    return continuous_heading(h, fps)
+
+
+def smooth_heading(h: np.ndarray, confidence: np.ndarray, fps: float, *,
+                   seconds: float = HEADING_SMOOTHING_S) -> np.ndarray:
+    """Headings (T,) closest to ``h`` where ``confidence`` (T,) in [0, 1] is high and
+    smooth everywhere: the minimiser of ``sum c (x - h)^2 + lam sum (second difference of
+    x)^2`` with ``lam = (seconds fps)^4`` (a Whittaker smoother, a zero-phase low-pass of
+    about ``seconds`` where confidence is 1; through frames of no confidence it is a cubic
+    spline across). One banded solve (``scipy.linalg.solveh_banded``)."""
+    from scipy.linalg import solveh_banded
+    h = np.asarray(h, dtype=float)
+    T = len(h)
+    c = np.maximum(np.asarray(confidence, dtype=float), 1e-6)
+    lam = (seconds * fps) ** 4
+    diag = np.full(T, 6.0)
+    diag[[0, -1]], diag[[1, -2]] = 1.0, 5.0
+    off1 = np.full(T - 1, -4.0)
+    off1[[0, -1]] = -2.0
+    ab = np.zeros((3, T))
+    ab[0, 2:] = lam
+    ab[1, 1:] = lam * off1
+    ab[2] = lam * diag + c
+    return solveh_banded(ab, c * h)
 
 
 @dataclass(frozen=True, eq=False)
@@ -99,7 +153,7 @@ def factor(motion: Motion, path: Path | Fit | None = None, *, knots: int | None 
     else:
         fit = path
     _, p0 = fit.path.frame(fit.u)
-    h0 = continuous_heading(fit.path.heading(fit.u), motion.fps)
+    h0 = frame_heading(fit.path, fit.u, motion.fps)
     q0 = quat.from_yaw(h0)
     rq, rp = root_world(motion.skeleton, motion.rotations, motion.root_translation)
     res_q = quat.inv_mul(q0, rq)
@@ -150,7 +204,7 @@ def edit_transform(f: Factored, new_path: Path, *, timing: str = "arclength", of
         raise MotionGraphError(f"offset: expected metres along the path, got {offset}")
     u = _new_params(f, new_path, timing, float(offset))
     p = new_path.point(u)
-    angle = continuous_heading(new_path.heading(u), f.motion.fps) - f.frame_heading
+    angle = frame_heading(new_path, u, f.motion.fps) - f.frame_heading
     if "frame_ground" not in f.cache:      # P0 on the ground as z + i x
         f.cache["frame_ground"] = f.frame_position[:, 2] + 1j * f.frame_position[:, 0]
     # P(t) - Ry(angle) P0(t), the yaw as a complex product

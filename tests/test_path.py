@@ -314,3 +314,30 @@ def test_curve_files_with_too_many_points_are_refused_before_parsing(tmp_path):
     g.write_text('{"points": [' + ",".join(["[0.1,0.2]"] * (MAX_CURVE_POINTS + 10)) + "]}")
     with pytest.raises(CurveError, match="at most 1,000,000"):
         load_curve(g)
+
+
+def test_frame_heading_turns_smoothly_through_stretches_where_the_path_stalls():
+    """The dance clip's fitted path stalls (|dP/du| under the hold speed) and its tangent
+    swings round meanwhile: holding it and letting go turned the frame at 760 degrees a
+    second, and a circle edit swung the arms to 1.45x the capture's largest acceleration. The
+    smoothed heading keeps the edit at the capture's, and the identity edit exact."""
+    from motiongraph import metrics
+    from motiongraph.curves import load_curve
+    from motiongraph.edit import apply_path, factor, smooth_heading
+    m = load("dataset-1_dance-short_normal_001")
+    f = factor(m)
+    assert np.degrees(np.abs(np.diff(f.frame_heading))).max() * m.fps < 400
+    edited = apply_path(f, load_curve("circle:radius=3"))
+    assert metrics.pops(edited).max < 1.1 * metrics.pops(m).max
+    assert np.abs(apply_path(f, f.path).positions - m.positions).max() < 1e-9
+    # the smoother: confident samples kept (a slow turn passes), a gap without confidence
+    # bridged smoothly between its sides
+    t = np.linspace(0.0, 4.0, 121)
+    h = 0.3 * t
+    assert np.abs(smooth_heading(h, np.ones_like(t), 30.0) - h).max() < 1e-9
+    c = np.ones_like(t)
+    c[50:70] = 0.0
+    noisy = h.copy()
+    noisy[50:70] = np.random.default_rng(0).uniform(-3, 3, 20)
+    s = smooth_heading(noisy, c, 30.0)
+    assert np.abs(s - h).max() < 0.05 and np.abs(np.diff(s, 2)).max() < 0.01
