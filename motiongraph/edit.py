@@ -108,13 +108,25 @@ def smooth_heading(h: np.ndarray, confidence: np.ndarray, fps: float, *,
     spline across). One banded solve (``scipy.linalg.solveh_banded``)."""
     from scipy.linalg import solveh_banded
     h = np.asarray(h, dtype=float)
+    c = np.asarray(confidence, dtype=float)
+    if h.ndim != 1 or c.shape != h.shape:
+        raise MotionGraphError(f"smooth_heading: expected headings (T,) and confidences (T,), got {h.shape} "
+                               f"and {c.shape}")
+    if not (np.isfinite(h).all() and np.isfinite(c).all() and np.isfinite(fps) and fps > 0):
+        raise MotionGraphError("smooth_heading: headings, confidences and fps must be finite (fps > 0)")
     T = len(h)
-    c = np.maximum(np.asarray(confidence, dtype=float), 1e-6)
+    if T < 3:
+        return h.copy()
+    c = np.clip(c, 1e-6, 1.0)
     lam = (seconds * fps) ** 4
-    diag = np.full(T, 6.0)
-    diag[[0, -1]], diag[[1, -2]] = 1.0, 5.0
-    off1 = np.full(T - 1, -4.0)
-    off1[[0, -1]] = -2.0
+    # D'D for the (T-2, T) second-difference matrix D, in symmetric band form
+    diag = np.zeros(T)
+    diag[:-2] += 1.0
+    diag[1:-1] += 4.0
+    diag[2:] += 1.0
+    off1 = np.zeros(T - 1)
+    off1[:-1] -= 2.0
+    off1[1:] -= 2.0
     ab = np.zeros((3, T))
     ab[0, 2:] = lam
     ab[1, 1:] = lam * off1

@@ -341,3 +341,15 @@ def test_frame_heading_turns_smoothly_through_stretches_where_the_path_stalls():
     noisy[50:70] = np.random.default_rng(0).uniform(-3, 3, 20)
     s = smooth_heading(noisy, c, 30.0)
     assert np.abs(s - h).max() < 0.05 and np.abs(np.diff(s, 2)).max() < 0.01
+    # the banded solve is the dense normal equations', however short
+    rng = np.random.default_rng(2)
+    for T in (3, 4, 7):
+        hh, cc = rng.normal(size=T), rng.uniform(0.1, 1.0, T)
+        D = np.diff(np.eye(T), 2, axis=0)
+        want = np.linalg.solve(np.diag(cc) + (0.15 * 30.0) ** 4 * D.T @ D, cc * hh)
+        assert np.allclose(smooth_heading(hh, cc, 30.0), want, atol=1e-10)
+    from motiongraph.errors import MotionGraphError
+    with pytest.raises(MotionGraphError, match="expected headings"):
+        smooth_heading(np.zeros(5), np.ones(4), 30.0)
+    with pytest.raises(MotionGraphError, match="finite"):
+        smooth_heading(np.r_[0.0, np.nan, 0.0], np.ones(3), 30.0)
