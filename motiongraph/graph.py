@@ -167,6 +167,9 @@ def clip_distances(fa: Features, fb: Features, sa: Slices | None = None, sb: Sli
     sa = clip_slices(fa) if sa is None else sa
     sb = clip_slices(fb) if sb is None else sb
     k, r = fa.k, sa.width
+    if sb.width != r or not 1 <= r <= k or k % r:
+        raise LibraryError(f"slices of {r} and {sb.width} frames cannot sum windows of {k} frames (a divisor of "
+                           f"{k} for both)")
     na, nb, P = len(fa.sq), len(fb.sq), fa.y.shape[1]
     ga, ya = sa.ground, sa.heights
     gb, tb, yb = sb.ground, sb.turned, sb.heights

@@ -70,6 +70,12 @@ def test_clip_distances_match_whole_window_products_on_real_clips():
             assert np.abs(D - distance_block(x, y)).max() < 1e-5
     with pytest.raises(LibraryError, match="10 and 40"):
         clip_distances(window_features(far, 10), window_features(far, 40))
+    from motiongraph.graph import clip_slices
+    f10 = window_features(far, 10)
+    assert np.abs(clip_distances(f10, f10, clip_slices(f10, 5), clip_slices(f10, 5))
+                  - clip_distances(f10, f10)).max() < 1e-6
+    with pytest.raises(LibraryError, match="divisor"):
+        clip_distances(f10, f10, clip_slices(f10, 3), clip_slices(f10, 3))
 
 
 def test_sparse_minima_are_the_minimum_filters_minima():
