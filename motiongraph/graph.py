@@ -151,7 +151,8 @@ def clip_slices(f: Features, width: int | None = None) -> Slices:
     return Slices(g, turned, np.ascontiguousarray(w[:, :, 1]), int(r), origin)
 
 
-def clip_distances(fa: Features, fb: Features, sa: Slices | None = None, sb: Slices | None = None) -> np.ndarray:
+def clip_distances(fa: Features, fb: Features, sa: Slices | None = None, sb: Slices | None = None,
+                   rows: tuple | None = None) -> np.ndarray:
     """RMS distance (m) between every window of clip A and every window of clip B,
     aligned: (na, nb), as :func:`distance_block` but from products of a few frames.
 
@@ -160,7 +161,8 @@ def clip_distances(fa: Features, fb: Features, sa: Slices | None = None, sb: Sli
     ``sum (a - ca) . (b - cb) = sum a . b - P ca . cb``; ground coordinates are taken from
     each clip's mean ground point so nothing large cancels. The products are ``k / r``
     times narrower than whole windows' (:func:`_shift_width`). ``sa`` and ``sb`` are the
-    clips' :func:`clip_slices` (made here when not given).
+    clips' :func:`clip_slices` (made here when not given); ``rows`` ``(lo, hi)`` limits A to
+    its windows ``lo .. hi - 1`` (the result is then (hi - lo, nb)).
     """
     if fa.k != fb.k:
         raise LibraryError(f"windows of {fa.k} and {fb.k} frames cannot be compared")
@@ -170,8 +172,11 @@ def clip_distances(fa: Features, fb: Features, sa: Slices | None = None, sb: Sli
     if sb.width != r or not 1 <= r <= k or k % r:
         raise LibraryError(f"slices of {r} and {sb.width} frames cannot sum windows of {k} frames (a divisor of "
                            f"{k} for both)")
-    na, nb, P = len(fa.sq), len(fb.sq), fa.y.shape[1]
-    ga, ya = sa.ground, sa.heights
+    lo, hi = (0, len(fa.sq)) if rows is None else (int(rows[0]), int(rows[1]))
+    if not 0 <= lo < hi <= len(fa.sq):
+        raise LibraryError(f"rows {lo}..{hi} outside the clip's {len(fa.sq)} windows")
+    na, nb, P = hi - lo, len(fb.sq), fa.y.shape[1]
+    ga, ya = sa.ground[lo:hi + k - r], sa.heights[lo:hi + k - r]
     gb, tb, yb = sb.ground, sb.turned, sb.heights
     M = np.empty((3, len(ga), len(gb)))
     np.matmul(ga, gb.T, out=M[0])
@@ -181,7 +186,7 @@ def clip_distances(fa: Features, fb: Features, sa: Slices | None = None, sb: Sli
     for q in range(1, k // r):
         S += M[:, q * r:q * r + na, q * r:q * r + nb]
     del M
-    ca = fa.centroid - sa.origin
+    ca = fa.centroid[lo:hi] - sa.origin
     cb = fb.centroid - sb.origin
     S[0] -= P * (ca @ cb.T)
     S[1] -= P * (ca @ np.stack([cb[:, 1], -cb[:, 0]], axis=-1).T)
@@ -192,7 +197,7 @@ def clip_distances(fa: Features, fb: Features, sa: Slices | None = None, sb: Sli
     D = S[2]
     D += S[0]
     D *= -2.0
-    D += fa.sq[:, None]
+    D += fa.sq[lo:hi, None]
     D += fb.sq[None, :]
     np.maximum(D, 0.0, out=D)
     D /= P
@@ -302,10 +307,17 @@ def minima_below(D: np.ndarray, threshold: float, size: int, keep=None):
 def relative_threshold(features: list, *, factor: float = 2.5, min_gap: int = 30) -> float:
     """``factor`` times the median over clips of each clip's best cyclic transition (RMS m)."""
     def best_cyclic(f):
-        D = clip_distances(f, f)
-        for d in range(-min_gap + 1, min_gap):                  # |i - w| < min_gap: too close in time
-            np.fill_diagonal(D[max(0, -d):, max(0, d):], np.inf)
-        return float(np.min(D))
+        n = len(f.sq)
+        s = clip_slices(f)
+        step = max(1, int(BLOCK_BYTES // (48 * n)))
+        best = np.inf
+        for lo in range(0, n, step):                         # row blocks, as find_transitions
+            hi = min(n, lo + step)
+            D = clip_distances(f, f, s, s, rows=(lo, hi))
+            i, w = np.ogrid[lo:hi, 0:n]
+            D[np.abs(i - w) < min_gap] = np.inf                # too close in time
+            best = min(best, float(np.min(D)))
+        return best
 
     best = blas_parallel(best_cyclic, [f for f in features if len(f.y) > min_gap + 2])
     if not best:
@@ -337,8 +349,14 @@ def find_transitions(features: list, *, threshold: float, separation: int = 8, m
     def one(pair):
         a, b = pair
         fa, fb = features[a], features[b]
-        out = block_transitions(clip_distances(fa, fb, slices[a], slices[b]), fa, a, fb, b, threshold=threshold,
-                                separation=separation, min_gap=min_gap)
+        na, nb = len(fa.sq), len(fb.sq)
+        step = max(4 * separation + 8, int(BLOCK_BYTES // (48 * max(nb, 1))))
+        out = []
+        for r0 in range(0, na, step):       # row blocks with a halo of the minima's reach: exact
+            lo, hi = max(0, r0 - separation), min(na, r0 + step + separation)
+            D = clip_distances(fa, fb, slices[a], slices[b], rows=(lo, hi))
+            out += block_transitions(D, fa, a, fb, b, threshold=threshold, separation=separation,
+                                     min_gap=min_gap, row0=lo, own=(r0, r0 + step))
         if tick is not None:
             tick()
         return out
@@ -350,21 +368,30 @@ def find_transitions(features: list, *, threshold: float, separation: int = 8, m
 
 
 def block_transitions(D: np.ndarray, fa: Features, a: int, fb: Features, b: int, *, threshold: float,
-                      separation: int, min_gap: int) -> list:
-    """The transitions of one clip pair from its distance image ``D`` (na, nb) (as
-    :func:`clip_distances` makes it): windows of one clip closer than ``min_gap`` left out,
-    A left at ``i >= 1`` and B continued after its window (``j + 1`` must exist), local
-    minima over ``2 separation + 1`` below ``threshold`` (:func:`minima_below`), with exact
-    costs."""
+                      separation: int, min_gap: int, row0: int = 0, own: tuple | None = None) -> list:
+    """The transitions of one clip pair from its distance image ``D`` (n, nb) (as
+    :func:`clip_distances` makes it; its rows are A's windows ``row0 ..``): windows of one
+    clip closer than ``min_gap`` left out, A left at ``i >= 1`` and B continued after its
+    window (``j + 1`` must exist), local minima over ``2 separation + 1`` below
+    ``threshold`` (:func:`minima_below`), with exact costs; only those of A's windows in
+    ``own`` ``(start, stop)`` when given (a block of rows with a halo around it)."""
     nb = D.shape[1]
     if a == b:
         def keep(i, w):
-            return (i >= 1) & (w < nb - 1) & (np.abs(i - w) >= min_gap)
+            return (i + row0 >= 1) & (w < nb - 1) & (np.abs(i + row0 - w) >= min_gap)
     else:
         def keep(i, w):
-            return (i >= 1) & (w < nb - 1)
+            return (i + row0 >= 1) & (w < nb - 1)
     i, w = minima_below(D, threshold, 2 * separation + 1, keep)
+    i = i + row0
+    if own is not None:
+        inside = (i >= own[0]) & (i < own[1])
+        i, w = i[inside], w[inside]
     return transitions_at(fa, a, i, fb, b, w)
+
+
+#: bytes of one clip pair's distance products at a time (longer clips are searched in row blocks)
+BLOCK_BYTES = 256 << 20
 
 
 def _ticker(progress, total: int):

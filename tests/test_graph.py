@@ -323,3 +323,19 @@ def test_build_parameters_are_checked_before_any_work(bad):
     from motiongraph.resources import shipped_clip
     with pytest.raises(MotionGraphError, match=next(iter(bad))):
         build([shipped_clip("dataset-2_walk_normal_001")], **bad)
+
+
+def test_row_blocks_find_the_same_transitions_as_whole_clip_pairs(small_library, monkeypatch):
+    """Long clips are searched in row blocks (bounded memory) with a halo of the minima's
+    reach: blocks of a few rows give the same transitions and threshold, bit for bit."""
+    import motiongraph.graph as G
+    lib = small_library
+    k = lib.window
+    feats = [window_features(c.motion.positions, k, np.arange(lib.skeleton.root, lib.skeleton.num_joints))
+             for c in lib.clips]
+    thr = G.relative_threshold(feats, min_gap=30)
+    whole = G.find_transitions(feats, threshold=thr, separation=8, min_gap=30)
+    monkeypatch.setattr(G, "BLOCK_BYTES", 1)          # the fewest rows a block: 4 separations + 8
+    assert G.relative_threshold(feats, min_gap=30) == thr
+    assert G.find_transitions(feats, threshold=thr, separation=8, min_gap=30) == whole
+    assert len(whole) > 50
