@@ -137,28 +137,14 @@ def fk_update(skeleton, rotations: np.ndarray, base: GlobalPose, joints, frames=
     Gs = np.empty_like(L)
     Ps = np.empty((len(sub), 3, n))
     at = {int(j): i for i, j in enumerate(sub)}
-    depth = {}
-    for j in sub:                                  # parents first: a level's parents are done
-        p = int(skeleton.parents[j])
-        depth[int(j)] = depth[p] + 1 if p in at else 0
-    levels = {}
     for i, j in enumerate(sub):
-        levels.setdefault(depth[int(j)], []).append(i)
-    for level in levels.values():
-        # the legs' joints of one depth in one pass: half the array operations for two legs
-        offs = [bone_offsets(skeleton, sub[i], stretch, f) for i in level]
-        if len(level) == 1 or any(v.ndim == 2 for v in offs):
-            for i, v in zip(level, offs):
-                a, pa = _parent_pose(skeleton, sub[i], at, Gs, Ps, G, P, f)
-                _compose(a, pa, L[i], v.T if v.ndim == 2 else v, Gs[i], Ps[i])
-            continue
-        parents = [_parent_pose(skeleton, sub[i], at, Gs, Ps, G, P, f) for i in level]
-        a = np.stack([q for q, _ in parents], axis=1)          # (4, m, n)
-        pa = np.stack([x for _, x in parents], axis=1)         # (3, m, n)
-        g, pos = np.empty_like(a), np.empty_like(pa)
-        _compose(a, pa, L[level].transpose(1, 0, 2), np.stack(offs, axis=1)[:, :, None], g, pos)
-        Gs[level] = g.transpose(1, 0, 2)
-        Ps[level] = pos.transpose(1, 0, 2)
+        p = int(skeleton.parents[j])
+        if p in at:
+            a, pa = Gs[at[p]], Ps[at[p]]
+        else:
+            a, pa = np.ascontiguousarray(G[f, p].T), np.ascontiguousarray(P[f, p].T)
+        v = bone_offsets(skeleton, j, stretch, f)
+        _compose(a, pa, L[i], v.T if v.ndim == 2 else v, Gs[i], Ps[i])
     if isinstance(f, slice):
         G[:, sub] = Gs.transpose(2, 0, 1)
         P[:, sub] = Ps.transpose(2, 0, 1)
@@ -166,15 +152,6 @@ def fk_update(skeleton, rotations: np.ndarray, base: GlobalPose, joints, frames=
         G[f[:, None], sub] = Gs.transpose(2, 0, 1)
         P[f[:, None], sub] = Ps.transpose(2, 0, 1)
     return GlobalPose(G, P)
-
-
-def _parent_pose(skeleton, j, at, Gs, Ps, G, P, f):
-    """Joint ``j``'s parent's world rotation (4, n) and position (3, n) on frames ``f``: from
-    the subtree computed so far, or from the base pose."""
-    p = int(skeleton.parents[j])
-    if p in at:
-        return Gs[at[p]], Ps[at[p]]
-    return np.ascontiguousarray(G[f, p].T), np.ascontiguousarray(P[f, p].T)
 
 
 def translated(skeleton, base: GlobalPose, shift: np.ndarray) -> GlobalPose:
