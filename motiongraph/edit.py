@@ -69,8 +69,10 @@ def continuous_heading(h: np.ndarray, fps: float, *, max_rate: float = MAX_TURN_
     return h[0] + np.r_[0.0, np.cumsum(out)]
 
 
-#: seconds: the time scale of the heading smoother where a path barely advances
-HEADING_SMOOTHING_S = 0.15
+#: seconds: the time scale of the heading smoother where a path barely advances. Measured on
+#: stalling stretches of the dance clip, circle edits at 120 fps: 0.15 s reached 2.3-3.3x the
+#: capture's largest acceleration, 0.25-0.4 s 1.05-1.09x (1.0 on the whole clip at 30 fps)
+HEADING_SMOOTHING_S = 0.3
 
 
 def frame_heading(path: Path, u: np.ndarray, fps: float) -> np.ndarray:

@@ -330,6 +330,10 @@ def test_frame_heading_turns_smoothly_through_stretches_where_the_path_stalls():
     edited = apply_path(f, load_curve("circle:radius=3"))
     assert metrics.pops(edited).max < 1.1 * metrics.pops(m).max
     assert np.abs(apply_path(f, f.path).positions - m.positions).max() < 1e-9
+    # a stalling stretch at 120 fps (a smoothing time of 0.15 s left 2.3x here)
+    part = m[1300:1550].resample(120.0)
+    bent = apply_path(factor(part), load_curve("circle:radius=3"))
+    assert metrics.pops(bent).max < 1.3 * metrics.pops(part).max
     # the smoother: confident samples kept (a slow turn passes), a gap without confidence
     # bridged smoothly between its sides
     t = np.linspace(0.0, 4.0, 121)
@@ -347,7 +351,7 @@ def test_frame_heading_turns_smoothly_through_stretches_where_the_path_stalls():
         hh, cc = rng.normal(size=T), rng.uniform(0.1, 1.0, T)
         D = np.diff(np.eye(T), 2, axis=0)
         want = np.linalg.solve(np.diag(cc) + (0.15 * 30.0) ** 4 * D.T @ D, cc * hh)
-        assert np.allclose(smooth_heading(hh, cc, 30.0), want, atol=1e-10)
+        assert np.allclose(smooth_heading(hh, cc, 30.0, seconds=0.15), want, atol=1e-10)
     from motiongraph.errors import MotionGraphError
     with pytest.raises(MotionGraphError, match="expected headings"):
         smooth_heading(np.zeros(5), np.ones(4), 30.0)
