@@ -77,6 +77,9 @@ class Path:
             raise CurveError(f"control points: expected (n >= 4, 2), got {cp.shape}")
         if not np.all(np.isfinite(cp)):
             raise CurveError("control points contain NaN or infinite values")
+        if np.abs(cp).max() > MAX_COORDINATE:
+            raise CurveError(f"control points: expected metres within {MAX_COORDINATE / 1000:g} km of the origin, "
+                             f"got {np.abs(cp).max():.3g} m")
         u0, u1 = map(float, self.domain)
         if not (np.isfinite(u0) and np.isfinite(u1) and u1 > u0):
             raise CurveError(f"path domain must be an increasing interval, got {self.domain}")

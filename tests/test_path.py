@@ -357,3 +357,17 @@ def test_frame_heading_turns_smoothly_through_stretches_where_the_path_stalls():
         smooth_heading(np.zeros(5), np.ones(4), 30.0)
     with pytest.raises(MotionGraphError, match="finite"):
         smooth_heading(np.r_[0.0, np.nan, 0.0], np.ones(3), 30.0)
+
+
+def test_paths_made_in_python_keep_to_the_coordinate_bound():
+    """A path moved or scaled past 1000 km (1e300 overflowed the arc length with warnings
+    and still edited) is refused, like a curve file that far out."""
+    from motiongraph.path import Path
+    p = load_curve("circle:radius=3")
+    with pytest.raises(CurveError, match="within 1000 km"):
+        p.with_control_points(p.control_points * 1e300)
+    with pytest.raises(CurveError, match="within 1000 km"):
+        p.transformed(translation=(2e6, 0.0))
+    with pytest.raises(CurveError, match="within 1000 km"):
+        Path(control_points=np.full((5, 2), 1e7), domain=(0.0, 1.0))
+    assert p.transformed(translation=(9e5, 0.0)).length == pytest.approx(p.length, rel=1e-6)
