@@ -89,10 +89,7 @@ def frame_heading(path: Path, u: np.ndarray, fps: float) -> np.ndarray:
     identity edit stays exact.
     """
     from .path import _HOLD_SPEED
-    u = np.asarray(u, dtype=float)
-    h = path.heading(u)
-    d = path.derivative(u)
-    speed = np.hypot(d[:, 0], d[:, 1])
+    h, speed, d = path.tangent(np.asarray(u, dtype=float))
     slow = speed < _HOLD_SPEED
     if slow.any() and not slow.all() and len(h) > 4:
         from .path import _unwrap
@@ -133,7 +130,7 @@ def smooth_heading(h: np.ndarray, confidence: np.ndarray, fps: float, *,
     ab[0, 2:] = lam
     ab[1, 1:] = lam * off1
     ab[2] = lam * diag + c
-    return solveh_banded(ab, c * h)
+    return solveh_banded(ab, c * h, check_finite=False)
 
 
 @dataclass(frozen=True, eq=False)

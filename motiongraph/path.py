@@ -178,10 +178,16 @@ class Path:
     def heading(self, u) -> np.ndarray:
         """Tangent heading (radians about +Y, ``atan2(dx, dz)``), unwrapped along ``u`` and
         held through stretches where the path does not advance."""
+        return self.tangent(u)[0]
+
+    def tangent(self, u):
+        """``(heading, speed, derivative)`` at ``u`` from one evaluation: the heading as
+        :meth:`heading`, ``|dP/du|`` (N,) and ``dP/du`` (N, 2), in the order of ``u``."""
         u = np.atleast_1d(np.asarray(u, dtype=float))
         ordered = len(u) < 2 or not (u[1:] < u[:-1]).any()
         order = slice(None) if ordered else np.argsort(u, kind="stable")
-        d = self.derivative(u[order])
+        d0 = self.derivative(u[order])
+        d = d0
         speed = np.hypot(d[:, 0], d[:, 1])
         # u is about metres travelled, so |dP/du| is about 1 where the path advances
         good = speed > min(_HOLD_SPEED, 0.5 * float(speed.max()))
@@ -194,10 +200,10 @@ class Path:
             d = d[idx]
         h = _unwrap(np.arctan2(d[:, 0], d[:, 1]))
         if ordered:
-            return h
-        out = np.empty_like(h)
-        out[order] = h
-        return out
+            return h, speed, d0
+        out_h, out_s, out_d = np.empty_like(h), np.empty_like(speed), np.empty_like(d0)
+        out_h[order], out_s[order], out_d[order] = h, speed, d0
+        return out_h, out_s, out_d
 
     def frame(self, u):
         """The moving frame ``P(u) R(u)``: rotations about Y (N, 4) and positions (N, 3) (y = 0)."""

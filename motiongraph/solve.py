@@ -433,10 +433,41 @@ def leg_plans(P, legs, joints, targets, nblend: int) -> list:
             offset[ht] = targets[ht, cols_t[0]] - quat.mul_vec(turn[ht], foot_vec[ht]) - P[ht, leg.ankle]
         if len(cols_a):
             offset[ha] = targets[ha, cols_a[0]] - P[ha, leg.ankle]
+        offset = _smooth_switches(offset, ha, ht, nblend)
         offset = _ease(offset, active, nblend)
         _, _, wl, wr = ease_weights(active, nblend)
         plan.append(LegPlan(leg, (wl + wr) > 0, P[:, leg.ankle] + offset, turn, active, np.clip(wl + wr, 0.0, 1.0)))
     return plan
+
+
+def _smooth_switches(offset: np.ndarray, ha: np.ndarray, ht: np.ndarray, nblend: int) -> np.ndarray:
+    """The ankle offsets (T, 3) with each abrupt hand-over between plants spread over about
+    ``nblend`` frames: a switch between a heel-only and a toe-only plant on consecutive
+    frames (no frame of both to hand over on: a pivot, a shuffle), or a free gap shorter
+    than ``nblend`` between two plants. Each plant's target was placed at its own instant,
+    so the offset can jump there (6 cm in one frame on a dance clip at 120 fps: the knee at
+    780 m/s^2; 10 cm across four free frames on a CMU walk). A smoothstep takes the jump
+    instead, and the plants either side give up to half of it on the frames nearest the
+    hand-over (the gap itself is then bridged by :func:`_ease`)."""
+    active = ha | ht
+    T = len(offset)
+    h = max(1, nblend // 2)
+    cuts = []                                       # (last frame before, first frame after)
+    sw = np.flatnonzero((ha[:-1] & ~ht[:-1] & ht[1:] & ~ha[1:]) | (ht[:-1] & ~ha[:-1] & ha[1:] & ~ht[1:]))
+    cuts += [(int(t), int(t) + 1) for t in sw]
+    for g0, g1 in runs(~active):
+        if 0 < g0 and g1 < T and g1 - g0 < nblend:
+            cuts.append((int(g0) - 1, int(g1)))
+    if not cuts:
+        return offset
+    out = np.array(offset)
+    idx = np.arange(T)
+    for a, b in cuts:                               # a handful a clip, if any
+        jump = offset[b] - offset[a]
+        lo, hi = max(0, a + 1 - h), min(T, b + h)
+        x = (idx[lo:hi] - (a + 0.5 - h)) / (b - a - 1 + 2.0 * h)
+        out[lo:hi] += jump * (smoothstep(x) - (idx[lo:hi] >= b))[:, None]
+    return out
 
 
 def pelvis_drop(plan, sk, P, *, reach: float, tolerance: float, max_crouch: float, nblend: int) -> PelvisDrop:

@@ -841,3 +841,40 @@ def test_infinite_targets_and_bad_refine_options_are_refused():
     for opt in ({"smooth": float("nan")}, {"excess": -1.0}, {"iterations": -1}, {"tol": float("inf")}):
         with pytest.raises(MotionGraphError, match=next(iter(opt))):
             refine(r, joints=fp.joints, targets=tg, **opt)
+
+
+def test_hand_overs_between_plants_are_spread_not_jumped():
+    """A heel-only plant followed at once by a toe-only one (or the reverse), and a free gap
+    shorter than a blend between plants, made the ankle offset jump (6 cm in a frame on the
+    dance clip, 10 cm over four frames on a CMU walk). Spread over a blend: continuous, the
+    jump kept in total, nothing changed away from the hand-overs."""
+    from motiongraph.solve import _smooth_switches
+    T, nb = 120, 30
+    ha, ht = np.zeros(T, bool), np.zeros(T, bool)
+    ht[10:40] = True
+    ha[40:60] = True                 # toe-only, then heel-only at once
+    ha[64:100] = True                # a 4-frame gap
+    off = np.zeros((T, 3))
+    off[40:60] = [0.06, 0.0, 0.0]
+    off[64:100] = [0.06, 0.0, -0.1]
+    out = _smooth_switches(off, ha, ht, nb)
+    act = ha | ht
+    steps = np.abs(np.diff(out, axis=0))[act[:-1] & act[1:]]
+    assert steps.max() < 0.01                       # was 0.06 in one frame
+    assert np.array_equal(out[:20], off[:20]) and np.array_equal(out[90:], off[90:])
+    assert np.allclose(out[[39, 40]].mean(axis=0), [0.03, 0.0, 0.0], atol=0.003)   # half each side
+    assert abs(out[64, 2] - out[59, 2]) < 0.03       # across the gap: was 0.1 in five frames
+    both = np.zeros(T, bool)
+    both[10:100] = True
+    assert _smooth_switches(off, both, both, nb) is off          # heel and toe throughout: nothing to do
+
+
+def test_a_captured_120_fps_walk_with_pivots_edits_without_new_pops():
+    # CMU 131_03 at its own 120 fps: its heel and toe plants hand over without a frame of both;
+    # the circle edit added two frames above 200 m/s^2 at a hand-over (the toe at 250 m/s^2)
+    from motiongraph.curves import load_curve
+    m = load("131_03")
+    r = edit_with_constraints(factor(m), load_curve("circle:radius=3"))
+    over = lambda mm: metrics.pops(mm).per_frame > 200.0    # noqa: E731
+    assert int(np.sum(over(r.motion) & ~over(m))) == 0
+    assert metrics.footplant_drift(r.motion).mean <= metrics.footplant_drift(m).mean + 0.5
