@@ -156,10 +156,17 @@ def fk_update(skeleton, rotations: np.ndarray, base: GlobalPose, joints, frames=
 
 def translated(skeleton, base: GlobalPose, shift: np.ndarray) -> GlobalPose:
     """The world pose ``base`` with the root and everything below it moved by the world
-    offsets ``shift`` (T, 3) (the root's translation changed, nothing else). New arrays."""
+    offsets ``shift`` (T, 3) (the root's translation changed, nothing else). New positions;
+    the rotations do not change: ``base``'s when they are read-only (a motion's cached pose),
+    else a copy."""
     P = np.array(base.positions)
-    P[:, subtree(skeleton, [skeleton.root])] += np.asarray(shift, dtype=float)[:, None]
-    return GlobalPose(np.array(base.rotations), P)
+    below = subtree(skeleton, [skeleton.root])
+    if len(below) == skeleton.num_joints:          # the usual skeleton: no static joints above
+        P += np.asarray(shift, dtype=float)[:, None]
+    else:
+        P[:, below] += np.asarray(shift, dtype=float)[:, None]
+    R = base.rotations
+    return GlobalPose(np.array(R) if R.flags.writeable else R, P)
 
 
 def ancestors_transform(skeleton, rotations0: np.ndarray):
