@@ -130,8 +130,10 @@ def fk_update(skeleton, rotations: np.ndarray, base: GlobalPose, joints, frames=
             raise ValueError("fk_update: the root and joints above it cannot change; use fk")
     if not len(sub) or (not isinstance(f, slice) and not len(f)):
         return GlobalPose(G, P)
+    # joints in one run of indices (a skeleton's legs usually are): slices, not gathers
+    cols = slice(int(sub[0]), int(sub[-1]) + 1) if sub[-1] - sub[0] + 1 == len(sub) else sub
     # the subtree on those frames, component-major (k, 4, n) as in fk
-    L = np.ascontiguousarray((rotations[f][:, sub] if isinstance(f, slice) else rotations[f[:, None], sub])
+    L = np.ascontiguousarray((rotations[f, cols] if isinstance(f, slice) else rotations[f[:, None], sub])
                              .transpose(1, 2, 0))
     n = L.shape[2]
     Gs = np.empty_like(L)
@@ -146,8 +148,8 @@ def fk_update(skeleton, rotations: np.ndarray, base: GlobalPose, joints, frames=
         v = bone_offsets(skeleton, j, stretch, f)
         _compose(a, pa, L[i], v.T if v.ndim == 2 else v, Gs[i], Ps[i])
     if isinstance(f, slice):
-        G[:, sub] = Gs.transpose(2, 0, 1)
-        P[:, sub] = Ps.transpose(2, 0, 1)
+        G[:, cols] = Gs.transpose(2, 0, 1)
+        P[:, cols] = Ps.transpose(2, 0, 1)
     else:
         G[f[:, None], sub] = Gs.transpose(2, 0, 1)
         P[f[:, None], sub] = Ps.transpose(2, 0, 1)
