@@ -598,12 +598,14 @@ def lowered_root(motion, drop: np.ndarray, shift: np.ndarray | None = None) -> n
     return local_from_world_root(sk, motion.rotations[0], rq, rp)[1]
 
 
-def solve_legs(motion, plan, lowered: np.ndarray, axes: dict | None = None) -> np.ndarray:
+def solve_legs(motion, plan, lowered: np.ndarray, axes: dict | None = None, soften=None) -> np.ndarray:
     """Step 3, IK: local rotations with each planned leg solved by analytic two-bone IK on
     every frame its correction reaches or the pelvis is lowered (``lowered`` (T,) bool),
     the ankle on its target with the foot turned by its turn. ``motion`` is the pose with
     the pelvis already lowered; ``axes`` the legs' hinge axes (:func:`hinge_axes`, found
-    from ``motion`` when None). Returns a new array."""
+    from ``motion`` when None). ``soften`` (T,) in [0, 1]: the least soft-reach weight on
+    each frame (where the pelvis moved, so a free leg nearly straight in the capture eases
+    towards full extension instead of snapping there). Returns a new array."""
     sk = motion.skeleton
     g = motion.fk()
     axes = hinge_axes(motion, [lp.leg for lp in plan]) if axes is None else axes
@@ -611,8 +613,11 @@ def solve_legs(motion, plan, lowered: np.ndarray, axes: dict | None = None) -> n
     jobs = []
     for lp in plan:
         idx = np.flatnonzero(lp.support | lowered)
+        w = lp.weight
+        if w is not None and soften is not None:
+            w = np.maximum(w, soften)
         jobs.append((lp.leg, idx, lp.ankle_target[idx], quat.mul(lp.turn[idx], g.rotations[idx, lp.leg.ankle]),
-                     None if lp.weight is None else lp.weight[idx]))
+                     None if w is None else w[idx]))
     if len({j[4] is None for j in jobs}) > 1:          # mixed soft weights: one batch each
         for job in jobs:
             _legs_ik(rot, sk, [job], g.rotations, g.positions, axes)
@@ -743,7 +748,8 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
             sk, dropped.rotations, base, [lp.leg.knee for lp in plan], longer, stretch=st))
         moved |= longer
     axes = hinge_axes(motion, [lp.leg for lp in plan]) if hinge is None else hinge
-    rot = solve_legs(dropped, plan, moved, axes)                                         # 3. IK
+    moved_by = quat.length(np.column_stack([shift[:, 0], pd.drop, shift[:, 2]]))
+    rot = solve_legs(dropped, plan, moved, axes, soften=smoothstep(moved_by / SOFTEN_MOVE))       # 3. IK
     hips = [lp.leg.hip for lp in plan]                   # only the legs' subtrees change below
     solved = moved.copy()                                # the frames solve_legs touches
     for lp in plan:
@@ -778,6 +784,8 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
 #: pelvis leaves further out would be reached short, and a knee swept into the last
 #: millimetres of its reach snaps
 FULL_REACH = 0.99
+#: metres the pelvis moves (dropped or shifted) before a free leg gets the full soft reach
+SOFTEN_MOVE = 0.01
 #: the most ``max_stretch`` may ask: a quarter of a bone (a few percent already reads as
 #: long legs; the solver stretches only past every other limit)
 STRETCH_LIMIT = 0.25

@@ -878,3 +878,18 @@ def test_a_captured_120_fps_walk_with_pivots_edits_without_new_pops():
     over = lambda mm: metrics.pops(mm).per_frame > 200.0    # noqa: E731
     assert int(np.sum(over(r.motion) & ~over(m))) == 0
     assert metrics.footplant_drift(r.motion).mean <= metrics.footplant_drift(m).mean + 0.5
+
+
+def test_free_legs_nearly_straight_ease_towards_full_extension_where_the_pelvis_moves():
+    """The dance clip at 120 fps, onto a circle: where the pelvis is lowered for one leg's
+    plant, the other leg, free and nearly straight in the capture, was pulled to full
+    extension and its knee snapped (300 m/s^2 at frames 5543-5544); it now gets the soft
+    reach. No frame above 200 m/s^2 is added except beside the capture's own glitch."""
+    from motiongraph.curves import load_curve
+    m = load("dataset-1_dance-short_normal_001").resample(120.0)
+    r = edit_with_constraints(factor(m), load_curve("circle:radius=3"))
+    over0 = metrics.pops(m).per_frame > 200.0
+    over1 = metrics.pops(r.motion).per_frame > 200.0
+    near_glitch = np.convolve(over0, np.ones(5), mode="same") > 0          # within two frames
+    assert not np.any(over1 & ~near_glitch)
+    assert metrics.pops(r.motion).max < 1.5 * metrics.pops(m).max
