@@ -15,7 +15,11 @@ rigid foot's length apart, :func:`rigid_foot_targets`):
 3. the corrections, as rotation-vector displacements of hip, knee and ankle, are eased
    into the neighbouring free frames with a smoothstep over ``blend`` seconds (bridged
    across gaps shorter than two blends), so nothing snaps when a constraint switches on
-   or off, and frames farther than ``blend`` from any constraint are untouched;
+   or off, and frames farther than ``blend`` from any constraint are untouched; where one
+   plant hands over to another abruptly (heel-only to toe-only on the next frame, or a
+   free gap shorter than a blend) the correction's jump is spread over a blend first
+   (:func:`_smooth_switches`), and where the pelvis moved a free leg gets the IK's soft
+   reach, so a leg held nearly straight does not snap to full extension;
 4. a free foot is kept as high as the input had it, up to a clearance above its plant
    level, so cleanup never makes a swinging foot scuff.
 
