@@ -161,7 +161,11 @@ def detect_footplants(motion, *, height: float = 0.05, speed: float = 0.25, loos
     loose : factor on both thresholds while a plant lasts (hysteresis).
     min_duration, max_gap : seconds; shorter plants are dropped, shorter gaps filled.
     settle : metres; each plant keeps the frames within this distance of where the joint
-        rests (:func:`planted_position`), so a rolling heel is released as it lifts.
+        rests (:func:`planted_position`), so a rolling heel is released as it lifts; a toe's
+        plant also ends once the toe is half that distance above its rest (a shuffling toe
+        "planted" while it rose 1 cm at 0.2 m/s was held down, and the leg it then freed
+        jerked at the next heel strike: an elderly turn at 120 fps, 1.8x the capture's largest
+        acceleration, now 1.4-1.55x).
     """
     joints, legs, roles = _constrained_joints(motion.skeleton)
     p = motion.positions[:, joints]
@@ -172,15 +176,16 @@ def detect_footplants(motion, *, height: float = 0.05, speed: float = 0.25, loos
     c = _hysteresis(strict, loose_m)
     min_len = max(2, int(round(min_duration * motion.fps)))
     c = _clean_runs(c, min_len, int(round(max_gap * motion.fps)))
-    c = _settled(c, p, settle)
+    c = _settled(c, p, settle, rise=np.array([r == "toe" for r in roles]))
     c = _clean_runs(c, min_len, 0)
     return Footplants(joints, legs, roles, c, motion.fps)
 
 
-def _settled(contacts: np.ndarray, p: np.ndarray, settle: float) -> np.ndarray:
+def _settled(contacts: np.ndarray, p: np.ndarray, settle: float, rise=None) -> np.ndarray:
     """Trim each contact run to the frames within ``settle`` metres of where the joint is
-    planted (landing and take-off frames of a rolling foot are not part of the plant): the
-    longest stretch of such frames in each run (the first of equally long ones)."""
+    planted (landing and take-off frames of a rolling foot are not part of the plant), and
+    for the columns ``rise`` (F,) marks, no more than ``settle / 2`` above it: the longest
+    stretch of such frames in each run (the first of equally long ones)."""
     T = len(contacts)
     out = np.zeros_like(contacts)
     for f in range(contacts.shape[1]):
@@ -190,7 +195,10 @@ def _settled(contacts: np.ndarray, p: np.ndarray, settle: float) -> np.ndarray:
         frames, run_of = _run_frames(bounds)
         rest = _planted_positions(p[:, f], bounds, (frames, run_of))
         near = np.zeros(T, dtype=bool)
-        near[frames] = np.linalg.norm(p[frames, f] - rest[run_of], axis=-1) <= settle
+        d = p[frames, f] - rest[run_of]
+        near[frames] = np.linalg.norm(d, axis=-1) <= settle
+        if rise is not None and rise[f]:
+            near[frames] &= d[:, 1] <= settle / 2.0
         stretches = runs(near)              # never across contact runs: those are apart
         if len(stretches) == 0:
             continue

@@ -893,3 +893,25 @@ def test_free_legs_nearly_straight_ease_towards_full_extension_where_the_pelvis_
     near_glitch = np.convolve(over0, np.ones(5), mode="same") > 0          # within two frames
     assert not np.any(over1 & ~near_glitch)
     assert metrics.pops(r.motion).max < 1.5 * metrics.pops(m).max
+
+
+def test_a_toe_that_rises_is_no_longer_planted():
+    """A toe plant ends once the toe is half the settle distance (7.5 mm) above its rest, even
+    while it is slow (the elderly shuffle): held down, it freed the leg late and the knee
+    jerked at the next heel strike (an elderly turn at 120 fps, 1.8x the capture's largest
+    acceleration). The heel is not trimmed so."""
+    m = load("dataset-2_walk-turn-left_elderly_001").resample(120.0)
+    fp = detect_footplants(m)
+    P = m.positions
+    for k in range(len(fp.joints)):
+        for a, b in np.array([[s, e] for s, e in _runs_of(fp.contacts[:, k])]):
+            y = P[a:b, fp.joints[k], 1]
+            if fp.roles[k] == "toe":
+                assert y.max() - np.median(y) <= 0.0075 + 0.002
+    r = edit_with_constraints(factor(m), factor(m).path.straightened())
+    assert metrics.pops(r.motion).max < 1.5 * metrics.pops(m).max         # was 1.85x
+
+
+def _runs_of(mask):
+    from motiongraph.constraints import runs
+    return runs(mask)
