@@ -167,6 +167,12 @@ def detect_footplants(motion, *, height: float = 0.05, speed: float = 0.25, loos
         jerked at the next heel strike: an elderly turn at 120 fps, 1.8x the capture's largest
         acceleration, now 1.4-1.55x).
     """
+    for name, v, lo in (("height", height, 0.0), ("speed", speed, 0.0), ("loose", loose, 1.0),
+                        ("min_duration", min_duration, 0.0), ("max_gap", max_gap, 0.0), ("settle", settle, 0.0)):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not v >= lo \
+                or (not np.isfinite(v) and name in ("min_duration", "max_gap", "loose")):
+            raise MotionGraphError(f"detect_footplants: {name} must be a number >= {lo:g}"
+                                   f"{'' if name in ('height', 'speed', 'settle') else ' and finite'}, got {v!r}")
     joints, legs, roles = _constrained_joints(motion.skeleton)
     p = motion.positions[:, joints]
     h = p[..., 1] - np.percentile(p[..., 1], 2, axis=0)

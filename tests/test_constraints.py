@@ -915,3 +915,12 @@ def test_a_toe_that_rises_is_no_longer_planted():
 def _runs_of(mask):
     from motiongraph.constraints import runs
     return runs(mask)
+
+
+def test_footplant_detection_refuses_meaningless_thresholds():
+    m = load("dataset-2_walk_normal_001")
+    for bad in ({"settle": -1.0}, {"settle": float("nan")}, {"height": -0.01}, {"loose": 0.5},
+                {"max_gap": float("inf")}, {"speed": "fast"}):
+        with pytest.raises(MotionGraphError, match="detect_footplants"):
+            detect_footplants(m, **bad)
+    assert detect_footplants(m, settle=float("inf")).contacts.sum() >= detect_footplants(m).contacts.sum()
