@@ -253,3 +253,18 @@ def test_library_inputs_that_are_not_regular_files_or_lie_are_refused(tmp_path):
     (tmp_path / "out" / "arrays.npz").symlink_to("/dev/zero")
     with pytest.raises(LibraryError, match="not a regular file"):
         load(tmp_path / "out")
+
+
+def test_edit_warns_when_it_accelerates_joints_past_the_clips_own(tmp_path):
+    """A time-mode stretch of half again (the feet must swing further in the same time)
+    passes 1.5x the clip's largest acceleration and says on which frames; a circle does not."""
+    from motiongraph.edit import factor
+    src = Path(shipped_clip("dataset-2_walk_masculine_001"))
+    m = mg.read_bvh(src)
+    long = tmp_path / "long.json"
+    long.write_text(json.dumps(factor(m).path.transformed(scale=1.5).to_json()))
+    r = run("edit", src, "--path", long, "--timing", "time", "--out", tmp_path / "a.bvh")
+    assert r.returncode == 0 and "faster than 1.5x the clip's largest acceleration" in r.stderr
+    assert "frames (" in r.stderr.split("faster than")[0].splitlines()[-1]
+    r = run("edit", src, "--path", "circle:radius=3", "--out", tmp_path / "b.bvh")
+    assert r.returncode == 0 and "largest acceleration" not in r.stderr
