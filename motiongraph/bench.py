@@ -37,7 +37,7 @@ from .constraints import Footplants
 from .errors import LibraryError, MotionGraphError
 from .graph import Transition, alignment, window_features
 from .kinematics import local_from_world_root, root_world
-from .util import read_regular
+from .util import MAX_TEXT_BYTES, read_regular
 from .solve import cleanup
 from .util import atomic_write_text, make_folder
 
@@ -78,7 +78,7 @@ def read_transition_csv(library, path) -> list:
     out = []
     feats = {}  # window features of each clip named, computed once
     try:
-        rows = list(csv.reader(read_regular(path, 64 << 20, "CSV of transitions").decode("utf-8", "replace")
+        rows = list(csv.reader(read_regular(path, MAX_TEXT_BYTES, "CSV of transitions").decode("utf-8", "replace")
                                .splitlines()))
     except csv.Error as e:
         raise MotionGraphError(f"{path}: not a CSV file ({e})") from None

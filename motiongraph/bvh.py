@@ -34,7 +34,7 @@ from . import quat
 from .errors import BVHError, MotionGraphError
 from .motion import MAX_STRETCH, MIN_STRETCH, UNITS, Motion, Units
 from .skeleton import Skeleton
-from .util import atomic_write_text
+from .util import atomic_write_text, read_regular
 
 __all__ = ["read", "write", "dumps", "loads", "detect_units", "BVHError", "MAX_FILE_BYTES", "MAX_FRAMES",
            "MIN_FRAME_TIME", "MAX_FRAME_TIME", "MAX_VALUE"]
@@ -426,12 +426,13 @@ def read(path, *, scale: float | None = None, units: str | None = None, up: str 
     """
     p = Path(path)
     try:
-        with open(p, "rb", buffering=0) if _regular(p) else _refuse_special(p) as f:
-            raw = f.read(MAX_FILE_BYTES + 1)
+        raw = read_regular(p, MAX_FILE_BYTES, "BVH file")
     except OSError as e:
         raise BVHError(f"cannot read: {e.strerror or e}", path=p) from None
-    if len(raw) > MAX_FILE_BYTES:
-        raise BVHError(f"larger than the {MAX_FILE_BYTES >> 20} MiB limit for a BVH file", path=p)
+    except MotionGraphError as e:          # not a regular file, or too large (the message names it)
+        err = BVHError(str(e))
+        err.path = p
+        raise err from None
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
@@ -439,19 +440,6 @@ def read(path, *, scale: float | None = None, units: str | None = None, up: str 
     if "\x00" in text:
         raise BVHError("not a text file (NUL byte)", path=p)
     return loads(text, path=p, scale=scale, units=units, up=up)
-
-
-def _regular(p: Path) -> bool:
-    """True for a regular file (following links); FIFOs, devices and folders are refused."""
-    import stat
-    try:
-        return stat.S_ISREG(p.stat().st_mode)
-    except OSError:
-        return True  # let open() report it (no such file, no permission)
-
-
-def _refuse_special(p: Path):
-    raise BVHError("not a regular file (a pipe, device or folder); give a BVH file", path=p)
 
 
 def _fmt(a: np.ndarray) -> list[str]:

@@ -30,10 +30,9 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from scipy.ndimage import minimum_filter
 
 from .errors import LibraryError
-from .graph import _ticker, blas_parallel, transitions_at
+from .graph import _ticker, aligned_rms, blas_parallel, clip_slices, minima_below, transitions_at
 
 __all__ = ["CandidateSearch", "SearchStats", "recall"]
 
@@ -80,7 +79,6 @@ class _Frames(NamedTuple):
 
 
 def _frames_of(features: list, present: list) -> _Frames:
-    from .graph import clip_slices
     parts, first, cents, at = [], [], [], 0
     k = features[present[0]].k
     for n in present:
@@ -152,8 +150,7 @@ def _pair_distances(fr: _Frames, sq: np.ndarray, r: np.ndarray, c: np.ndarray) -
     ca, cb = fr.centroid[r], fr.centroid[c]
     den -= P * (ca[:, 0] * cb[:, 0] + ca[:, 1] * cb[:, 1])
     num -= P * (ca[:, 0] * cb[:, 1] - ca[:, 1] * cb[:, 0])
-    D = sq[r] + sq[c] - 2.0 * yy - 2.0 * np.sqrt(num * num + den * den)
-    return np.sqrt(np.maximum(D, 0.0) / P)
+    return aligned_rms(sq[r] + sq[c], yy, num, den, P)
 
 
 def _rotate(xz: np.ndarray, theta: np.ndarray) -> np.ndarray:
@@ -321,8 +318,8 @@ class CandidateSearch:
     @staticmethod
     def _minima(clip_of, win, r, c, D, separation):
         """``(a, i, b, w)`` per clip pair, ``i`` and ``w`` arrays of the under-threshold
-        pairs that are local minima of its distance image (ties kept, as ``minimum_filter``
-        keeps them)."""
+        pairs that are local minima of its distance image (ties kept;
+        :func:`~motiongraph.graph.minima_below`, as the exhaustive search finds them)."""
         if not len(r):
             return []
         a, b, i, w = clip_of[r], clip_of[c], win[r], win[c]
@@ -336,10 +333,9 @@ class CandidateSearch:
             i0, w0 = ii.min(), ww.min()
             img = np.full((ii.max() - i0 + 1, ww.max() - w0 + 1), np.inf)
             img[ii - i0, ww - w0] = dd
-            low = minimum_filter(img, size=size, mode="constant", cval=np.inf)
-            keep = dd <= low[ii - i0, ww - w0]
-            if keep.any():
-                out.append((int(a[lo]), ii[keep], int(b[lo]), ww[keep]))
+            ki, kw = minima_below(img, np.inf, size)          # every candidate is finite
+            if len(ki):
+                out.append((int(a[lo]), ki + i0, int(b[lo]), kw + w0))
         return out
 
 

@@ -179,6 +179,7 @@ def cmd_edit(args) -> int:
 
 
 COVERAGE_WARN = 0.9      # share of the curve below which an edit is reported as short
+OVERSHOOT_WARN = 0.5     # metres past the curve's end beyond which an edit is reported
 ACCEL_WARN = 1.5         # times the clip's largest joint acceleration past which an edit is reported
 
 
@@ -195,7 +196,6 @@ def accel_warnings(original, edited) -> list:
     return [f"{_span(frames)} move a joint faster than {ACCEL_WARN:g}x the clip's largest acceleration (up to "
             f"{p1.max / p0.max:.1f}x: {p1.max:.0f} against {p0.max:.0f} m/s^2, at frame {p1.frame}); a gentler "
             f"stretch or curve, or --refine, softens it"]
-OVERSHOOT_WARN = 0.5     # metres past the curve's end beyond which an edit is reported
 
 
 def coverage_warnings(cov) -> list:

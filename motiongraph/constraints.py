@@ -33,7 +33,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .errors import MotionGraphError
-from .util import atomic_write_text, read_regular
+from .util import MAX_TEXT_BYTES, atomic_write_text, read_regular
 
 __all__ = ["Footplants", "Plant", "Anchors", "plant_anchors", "detect_footplants", "plant_targets", "planted_position", "edit_targets", "add_absolute",
            "save_footplants", "load_footplants", "footplants_for", "INSTANTS", "runs"]
@@ -167,12 +167,14 @@ def detect_footplants(motion, *, height: float = 0.05, speed: float = 0.25, loos
         jerked at the next heel strike: an elderly turn at 120 fps, 1.8x the capture's largest
         acceleration, now 1.4-1.55x).
     """
-    for name, v, lo in (("height", height, 0.0), ("speed", speed, 0.0), ("loose", loose, 1.0),
-                        ("min_duration", min_duration, 0.0), ("max_gap", max_gap, 0.0), ("settle", settle, 0.0)):
-        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not v >= lo \
-                or (not np.isfinite(v) and name in ("min_duration", "max_gap", "loose")):
+    # (name, value, least, may be infinite: an unbounded threshold)
+    for name, v, lo, inf_ok in (("height", height, 0.0, True), ("speed", speed, 0.0, True),
+                                ("settle", settle, 0.0, True), ("loose", loose, 1.0, False),
+                                ("min_duration", min_duration, 0.0, False), ("max_gap", max_gap, 0.0, False)):
+        number = isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+        if not (number and v >= lo and (inf_ok or np.isfinite(v))):
             raise MotionGraphError(f"detect_footplants: {name} must be a number >= {lo:g}"
-                                   f"{'' if name in ('height', 'speed', 'settle') else ' and finite'}, got {v!r}")
+                                   f"{'' if inf_ok else ' and finite'}, got {v!r}")
     joints, legs, roles = _constrained_joints(motion.skeleton)
     p = motion.positions[:, joints]
     h = p[..., 1] - np.percentile(p[..., 1], 2, axis=0)
@@ -378,7 +380,7 @@ def load_footplants(path, motion) -> Footplants:
     """Read an annotation file for ``motion``; ``MotionGraphError`` if it does not fit."""
     path = FilePath(path)
     try:
-        data = json.loads(read_regular(path, 64 << 20, "footplants file"))
+        data = json.loads(read_regular(path, MAX_TEXT_BYTES, "footplants file"))
         if not isinstance(data, dict) or data.get("format") != "motiongraph-footplants":
             raise ValueError("not a motiongraph footplants file")
         T = int(data["frames"])

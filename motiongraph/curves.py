@@ -29,6 +29,7 @@ import numpy as np
 
 from .errors import CurveError
 from .path import MAX_CURVE_LENGTH, MAX_CURVE_POINTS, Path, validate_points
+from .util import MAX_TEXT_BYTES, read_regular
 
 __all__ = ["load_curve", "curve_points", "SPECS"]
 
@@ -197,12 +198,8 @@ def load_curve(spec_or_file, *, spacing: float = 0.5, svg_scale: float | None = 
         return Path.from_polyline(validate_points(svg_points(text, scale=svg_scale)), spacing=spacing)
     f = FilePath(text)
     if f.suffix.lower() in (".json", ".csv") or f.is_file():
-        if f.exists() and not f.is_file():
-            raise CurveError(f"{f}: not a regular file (a pipe, device or folder); give a curve file")
         try:
-            if f.stat().st_size > 64 << 20:
-                raise CurveError(f"{f}: larger than the 64 MiB limit for a curve file")
-            raw = f.read_text()
+            raw = read_regular(f, MAX_TEXT_BYTES, "curve file", CurveError).decode("utf-8")
         except (OSError, UnicodeDecodeError) as e:
             raise CurveError(f"{f}: cannot read: {getattr(e, 'strerror', None) or e}") from None
         # count before parsing: a point costs a few hundred bytes as Python lists

@@ -37,7 +37,7 @@ from . import quat
 from .errors import MotionGraphError
 from .kinematics import GlobalPose, ancestors_transform, local_from_world_root, root_world
 from .motion import Motion
-from .path import Fit, Path, fit_path, travel_parameter
+from .path import _HOLD_SPEED, Fit, Path, _unwrap, fit_path, travel_parameter
 
 __all__ = ["Factored", "factor", "apply_path", "edit", "EditTransform", "edit_transform", "TIMINGS",
            "continuous_heading", "frame_heading", "smooth_heading", "MAX_TURN_RATE", "Coverage", "coverage"]
@@ -88,11 +88,9 @@ def frame_heading(path: Path, u: np.ndarray, fps: float) -> np.ndarray:
     are spread (:func:`continuous_heading`). A pure function of the path and ``u``, so the
     identity edit stays exact.
     """
-    from .path import _HOLD_SPEED
     h, speed, d = path.tangent(np.asarray(u, dtype=float))
     slow = speed < _HOLD_SPEED
     if slow.any() and not slow.all() and len(h) > 4:
-        from .path import _unwrap
         raw = _unwrap(np.arctan2(d[:, 0], d[:, 1]))       # the tangent itself, not held
         h = smooth_heading(raw, np.clip(speed / _HOLD_SPEED, 0.0, 1.0) ** 2, fps)
     return continuous_heading(h, fps)
@@ -209,10 +207,14 @@ def _new_params(f: Factored, new_path: Path, timing: str, offset: float) -> np.n
     raise MotionGraphError(f"timing must be one of {', '.join(TIMINGS)}, got {timing!r}")
 
 
-def edit_transform(f: Factored, new_path: Path, *, timing: str = "arclength", offset: float = 0.0) -> EditTransform:
-    """``P(t) R(t) R0(t)^-1 P0(t)^-1`` (equation 1) as yaw rotations and translations."""
+def _check_offset(offset) -> None:
     if not np.isfinite(offset):
         raise MotionGraphError(f"offset: expected metres along the path, got {offset}")
+
+
+def edit_transform(f: Factored, new_path: Path, *, timing: str = "arclength", offset: float = 0.0) -> EditTransform:
+    """``P(t) R(t) R0(t)^-1 P0(t)^-1`` (equation 1) as yaw rotations and translations."""
+    _check_offset(offset)
     u = _new_params(f, new_path, timing, float(offset))
     p = new_path.point(u)
     angle = frame_heading(new_path, u, f.motion.fps) - f.frame_heading
@@ -242,8 +244,7 @@ def coverage(f: Factored, new_path: Path, *, timing: str = "arclength", offset: 
     """The :class:`Coverage` of an edit (before it is made): in arc-length timing the motion
     covers as much of the new path as it travelled along its own (plus ``offset``); in time
     timing it spans the whole path."""
-    if not np.isfinite(offset):
-        raise MotionGraphError(f"offset: expected metres along the path, got {offset}")
+    _check_offset(offset)
     L = float(new_path.length)
     if timing == "arclength":
         s = f.s + float(offset)

@@ -115,8 +115,15 @@ def distance_block(fa: Features, fb: Features) -> np.ndarray:
     den = A @ B.T
     num = A @ Brot.T
     yy = fa.y @ fb.y.T
-    D = fa.sq[:, None] + fb.sq[None, :] - 2.0 * yy - 2.0 * np.sqrt(num.astype(np.float64) ** 2 + den.astype(np.float64) ** 2)
-    return np.sqrt(np.maximum(D, 0.0) / P)
+    return aligned_rms(fa.sq[:, None] + fb.sq[None, :], yy, num.astype(np.float64), den.astype(np.float64), P)
+
+
+def aligned_rms(sq, yy, num, den, points: int) -> np.ndarray:
+    """Kovar's aligned RMS distance (m) from a window pair's sums (arrays that broadcast):
+    ``sq`` both clouds' squared norms, ``yy`` the heights' products, ``num`` and ``den`` the
+    ground sums of the closed-form turn (module docstring), over ``points`` points each."""
+    D = sq - 2.0 * yy - 2.0 * np.sqrt(num * num + den * den)
+    return np.sqrt(np.maximum(D, 0.0) / points)
 
 
 def _shift_width(k: int) -> int:
@@ -309,7 +316,7 @@ def relative_threshold(features: list, *, factor: float = 2.5, min_gap: int = 30
     def best_cyclic(f):
         n = len(f.sq)
         s = clip_slices(f)
-        step = max(1, int(BLOCK_BYTES // (48 * n)))
+        step = _block_rows(n)
         best = np.inf
         for lo in range(0, n, step):                         # row blocks, as find_transitions
             hi = min(n, lo + step)
@@ -326,7 +333,7 @@ def relative_threshold(features: list, *, factor: float = 2.5, min_gap: int = 30
 
 
 def find_transitions(features: list, *, threshold: float, separation: int = 8, min_gap: int = 30,
-                     lengths=None, pairs=None, threads: int | None = None, progress=None) -> list:
+                     pairs=None, threads: int | None = None, progress=None) -> list:
     """Candidate transitions among clips.
 
     Parameters
@@ -350,7 +357,7 @@ def find_transitions(features: list, *, threshold: float, separation: int = 8, m
         a, b = pair
         fa, fb = features[a], features[b]
         na, nb = len(fa.sq), len(fb.sq)
-        step = max(4 * separation + 8, int(BLOCK_BYTES // (48 * max(nb, 1))))
+        step = _block_rows(nb, least=4 * separation + 8)      # the halo a small share of a block
         out = []
         for r0 in range(0, na, step):       # row blocks with a halo of the minima's reach: exact
             lo, hi = max(0, r0 - separation), min(na, r0 + step + separation)
@@ -392,6 +399,12 @@ def block_transitions(D: np.ndarray, fa: Features, a: int, fb: Features, b: int,
 
 #: bytes of one clip pair's distance products at a time (longer clips are searched in row blocks)
 BLOCK_BYTES = 256 << 20
+
+
+def _block_rows(nb: int, least: int = 1) -> int:
+    """Rows of A's windows a block may hold against B's ``nb`` windows: its products and their
+    window sums, (3, rows, nb) float64 each, within :data:`BLOCK_BYTES`; at least ``least``."""
+    return max(int(least), int(BLOCK_BYTES // (2 * 3 * 8 * max(int(nb), 1))))
 
 
 def _ticker(progress, total: int):

@@ -29,7 +29,7 @@ from .graph import Transition, build_graph, find_transitions, prune, relative_th
 from .motion import Motion, Units
 from .resources import shipped_library_dir, shipped_manifest
 from .skeleton import Skeleton
-from .util import atomic_write_bytes, atomic_write_text, make_folder, read_regular
+from .util import MAX_TEXT_BYTES, atomic_write_bytes, atomic_write_text, make_folder, read_regular
 
 __all__ = ["Clip", "Library", "build", "build_params", "from_clips", "save", "load", "load_or_build", "collect_sources",
            "cache_dir", "cached", "save_family", "load_family", "DEFAULT_CATEGORIES", "FORMAT_VERSION"]
@@ -155,26 +155,26 @@ def _manifest_entries(folder: Path) -> dict:
     man = folder / "manifest.json"
     if man.is_file():
         try:
-            for c in json.loads(read_regular(man, MAX_MANIFEST_BYTES, "manifest"))["clips"]:
+            for c in json.loads(read_regular(man, MAX_TEXT_BYTES, "manifest", LibraryError))["clips"]:
                 listed[(folder / c["file"]).resolve()] = c
-        except MotionGraphError as e:
-            raise LibraryError(str(e)) from None
+        except LibraryError:
+            raise
         except (ValueError, KeyError, TypeError, RecursionError, OSError) as e:
             raise LibraryError(f"{man}: unreadable manifest ({str(e)[:80]})") from None
     man = folder / "manifest.csv"
     if man.is_file():
         import csv
         try:
-            rows = list(csv.DictReader(read_regular(man, MAX_MANIFEST_BYTES, "manifest").decode("utf-8", "replace")
-                                       .splitlines()))
+            rows = list(csv.DictReader(read_regular(man, MAX_TEXT_BYTES, "manifest", LibraryError)
+                                       .decode("utf-8", "replace").splitlines()))
             for r in rows:
                 c = {"file": r["file"].strip(), "category": (r.get("category") or "").strip() or "auto",
                      "style": (r.get("style") or "").strip()}
                 if (r.get("start") or "").strip() or (r.get("stop") or "").strip():
                     c["frames"] = [int(r.get("start") or 0), int(r["stop"]) if (r.get("stop") or "").strip() else None]
                 listed[(folder / c["file"]).resolve()] = c
-        except MotionGraphError as e:
-            raise LibraryError(str(e)) from None
+        except LibraryError:
+            raise
         except (ValueError, KeyError, TypeError, AttributeError, OSError, csv.Error) as e:
             raise LibraryError(f"{man}: unreadable manifest ({str(e)[:80]})") from None
     return listed
@@ -239,13 +239,12 @@ def collect_sources(sources=None, *, categories=None) -> list[dict]:
     return entries
 
 
-MAX_MANIFEST_BYTES = 64 << 20       # JSON and CSV beside clips and libraries
 MAX_ARRAYS_BYTES = 16 << 30         # a saved library's arrays (a million frames is about 1 GiB)
 
 
 def _file_hash(path: Path, limit: int = bvh.MAX_FILE_BYTES) -> str:
     try:
-        return hashlib.sha256(read_regular(path, limit, "BVH file")).hexdigest()
+        return hashlib.sha256(read_regular(path, limit, "BVH file", LibraryError)).hexdigest()
     except OSError as e:
         raise LibraryError(f"{path}: cannot read ({e.strerror or e})") from None
 
@@ -262,7 +261,7 @@ def _key(entries, params) -> str:
         h.update(_file_hash(Path(e["path"])).encode())
         ann = Path(e["path"]).with_suffix(".plants.json")
         if ann.is_file():
-            h.update(_file_hash(ann, MAX_MANIFEST_BYTES).encode())
+            h.update(_file_hash(ann, MAX_TEXT_BYTES).encode())
     return h.hexdigest()
 
 
@@ -603,9 +602,9 @@ def read_meta(folder) -> dict:
         raise LibraryError(f"{folder}: not a motiongraph library (no library.json); build one with "
                            "'motiongraph library build --out DIR'")
     try:
-        meta = json.loads(read_regular(f, MAX_MANIFEST_BYTES, "library.json"))
-    except MotionGraphError as e:
-        raise LibraryError(str(e)) from None
+        meta = json.loads(read_regular(f, MAX_TEXT_BYTES, "library.json", LibraryError))
+    except LibraryError:
+        raise
     except (ValueError, OSError, RecursionError) as e:
         raise LibraryError(f"{f}: corrupted library metadata ({str(e)[:80]})") from None
     if not isinstance(meta, dict) or meta.get("format") != "motiongraph-library":
@@ -628,9 +627,7 @@ def load(folder) -> Library:
     meta = read_meta(folder)
     npz = folder / "arrays.npz"
     try:
-        data = read_regular(npz, MAX_ARRAYS_BYTES, "library's arrays.npz")
-    except MotionGraphError as e:
-        raise LibraryError(str(e)) from None
+        data = read_regular(npz, MAX_ARRAYS_BYTES, "library's arrays.npz", LibraryError)
     except OSError as e:
         raise LibraryError(f"{npz}: cannot read ({e.strerror or e})") from None
     if hashlib.sha256(data).hexdigest() != meta.get("arrays_sha256"):
@@ -777,7 +774,7 @@ def load_family(library: Library, folder) -> bool:
     from .gait import WALKING_CATEGORIES, GaitFamily
     folder = Path(folder)
     try:
-        meta = json.loads(read_regular(folder / "family.json", MAX_MANIFEST_BYTES, "family.json"))
+        meta = json.loads(read_regular(folder / "family.json", MAX_TEXT_BYTES, "family.json"))
         data = read_regular(folder / "family.npz", MAX_ARRAYS_BYTES, "family.npz")
         if (meta.get("format") != "motiongraph-gait-family" or meta.get("library_key") != library.key
                 or meta.get("sha256") != hashlib.sha256(data).hexdigest()):

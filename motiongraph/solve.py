@@ -737,11 +737,11 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     ls = leg_stretch(plan, sk, motion.positions, pd.drop, shift, max_stretch=max_stretch, nblend=nblend,
                      tolerance=tolerance)                                                # 2c. stretch
     root_tr = lowered_root(motion, pd.drop, shift)
+    delta = np.array(shift)          # the pelvis's move, world (T, 3)
+    delta[:, 1] -= pd.drop
     # unmoved, the input itself (and its forward kinematics, often cached) is the pose to solve
     dropped = motion if root_tr is motion.root_translation else motion._derive(root_translation=root_tr)
     if dropped is not motion:        # the whole body moved by the drop and shift: no new FK
-        delta = np.array(shift)
-        delta[:, 1] -= pd.drop
         _set_pose(dropped, translated(sk, motion.fk(), delta))
     moved = (pd.drop > 1e-6) | (np.abs(shift).max(axis=1) > 1e-9)
     if ls.stretch is not None:       # lengthened legs: their subtrees on those frames
@@ -752,8 +752,7 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
             sk, dropped.rotations, base, [lp.leg.knee for lp in plan], longer, stretch=st))
         moved |= longer
     axes = hinge_axes(motion, [lp.leg for lp in plan]) if hinge is None else hinge
-    moved_by = quat.length(np.column_stack([shift[:, 0], pd.drop, shift[:, 2]]))
-    rot = solve_legs(dropped, plan, moved, axes, soften=smoothstep(moved_by / SOFTEN_MOVE))       # 3. IK
+    rot = solve_legs(dropped, plan, moved, axes, soften=smoothstep(quat.length(delta) / SOFTEN_MOVE))  # 3. IK
     hips = [lp.leg.hip for lp in plan]                   # only the legs' subtrees change below
     solved = moved.copy()                                # the frames solve_legs touches
     for lp in plan:

@@ -19,6 +19,7 @@ from pathlib import Path as FilePath
 import numpy as np
 
 from .errors import CurveError
+from .util import MAX_TEXT_BYTES
 
 __all__ = ["svg_points", "is_svg"]
 
@@ -41,8 +42,8 @@ def svg_points(spec: str, *, scale: float | None = None, step: float = 0.05) -> 
     f = FilePath(file)
     if not f.is_file():
         raise CurveError(f"{file}: no such SVG file" if not f.exists() else f"{file}: not a regular file")
-    if f.stat().st_size > 64 << 20:
-        raise CurveError(f"{file}: larger than the 64 MiB limit for a curve file")
+    if f.stat().st_size > MAX_TEXT_BYTES:
+        raise CurveError(f"{file}: larger than the {MAX_TEXT_BYTES >> 20} MiB limit for a curve file")
     if scale is not None and not (np.isfinite(scale) and 0 < scale <= 1e3):
         raise CurveError(f"--svg-scale must be a positive number of metres per unit, got {scale}")
     import warnings

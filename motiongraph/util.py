@@ -5,25 +5,30 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["atomic_write_text", "atomic_write_bytes", "make_folder", "smoothstep", "read_regular"]
+__all__ = ["atomic_write_text", "atomic_write_bytes", "make_folder", "smoothstep", "read_regular", "MAX_TEXT_BYTES"]
+
+#: the most a JSON or CSV input (a curve, a manifest, footplant annotations) may hold
+MAX_TEXT_BYTES = 64 << 20
 
 
-def read_regular(path, limit: int, what: str = "file") -> bytes:
+def read_regular(path, limit: int, what: str = "file", error=None) -> bytes:
     """The bytes of the regular file ``path`` (links followed), at most ``limit`` bytes.
 
     A pipe, device, socket or folder is refused before it is opened (reading ``/dev/zero``
     or a FIFO would never end), and a file that grows past ``limit`` while being read is
-    refused too. Raises ``MotionGraphError`` naming the file; ``OSError`` as ``open`` does.
+    refused too. Raises ``error`` (a ``MotionGraphError`` class; that one by default) with
+    a message naming the file; ``OSError`` as ``open`` does.
     """
     import stat
     from .errors import MotionGraphError
+    error = MotionGraphError if error is None else error
     path = Path(path)
     if not stat.S_ISREG(path.stat().st_mode):
-        raise MotionGraphError(f"{path}: not a regular file (a pipe, device or folder); give a {what}")
+        raise error(f"{path}: not a regular file (a pipe, device or folder); give a {what}")
     with open(path, "rb", buffering=0) as f:
         data = f.read(limit + 1)
     if len(data) > limit:
-        raise MotionGraphError(f"{path}: larger than the {limit >> 20} MiB limit for a {what}")
+        raise error(f"{path}: larger than the {limit >> 20} MiB limit for a {what}")
     return data
 
 
