@@ -76,6 +76,19 @@ def _soften_weighted(c, L, soft, weight):
     return L - k * np.logaddexp(0.0, (L - c) / k)
 
 
+def reach_distance(c, c0, a, b, *, soft: float | None = 0.99, soft_weight=None, eps: float = 1e-4):
+    """The hip-ankle distance (N,) :func:`two_bone` gives a leg of thigh ``a`` and shin ``b``
+    (N,) asked for a target ``c`` (N,) from the hip, the ankle now ``c0`` from it: the soft
+    reach (as in :func:`two_bone`) clamped to what the bones can span. The ankle lands on
+    the hip-target line at this distance, so where it will be is known before solving."""
+    L = a + b
+    if soft is not None and soft_weight is not None:
+        c = _soften_weighted(c, L, soft, np.asarray(soft_weight, dtype=float))
+    elif soft is not None:
+        c = _soften(c, c0, L, soft)
+    return np.clip(c, np.abs(a - b) + eps * L, L * (1.0 - eps))
+
+
 def two_bone(hip_rot, knee_rot, hip, knee, ankle, target, *, axis_local=None, eps: float = 1e-4,
              soft: float | None = 0.99, soft_weight=None, bend: str = "hinge") -> LegSolution:
     """Rotate thigh and shin so the ankle reaches ``target``.
@@ -96,12 +109,7 @@ def two_bone(hip_rot, knee_rot, hip, knee, ankle, target, *, axis_local=None, ep
     a = quat.length(u)
     b = quat.length(v)
     d = target - hip
-    c = quat.length(d)
-    if soft is not None and soft_weight is not None:
-        c = _soften_weighted(c, a + b, soft, np.asarray(soft_weight, dtype=float))
-    elif soft is not None:
-        c = _soften(c, quat.length(ankle - hip), a + b, soft)
-    c = np.clip(c, np.abs(a - b) + eps * (a + b), (a + b) * (1.0 - eps))
+    c = reach_distance(quat.length(d), quat.length(ankle - hip), a, b, soft=soft, soft_weight=soft_weight, eps=eps)
     cos1 = np.clip((a * a + b * b - c * c) / np.maximum(2 * a * b, 1e-12), -1.0, 1.0)
     if axis_local is None:
         axis_local = hinge_axis(hip_rot, hip, knee, ankle)

@@ -21,12 +21,14 @@ rigid foot's length apart, :func:`rigid_foot_targets`):
    (:func:`_smooth_switches`), and where the pelvis moved a free leg gets the IK's soft
    reach, so a leg held nearly straight does not snap to full extension;
 4. a free foot is kept as high as the input had it, up to a clearance above its plant
-   level, so cleanup never makes a swinging foot scuff.
+   level, so cleanup never makes a swinging foot scuff: the heights the IK will give
+   (the ankle on its target, the toe turned with the foot) are known before it runs, so
+   the lift goes into the ankle targets and one IK pass solves both.
 
 Constrained frames end exactly on their targets (up to the reach of the leg). Each step is
 a pure function, testable alone: :func:`rigid_foot_targets` and :func:`leg_plans` (targets and easing), :func:`pelvis_drop`,
-:func:`pelvis_shift` and :func:`lowered_root` (the pelvis), :func:`leg_stretch` (bones), :func:`solve_legs` (IK), :func:`floor_guard` (the
-filter on free feet); :func:`solve` composes them. Optional spacetime refinement
+:func:`pelvis_shift` and :func:`lowered_root` (the pelvis), :func:`leg_stretch` (bones), :func:`floor_lift` (the
+filter on free feet), :func:`solve_legs` (IK); :func:`solve` composes them. Optional spacetime refinement
 (:func:`refine`) smooths the displacement the constraints add, by Levenberg-Marquardt with
 a banded Jacobian.
 """
@@ -40,7 +42,7 @@ from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 from . import quat
 from .constraints import Footplants, _run_frames, detect_footplants, edit_targets, plant_targets, runs
 from .errors import MotionGraphError
-from .ik import hinge_axis, two_bone
+from .ik import hinge_axis, reach_distance, two_bone
 from .kinematics import bone_offsets, fk_update, local_from_world_root, root_world, translated
 from .util import smoothstep
 
@@ -630,44 +632,56 @@ def solve_legs(motion, plan, lowered: np.ndarray, axes: dict | None = None, soft
     return rot
 
 
-def floor_guard(original, solved, plan, joints, targets, *, clearance: float, nblend: int,
-                axes: dict | None = None) -> np.ndarray:
-    """Step 4, the filter on free feet: cleanup must not make a free foot scuff. Off its
-    plants each heel and toe of ``solved`` stays at least as high as in ``original``, up to
-    ``clearance`` above the leg's plant level; where it would be lower its ankle is raised by
-    the deficit (dilated, smoothed and faded in from the plant's edge, so it cannot pop)
-    and the leg solved again (about ``axes``, :func:`hinge_axes`; from ``original`` when
-    None). Returns new local rotations."""
-    T = solved.num_frames
-    sk = solved.skeleton
-    rot = np.array(solved.rotations)
-    g2 = solved.fk()
-    P2, G2 = g2.positions, g2.rotations
-    P0 = original.positions
-    jobs = []
+def floor_lift(plan, P, joints, targets, *, clearance: float, nblend: int, pose=None, soften=None) -> list:
+    """Step 1b, the filter on free feet: cleanup must not make a free foot scuff. Off its
+    plants each heel and toe stays at least as high as in the input ``P`` (T, J, 3), up to
+    ``clearance`` above the leg's plant level (the lowest of ``targets`` (T, F, 3) at
+    ``joints``). Where the planned correction would put it lower, the ankle target is raised
+    by the deficit (dilated, smoothed and faded in from the plant's edge, so it cannot pop).
+    The heights are those the IK will give: the ankle on the hip-target line at the distance
+    the leg reaches (:func:`motiongraph.ik.reach_distance`, from ``pose`` (T, J, 3): the
+    positions the IK starts from, the pelvis moved and bones lengthened; ``P`` when None,
+    ``soften`` as in :func:`solve_legs`), the toe turned with the foot by the plan's turn, so
+    one IK pass solves the eased and the lifted targets alike. Returns the plans with the lift in their targets (and the frames it reaches in their
+    support); a plan with nothing to lift is returned as it was. Pure."""
+    T = len(P)
+    Q = P if pose is None else pose
+    out = []
     for lp in plan:
         cols = [c for c in range(len(joints)) if joints[c] in (lp.leg.ankle, lp.leg.toe)]
+        leg = lp.leg
+        w = lp.weight if lp.weight is None or soften is None else np.maximum(lp.weight, soften)
+        d = lp.ankle_target - Q[:, leg.hip]
+        c = quat.length(d)
+        got = reach_distance(c, quat.length(Q[:, leg.ankle] - Q[:, leg.hip]), quat.length(Q[:, leg.knee] - Q[:, leg.hip]),
+                             quat.length(Q[:, leg.ankle] - Q[:, leg.knee]), soft_weight=w)
+        reached = Q[:, leg.hip] + d * (got / np.maximum(c, 1e-12))[:, None]
+        heel = np.where(lp.support, reached[:, 1], P[:, leg.ankle, 1])
         deficit = np.zeros(T)
         for c in cols:
             j = joints[c]
             if not np.isfinite(targets[:, c, 1]).any():
                 continue
-            want = np.minimum(P0[:, j, 1], np.nanmin(targets[:, c, 1]) + clearance)
-            deficit = np.maximum(deficit, want - P2[:, j, 1])
+            if j == lp.leg.ankle:
+                y = heel
+            else:
+                foot = quat.mul_vec(lp.turn[:, None], (P[:, lp.leg.toe] - P[:, lp.leg.ankle])[:, None])[:, 0, 1]
+                y = heel + np.where(lp.support, foot, P[:, j, 1] - P[:, lp.leg.ankle, 1])
+            want = np.minimum(P[:, j, 1], np.nanmin(targets[:, c, 1]) + clearance)
+            deficit = np.maximum(deficit, want - y)
         deficit = np.where(lp.active, 0.0, np.maximum(deficit, 0.0))
         if deficit.max() <= 1e-4:
+            out.append(lp)
             continue
         lift = gaussian_filter1d(maximum_filter1d(deficit, size=nblend // 2 * 2 + 1), sigma=nblend / 4.0,
                                  mode="nearest", truncate=3.0)
         _, _, wl, wr = ease_weights(lp.active, max(1, nblend // 3))
         lift = lift * (1.0 - np.clip(wl + wr, 0.0, 1.0))
-        idx = np.flatnonzero(lift > 1e-5)
-        want = P2[idx, lp.leg.ankle] + lift[idx, None] * np.array([0.0, 1.0, 0.0])
-        jobs.append((lp.leg, idx, want, G2[idx, lp.leg.ankle], None))
-    if jobs:
-        axes = hinge_axes(original, [j[0] for j in jobs]) if axes is None else axes
-        _legs_ik(rot, sk, jobs, G2, P2, axes)
-    return rot
+        up = lift > 1e-5
+        target = np.array(lp.ankle_target)
+        target[up, 1] += lift[up]
+        out.append(lp._replace(support=lp.support | up, ankle_target=target))
+    return out
 
 
 def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: float = 0.97,
@@ -751,20 +765,18 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
         dropped = _set_pose(dropped._derive(stretch=st), fk_update(
             sk, dropped.rotations, base, [lp.leg.knee for lp in plan], longer, stretch=st))
         moved |= longer
+    soften = smoothstep(quat.length(delta) / SOFTEN_MOVE)
+    if clearance is not None:                                                            # 2d. free feet
+        plan = floor_lift(plan, motion.positions, joints, targets, clearance=clearance, nblend=nblend,
+                          pose=dropped.positions, soften=soften)
     axes = hinge_axes(motion, [lp.leg for lp in plan]) if hinge is None else hinge
-    rot = solve_legs(dropped, plan, moved, axes, soften=smoothstep(quat.length(delta) / SOFTEN_MOVE))  # 3. IK
+    rot = solve_legs(dropped, plan, moved, axes, soften=soften)                           # 3. IK
     hips = [lp.leg.hip for lp in plan]                   # only the legs' subtrees change below
     solved = moved.copy()                                # the frames solve_legs touches
     for lp in plan:
         solved |= lp.support
     out = _set_pose(dropped._derive(rotations=rot), fk_update(sk, rot, dropped.fk(), hips, solved,
                                                               stretch=dropped.stretch)) if hips else dropped
-    if clearance is not None and plan:                                                   # 4. filter
-        guarded = floor_guard(motion, out, plan, joints, targets, clearance=clearance, nblend=nblend, axes=axes)
-        lifted = np.any(guarded != rot, axis=(1, 2))
-        if lifted.any():                         # else keep `out`, whose pose floor_guard computed
-            out = _set_pose(dropped._derive(rotations=guarded), fk_update(sk, guarded, out.fk(), hips, lifted,
-                                                                          stretch=dropped.stretch))
     err = quat.length(out.positions[:, joints] - given)      # against the targets asked for
     finite = err[np.isfinite(err)]
     reach_ = Reach(np.zeros(0, dtype=int), 0.0, float(max_crouch), 0.0)
