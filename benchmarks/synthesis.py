@@ -17,8 +17,8 @@ transition blends (turning blends of one family are not transitions).
 
 **The final walk** (path-edited and cleaned), ours: deviation <= 5 cm mean and 15 cm p95,
 end gap <= 0.3 m, drift about as in capture, no joint acceleration above 100 m/s^2, and
-60x real time or better; the long wander is timed quiet and, with ``--load``, with two
-busy processes competing for the 2 cores.
+60x real time or better; the long wander is timed (best and median of 3, warm) quiet and,
+with ``--load``, with two busy processes competing for the 2 cores.
 
 Usage: python benchmarks/synthesis.py [--quick] [--load]. JSON line last.
 """
@@ -64,20 +64,27 @@ def busy(stop):
         x += 1
 
 
-def timed_long(lib, load: int):
+def timed_long(lib, load: int, repeat: int = 3):
+    """The long wander synthesised ``repeat`` times (warm: the library and the planner's
+    tables are built before), with ``load`` busy processes competing: the motion, its
+    report, and the fastest and median of the wall-clock times (s), as the other benchmarks
+    time (``_timing.best_of``)."""
     stop = mp.Event()
     procs = [mp.Process(target=busy, args=(stop,), daemon=True) for _ in range(load)]
     for p in procs:
         p.start()
+    times = []
     try:
-        t = time.perf_counter()
-        m, rep = synthesize(lib, load_curve(LONG), seed=0)
-        dt = time.perf_counter() - t
+        curve = load_curve(LONG)
+        for _ in range(repeat):
+            t = time.perf_counter()
+            m, rep = synthesize(lib, curve, seed=0)
+            times.append(time.perf_counter() - t)
     finally:
         stop.set()
         for p in procs:
             p.join()
-    return m, rep, dt
+    return m, rep, min(times), float(np.median(times))
 
 
 def main():
@@ -121,9 +128,11 @@ def main():
     longs = []
     if not a.quick:
         for load in ([0, 2] if a.load else [0]):
-            m, rep, dt = timed_long(lib, load)
+            m, rep, dt, med = timed_long(lib, load)
             longs.append({"load": load, "seconds_of_motion": round(m.duration, 1), "time_s": round(dt, 2),
-                          "realtime_x": round(m.duration / dt, 1), "dev_mean_cm": round(100 * rep["path_deviation_m"]["mean"], 2),
+                          "median_time_s": round(med, 2), "realtime_x": round(m.duration / dt, 1),
+                          "median_realtime_x": round(m.duration / med, 1),
+                          "dev_mean_cm": round(100 * rep["path_deviation_m"]["mean"], 2),
                           "max_accel": rep["max_accel_m_s2"], "drift_mean_cm": rep["footplant_drift_cm"]["mean"],
                           "bend": rep["plan"]["bend_deg_per_m"], "agree": rep["plan"]["turn_agreement"]})
 
@@ -141,7 +150,7 @@ def main():
         print(f"{r['curve']:44s} " + " ".join(f"{str(r[c]):>11s}" for c in cols))
     for r in longs:
         print(f"\n{LONG}, {r['load']} busy processes: {r['seconds_of_motion']} s of motion in {r['time_s']} s "
-              f"({r['realtime_x']}x real time), deviation {r['dev_mean_cm']} cm, drift {r['drift_mean_cm']} cm, "
+              f"(best of 3: {r['realtime_x']}x real time; median {r['median_time_s']} s, {r['median_realtime_x']}x), deviation {r['dev_mean_cm']} cm, drift {r['drift_mean_cm']} cm, "
               f"largest acceleration {r['max_accel']} m/s^2")
 
     ours = [r for r in plan_rows if r["method"] == "ours"]
