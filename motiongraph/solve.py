@@ -9,9 +9,10 @@ rigid foot's length apart, :func:`rigid_foot_targets`):
    ground too, and past that, as the last resort, thigh and shin are lengthened a little
    (``max_stretch``), each reported in the result;
 2. analytic two-bone IK puts the ankle on its target (or, when only the toe is planted,
-   where the toe lands with the foot's original orientation); the ankle keeps its world
-   orientation, turned by the shortest arc that puts the toe on its target when both are
-   planted (a rigid foot);
+   where the toe lands with the foot's original orientation, the foot rolled further over
+   the toe where the hip has moved on, so the knee bends as captured, :func:`toe_roll`);
+   the ankle keeps its world orientation, turned by the shortest arc that puts the toe on
+   its target when both are planted (a rigid foot);
 3. the corrections, as rotation-vector displacements of hip, knee and ankle, are eased
    into the neighbouring free frames with a smoothstep over ``blend`` seconds (bridged
    across gaps shorter than two blends), so nothing snaps when a constraint switches on
@@ -26,7 +27,7 @@ rigid foot's length apart, :func:`rigid_foot_targets`):
    the lift goes into the ankle targets and one IK pass solves both.
 
 Constrained frames end exactly on their targets (up to the reach of the leg). Each step is
-a pure function, testable alone: :func:`rigid_foot_targets` and :func:`leg_plans` (targets and easing), :func:`pelvis_drop`,
+a pure function, testable alone: :func:`rigid_foot_targets`, :func:`toe_roll` and :func:`leg_plans` (targets and easing), :func:`pelvis_drop`,
 :func:`pelvis_shift` and :func:`lowered_root` (the pelvis), :func:`leg_stretch` (bones), :func:`floor_lift` (the
 filter on free feet), :func:`solve_legs` (IK); :func:`solve` composes them. Optional spacetime refinement
 (:func:`refine`) smooths the displacement the constraints add, by Levenberg-Marquardt with
@@ -197,15 +198,16 @@ def _ease_weights(active: np.ndarray, blend: int):
     return left, right, wl, wr
 
 
-def _ease(values: np.ndarray, active: np.ndarray, blend: int) -> np.ndarray:
+def _ease(values: np.ndarray, active: np.ndarray, blend: int, slack: float | None = None) -> np.ndarray:
     """Displacements (T, ...) known on ``active`` frames, eased into the others.
 
     Cubic Hermite curves continue each constrained run's value *and slope* into the free
     frames and reach zero (with zero slope) ``blend`` frames away, or join the next run
     across a gap shorter than two blends, so a correction that is changing when its
     constraint ends does not kink. Slopes are clamped so the curve cannot overshoot far:
-    to three times the value, plus :data:`_SLOPE_SLACK` (a small correction changing fast,
-    a toe released while it rolls, keeps its slope and overshoots at most 7 mm).
+    to three times the value, plus ``slack`` (:data:`_SLOPE_SLACK` when None: a small
+    correction changing fast, a toe released while it rolls, keeps its slope and overshoots
+    at most 7 mm).
     """
     if not np.any(active):
         return np.zeros_like(values)
@@ -219,7 +221,7 @@ def _ease(values: np.ndarray, active: np.ndarray, blend: int) -> np.ndarray:
     out[e.active] = values[e.active]
 
     def clamp(m, v):
-        lim = 3.0 * np.abs(v) + _SLOPE_SLACK
+        lim = 3.0 * np.abs(v) + (_SLOPE_SLACK if slack is None else slack)
         return np.clip(m, -lim, lim)
 
     # one-sided ease out after a run / in before a run
@@ -434,6 +436,13 @@ def leg_plans(P, legs, joints, targets, nblend: int) -> list:
             turn_vec[both] = quat.log(quat.between(foot_vec[both], want))
             turn_vec = _ease(turn_vec, both, nblend)
         turn = quat.exp(turn_vec)
+        toe_only = ht & ~ha
+        if toe_only.any():
+            roll = toe_roll(P[:, leg.hip], targets[:, cols_t[0]], quat.mul_vec(turn, foot_vec),
+                            quat.length(P[:, leg.ankle] - P[:, leg.hip]), toe_only, ha, nblend)
+            if roll is not None:
+                turn_vec[toe_only] = quat.log(quat.mul(roll[toe_only], turn[toe_only]))
+                turn = quat.exp(_ease(turn_vec, ha & ht | toe_only, nblend, slack=_TURN_SLOPE_SLACK))
         offset = np.zeros((T, 3))
         if len(cols_t):
             offset[ht] = targets[ht, cols_t[0]] - quat.mul_vec(turn[ht], foot_vec[ht]) - P[ht, leg.ankle]
@@ -444,6 +453,100 @@ def leg_plans(P, legs, joints, targets, nblend: int) -> list:
         _, _, wl, wr = ease_weights(active, nblend)
         plan.append(LegPlan(leg, (wl + wr) > 0, P[:, leg.ankle] + offset, turn, active, np.clip(wl + wr, 0.0, 1.0)))
     return plan
+
+
+#: radians: the most a toe-only plant's foot is pitched past its captured orientation
+MAX_ROLL = 0.35
+
+
+def toe_roll(hip, toe_target, foot, reach, toe_only, heel, nblend: int, *, max_roll: float = MAX_ROLL):
+    """Step 1a, the foot rolling over its planted toe. Where only the toe is planted (the
+    heel has risen) and the hip has moved on further than in the capture (a time stretch,
+    the inside of a curve), holding the captured foot orientation drags the ankle after the
+    hip: the knee straightens through late stance where the capture's bends, and must bend
+    back at once when the toe lets go (the knee at 1.5-1.9x the capture's largest
+    acceleration on walks lengthened by a fifth or a half). Instead the foot pitches about
+    its toe, the heel rising further, by the angle that keeps the hip-ankle distance at the
+    capture's ``reach`` (T,), so the knee bends as captured: only ever raising the heel,
+    eased towards at most ``max_roll`` (``max_roll tanh(angle / max_roll)``), none on a
+    foot standing near upright on its toe, faded in over half a blend from each toe-only
+    run's first frame (and out to its last where a heel plant follows; into free frames
+    the turn's ease lets it go). Where a heel plant adjoins the run, the foot also starts
+    from (or ends on) that plant's pitch (:func:`_heel_holds`; at the start only on runs of
+    at least a blend), the roll then taken from the held foot.
+
+    ``hip`` (T, 3) the hips, ``toe_target`` (T, 3) the toe's targets, ``foot`` (T, 3) the
+    ankle-to-toe vectors as turned so far, ``toe_only`` (T,) bool, ``heel`` (T,) bool the
+    heel's planted frames, ``nblend`` frames. Returns world rotations (T, 4) about the toe,
+    to apply before the foot's turn (identity elsewhere), or None when nothing turns. Pure.
+    """
+    T = len(toe_only)
+    idx = np.flatnonzero(toe_only)
+    bounds = runs(toe_only)
+    frames, run_of = _run_frames(bounds)
+    h = max(1.0, nblend / 2.0)
+    start, end = bounds[run_of, 0], bounds[run_of, 1]
+    heel = np.asarray(heel, dtype=bool)
+    # a run shorter than two fades does not keep the heel plant's pitch (kept, the heel stays
+    # low nearly all through it while the hip moves on, and the knee nearly straightens:
+    # held-out CMU-skeleton walks at 120 fps, 2.2x the capture's largest acceleration)
+    heel_prev = (start > 0) & heel[np.maximum(start - 1, 0)] & (end - start >= 2 * h)
+    heel_next = (end < T) & heel[np.minimum(end, T - 1)]
+    hold = _heel_holds(-foot, idx, start, end, heel_prev, heel_next, 1.0 - smoothstep((frames - start + 1) / h),
+                       1.0 - smoothstep((end - frames) / h))
+    w = toe_target[idx] - hip[idx]                    # hip -> toe
+    v = quat.mul_vec(hold, -foot[idx])                # toe -> ankle, held
+    c = reach[idx]
+    now = quat.length(w + v)
+    up = np.array([0.0, 1.0, 0.0])
+    k = quat.cross(up, v)
+    kn = quat.length(k)
+    ok = (now > c + 1e-4) & (kn > 1e-9)
+    k = k / np.maximum(kn, 1e-12)[:, None]
+    kw, kv = quat.dot(k, w), quat.dot(k, v)
+    A = quat.dot(w, v) - kw * kv
+    B = quat.dot(w, quat.cross(k, v))
+    D = 0.5 * (c * c - quat.dot(w, w) - quat.dot(v, v)) - kw * kv
+    R = np.hypot(A, B)
+    base = np.arctan2(B, A)
+    spread = np.arccos(np.clip(D / np.maximum(R, 1e-12), -1.0, 1.0))
+    # about k = up x v a negative angle raises the heel (d(height)/d(angle) = -|v_ground|): of
+    # the two roots the one at or below zero nearest it, so the heel never goes down
+    roots = np.stack([quat.wrap(base + spread), quat.wrap(base - spread)])
+    theta = np.max(np.where(roots <= 0.0, roots, -np.inf), axis=0)
+    theta = np.where(ok & np.isfinite(theta), theta, 0.0)
+    theta = max_roll * np.tanh(theta / max_roll)      # a soft limit: a hard one kinks the roll
+    # a foot standing near upright on its toe has no pitch axis to speak of: no roll there
+    flat = kn / np.maximum(quat.length(v), 1e-12)     # cos of the foot's pitch
+    theta = theta * smoothstep((flat - 0.05) / 0.1)
+    # faded in from each toe-only run's first frame, and out to its last where a heel plant
+    # follows (into free frames the turn's ease lets it go)
+    theta = theta * smoothstep((frames - start + 1) / h) * np.where(heel_next, smoothstep((end - frames) / h), 1.0)
+    out = quat.mul(quat.from_axis_angle(k, theta), hold)
+    if quat.length(quat.log(out)).max() < 1e-6:
+        return None
+    full = np.tile([0.0, 0.0, 0.0, 1.0], (T, 1))
+    full[idx] = out
+    return full
+
+
+def _heel_holds(v, idx, start, end, heel_prev, heel_next, w_in, w_out) -> np.ndarray:
+    """Where a toe-only run follows a heel plant (or is followed by one), the foot first
+    keeps (or at last takes) that plant's pitch, by weights ``w_in`` / ``w_out`` easing
+    from 1 at the run's edge to 0 half a blend in: the heel leaves the floor (or lands)
+    from rest, instead of at once at the captured heel's speed (a knee at 68 m/s^2 on the
+    first toe-only frame where the capture has 13; the heel of a backwards walk, landing
+    after its toe, slid 17 cm). ``v`` (T, 3) toe-to-ankle vectors, ``idx`` the run frames,
+    ``start``/``end`` their runs' bounds, ``heel_prev``/``heel_next`` whether a heel plant
+    adjoins. Rotations (len(idx), 4) about the toe."""
+    T = len(v)
+    out = np.tile([0.0, 0.0, 0.0, 1.0], (len(idx), 1))
+    for near, other, weight in ((heel_prev, np.maximum(start - 1, 0), w_in),
+                                (heel_next, np.minimum(end, T - 1), w_out)):
+        if near.any():
+            hold = quat.between(v[idx], v[other])
+            out = quat.mul(out, quat.exp(np.where(near, weight, 0.0)[:, None] * quat.log(hold)))
+    return out
 
 
 def _smooth_switches(offset: np.ndarray, ha: np.ndarray, ht: np.ndarray, nblend: int) -> np.ndarray:
@@ -604,14 +707,16 @@ def lowered_root(motion, drop: np.ndarray, shift: np.ndarray | None = None) -> n
     return local_from_world_root(sk, motion.rotations[0], rq, rp)[1]
 
 
-def solve_legs(motion, plan, lowered: np.ndarray, axes: dict | None = None, soften=None) -> np.ndarray:
+def solve_legs(motion, plan, lowered: np.ndarray, axes: dict | None = None, soften=None, edge: int = 0) -> np.ndarray:
     """Step 3, IK: local rotations with each planned leg solved by analytic two-bone IK on
     every frame its correction reaches or the pelvis is lowered (``lowered`` (T,) bool),
     the ankle on its target with the foot turned by its turn. ``motion`` is the pose with
     the pelvis already lowered; ``axes`` the legs' hinge axes (:func:`hinge_axes`, found
     from ``motion`` when None). ``soften`` (T,) in [0, 1]: the least soft-reach weight on
     each frame (where the pelvis moved, so a free leg nearly straight in the capture eases
-    towards full extension instead of snapping there). Returns a new array."""
+    towards full extension instead of snapping there). ``edge`` frames: how far in from the
+    ends of each leg's solved frames the result eases from the input pose (0: not at all).
+    Returns a new array."""
     sk = motion.skeleton
     g = motion.fk()
     axes = hinge_axes(motion, [lp.leg for lp in plan]) if axes is None else axes
@@ -629,7 +734,35 @@ def solve_legs(motion, plan, lowered: np.ndarray, axes: dict | None = None, soft
             _legs_ik(rot, sk, [job], g.rotations, g.positions, axes)
     else:
         _legs_ik(rot, sk, jobs, g.rotations, g.positions, axes)
+    if edge > 0:
+        # the solved frames' edges ease back to the pose as it was: there the correction is
+        # nearly nothing, but the IK's knee (turned about the hinge, an average) can differ
+        # from the captured one (a straight leg bent a little backwards about the hinge is
+        # bent forwards instead, 5 cm at the knee), and snapped back on the first unsolved
+        # frame (640 m/s^2 at 120 fps on a held-out CMU-skeleton walk)
+        for lp in plan:
+            solved = lp.support | lowered
+            d = _edge_distance(solved)
+            w = smoothstep(d / float(edge))
+            f = np.flatnonzero(solved & (w < 1.0))
+            if not len(f):
+                continue
+            j = [lp.leg.hip, lp.leg.knee, lp.leg.ankle]
+            q0 = motion.rotations[f][:, j]
+            step = quat.log(quat.inv_mul(q0, rot[f][:, j]))
+            rot[f[:, None], j] = quat.mul(q0, quat.exp(w[f, None, None] * step))
     return rot
+
+
+def _edge_distance(mask: np.ndarray) -> np.ndarray:
+    """Frames (T,) from each frame of ``mask`` to the nearest frame outside it (1 on a run's
+    first and last frames; a run touching the clip's end counts no edge there); 0 outside."""
+    T = len(mask)
+    idx = np.arange(T)
+    out_l = np.maximum.accumulate(np.where(~mask, idx, -10 ** 9))
+    out_r = np.minimum.accumulate(np.where(~mask, idx, 10 ** 9)[::-1])[::-1]
+    d = np.minimum(idx - out_l, out_r - idx).astype(float)
+    return np.where(mask, d, 0.0)
 
 
 def floor_lift(plan, P, joints, targets, *, clearance: float, nblend: int, pose=None, soften=None) -> list:
@@ -770,7 +903,7 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
         plan = floor_lift(plan, motion.positions, joints, targets, clearance=clearance, nblend=nblend,
                           pose=dropped.positions, soften=soften)
     axes = hinge_axes(motion, [lp.leg for lp in plan]) if hinge is None else hinge
-    rot = solve_legs(dropped, plan, moved, axes, soften=soften)                           # 3. IK
+    rot = solve_legs(dropped, plan, moved, axes, soften=soften, edge=max(1, nblend // 2))   # 3. IK
     hips = [lp.leg.hip for lp in plan]                   # only the legs' subtrees change below
     solved = moved.copy()                                # the frames solve_legs touches
     for lp in plan:
@@ -805,6 +938,11 @@ SOFTEN_MOVE = 0.01
 #: long legs; the solver stretches only past every other limit)
 STRETCH_LIMIT = 0.25
 _SLOPE_SLACK = 0.05   # metres (or radians) of slope an ease may keep however small its value
+#: radians of slope the foot's turn keeps when a rolling toe lets go: the roll is still
+#: growing then, and cut to 0.05 the turn kinked (a giant walk lengthened by a fifth at
+#: 120 fps: 1.24x the capture's largest acceleration, 1.13x with 0.3; 0.5 was better on
+#: some walks and worse on an elderly turn's straightened edit, 1.52x)
+_TURN_SLOPE_SLACK = 0.3
 
 
 def _set_pose(motion, pose):

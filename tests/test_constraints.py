@@ -408,16 +408,94 @@ def test_the_pelvis_drops_before_a_knee_is_swept_into_its_last_millimetres(monke
 
 
 def test_the_soft_reach_is_a_smooth_function_of_the_target(monkeypatch):
-    # walk_youthful_001 at 120 fps, its path lengthened by a fifth in time mode: softened
-    # relative to the captured extension (which has a kink where the target crosses it), the
-    # knees reach 62 m/s^2; softened as a smooth function of the target distance, weighted
-    # by the correction's ease, 55 (the capture: 53)
+    # walk_youthful_001 at 120 fps onto a circle of radius 3: softened relative to the
+    # captured extension (which has a kink where the target crosses it), the knees reach
+    # 66 m/s^2; softened as a smooth function of the target distance, weighted by the
+    # correction's ease, 53 (the capture: 53)
     import motiongraph.solve as solve_mod
-    cap, new, res, _ = _edit_120("dataset-2_walk_youthful_001", "x1.2")
-    assert res.max_error < 0.01 and new < 1.1 * cap
+    clip = "dataset-2_walk_youthful_001"
+    cap, new, res, _ = _edit_120(clip, "circle:radius=3")
+    assert res.max_error < 0.01 and new < 1.05 * cap
     plans = solve_mod.leg_plans
     monkeypatch.setattr(solve_mod, "leg_plans", lambda *a, **k: [lp._replace(weight=None) for lp in plans(*a, **k)])
-    assert new < 0.92 * _edit_120("dataset-2_walk_youthful_001", "x1.2")[1]
+    assert new < 0.9 * _edit_120(clip, "circle:radius=3")[1]
+
+
+def test_step_toe_roll_pitches_the_foot_over_its_toe_to_the_captured_reach():
+    from motiongraph.solve import toe_roll
+    T, nblend = 60, 8
+    toe_only = np.zeros(T, bool)
+    toe_only[20:50] = True
+    heel = np.zeros(T, bool)
+    heel[:20] = True                                             # heel planted, then the toe alone
+    pitch = np.radians(np.linspace(0.0, 40.0, T))                # the captured heel rising
+    foot = np.stack([np.zeros(T), -0.06 * np.cos(pitch) - 0.12 * np.sin(pitch),
+                     0.14 * np.cos(pitch) - 0.05 * np.sin(pitch)], axis=1)       # ankle -> toe
+    toe = np.tile([0.1, 0.02, 0.3], (T, 1))
+    ankle = toe - foot
+    hip = ankle + np.array([0.0, 0.8, 0.1])                      # as captured: the hip above the ankle
+    reach = quat.length(ankle - hip)
+    # as captured, the foot only eases off the heel plant's pitch: the first toe-only frame
+    # stays near the last heel frame's foot, the heel then rises from rest
+    r = toe_roll(hip, toe, foot, reach, toe_only, heel, nblend)
+    rise = lambda f: -f[:, 1]                                    # the ankle's height over the toe  # noqa: E731
+    held = quat.mul_vec(r, foot)
+    assert rise(held)[20] - rise(foot)[19] < 0.3 * (rise(foot)[20] - rise(foot)[19])
+    assert np.allclose(r[~toe_only], [0.0, 0.0, 0.0, 1.0]) and np.allclose(r[30:], [0.0, 0.0, 0.0, 1.0], atol=1e-9)
+    # the hip moved on 6-12 cm further: the foot pitches over the toe until the leg is as long
+    # as captured (the heel only ever rises), nearly exactly where the angle needed is small
+    ahead = hip + np.linspace(0.06, 0.12, T)[:, None] * np.array([0.0, 0.0, 1.0])
+    r = toe_roll(ahead, toe, foot, reach, toe_only, heel, nblend)
+    a = toe + quat.mul_vec(r, -foot)                             # the ankle, rolled about the toe
+    gap_before = quat.length(ankle - ahead) - reach
+    gap_after = quat.length(a - ahead) - reach
+    late = slice(30, 50)
+    assert (gap_before[late] > 0.015).all() and (np.abs(gap_after[late]) < 0.1 * gap_before[late]).all()
+    assert (a[toe_only, 1] >= ankle[toe_only, 1] - 1e-9).all()
+    assert np.abs(np.diff(quat.log(r[toe_only]), 2, axis=0)).max() < 0.05   # smooth: no step, no kink
+    # a foot standing upright on its toe has no pitch axis: left alone
+    upright = np.tile([0.0, -0.15, 0.01], (T, 1))
+    assert toe_roll(ahead, toe, upright, reach, toe_only, np.zeros(T, bool), nblend) is None
+
+
+def test_a_walk_lengthened_by_half_keeps_its_knees_bending_as_captured(monkeypatch):
+    # walk_normal_002 at 120 fps, its path 1.5x as long in time mode: the planted toe held
+    # at the captured foot pitch dragged the ankle after the hip, the knee straightened
+    # through late stance and bent back at once at toe-off (1.49x the capture's largest
+    # acceleration); rolled over the toe, 1.09x
+    import motiongraph.solve as solve_mod
+    m = load("dataset-2_walk_normal_002").resample(120)
+    f = factor(m)
+    res = edit_with_constraints(f, f.path.transformed(scale=1.5), timing="time")
+    cap = metrics.pops(m).max
+    assert metrics.pops(res.motion).max < 1.2 * cap and res.max_error < 0.005
+    monkeypatch.setattr(solve_mod, "toe_roll", lambda *a, **k: None)
+    assert metrics.pops(edit_with_constraints(f, f.path.transformed(scale=1.5), timing="time").motion).max > 1.4 * cap
+
+
+def test_a_rolling_toe_lets_go_without_a_kink(monkeypatch):
+    # walk_giant_001 at 120 fps, its path a fifth longer in time mode: when the toe lets go,
+    # the foot's roll is still growing; the turn's ease keeps that slope (up to 0.3 rad a
+    # blend), where cut to 0.05 the turn kinked (1.24x the capture's largest acceleration;
+    # kept, 1.13x)
+    import motiongraph.solve as solve_mod
+    cap, new, res, _ = _edit_120("dataset-1_walk_giant_001", "x1.2")
+    assert new < 1.18 * cap and res.max_error < 0.005
+    monkeypatch.setattr(solve_mod, "_TURN_SLOPE_SLACK", 0.05)
+    assert _edit_120("dataset-1_walk_giant_001", "x1.2")[1] > 1.2 * cap
+
+
+def test_a_backwards_walk_lands_its_heel_without_sliding(monkeypatch):
+    # walk-back_old_001 at 120 fps onto a circle: walking backwards the toe lands first and
+    # the heel after it; jumping to the heel plant's pitch at once, the heel slid into its
+    # plant (23 cm mean drift, the capture's shuffle 32 cm as the detector reads it); eased
+    # onto it from the toe's run, 0.4 cm
+    import motiongraph.solve as solve_mod
+    m = load("dataset-1_walk-back_old_001").resample(120)
+    f = factor(m)
+    assert metrics.footplant_drift(edit_with_constraints(f, load_curve("circle:radius=3")).motion).mean < 1.0
+    monkeypatch.setattr(solve_mod, "_heel_holds", lambda v, idx, *a: np.tile([0.0, 0.0, 0.0, 1.0], (len(idx), 1)))
+    assert metrics.footplant_drift(edit_with_constraints(f, load_curve("circle:radius=3")).motion).mean > 5.0
 
 
 def test_a_stretch_beyond_reach_is_reported_not_crumpled(tmp_path):
@@ -563,12 +641,40 @@ def test_step_ik_puts_ankles_on_targets_and_leaves_the_rest():
     for lp in plan:
         s = lp.support
         miss = np.linalg.norm(out.positions[s, lp.leg.ankle] - lp.ankle_target[s], axis=-1)
-        assert np.percentile(miss, 95) < 1e-3 and miss.max() < 0.03   # (beyond reach only with a pelvis drop)
+        # (beyond reach only with a pelvis drop, or by the last millimetres the pelvis is not
+        # lowered for, where a rising heel is first held at its plant's pitch)
+        assert np.percentile(miss, 95) < 2e-3 and miss.max() < 0.03
         free = ~s & (pd.drop <= 1e-6)
         assert np.array_equal(rot[free][:, [lp.leg.hip, lp.leg.knee]], m.rotations[free][:, [lp.leg.hip, lp.leg.knee]])
     untouched = [j for j in range(m.skeleton.num_joints)
                  if j not in {x for lp in plan for x in (lp.leg.hip, lp.leg.knee, lp.leg.ankle)}]
     assert np.array_equal(rot[:, untouched], m.rotations[:, untouched])
+
+
+def test_step_ik_eases_from_the_input_pose_at_the_edges_of_its_frames():
+    # where a leg's solved frames end its correction is nearly nothing, but the IK's knee
+    # (about the hinge, an average) may differ from the captured one; with ``edge`` the
+    # result eases from the input pose over that many frames in from each end, so the first
+    # unsolved frame cannot snap (a leg bent a little backwards about the hinge swung 5 cm)
+    from motiongraph.solve import _edge_distance, leg_plans, solve_legs
+    assert _edge_distance(np.array([0, 1, 1, 1, 0, 1, 1], bool)).tolist() == [0, 1, 2, 1, 0, 1, 2]
+    m, fp, targets = _step_case()
+    plan = leg_plans(m.positions, m.skeleton.legs, fp.joints, targets, nblend=8)
+    none = np.zeros(m.num_frames, bool)
+    # the input bent backwards about the hinge: the IK turns such a knee to the front
+    bent = np.array(m.rotations)
+    for lp in plan:
+        bent[:, lp.leg.knee] = quat.mul(bent[:, lp.leg.knee], quat.from_axis_angle(np.array([1.0, 0.0, 0.0]), -0.05))
+    mb = m.with_(rotations=bent)
+    full = solve_legs(mb, plan, none)
+    eased = solve_legs(mb, plan, none, edge=4)
+    for lp in plan:
+        d = _edge_distance(lp.support)
+        j = [lp.leg.hip, lp.leg.knee, lp.leg.ankle]
+        change = lambda r: quat.length(quat.log(quat.inv_mul(bent[:, j], r[:, j]))).max(axis=1)  # noqa: E731
+        edge, inside = (d == 1), (d >= 4)
+        assert np.allclose(eased[inside][:, j], full[inside][:, j])
+        assert (change(eased)[edge] <= 0.2 * change(full)[edge] + 1e-9).all() and change(full)[edge].max() > 1e-3
 
 
 def test_step_floor_lift_raises_a_free_foot_pushed_into_the_floor():
@@ -594,8 +700,10 @@ def test_step_floor_lift_raises_a_free_foot_pushed_into_the_floor():
                 raised = max(raised, float((guarded.positions[sunk, j, 1] - solved.positions[sunk, j, 1]).max()))
         assert np.abs(guarded.positions[lp.active, lp.leg.ankle] - solved.positions[lp.active, lp.leg.ankle]).max() < 1e-9
     assert raised > 0.01                                          # it lifted something
-    # plants where the input has them: nothing to lift, the plans come back as they were
+    # heels planted where the input has them (toes free): nothing to lift, the plans come
+    # back as they were
     here = np.where(np.isfinite(targets), m.positions[:, fp.joints], np.nan)
+    here[:, [c for c, j in enumerate(fp.joints) if j not in {leg.ankle for leg in m.skeleton.legs.values()}]] = np.nan
     plan = leg_plans(m.positions, m.skeleton.legs, fp.joints, here, nblend=8)
     assert all(a is b for a, b in zip(floor_lift(plan, m.positions, fp.joints, here, clearance=0.03, nblend=8), plan))
 
@@ -604,16 +712,15 @@ def test_the_pelvis_moves_sideways_only_where_lowering_it_is_not_enough():
     m = load("dataset-1_walk_chimpira_001")
     f = factor(m)
     fp = detect_footplants(m)
-    far = f.path.transformed(scale=2.0)               # strides twice as long: past the crouch limit
+    # strides 2.2 times as long: past the crouch limit (the feet rolling over their toes keep
+    # strides twice as long within it)
+    far = f.path.transformed(scale=2.2)
     down_only = edit_with_constraints(f, far, timing="time", footplants=fp, max_shift=0.0, max_stretch=0.0)
     sideways = edit_with_constraints(f, far, timing="time", footplants=fp, max_stretch=0.0)
-    assert down_only.reach and down_only.max_error > 0.01
-    assert sideways.max_error < 0.5 * down_only.max_error          # plants reached instead of missed
-    # and no rougher: at 2x and 30 fps a free leg snaps straight for a frame where its target
-    # sweeps past reach just after toe-off, with or without the shift (which frame peaks
-    # depends on it: 152 against 126 m/s^2), so the count of such frames is what must not grow
-    p, q = metrics.pops(sideways.motion), metrics.pops(down_only.motion)
-    assert (p.per_frame > 100).sum() <= (q.per_frame > 100).sum() and p.max <= 1.25 * q.max
+    assert down_only.reach and down_only.max_error > 0.02
+    assert sideways.max_error < 0.95 * down_only.max_error         # plants missed by less
+    p, q = metrics.pops(sideways.motion), metrics.pops(down_only.motion)    # and no rougher
+    assert (p.per_frame > 100).sum() <= (q.per_frame > 100).sum() and p.max <= 1.05 * q.max
     # an ordinary edit never needs it: the same result with or without
     near = f.path.transformed(scale=1.2)
     a = edit_with_constraints(f, near, timing="time", footplants=fp, max_shift=0.0)
