@@ -492,16 +492,19 @@ def toe_roll(hip, toe_target, foot, reach, toe_only, heel, nblend: int, *, max_r
     # held-out CMU-skeleton walks at 120 fps, 2.2x the capture's largest acceleration)
     heel_prev = (start > 0) & heel[np.maximum(start - 1, 0)] & (end - start >= 2 * h)
     heel_next = (end < T) & heel[np.minimum(end, T - 1)]
+    holding = heel_prev.any() or heel_next.any()
     hold = _heel_holds(-foot, idx, start, end, heel_prev, heel_next, 1.0 - smoothstep((frames - start + 1) / h),
-                       1.0 - smoothstep((end - frames) / h))
+                       1.0 - smoothstep((end - frames) / h)) if holding else None
     w = toe_target[idx] - hip[idx]                    # hip -> toe
-    v = quat.mul_vec(hold, -foot[idx])                # toe -> ankle, held
+    v = -foot[idx] if hold is None else quat.mul_vec(hold, -foot[idx])       # toe -> ankle, held
     c = reach[idx]
     now = quat.length(w + v)
     up = np.array([0.0, 1.0, 0.0])
     k = quat.cross(up, v)
     kn = quat.length(k)
     ok = (now > c + 1e-4) & (kn > 1e-9)
+    if not (ok.any() or holding):
+        return None
     k = k / np.maximum(kn, 1e-12)[:, None]
     kw, kv = quat.dot(k, w), quat.dot(k, v)
     A = quat.dot(w, v) - kw * kv
@@ -522,8 +525,10 @@ def toe_roll(hip, toe_target, foot, reach, toe_only, heel, nblend: int, *, max_r
     # faded in from each toe-only run's first frame, and out to its last where a heel plant
     # follows (into free frames the turn's ease lets it go)
     theta = theta * smoothstep((frames - start + 1) / h) * np.where(heel_next, smoothstep((end - frames) / h), 1.0)
-    out = quat.mul(quat.from_axis_angle(k, theta), hold)
-    if quat.length(quat.log(out)).max() < 1e-6:
+    out = quat.from_axis_angle(k, theta)
+    if hold is not None:
+        out = quat.mul(out, hold)
+    elif np.abs(theta).max() < 1e-6:
         return None
     full = np.tile([0.0, 0.0, 0.0, 1.0], (T, 1))
     full[idx] = out
@@ -783,26 +788,26 @@ def floor_lift(plan, P, joints, targets, *, clearance: float, nblend: int, pose=
     for lp in plan:
         cols = [c for c in range(len(joints)) if joints[c] in (lp.leg.ankle, lp.leg.toe)]
         leg = lp.leg
+        # only frames the correction reaches but no plant holds can sink: elsewhere the foot is
+        # where the input had it, or planted
+        s = np.flatnonzero(lp.support & ~lp.active)
+        if not len(s):
+            out.append(lp)
+            continue
         w = lp.weight if lp.weight is None or soften is None else np.maximum(lp.weight, soften)
-        d = lp.ankle_target - Q[:, leg.hip]
+        d = lp.ankle_target[s] - Q[s, leg.hip]
         c = quat.length(d)
-        got = reach_distance(c, quat.length(Q[:, leg.ankle] - Q[:, leg.hip]), quat.length(Q[:, leg.knee] - Q[:, leg.hip]),
-                             quat.length(Q[:, leg.ankle] - Q[:, leg.knee]), soft_weight=w)
-        reached = Q[:, leg.hip] + d * (got / np.maximum(c, 1e-12))[:, None]
-        heel = np.where(lp.support, reached[:, 1], P[:, leg.ankle, 1])
+        got = reach_distance(c, quat.length(Q[s, leg.ankle] - Q[s, leg.hip]), quat.length(Q[s, leg.knee] - Q[s, leg.hip]),
+                             quat.length(Q[s, leg.ankle] - Q[s, leg.knee]), soft_weight=None if w is None else w[s])
+        heel = Q[s, leg.hip, 1] + d[:, 1] * (got / np.maximum(c, 1e-12))
         deficit = np.zeros(T)
-        for c in cols:
-            j = joints[c]
-            if not np.isfinite(targets[:, c, 1]).any():
+        for col in cols:
+            j = joints[col]
+            if not np.isfinite(targets[:, col, 1]).any():
                 continue
-            if j == lp.leg.ankle:
-                y = heel
-            else:
-                foot = quat.mul_vec(lp.turn[:, None], (P[:, lp.leg.toe] - P[:, lp.leg.ankle])[:, None])[:, 0, 1]
-                y = heel + np.where(lp.support, foot, P[:, j, 1] - P[:, lp.leg.ankle, 1])
-            want = np.minimum(P[:, j, 1], np.nanmin(targets[:, c, 1]) + clearance)
-            deficit = np.maximum(deficit, want - y)
-        deficit = np.where(lp.active, 0.0, np.maximum(deficit, 0.0))
+            y = heel if j == leg.ankle else heel + quat.mul_vec(lp.turn[s], P[s, leg.toe] - P[s, leg.ankle])[:, 1]
+            want = np.minimum(P[s, j, 1], np.nanmin(targets[:, col, 1]) + clearance)
+            deficit[s] = np.maximum(deficit[s], want - y)
         if deficit.max() <= 1e-4:
             out.append(lp)
             continue
