@@ -206,8 +206,8 @@ def _ease(values: np.ndarray, active: np.ndarray, blend: int, slack: float | Non
     across a gap shorter than two blends, so a correction that is changing when its
     constraint ends does not kink. Slopes are clamped so the curve cannot overshoot far:
     to three times the value, plus ``slack`` (:data:`_SLOPE_SLACK` when None: a small
-    correction changing fast, a toe released while it rolls, keeps its slope and overshoots
-    at most 7 mm).
+    correction changing fast, a toe released while it rolls or landing fast, keeps its slope
+    and overshoots at most 15 mm).
     """
     if not np.any(active):
         return np.zeros_like(values)
@@ -434,7 +434,7 @@ def leg_plans(P, legs, joints, targets, nblend: int) -> list:
         if both.any():
             want = targets[both, cols_t[0]] - targets[both, cols_a[0]]
             turn_vec[both] = quat.log(quat.between(foot_vec[both], want))
-            turn_vec = _ease(turn_vec, both, nblend)
+            turn_vec = _ease(turn_vec, both, nblend, slack=_TURN_SLOPE_SLACK)
         turn = quat.exp(turn_vec)
         toe_only = ht & ~ha
         if toe_only.any():
@@ -942,11 +942,15 @@ SOFTEN_MOVE = 0.01
 #: the most ``max_stretch`` may ask: a quarter of a bone (a few percent already reads as
 #: long legs; the solver stretches only past every other limit)
 STRETCH_LIMIT = 0.25
-_SLOPE_SLACK = 0.05   # metres (or radians) of slope an ease may keep however small its value
-#: radians of slope the foot's turn keeps when a rolling toe lets go: the roll is still
-#: growing then, and cut to 0.05 the turn kinked (a giant walk lengthened by a fifth at
-#: 120 fps: 1.24x the capture's largest acceleration, 1.13x with 0.3; 0.5 was better on
-#: some walks and worse on an elderly turn's straightened edit, 1.52x)
+#: metres of slope an ease of the ankle's correction keeps however small its value: a toe
+#: landing at half a metre a second (walking backwards, 120 fps) stopped dead with 0.05
+_SLOPE_SLACK = 0.1
+#: radians of slope the foot's turn keeps where it eases: when the heel lets go the flat
+#: foot's turn is undoing the heel's rise at the captured rate, and cut to 0.05 the heel
+#: left the floor at once at 0.3 m/s (walks at 120 fps up to 1.4x the capture's largest
+#: acceleration, 0.9-1.0x kept); when a rolling toe lets go the roll is still growing (a
+#: giant walk lengthened by a fifth: 1.24x with 0.05, 1.13x with 0.3; 0.5 was better on some
+#: walks and worse on an elderly turn's straightened edit)
 _TURN_SLOPE_SLACK = 0.3
 
 

@@ -485,6 +485,30 @@ def test_a_rolling_toe_lets_go_without_a_kink(monkeypatch):
     assert _edit_120("dataset-1_walk_giant_001", "x1.2")[1] > 1.2 * cap
 
 
+def test_a_heel_leaves_the_floor_from_rest(monkeypatch):
+    # walk_normal_002 at 120 fps onto a circle: while heel and toe are planted, the flat
+    # foot's turn undoes the captured heel's rise; when the heel lets go the turn eases out
+    # keeping that rate (0.92x the capture's largest acceleration), where its slope was cut
+    # to 0.05 rad a blend the heel left the floor at once at 0.3 m/s (1.38x)
+    import motiongraph.solve as solve_mod
+    cap, new, res, _ = _edit_120("dataset-2_walk_normal_002", "circle:radius=3")
+    assert new < 1.1 * cap and res.max_error < 0.005
+    monkeypatch.setattr(solve_mod, "_TURN_SLOPE_SLACK", 0.05)
+    assert _edit_120("dataset-2_walk_normal_002", "circle:radius=3")[1] > 1.3 * cap
+
+
+def test_a_toe_landing_fast_keeps_its_slope_into_the_plant(monkeypatch):
+    # walk-back_old_001 at 120 fps onto a 90-degree arc: walking backwards the toe lands
+    # first, at half a metre a second; the ease into its plant keeps the correction's slope
+    # up to 0.1 m a blend (1.34x the capture's largest acceleration), where cut to 0.05 the
+    # toe stopped dead (1.52x)
+    import motiongraph.solve as solve_mod
+    cap, new, res, _ = _edit_120("dataset-1_walk-back_old_001", "arc:radius=4,angle=90")
+    assert new < 1.45 * cap and res.max_error < 0.005
+    monkeypatch.setattr(solve_mod, "_SLOPE_SLACK", 0.05)
+    assert _edit_120("dataset-1_walk-back_old_001", "arc:radius=4,angle=90")[1] > 1.45 * cap
+
+
 def test_a_backwards_walk_lands_its_heel_without_sliding(monkeypatch):
     # walk-back_old_001 at 120 fps onto a circle: walking backwards the toe lands first and
     # the heel after it; jumping to the heel plant's pitch at once, the heel slid into its
