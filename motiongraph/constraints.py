@@ -52,9 +52,14 @@ class Plant(NamedTuple):
 
 def runs(mask: np.ndarray) -> np.ndarray:
     """Start and stop (exclusive) of the runs of True in a 1-D mask, as an (R, 2) array."""
-    m = np.r_[False, np.asarray(mask, dtype=bool), False]
-    d = np.diff(m.astype(np.int8))
-    return np.stack([np.flatnonzero(d == 1), np.flatnonzero(d == -1)], axis=-1)
+    mask = np.asarray(mask, dtype=bool)
+    m = np.zeros(len(mask) + 2, dtype=np.int8)
+    m[1:-1] = mask
+    d = np.diff(m)
+    out = np.empty((int(np.count_nonzero(d == 1)), 2), dtype=np.intp)
+    out[:, 0] = np.flatnonzero(d == 1)
+    out[:, 1] = np.flatnonzero(d == -1)
+    return out
 
 
 @dataclass(frozen=True, eq=False)

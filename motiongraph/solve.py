@@ -530,7 +530,8 @@ def toe_roll(hip, toe_target, foot, reach, toe_only, heel, nblend: int, *, max_r
         out = quat.mul(out, hold)
     elif np.abs(theta).max() < 1e-6:
         return None
-    full = np.tile([0.0, 0.0, 0.0, 1.0], (T, 1))
+    full = np.zeros((T, 4))
+    full[:, 3] = 1.0
     full[idx] = out
     return full
 
