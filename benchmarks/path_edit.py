@@ -4,8 +4,9 @@ which ran at 30 Hz without constraints (5-10 Hz with) on a 2001 PC.
 One edit = new control points in, new motion out, arc-length timing, world positions of
 every joint computed. Compared in the same run against the baseline a naive
 implementation would use: the same edit followed by a full forward-kinematics pass.
-Prints a table and last a JSON line with ``edits_per_s``
-(and ``constrained_edits_per_s`` where the constraint solver is available).
+Each is timed in five windows after a warm-up, the best window reported (and the median,
+``median_*``). Prints a table and last a JSON line with ``edits_per_s`` (and
+``constrained_edits_per_s`` where the constraint solver is available).
 """
 from __future__ import annotations
 
@@ -34,12 +35,32 @@ def clip_550():
     return concatenate([a, apply_path(fb, line)])[:550]
 
 
+def rates(fn, seconds=2.0, windows=5):
+    """Calls of ``fn(i)`` per second in ``windows`` windows of ``seconds / windows`` each, after
+    a warm-up window: (best, median). The best is what the code can do (a busy machine only
+    slows a window down; the other benchmarks take the best of 3 runs likewise)."""
+    def window(length, n0):
+        n, t0 = 0, time.perf_counter()
+        while time.perf_counter() - t0 < length:
+            fn(n0 + n)
+            n += 1
+        return n / (time.perf_counter() - t0), n0 + n
+    _, n = window(seconds / windows, 0)
+    got = []
+    for _ in range(windows):
+        r, n = window(seconds / windows, n)
+        got.append(r)
+    return max(got), float(np.median(got))
+
+
+MEDIANS = {}
+
+
 def rate(fn, seconds=2.0):
-    n, t0 = 0, time.perf_counter()
-    while time.perf_counter() - t0 < seconds:
-        fn(n)
-        n += 1
-    return n / (time.perf_counter() - t0)
+    """The best window's rate of :func:`rates` (the median kept in ``MEDIANS`` by name)."""
+    best, median = rates(fn, seconds)
+    MEDIANS[getattr(fn, "__name__", "fn")] = median
+    return best
 
 
 def main():
@@ -59,7 +80,8 @@ def main():
 
     rows = [("edit, batched rigid transform (ours)", rate(ours)), ("edit + full FK (baseline)", rate(baseline))]
     result = {"frames": m.num_frames, "joints": m.skeleton.num_joints, "edits_per_s": round(rows[0][1], 1),
-              "baseline_edits_per_s": round(rows[1][1], 1)}
+              "baseline_edits_per_s": round(rows[1][1], 1), "median_edits_per_s": round(MEDIANS["ours"], 1),
+              "median_baseline_edits_per_s": round(MEDIANS["baseline"], 1)}
     try:
         from motiongraph.solve import constrained_edit_benchmark
     except ImportError:
@@ -68,6 +90,7 @@ def main():
         r = constrained_edit_benchmark(f, targets, rate)
         rows.extend(r["rows"])
         result.update(r["json"])
+        result["median_constrained_edits_per_s"] = round(MEDIANS["ours"], 1)
     print(f"{m.num_frames}-frame clip, {m.skeleton.num_joints} joints; paper: 30 Hz unconstrained, 5-10 Hz constrained")
     print(f"{'method':48s} {'edits/s':>10s} {'ms/edit':>9s}")
     for name, r in rows:
