@@ -213,12 +213,15 @@ def _ease(values: np.ndarray, active: np.ndarray, blend: int, slack: float | Non
         return np.zeros_like(values)
     e = _ease_plan(active, blend)
     shape = (-1,) + (1,) * (values.ndim - 1)
-    slope_in = np.zeros_like(values)      # v[t] - v[t-1] on active frames inside a run
-    slope_in[e.prev_ok] = values[e.prev_ok] - values[e.prev_ok - 1]
-    slope_out = np.zeros_like(values)     # v[t+1] - v[t]
-    slope_out[e.next_ok] = values[e.next_ok + 1] - values[e.next_ok]
-    out = np.zeros_like(values)
-    out[e.active] = values[e.active]
+    step = np.diff(values, axis=0)        # v[t+1] - v[t]
+    last = len(step) - 1
+
+    def slope_in(i, ok):                  # v[t] - v[t-1] where t-1 is in t's run, else 0
+        return np.where(ok.reshape(shape), step[np.maximum(i - 1, 0)], 0.0)
+
+    def slope_out(i, ok):                 # v[t+1] - v[t] where t+1 is in t's run, else 0
+        return np.where(ok.reshape(shape), step[np.minimum(i, last)], 0.0)
+    out = np.where(active.reshape(shape), values, 0.0)
 
     def clamp(m, v):
         lim = 3.0 * np.abs(v) + (_SLOPE_SLACK if slack is None else slack)
@@ -227,18 +230,18 @@ def _ease(values: np.ndarray, active: np.ndarray, blend: int, slack: float | Non
     # one-sided ease out after a run / in before a run
     if len(e.only_l):
         v = values[e.from_l]
-        m = clamp(slope_in[e.from_l] * blend, v)
+        m = clamp(slope_in(e.from_l, e.l_ok) * blend, v)
         out[e.only_l] = v * e.l00.reshape(shape) + m * e.l10.reshape(shape)
     if len(e.only_r):
         v = values[e.from_r]
-        m = clamp(-slope_out[e.from_r] * blend, v)
+        m = clamp(-slope_out(e.from_r, e.r_ok) * blend, v)
         out[e.only_r] = v * e.r00.reshape(shape) + m * e.r10.reshape(shape)
     if len(e.bridge):
         sp = e.span.reshape(shape)
         v0, v1 = values[e.bridge_l], values[e.bridge_r]
         size = np.abs(v0) + np.abs(v1)
-        m0 = clamp(slope_in[e.bridge_l] * sp, size)
-        m1 = clamp(slope_out[e.bridge_r] * sp, size)
+        m0 = clamp(slope_in(e.bridge_l, e.bl_ok) * sp, size)
+        m1 = clamp(slope_out(e.bridge_r, e.br_ok) * sp, size)
         out[e.bridge] = (v0 * e.b00.reshape(shape) + m0 * e.b10.reshape(shape)
                          + v1 * e.b01.reshape(shape) + m1 * e.b11.reshape(shape))
     return out
@@ -246,24 +249,26 @@ def _ease(values: np.ndarray, active: np.ndarray, blend: int, slack: float | Non
 
 class _EasePlan(NamedTuple):
     """What :func:`_ease` needs of a mask, computed once per mask: frame indices of the
-    constrained frames, of run frames with an in-run neighbour before/after, and of the
-    free frames eased from the run on their left only, their right only, or bridged
-    between both, each with the run frame it continues and its Hermite basis values."""
+    constrained frames, and of the free frames eased from the run on their left only, their
+    right only, or bridged between both, each with the run frame it continues (and whether
+    that frame has an in-run neighbour to take a slope from) and its Hermite basis values."""
 
     active: np.ndarray
-    prev_ok: np.ndarray
-    next_ok: np.ndarray
     only_l: np.ndarray
     from_l: np.ndarray
+    l_ok: np.ndarray
     l00: np.ndarray
     l10: np.ndarray
     only_r: np.ndarray
     from_r: np.ndarray
+    r_ok: np.ndarray
     r00: np.ndarray
     r10: np.ndarray
     bridge: np.ndarray
     bridge_l: np.ndarray
+    bl_ok: np.ndarray
     bridge_r: np.ndarray
+    br_ok: np.ndarray
     span: np.ndarray
     b00: np.ndarray
     b10: np.ndarray
@@ -297,9 +302,11 @@ def _make_plan(active: np.ndarray, blend: int) -> _EasePlan:
     xb = (b - left[b]) / span
     h00 = lambda x: 2 * x**3 - 3 * x**2 + 1          # noqa: E731  (Hermite basis)
     h10 = lambda x: x**3 - 2 * x**2 + x              # noqa: E731
-    return _EasePlan(np.flatnonzero(active), np.flatnonzero(prev_ok), np.flatnonzero(next_ok),
-                     only_l, left[only_l], h00(xl), h10(xl), only_r, right[only_r], h00(xr), h10(xr),
-                     b, left[b], right[b], span, h00(xb), h10(xb), -2 * xb**3 + 3 * xb**2, xb**3 - xb**2)
+    return _EasePlan(np.flatnonzero(active),
+                     only_l, left[only_l], prev_ok[left[only_l]], h00(xl), h10(xl),
+                     only_r, right[only_r], next_ok[right[only_r]], h00(xr), h10(xr),
+                     b, left[b], prev_ok[left[b]], right[b], next_ok[right[b]], span, h00(xb), h10(xb),
+                     -2 * xb**3 + 3 * xb**2, xb**3 - xb**2)
 
 
 def hinge_axes(motion, legs) -> dict:
