@@ -488,20 +488,12 @@ def toe_roll(hip, toe_target, foot, reach, toe_only, heel, nblend: int, *, max_r
     to apply before the foot's turn (identity elsewhere), or None when nothing turns. Pure.
     """
     T = len(toe_only)
-    idx = np.flatnonzero(toe_only)
-    bounds = runs(toe_only)
-    frames, run_of = _run_frames(bounds)
-    h = max(1.0, nblend / 2.0)
-    start, end = bounds[run_of, 0], bounds[run_of, 1]
+    toe_only = np.asarray(toe_only, dtype=bool)
     heel = np.asarray(heel, dtype=bool)
-    # a run shorter than two fades does not keep the heel plant's pitch (kept, the heel stays
-    # low nearly all through it while the hip moves on, and the knee nearly straightens:
-    # held-out CMU-skeleton walks at 120 fps, 2.2x the capture's largest acceleration)
-    heel_prev = (start > 0) & heel[np.maximum(start - 1, 0)] & (end - start >= 2 * h)
-    heel_next = (end < T) & heel[np.minimum(end, T - 1)]
-    holding = heel_prev.any() or heel_next.any()
-    hold = _heel_holds(-foot, idx, start, end, heel_prev, heel_next, 1.0 - smoothstep((frames - start + 1) / h),
-                       1.0 - smoothstep((end - frames) / h)) if holding else None
+    idx, start, end, heel_prev, heel_next, w_in, w_out, fade = _remembered(
+        _ROLL_MEMO, (toe_only.tobytes(), heel.tobytes(), T, int(nblend)), lambda: _roll_plan(toe_only, heel, nblend))
+    holding = bool(heel_prev.any() or heel_next.any())
+    hold = _heel_holds(-foot, idx, start, end, heel_prev, heel_next, w_in, w_out) if holding else None
     w = toe_target[idx] - hip[idx]                    # hip -> toe
     v = -foot[idx] if hold is None else quat.mul_vec(hold, -foot[idx])       # toe -> ankle, held
     c = reach[idx]
@@ -529,9 +521,7 @@ def toe_roll(hip, toe_target, foot, reach, toe_only, heel, nblend: int, *, max_r
     # a foot standing near upright on its toe has no pitch axis to speak of: no roll there
     flat = kn / np.maximum(quat.length(v), 1e-12)     # cos of the foot's pitch
     theta = theta * smoothstep((flat - 0.05) / 0.1)
-    # faded in from each toe-only run's first frame, and out to its last where a heel plant
-    # follows (into free frames the turn's ease lets it go)
-    theta = theta * smoothstep((frames - start + 1) / h) * np.where(heel_next, smoothstep((end - frames) / h), 1.0)
+    theta = theta * fade                              # faded in and out at the runs (_roll_plan)
     out = quat.from_axis_angle(k, theta)
     if hold is not None:
         out = quat.mul(out, hold)
@@ -541,6 +531,29 @@ def toe_roll(hip, toe_target, foot, reach, toe_only, heel, nblend: int, *, max_r
     full[:, 3] = 1.0
     full[idx] = out
     return full
+
+
+_ROLL_MEMO: dict = {}
+
+
+def _roll_plan(toe_only: np.ndarray, heel: np.ndarray, nblend: int):
+    """What :func:`toe_roll` needs of its masks (the same on every edit of a clip): the
+    toe-only frames, their runs' bounds, whether a heel plant precedes (on runs of at least
+    a blend: shorter, the heel kept low nearly all through them while the hip moved on and
+    the knee nearly straightened, on held-out CMU-skeleton walks at 120 fps) or follows, the
+    holds' weights and the roll's fade: in from each run's first frame, and out to its last
+    where a heel plant follows (into free frames the turn's ease lets it go)."""
+    T = len(toe_only)
+    idx = np.flatnonzero(toe_only)
+    bounds = runs(toe_only)
+    frames, run_of = _run_frames(bounds)
+    h = max(1.0, nblend / 2.0)
+    start, end = bounds[run_of, 0], bounds[run_of, 1]
+    heel_prev = (start > 0) & heel[np.maximum(start - 1, 0)] & (end - start >= 2 * h)
+    heel_next = (end < T) & heel[np.minimum(end, T - 1)]
+    ramp_in, ramp_out = smoothstep((frames - start + 1) / h), smoothstep((end - frames) / h)
+    fade = ramp_in * np.where(heel_next, ramp_out, 1.0)
+    return idx, start, end, heel_prev, heel_next, 1.0 - ramp_in, 1.0 - ramp_out, fade
 
 
 def _heel_holds(v, idx, start, end, heel_prev, heel_next, w_in, w_out) -> np.ndarray:
