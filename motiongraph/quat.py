@@ -131,15 +131,19 @@ def yaw(q: np.ndarray, forward=(0.0, 0.0, 1.0)) -> np.ndarray:
 
 def between(a: np.ndarray, b: np.ndarray, eps: float = 1e-12) -> np.ndarray:
     """Shortest-arc rotations taking directions ``a`` onto ``b`` (..., 3)."""
-    a = normalize(a)
-    b = normalize(b)
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    # (a x b, |a||b| + a.b) is the half-way rotation scaled by 2 |a||b| cos^2(half angle):
+    # normalised once, with no unit vectors formed first
+    ab = length(a) * length(b)
     c = cross(a, b)
-    d = np.sum(a * b, axis=-1, keepdims=True)
-    q = np.concatenate([c, 1.0 + d], axis=-1)
+    q = np.empty(c.shape[:-1] + (4,))
+    q[..., :3] = c
+    q[..., 3] = ab + dot(a, b)
     # Opposite vectors: rotate by pi about any axis orthogonal to a.
-    opposite = q[..., 3] < eps
+    opposite = q[..., 3] < eps * np.maximum(ab, 1e-300)
     if np.any(opposite):
-        ao = a[opposite]
+        ao = np.broadcast_to(a, c.shape)[opposite]
         ortho = np.cross(ao, np.array([1.0, 0.0, 0.0]))
         weak = np.linalg.norm(ortho, axis=-1) < 1e-6
         ortho[weak] = np.cross(ao[weak], np.array([0.0, 1.0, 0.0]))
