@@ -119,8 +119,11 @@ def inv_mul_vec(q: np.ndarray, v: np.ndarray) -> np.ndarray:
 def from_axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     """Quaternions rotating by ``angle`` (radians, (...)) about unit ``axis`` (..., 3)."""
     axis = normalize(axis)
-    half = 0.5 * np.asarray(angle, dtype=float)[..., None]
-    return np.concatenate([axis * np.sin(half), np.cos(half)], axis=-1)
+    half = 0.5 * np.asarray(angle, dtype=float)
+    out = np.empty(np.broadcast_shapes(axis.shape[:-1], half.shape) + (4,))
+    out[..., :3] = axis * np.sin(half)[..., None]
+    out[..., 3] = np.cos(half)
+    return out
 
 
 def from_yaw(theta: np.ndarray) -> np.ndarray:
@@ -219,7 +222,7 @@ def log(q: np.ndarray) -> np.ndarray:
     """Rotation vectors (axis * angle, radians) of unit quaternions, shortest arc."""
     q = canonical(q)
     v = q[..., :3]
-    s = np.linalg.norm(v, axis=-1, keepdims=True)
+    s = length(v)[..., None]
     angle = 2.0 * np.arctan2(s, q[..., 3:4])
     scale = np.where(s > 1e-12, angle / np.maximum(s, 1e-300), 2.0)
     return v * scale
@@ -228,10 +231,13 @@ def log(q: np.ndarray) -> np.ndarray:
 def exp(r: np.ndarray) -> np.ndarray:
     """Unit quaternions from rotation vectors (inverse of :func:`log`)."""
     r = np.asarray(r, dtype=float)
-    angle = np.linalg.norm(r, axis=-1, keepdims=True)
+    angle = length(r)[..., None]
     half = 0.5 * angle
     k = np.where(angle > 1e-12, np.sin(half) / np.maximum(angle, 1e-300), 0.5)
-    return np.concatenate([r * k, np.cos(half)], axis=-1)
+    out = np.empty(r.shape[:-1] + (4,))
+    out[..., :3] = r * k
+    out[..., 3:] = np.cos(half)
+    return out
 
 
 def slerp(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
