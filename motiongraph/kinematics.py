@@ -161,12 +161,15 @@ def translated(skeleton, base: GlobalPose, shift: np.ndarray) -> GlobalPose:
     offsets ``shift`` (T, 3) (the root's translation changed, nothing else). New positions;
     the rotations do not change: ``base``'s when they are read-only (a motion's cached pose),
     else a copy."""
-    P = np.array(base.positions)
+    P0 = base.positions
+    T, J = P0.shape[:2]
+    # one contiguous add of the shift repeated per joint (a (T, 1, 3) broadcast, or a gather
+    # of the joints below the root, is several times slower on these shapes)
+    P = (P0.reshape(T, -1) + np.tile(np.asarray(shift, dtype=float), J)).reshape(T, J, 3)
     below = subtree(skeleton, [skeleton.root])
-    if len(below) == skeleton.num_joints:          # the usual skeleton: no static joints above
-        P += np.asarray(shift, dtype=float)[:, None]
-    else:
-        P[:, below] += np.asarray(shift, dtype=float)[:, None]
+    if len(below) < J:                             # static joints above the root stay
+        still = np.setdiff1d(np.arange(J), below)
+        P[:, still] = P0[:, still]
     R = base.rotations
     return GlobalPose(np.array(R) if R.flags.writeable else R, P)
 
