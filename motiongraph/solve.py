@@ -404,7 +404,7 @@ def rigid_foot_targets(P, legs, joints, targets, *, tolerance: float = 0.001) ->
         mid = frames[shared][first + count[hit] // 2]
         T = targets[mid, ct]                                  # the toe's target there (one a toe run)
         H = targets[bounds[hit, 0], ca]                       # the heel's (one a heel run)
-        foot = float(np.median(quat.length(P[:, leg.toe] - P[:, leg.ankle])))
+        foot = float(np.median(quat.length(P[::4, leg.toe] - P[::4, leg.ankle])))   # (a bone: every 4th frame will do)
         d = quat.length(H - T)
         fix = (d > 1e-9) & (np.abs(d - foot) >= tolerance)
         if not fix.any():
