@@ -73,8 +73,17 @@ def inv(q: np.ndarray) -> np.ndarray:
 
 
 def inv_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``inv(a) * b``."""
-    return mul(inv(a), b)
+    """``inv(a) * b`` (the conjugate's signs written into the product; no inverse formed)."""
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    ax, ay, az, aw = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    bx, by, bz, bw = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = aw * bx - ax * bw - ay * bz + az * by
+    out[..., 1] = aw * by + ax * bz - ay * bw - az * bx
+    out[..., 2] = aw * bz - ax * by + ay * bx - az * bw
+    out[..., 3] = aw * bw + ax * bx + ay * by + az * bz
+    return out
 
 
 def mul_inv(a: np.ndarray, b: np.ndarray) -> np.ndarray:
