@@ -155,16 +155,15 @@ class Path:
     def _eval(self, u: np.ndarray, nu: int) -> np.ndarray:
         u = np.asarray(u, dtype=float)
         u0, u1 = self.domain
-        uc = np.clip(u, u0, u1)
-        out = self.spline(uc, nu)
-        if nu == 0:
+        outside = u.size and (u.min() < u0 or u.max() > u1)
+        out = self.spline(np.minimum(np.maximum(u, u0), u1) if outside else u, nu)
+        if nu == 0 and outside:
             # straight continuation past either end
             lo, hi = u < u0, u > u1
-            if np.any(lo) or np.any(hi):
-                d0 = self.spline(np.array([u0]), 1)[0]
-                d1 = self.spline(np.array([u1]), 1)[0]
-                out = out + np.where(lo[..., None], (u - u0)[..., None] * d0, 0.0)
-                out = out + np.where(hi[..., None], (u - u1)[..., None] * d1, 0.0)
+            d0 = self.spline(np.array([u0]), 1)[0]
+            d1 = self.spline(np.array([u1]), 1)[0]
+            out = out + np.where(lo[..., None], (u - u0)[..., None] * d0, 0.0)
+            out = out + np.where(hi[..., None], (u - u1)[..., None] * d1, 0.0)
         return out
 
     def point(self, u) -> np.ndarray:
