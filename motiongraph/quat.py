@@ -163,8 +163,9 @@ def between(a: np.ndarray, b: np.ndarray, eps: float = 1e-12) -> np.ndarray:
     q = np.empty(c.shape[:-1] + (4,))
     q[..., :3] = c
     q[..., 3] = ab + dot(a, b)
+    q[..., 3] = np.where(ab > 0.0, q[..., 3], 1.0)        # a zero vector: no rotation
     # Opposite vectors: rotate by pi about any axis orthogonal to a.
-    opposite = q[..., 3] < eps * np.maximum(ab, 1e-300)
+    opposite = q[..., 3] < eps * ab
     if np.any(opposite):
         ao = np.broadcast_to(a, c.shape)[opposite]
         ortho = np.cross(ao, np.array([1.0, 0.0, 0.0]))

@@ -286,3 +286,18 @@ def test_partial_fk_with_stretch_on_some_frames_equals_full_fk():
     assert np.allclose(part.positions[frames], full.positions[frames], atol=1e-12)
     others = np.setdiff1d(np.arange(100), frames)
     assert np.array_equal(part.positions[others], base.positions[others])   # untouched frames kept
+
+
+def test_between_takes_directions_onto_directions_and_zero_vectors_nowhere():
+    from motiongraph import quat
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(size=(200, 3)) * 5.0, rng.normal(size=(200, 3)) * 0.1
+    q = quat.between(a, b)
+    unit = lambda v: v / np.linalg.norm(v, axis=-1, keepdims=True)          # noqa: E731
+    assert np.allclose(np.linalg.norm(q, axis=-1), 1.0) and np.allclose(quat.mul_vec(q, unit(a)), unit(b), atol=1e-12)
+    # opposite directions: a half turn about an axis at right angles
+    x = np.array([1.0, 0.0, 0.0])
+    assert np.allclose(quat.mul_vec(quat.between(x, -3.0 * x), x), -x)
+    # a zero vector has no direction: the identity, never a zero quaternion
+    assert np.array_equal(quat.between(np.zeros(3), x), [0.0, 0.0, 0.0, 1.0])
+    assert np.array_equal(quat.between(x, np.zeros((2, 3))), [[0.0, 0.0, 0.0, 1.0]] * 2)
