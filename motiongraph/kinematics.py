@@ -165,7 +165,7 @@ def translated(skeleton, base: GlobalPose, shift: np.ndarray) -> GlobalPose:
     T, J = P0.shape[:2]
     # one contiguous add of the shift repeated per joint (a (T, 1, 3) broadcast, or a gather
     # of the joints below the root, is several times slower on these shapes)
-    P = (P0.reshape(T, -1) + np.tile(np.asarray(shift, dtype=float), J)).reshape(T, J, 3)
+    P = (P0.reshape(T, 3 * J) + np.tile(np.asarray(shift, dtype=float), J)).reshape(T, J, 3)
     below = subtree(skeleton, [skeleton.root])
     if len(below) < J:                             # static joints above the root stay
         still = np.setdiff1d(np.arange(J), below)
