@@ -53,15 +53,6 @@ def rates(fn, seconds=2.0, windows=5):
     return max(got), float(np.median(got))
 
 
-MEDIANS = {}
-
-
-def rate(fn, seconds=2.0):
-    """The best window's rate of :func:`rates` (the median kept in ``MEDIANS`` by name)."""
-    best, median = rates(fn, seconds)
-    MEDIANS[getattr(fn, "__name__", "fn")] = median
-    return best
-
 
 def main():
     m = clip_550()
@@ -78,10 +69,17 @@ def main():
         e = apply_path(f, targets[i % 16])
         return mg.fk(e.skeleton, e.rotations, e.root_translation).positions
 
+    medians = []
+
+    def rate(fn):                   # the best window's rate; the median kept in order
+        best, median = rates(fn)
+        medians.append(median)
+        return best
+
     rows = [("edit, batched rigid transform (ours)", rate(ours)), ("edit + full FK (baseline)", rate(baseline))]
     result = {"frames": m.num_frames, "joints": m.skeleton.num_joints, "edits_per_s": round(rows[0][1], 1),
-              "baseline_edits_per_s": round(rows[1][1], 1), "median_edits_per_s": round(MEDIANS["ours"], 1),
-              "median_baseline_edits_per_s": round(MEDIANS["baseline"], 1)}
+              "baseline_edits_per_s": round(rows[1][1], 1), "median_edits_per_s": round(medians[0], 1),
+              "median_baseline_edits_per_s": round(medians[1], 1)}
     try:
         from motiongraph.solve import constrained_edit_benchmark
     except ImportError:
@@ -90,7 +88,7 @@ def main():
         r = constrained_edit_benchmark(f, targets, rate)
         rows.extend(r["rows"])
         result.update(r["json"])
-        result["median_constrained_edits_per_s"] = round(MEDIANS["ours"], 1)
+        result["median_constrained_edits_per_s"] = round(medians[-1], 1)
     print(f"{m.num_frames}-frame clip, {m.skeleton.num_joints} joints; paper: 30 Hz unconstrained, 5-10 Hz constrained")
     print(f"{'method':48s} {'edits/s':>10s} {'ms/edit':>9s}")
     for name, r in rows:

@@ -527,8 +527,7 @@ def toe_roll(hip, toe_target, foot, reach, toe_only, heel, nblend: int, *, max_r
         out = quat.mul(out, hold)
     elif np.abs(theta).max() < 1e-6:
         return None
-    full = np.zeros((T, 4))
-    full[:, 3] = 1.0
+    full = quat.identity(T)
     full[idx] = out
     return full
 
@@ -566,7 +565,7 @@ def _heel_holds(v, idx, start, end, heel_prev, heel_next, w_in, w_out) -> np.nda
     ``start``/``end`` their runs' bounds, ``heel_prev``/``heel_next`` whether a heel plant
     adjoins. Rotations (len(idx), 4) about the toe."""
     T = len(v)
-    out = np.tile([0.0, 0.0, 0.0, 1.0], (len(idx), 1))
+    out = quat.identity(len(idx))
     for near, other, weight in ((heel_prev, np.maximum(start - 1, 0), w_in),
                                 (heel_next, np.minimum(end, T - 1), w_out)):
         if near.any():
@@ -733,6 +732,14 @@ def lowered_root(motion, drop: np.ndarray, shift: np.ndarray | None = None) -> n
     return local_from_world_root(sk, motion.rotations[0], rq, rp)[1]
 
 
+def _soft_weight(lp, soften):
+    """The soft-reach weight (T,) the IK applies to a leg: its correction's ease, at least
+    ``soften`` (where the pelvis moved); None when the plan has no weights."""
+    if lp.weight is None or soften is None:
+        return lp.weight
+    return np.maximum(lp.weight, soften)
+
+
 def solve_legs(motion, plan, lowered: np.ndarray, axes: dict | None = None, soften=None, edge: int = 0) -> np.ndarray:
     """Step 3, IK: local rotations with each planned leg solved by analytic two-bone IK on
     every frame its correction reaches or the pelvis is lowered (``lowered`` (T,) bool),
@@ -750,9 +757,7 @@ def solve_legs(motion, plan, lowered: np.ndarray, axes: dict | None = None, soft
     jobs = []
     for lp in plan:
         idx = np.flatnonzero(lp.support | lowered)
-        w = lp.weight
-        if w is not None and soften is not None:
-            w = np.maximum(w, soften)
+        w = _soft_weight(lp, soften)
         jobs.append((lp.leg, idx, lp.ankle_target[idx], quat.mul(lp.turn[idx], g.rotations[idx, lp.leg.ankle]),
                      None if w is None else w[idx]))
     if len({j[4] is None for j in jobs}) > 1:          # mixed soft weights: one batch each
@@ -792,17 +797,18 @@ def _edge_distance(mask: np.ndarray) -> np.ndarray:
 
 
 def floor_lift(plan, P, joints, targets, *, clearance: float, nblend: int, pose=None, soften=None) -> list:
-    """Step 1b, the filter on free feet: cleanup must not make a free foot scuff. Off its
-    plants each heel and toe stays at least as high as in the input ``P`` (T, J, 3), up to
-    ``clearance`` above the leg's plant level (the lowest of ``targets`` (T, F, 3) at
+    """Step 2d, the filter on free feet (run before the IK, once the pelvis has moved):
+    cleanup must not make a free foot scuff. Off its plants each heel and toe stays at least
+    as high as in the input ``P`` (T, J, 3), up to ``clearance`` above the leg's plant level (the lowest of ``targets`` (T, F, 3) at
     ``joints``). Where the planned correction would put it lower, the ankle target is raised
     by the deficit (dilated, smoothed and faded in from the plant's edge, so it cannot pop).
     The heights are those the IK will give: the ankle on the hip-target line at the distance
     the leg reaches (:func:`motiongraph.ik.reach_distance`, from ``pose`` (T, J, 3): the
     positions the IK starts from, the pelvis moved and bones lengthened; ``P`` when None,
     ``soften`` as in :func:`solve_legs`), the toe turned with the foot by the plan's turn, so
-    one IK pass solves the eased and the lifted targets alike. Returns the plans with the lift in their targets (and the frames it reaches in their
-    support); a plan with nothing to lift is returned as it was. Pure."""
+    one IK pass solves the eased and the lifted targets alike. Returns the plans with the
+    lift in their targets (and the frames it reaches in their support); a plan with nothing
+    to lift is returned as it was. Pure."""
     T = len(P)
     Q = P if pose is None else pose
     out = []
@@ -815,7 +821,7 @@ def floor_lift(plan, P, joints, targets, *, clearance: float, nblend: int, pose=
         if not len(s):
             out.append(lp)
             continue
-        w = lp.weight if lp.weight is None or soften is None else np.maximum(lp.weight, soften)
+        w = _soft_weight(lp, soften)
         d = lp.ankle_target[s] - Q[s, leg.hip]
         c = quat.length(d)
         got = reach_distance(c, quat.length(Q[s, leg.ankle] - Q[s, leg.hip]), quat.length(Q[s, leg.knee] - Q[s, leg.hip]),

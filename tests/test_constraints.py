@@ -385,9 +385,21 @@ def _edit_120(clip, edit):
     from motiongraph.solve import edit_with_constraints
     m = mg.read_bvh(shipped_clip(clip)).resample(120)
     f = factor(m)
-    path, timing = ((f.path.transformed(scale=1.2), "time") if edit == "x1.2" else (load_curve(edit), "arclength"))
+    path, timing = ((f.path.transformed(scale=float(edit[1:])), "time") if edit.startswith("x")
+                    else (load_curve(edit), "arclength"))
     res = edit_with_constraints(f, path, timing=timing)
     return metrics.pops(m).max, metrics.pops(res.motion).max, res, m
+
+
+def _worse_without(monkeypatch, clip, edit, name, value, kept, worse):
+    """``clip`` at 120 fps under ``edit`` (:func:`_edit_120`) stays under ``kept`` times the
+    capture's largest acceleration with its plants held, and passes ``worse`` times it with
+    ``motiongraph.solve.<name>`` set to ``value`` (the feature replaced)."""
+    import motiongraph.solve as solve_mod
+    cap, new, res, _ = _edit_120(clip, edit)
+    assert new < kept * cap and res.max_error < 0.005
+    monkeypatch.setattr(solve_mod, name, value)
+    assert _edit_120(clip, edit)[1] > worse * cap
 
 
 def test_the_pelvis_drops_before_a_knee_is_swept_into_its_last_millimetres(monkeypatch):
@@ -463,14 +475,7 @@ def test_a_walk_lengthened_by_half_keeps_its_knees_bending_as_captured(monkeypat
     # at the captured foot pitch dragged the ankle after the hip, the knee straightened
     # through late stance and bent back at once at toe-off (1.49x the capture's largest
     # acceleration); rolled over the toe, 1.09x
-    import motiongraph.solve as solve_mod
-    m = load("dataset-2_walk_normal_002").resample(120)
-    f = factor(m)
-    res = edit_with_constraints(f, f.path.transformed(scale=1.5), timing="time")
-    cap = metrics.pops(m).max
-    assert metrics.pops(res.motion).max < 1.2 * cap and res.max_error < 0.005
-    monkeypatch.setattr(solve_mod, "toe_roll", lambda *a, **k: None)
-    assert metrics.pops(edit_with_constraints(f, f.path.transformed(scale=1.5), timing="time").motion).max > 1.4 * cap
+    _worse_without(monkeypatch, "dataset-2_walk_normal_002", "x1.5", "toe_roll", lambda *a, **k: None, 1.2, 1.4)
 
 
 def test_a_rolling_toe_lets_go_without_a_kink(monkeypatch):
@@ -478,11 +483,7 @@ def test_a_rolling_toe_lets_go_without_a_kink(monkeypatch):
     # the foot's roll is still growing; the turn's ease keeps that slope (up to 0.3 rad a
     # blend), where cut to 0.05 the turn kinked (1.24x the capture's largest acceleration;
     # kept, 1.13x)
-    import motiongraph.solve as solve_mod
-    cap, new, res, _ = _edit_120("dataset-1_walk_giant_001", "x1.2")
-    assert new < 1.18 * cap and res.max_error < 0.005
-    monkeypatch.setattr(solve_mod, "_TURN_SLOPE_SLACK", 0.05)
-    assert _edit_120("dataset-1_walk_giant_001", "x1.2")[1] > 1.2 * cap
+    _worse_without(monkeypatch, "dataset-1_walk_giant_001", "x1.2", "_TURN_SLOPE_SLACK", 0.05, 1.18, 1.2)
 
 
 def test_a_heel_leaves_the_floor_from_rest(monkeypatch):
@@ -490,11 +491,7 @@ def test_a_heel_leaves_the_floor_from_rest(monkeypatch):
     # foot's turn undoes the captured heel's rise; when the heel lets go the turn eases out
     # keeping that rate (0.92x the capture's largest acceleration), where its slope was cut
     # to 0.05 rad a blend the heel left the floor at once at 0.3 m/s (1.38x)
-    import motiongraph.solve as solve_mod
-    cap, new, res, _ = _edit_120("dataset-2_walk_normal_002", "circle:radius=3")
-    assert new < 1.1 * cap and res.max_error < 0.005
-    monkeypatch.setattr(solve_mod, "_TURN_SLOPE_SLACK", 0.05)
-    assert _edit_120("dataset-2_walk_normal_002", "circle:radius=3")[1] > 1.3 * cap
+    _worse_without(monkeypatch, "dataset-2_walk_normal_002", "circle:radius=3", "_TURN_SLOPE_SLACK", 0.05, 1.1, 1.3)
 
 
 def test_a_toe_landing_fast_keeps_its_slope_into_the_plant(monkeypatch):
@@ -502,11 +499,8 @@ def test_a_toe_landing_fast_keeps_its_slope_into_the_plant(monkeypatch):
     # first, at half a metre a second; the ease into its plant keeps the correction's slope
     # up to 0.1 m a blend (1.34x the capture's largest acceleration), where cut to 0.05 the
     # toe stopped dead (1.52x)
-    import motiongraph.solve as solve_mod
-    cap, new, res, _ = _edit_120("dataset-1_walk-back_old_001", "arc:radius=4,angle=90")
-    assert new < 1.45 * cap and res.max_error < 0.005
-    monkeypatch.setattr(solve_mod, "_SLOPE_SLACK", 0.05)
-    assert _edit_120("dataset-1_walk-back_old_001", "arc:radius=4,angle=90")[1] > 1.45 * cap
+    _worse_without(monkeypatch, "dataset-1_walk-back_old_001", "arc:radius=4,angle=90", "_SLOPE_SLACK", 0.05,
+                   1.45, 1.45)
 
 
 def test_a_backwards_walk_lands_its_heel_without_sliding(monkeypatch):
