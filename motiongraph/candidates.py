@@ -32,7 +32,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .errors import LibraryError
-from .graph import _ticker, aligned_rms, blas_parallel, clip_slices, minima_below, transitions_at
+from .graph import _ticker, aligned_rms, blas_parallel, clip_slices, transitions_among
 
 __all__ = ["CandidateSearch", "SearchStats", "recall"]
 
@@ -97,9 +97,10 @@ def _frames_of(features: list, present: list) -> _Frames:
 _GATHER_FRAMES = 1 << 17
 
 
-def _pair_distances(fr: _Frames, sq: np.ndarray, r: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """Kovar's RMS distance (n,) of window pairs ``(r[n], c[n])`` (indices into the index's
-    windows), from per-frame products summed along diagonals.
+def _pair_distances(fr: _Frames, sq: np.ndarray, r: np.ndarray, c: np.ndarray):
+    """``(order, D)``: Kovar's RMS distances ``D`` (n,) of window pairs ``(r[order], c[order])``
+    (indices into the index's windows; ``order`` a permutation of the pairs, the order they
+    are computed in), from per-frame products summed along diagonals.
 
     A pair's window sums are the sums over its ``k`` frame pairs ``(r + d, c + d)``, so pairs
     on one diagonal of one clip pair, at consecutive windows, share all but one frame pair:
@@ -110,7 +111,7 @@ def _pair_distances(fr: _Frames, sq: np.ndarray, r: np.ndarray, c: np.ndarray) -
     """
     n = len(r)
     if n == 0:
-        return np.zeros(0)
+        return np.zeros(0, dtype=np.int64), np.zeros(0)
     k, P = fr.k, fr.points
     fa, fb = fr.first[r], fr.first[c]
     order = np.lexsort((fa, fb - fa))               # by diagonal (frame offset), then along it
@@ -139,18 +140,31 @@ def _pair_distances(fr: _Frames, sq: np.ndarray, r: np.ndarray, c: np.ndarray) -
         p1 = starts[hi] if hi < len(starts) else n
         pr = run[p0:p1]
         at = base[pr - lo] + (np.arange(p0, p1) - starts[pr])     # each pair's first frame pair in the batch
-        w = terms[at].copy()                        # k shifted adds, not a running sum's differences
-        for d in range(1, k):                       # (which lose digits over a long batch)
-            w += terms[at + d]
+        w = _window_sums(terms, at, k)
         den[p0:p1], num[p0:p1], yy[p0:p1] = w[:, 0], w[:, 1], w[:, 2]
         lo = hi
-    inv = np.empty(n, dtype=np.int64)
-    inv[order] = np.arange(n)
-    den, num, yy = den[inv], num[inv], yy[inv]
+    r, c = r[order], c[order]
     ca, cb = fr.centroid[r], fr.centroid[c]
     den -= P * (ca[:, 0] * cb[:, 0] + ca[:, 1] * cb[:, 1])
     num -= P * (ca[:, 0] * cb[:, 1] - ca[:, 1] * cb[:, 0])
-    return aligned_rms(sq[r] + sq[c], yy, num, den, P)
+    return order, aligned_rms(sq[r] + sq[c], yy, num, den, P)
+
+
+def _window_sums(terms: np.ndarray, at: np.ndarray, k: int) -> np.ndarray:
+    """``terms[at] + terms[at + 1] + ... + terms[at + k - 1]`` (rows) from sums of runs of
+    2, 4, 8, ... neighbours, one gather per binary digit of ``k``: the same bits however the
+    terms are batched (a running sum's differences would lose digits over a long batch and
+    depend on where it starts)."""
+    out, done, runs, size = None, 0, terms, 1
+    while True:
+        if k & size:
+            part = runs[at + done]
+            out = part.copy() if out is None else out + part
+            done += size
+        if 2 * size > k:
+            return out
+        runs = runs[:-size] + runs[size:]        # sums of 2 size neighbours
+        size *= 2
 
 
 def _rotate(xz: np.ndarray, theta: np.ndarray) -> np.ndarray:
@@ -166,6 +180,87 @@ def _turn_onto(ref_xz: np.ndarray, xz: np.ndarray) -> np.ndarray:
     num = xz[..., 1] @ ref_xz[:, 0] - xz[..., 0] @ ref_xz[:, 1]
     den = xz[..., 0] @ ref_xz[:, 0] + xz[..., 1] @ ref_xz[:, 1]
     return np.arctan2(num, den)
+
+
+def _range_min_table(v: np.ndarray, longest: int) -> np.ndarray:
+    """Sparse table for range minima of ``v`` (n,): row ``j`` holds the minimum of each run
+    of ``2^j`` entries from there on (fewer at the end), for runs up to ``longest``."""
+    levels = max(1, int(longest).bit_length())
+    T = np.empty((levels, len(v)))
+    T[0] = v
+    for j in range(1, levels):
+        h = 1 << (j - 1)
+        T[j] = T[j - 1]
+        np.minimum(T[j, :-h], T[j - 1, h:], out=T[j, :-h])
+    return T
+
+
+def _range_min(T: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Minimum of entries ``lo .. hi - 1`` of the table's values (inf where empty): two
+    overlapping runs of the largest power of two that fits."""
+    span = hi - lo
+    j = np.zeros(len(span), dtype=np.int64)
+    nz = span > 0
+    j[nz] = np.floor(np.log2(span[nz])).astype(np.int64)
+    j = np.minimum(j, len(T) - 1)
+    last = len(T[0]) - 1
+    a = T[j, np.minimum(lo, last)]
+    b = T[j, np.clip(hi - (1 << j), 0, last)]
+    return np.where(nz, np.minimum(a, b), np.inf)
+
+
+def _local_minima(R: np.ndarray, C: np.ndarray, D: np.ndarray, reach: int) -> np.ndarray:
+    """Which of the points ``(R[n], C[n])`` (distinct integer positions of a sparse image,
+    values ``D[n]``) are at most every point within ``reach`` of them in both coordinates
+    (ties kept): the minimum filter of :func:`~motiongraph.graph.minima_below` over
+    ``2 reach + 1`` squares, where the points left out are infinite.
+
+    Range minima over the points sorted by row then column (a sparse table,
+    :func:`_range_min_table`): first along each point's own row, then its own column,
+    those that survive both against every row within reach. Points of different clip
+    pairs must lie more than ``reach`` apart (the caller spaces the clips so).
+    """
+    n = len(D)
+    if n == 0:
+        return np.zeros(0, dtype=bool)
+    R, C = np.asarray(R, dtype=np.int64), np.asarray(C, dtype=np.int64)
+    width = 2 * reach + 1
+
+    def sorted_by(major, minor):
+        stride = int(minor.max()) + reach + 1           # a row's reach never meets the next row
+        key = major * stride + minor
+        order = np.argsort(key, kind="stable")
+        return key[order], order, stride
+
+    def near(keys, T, centre_keys):
+        lo = np.searchsorted(keys, centre_keys - reach, side="left")
+        hi = np.searchsorted(keys, centre_keys + reach, side="right")
+        return _range_min(T, lo, hi)
+
+    rk, ro, rs = sorted_by(R, C)                       # work in row order: sorted needles search fast
+    v = D[ro]
+    Tr = _range_min_table(v, width)
+    ok = v <= near(rk, Tr, rk)                          # the least along its row
+    idx = np.flatnonzero(ok)
+    for major, minor in ((C - R, R), (C, R)):          # along its diagonal (where the costs run), its column
+        keys, order, stride = sorted_by(major - major.min(), minor)
+        T = _range_min_table(D[order], width)
+        at = ro[idx]
+        needles = (major[at] - major.min()) * stride + minor[at]
+        by = np.argsort(needles, kind="stable")
+        least = np.empty(len(idx), dtype=bool)
+        least[by] = v[idx[by]] <= near(keys, T, needles[by])
+        idx = idx[least]
+    best = np.full(len(idx), np.inf)
+    base = rk[idx]
+    for d in range(-reach, reach + 1):                  # every other row within reach
+        if d:
+            np.minimum(best, near(rk, Tr, base + d * rs), out=best)
+    ok[:] = False
+    ok[idx] = v[idx] <= best
+    out = np.empty(n, dtype=bool)
+    out[ro] = ok
+    return out
 
 
 class CandidateSearch:
@@ -185,7 +280,7 @@ class CandidateSearch:
     distance); the index is this project's.
     """
 
-    def __init__(self, n_components: int = 24, slack: float = 1.5, sample: int = 20000, chunk: int = 256,
+    def __init__(self, n_components: int = 24, slack: float = 1.2, sample: int = 20000, chunk: int = 256,
                  random_state: int = 0):
         if not (isinstance(n_components, int) and n_components >= 1):
             raise LibraryError(f"n_components must be a positive integer, got {n_components!r}")
@@ -286,18 +381,16 @@ class CandidateSearch:
                 if tick is not None:
                     tick()
                 return [], n_cand, 0
-            D = _pair_distances(ix.frames, ix.sq, r, c)
+            order, D = _pair_distances(ix.frames, ix.sq, r, c)
             under = D < threshold
-            r, c, D = r[under], c[under], D[under]
-            mins = []
-            for a, i, b, w in self._minima(clip_of, win, r, c, D, separation):
-                row = i + int(np.searchsorted(clip_of, a))      # windows are stacked clip by clip
-                own = (row >= lo) & (row < hi)
-                if own.any():
-                    mins.append(transitions_at(features[a], a, i[own], features[b], b, w[own]))
+            r, c, D = r[order[under]], c[order[under]], D[under]
+            gap = separation + 1                         # clips spaced apart: no reach crosses one
+            best = _local_minima(r + gap * clip_of[r], c + gap * clip_of[c], D, separation)
+            own = best & (r >= lo) & (r < hi)
+            mins = transitions_among(features, clip_of[r[own]], win[r[own]], clip_of[c[own]], win[c[own]])
             if tick is not None:
                 tick()
-            return [t for m in mins for t in m], n_cand, int(((r >= lo) & (r < hi)).sum())
+            return mins, n_cand, int(((r >= lo) & (r < hi)).sum())
 
         starts = range(0, N, self.chunk)
         tick = _ticker(progress, len(starts))
@@ -313,30 +406,6 @@ class CandidateSearch:
         if ix is None:
             raise LibraryError("CandidateSearch: call fit(features, threshold) first")
         return ix
-
-    # -- exact distances and local minima on the candidates ------------------------------
-    @staticmethod
-    def _minima(clip_of, win, r, c, D, separation):
-        """``(a, i, b, w)`` per clip pair, ``i`` and ``w`` arrays of the under-threshold
-        pairs that are local minima of its distance image (ties kept;
-        :func:`~motiongraph.graph.minima_below`, as the exhaustive search finds them)."""
-        if not len(r):
-            return []
-        a, b, i, w = clip_of[r], clip_of[c], win[r], win[c]
-        order = np.lexsort((w, i, b, a))
-        a, b, i, w, D = a[order], b[order], i[order], w[order], D[order]
-        cut = np.flatnonzero((np.diff(a) != 0) | (np.diff(b) != 0)) + 1
-        out = []
-        size = 2 * separation + 1
-        for lo, hi in zip(np.r_[0, cut], np.r_[cut, len(a)]):
-            ii, ww, dd = i[lo:hi], w[lo:hi], D[lo:hi]
-            i0, w0 = ii.min(), ww.min()
-            img = np.full((ii.max() - i0 + 1, ww.max() - w0 + 1), np.inf)
-            img[ii - i0, ww - w0] = dd
-            ki, kw = minima_below(img, np.inf, size)          # every candidate is finite
-            if len(ki):
-                out.append((int(a[lo]), ki + i0, int(b[lo]), kw + w0))
-        return out
 
 
 def recall(found: list, exhaustive: list) -> float:

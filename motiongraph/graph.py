@@ -230,18 +230,49 @@ def align_point_clouds(p: np.ndarray, q: np.ndarray, w=None):
     return theta, float(x0), float(z0)
 
 
+def _gather(features: list, clips, windows):
+    """Window clouds of many clips at once: ground coordinates (n, P, 2) and heights (n, P)
+    as float64, and centroids (n, 2), of windows ``windows[n]`` of clips ``clips[n]``."""
+    clips, windows = np.atleast_1d(clips), np.atleast_1d(windows)
+    n = len(clips)
+    f0 = features[int(clips[0])] if n else None
+    P = 0 if f0 is None else f0.y.shape[1]
+    xz, y, cen = np.empty((n, P, 2)), np.empty((n, P)), np.empty((n, 2))
+    order = np.argsort(clips, kind="stable")
+    cuts = np.flatnonzero(np.diff(clips[order])) + 1
+    for sel in np.split(order, cuts) if n else []:
+        f, at = features[int(clips[sel[0]])], windows[sel]
+        xz[sel], y[sel], cen[sel] = f.xz[at], f.y[at], f.centroid[at]
+    return xz, y, cen
+
+
+def _costs_and_alignments(a, ya, ca, b, yb, cb):
+    """Kovar's RMS distances (n,) and the alignments ``(theta, tx, tz)`` (n, 3) of window
+    pairs from their gathered clouds (:func:`_gather`), with numpy's own pairwise sums
+    along each window, not BLAS: the same bits in any process, batch and number of BLAS
+    threads."""
+    n = len(a)
+    num = np.sum(a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0], axis=-1)
+    den = np.sum(a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1], axis=-1)
+    sq = np.sum((a * a).reshape(n, -1), axis=-1) + np.sum((b * b).reshape(n, -1), axis=-1)
+    D = sq + np.sum((ya - yb) ** 2, axis=-1) - 2.0 * np.sqrt(num * num + den * den)
+    theta = np.arctan2(num, den)
+    c, s = np.cos(theta), np.sin(theta)
+    bx, bz = cb[:, 0], cb[:, 1]
+    al = np.stack([theta, ca[:, 0] - (c * bx + s * bz), ca[:, 1] - (c * bz - s * bx)], axis=-1)
+    return np.sqrt(np.maximum(D, 0.0) / max(ya.shape[-1], 1)), al
+
+
+def _one_clip(f: Features, i):
+    i = np.atleast_1d(i)
+    return f.xz[i].astype(np.float64), f.y[i].astype(np.float64), f.centroid[i]
+
+
 def exact_distances(fa: Features, i, fb: Features, w) -> np.ndarray:
     """RMS distances (n,) of window pairs ``(i[n], w[n])`` with numpy's own pairwise sums
     along each window, not BLAS: the same bits in any process, batch and number of BLAS
     threads."""
-    i, w = np.atleast_1d(i), np.atleast_1d(w)
-    a, b = fa.xz[i].astype(np.float64), fb.xz[w].astype(np.float64)
-    num = np.sum(a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0], axis=-1)
-    den = np.sum(a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1], axis=-1)
-    ya, yb = fa.y[i].astype(np.float64), fb.y[w].astype(np.float64)
-    sq = np.sum((a * a).reshape(len(i), -1), axis=-1) + np.sum((b * b).reshape(len(w), -1), axis=-1)
-    D = sq + np.sum((ya - yb) ** 2, axis=-1) - 2.0 * np.sqrt(num * num + den * den)
-    return np.sqrt(np.maximum(D, 0.0) / ya.shape[-1])
+    return _costs_and_alignments(*_one_clip(fa, i), *_one_clip(fb, w))[0]
 
 
 def exact_distance(fa: Features, i: int, fb: Features, w: int) -> float:
@@ -251,15 +282,7 @@ def exact_distance(fa: Features, i: int, fb: Features, w: int) -> float:
 
 def alignments(fa: Features, i, fb: Features, w) -> np.ndarray:
     """``(theta, tx, tz)`` (n, 3) mapping B's windows ``w[n]`` onto A's windows ``i[n]``."""
-    i, w = np.atleast_1d(i), np.atleast_1d(w)
-    a, b = fa.xz[i].astype(np.float64), fb.xz[w].astype(np.float64)
-    num = np.sum(a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0], axis=-1)
-    den = np.sum(a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1], axis=-1)
-    theta = np.arctan2(num, den)
-    c, s = np.cos(theta), np.sin(theta)
-    bx, bz = fb.centroid[w, 0], fb.centroid[w, 1]
-    ax, az = fa.centroid[i, 0], fa.centroid[i, 1]
-    return np.stack([theta, ax - (c * bx + s * bz), az - (c * bz - s * bx)], axis=-1)
+    return _costs_and_alignments(*_one_clip(fa, i), *_one_clip(fb, w))[1]
 
 
 def alignment(fa: Features, i: int, fb: Features, w: int):
@@ -267,17 +290,31 @@ def alignment(fa: Features, i: int, fb: Features, w: int):
     return tuple(float(v) for v in alignments(fa, i, fb, w)[0])
 
 
+def _records(a, i, b, w, k, cost, al) -> list:
+    return [Transition(aa, ii, bb, ww + k - 1, d, t, x, z)
+            for aa, ii, bb, ww, d, (t, x, z) in zip(np.asarray(a).tolist(), np.asarray(i).tolist(),
+                                                    np.asarray(b).tolist(), np.asarray(w).tolist(), cost.tolist(),
+                                                    al.tolist())]
+
+
 def transitions_at(fa: Features, a: int, i, fb: Features, b: int, w) -> list:
     """:class:`Transition` s from clip ``a``'s windows ``i`` to clip ``b``'s windows ``w``
     (arrays), with exact costs and alignments, computed together."""
     if len(i) == 0:
         return []
-    cost = exact_distances(fa, i, fb, w)
-    al = alignments(fa, i, fb, w)
-    k = fa.k
-    return [Transition(int(a), int(ii), int(b), int(ww) + k - 1, float(d), float(t), float(x), float(z))
-            for ii, ww, d, (t, x, z) in zip(np.asarray(i).tolist(), np.asarray(w).tolist(), cost.tolist(),
-                                            al.tolist())]
+    cost, al = _costs_and_alignments(*_one_clip(fa, i), *_one_clip(fb, w))
+    return _records(np.full(len(cost), int(a)), i, np.full(len(cost), int(b)), w, fa.k, cost, al)
+
+
+def transitions_among(features: list, a, i, b, w) -> list:
+    """:func:`transitions_at` for window pairs of many clip pairs at once: from clips
+    ``a[n]``'s windows ``i[n]`` to clips ``b[n]``'s windows ``w[n]``, in that order (the
+    same bits as one clip pair at a time)."""
+    a, i, b, w = (np.atleast_1d(np.asarray(x, dtype=np.int64)) for x in (a, i, b, w))
+    if len(a) == 0:
+        return []
+    cost, al = _costs_and_alignments(*_gather(features, a, i), *_gather(features, b, w))
+    return _records(a, i, b, w, features[int(a[0])].k, cost, al)
 
 
 def minima_below(D: np.ndarray, threshold: float, size: int, keep=None):

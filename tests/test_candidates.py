@@ -129,8 +129,43 @@ def test_pair_distances_along_diagonal_runs_are_kovars_distances(real, monkeypat
     clip_of = np.repeat(np.arange(len(feats)), counts)
     win = np.arange(off[-1]) - off[clip_of]
     want = np.array([exact_distances(feats[clip_of[x]], win[x], feats[clip_of[y]], win[y])[0] for x, y in zip(r, c)])
-    got = C._pair_distances(fr, sq, r, c)
-    assert np.abs(got - want).max() < 1e-6
+    order, got = C._pair_distances(fr, sq, r, c)
+    assert np.array_equal(np.sort(order), np.arange(len(r)))
+    assert np.abs(got - want[order]).max() < 1e-6
     monkeypatch.setattr(C, "_GATHER_FRAMES", 7)
-    assert np.array_equal(C._pair_distances(fr, sq, r, c), got)
-    assert len(C._pair_distances(fr, sq, r[:0], c[:0])) == 0
+    order7, got7 = C._pair_distances(fr, sq, r, c)
+    assert np.array_equal(order7, order) and np.array_equal(got7, got)     # batching changes no bit
+    assert len(C._pair_distances(fr, sq, r[:0], c[:0])[1]) == 0
+
+
+@pytest.mark.parametrize("k", [1, 2, 3, 7, 10, 16, 40])
+def test_window_sums_add_k_neighbours(k):
+    import motiongraph.candidates as C
+    terms = np.random.default_rng(k).random((200, 3))
+    at = np.array([0, 5, 200 - k, 17])
+    want = np.stack([terms[a:a + k].sum(axis=0) for a in at])
+    assert np.allclose(C._window_sums(terms, at, k), want, rtol=1e-13, atol=0)
+
+
+def test_sparse_local_minima_are_the_minimum_filters_minima():
+    """The candidates' local minima (range minima over sorted points) are what a dense minimum
+    filter picks on the same points, ties included, over several images spaced apart."""
+    from scipy.ndimage import minimum_filter
+    import motiongraph.candidates as C
+    rng = np.random.default_rng(3)
+    for trial in range(40):
+        reach = int(rng.choice([0, 1, 2, 7, 15]))
+        R, Cc, D, want = [], [], [], []
+        row0 = col0 = 0
+        for _ in range(int(rng.integers(1, 4))):                  # images of clip pairs, apart
+            n, m = rng.integers(1, 70, size=2)
+            img = np.round(rng.random((n, m)), 1 if trial % 2 else 6)   # coarse values make ties
+            img[rng.random((n, m)) < rng.choice([0.3, 0.9])] = np.inf  # sparse, as candidates are
+            best = np.isfinite(img) & (img <= minimum_filter(img, size=2 * reach + 1, mode="constant", cval=np.inf))
+            i, w = np.nonzero(np.isfinite(img))
+            R.append(i + row0), Cc.append(w + col0), D.append(img[i, w]), want.append(best[i, w])
+            row0 += n + reach + 1 + int(rng.integers(0, 3))           # rows apart; columns may overlap
+            col0 = int(rng.integers(0, 50))
+        got = C._local_minima(np.concatenate(R), np.concatenate(Cc), np.concatenate(D), reach)
+        assert np.array_equal(got, np.concatenate(want)), trial
+    assert len(C._local_minima(np.zeros(0), np.zeros(0), np.zeros(0), 3)) == 0
