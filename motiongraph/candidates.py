@@ -32,7 +32,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .errors import LibraryError
-from .graph import _ticker, aligned_rms, blas_parallel, clip_slices, transitions_among
+from .graph import _gather, _ticker, aligned_rms, blas_parallel, clip_slices, transitions_among
 
 __all__ = ["CandidateSearch", "SearchStats", "recall"]
 
@@ -64,14 +64,16 @@ class _Index(NamedTuple):
 
 
 class _Frames(NamedTuple):
-    """Every indexed clip's points frame by frame, stacked clip after clip (F frames):
-    ground coordinates from the clip's own origin (F, 2J), the same turned a quarter
-    (F, 2J), heights (F, J); the first frame of each window (N,), and each window's
-    centroid from its clip's origin (N, 2)."""
+    """Every indexed clip's points frame by frame, stacked clip after clip (F frames), each
+    frame centred on its own mean point (so float32 products keep their digits): ground
+    coordinates (F, 2J), the same turned a quarter (F, 2J) and heights (F, J), float32;
+    the mean points (F, 3) ``(x, z, y)`` from the clip's own origin, float64; the first
+    frame of each window (N,), and each window's centroid from its clip's origin (N, 2)."""
 
     ground: np.ndarray
     turned: np.ndarray
     heights: np.ndarray
+    mean: np.ndarray
     first: np.ndarray
     centroid: np.ndarray
     k: int
@@ -88,8 +90,15 @@ def _frames_of(features: list, present: list) -> _Frames:
         first.append(at + np.arange(len(f.sq)))
         cents.append(f.centroid - s.origin)
         at += len(s.ground)
-    return _Frames(np.concatenate([s.ground for s in parts]), np.concatenate([s.turned for s in parts]),
-                   np.concatenate([s.heights for s in parts]), np.concatenate(first), np.concatenate(cents),
+    ground = np.concatenate([s.ground for s in parts])
+    heights = np.concatenate([s.heights for s in parts])
+    F, J = heights.shape
+    g = ground.reshape(F, J, 2)
+    mean = np.concatenate([g.mean(axis=1), heights.mean(axis=1, keepdims=True)], axis=1)
+    g = g - mean[:, None, :2]
+    turned = np.stack([g[..., 1], -g[..., 0]], axis=-1).reshape(F, 2 * J)
+    return _Frames(g.reshape(F, 2 * J).astype(np.float32), turned.astype(np.float32),
+                   (heights - mean[:, 2:]).astype(np.float32), mean, np.concatenate(first), np.concatenate(cents),
                    int(k), int(features[present[0]].y.shape[1]))
 
 
@@ -113,8 +122,10 @@ def _pair_distances(fr: _Frames, sq: np.ndarray, r: np.ndarray, c: np.ndarray):
     if n == 0:
         return np.zeros(0, dtype=np.int64), np.zeros(0)
     k, P = fr.k, fr.points
+    J = fr.heights.shape[1]
     fa, fb = fr.first[r], fr.first[c]
-    order = np.lexsort((fa, fb - fa))               # by diagonal (frame offset), then along it
+    F = len(fr.ground)
+    order = np.argsort((fb - fa + F) * F + fa)     # by diagonal (frame offset), then along it
     fa_s, fb_s = fa[order], fb[order]
     new = np.r_[True, (np.diff(fa_s) != 1) | (np.diff(fb_s - fa_s) != 0)]
     run = np.cumsum(new) - 1                        # the run of each sorted pair
@@ -134,8 +145,14 @@ def _pair_distances(fr: _Frames, sq: np.ndarray, r: np.ndarray, c: np.ndarray):
         ia = np.repeat(fa_s[starts[lo:hi]], sp) + within
         ib = np.repeat(fb_s[starts[lo:hi]], sp) + within
         ga = fr.ground[ia]
-        terms = np.stack([np.einsum("ij,ij->i", ga, fr.ground[ib]), np.einsum("ij,ij->i", ga, fr.turned[ib]),
-                          np.einsum("ij,ij->i", fr.heights[ia], fr.heights[ib])], axis=-1)
+        terms = np.empty((len(ia), 3))
+        terms[:, 0] = np.einsum("ij,ij->i", ga, fr.ground[ib])
+        terms[:, 1] = np.einsum("ij,ij->i", ga, fr.turned[ib])
+        terms[:, 2] = np.einsum("ij,ij->i", fr.heights[ia], fr.heights[ib])
+        ma, mb = fr.mean[ia], fr.mean[ib]           # the frames' means' share, in float64
+        terms[:, 0] += J * (ma[:, 0] * mb[:, 0] + ma[:, 1] * mb[:, 1])
+        terms[:, 1] += J * (ma[:, 0] * mb[:, 1] - ma[:, 1] * mb[:, 0])
+        terms[:, 2] += J * (ma[:, 2] * mb[:, 2])
         p0 = starts[lo]
         p1 = starts[hi] if hi < len(starts) else n
         pr = run[p0:p1]
@@ -292,21 +309,14 @@ class CandidateSearch:
         self.index_: _Index | None = None
 
     # -- the index ---------------------------------------------------------------------
-    def _canonical(self, XZ: np.ndarray, Y: np.ndarray) -> np.ndarray:
-        """Canonical features (N, 3P) in RMS units, and the reference fitted on a sample."""
-        N, P = Y.shape
-        rng = np.random.default_rng(self.random_state)
-        pick = np.sort(rng.choice(N, size=min(N, self.sample), replace=False))
-        ref = XZ[pick[0]].astype(np.float64)
-        for _ in range(3):                      # generalised Procrustes: align, average, repeat
-            ref = _rotate(XZ[pick].astype(np.float64), _turn_onto(ref, XZ[pick])).mean(axis=0)
-        theta = _turn_onto(ref, XZ)
-        feat = np.concatenate([_rotate(XZ, theta).reshape(N, -1), Y], axis=1)
-        return (feat / np.sqrt(P)).astype(np.float32), pick
-
     def fit(self, features: list, threshold: float) -> "CandidateSearch":
         """Index every window of ``features`` (one :class:`~motiongraph.graph.Features` per
-        clip, None: not searched) for radius queries at ``slack * threshold``."""
+        clip, None: not searched) for radius queries at ``slack * threshold``.
+
+        Each window's cloud is turned about Y onto a reference (generalised Procrustes over a
+        sample of windows), RMS-scaled and projected on the sample's principal components,
+        clip by clip: the index holds (windows, components) floats, never every window's
+        whole cloud a second time."""
         from sklearn.decomposition import PCA
         from sklearn.neighbors import NearestNeighbors
 
@@ -316,17 +326,27 @@ class CandidateSearch:
         counts = np.array([len(features[n].y) for n in present])
         clip_of = np.repeat(np.array(present), counts)
         first = np.repeat(np.cumsum(counts) - counts, counts)
-        XZ = np.concatenate([features[n].xz for n in present])
-        Y = np.concatenate([features[n].y for n in present])
-        feat, pick = self._canonical(XZ, Y)
-        d = min(self.n_components, feat.shape[1], len(pick))
-        pca = PCA(n_components=d, svd_solver="full", random_state=self.random_state).fit(feat[pick])
-        Z = pca.transform(feat).astype(np.float32)
-        del feat
+        win = np.arange(len(clip_of)) - first
+        N, P = len(clip_of), features[present[0]].y.shape[1]
+        rng = np.random.default_rng(self.random_state)
+        pick = np.sort(rng.choice(N, size=min(N, self.sample), replace=False))
+        xz, y, _ = _gather(features, clip_of[pick], win[pick])
+        ref = xz[0]
+        for _ in range(3):                      # generalised Procrustes: align, average, repeat
+            ref = _rotate(xz, _turn_onto(ref, xz)).mean(axis=0)
+
+        def canonical(xz, y):                   # (n, 3P) float32, RMS units
+            feat = np.concatenate([_rotate(xz, _turn_onto(ref, xz)).reshape(len(xz), -1), y], axis=1)
+            return (feat / np.sqrt(P)).astype(np.float32)
+
+        d = min(self.n_components, 3 * P, len(pick))
+        pca = PCA(n_components=d, svd_solver="full", random_state=self.random_state).fit(canonical(xz, y))
+        del xz, y
+        Z = np.concatenate([pca.transform(canonical(features[n].xz.astype(np.float64), features[n].y))
+                            for n in present]).astype(np.float32)
         sq = np.concatenate([features[n].sq for n in present])
-        del XZ, Y
-        self.index_ = _Index(features=features, clip_of=clip_of, win=np.arange(len(clip_of)) - first,
-                             last=np.repeat(counts - 1, counts), frames=_frames_of(features, present), sq=sq, Z=Z,
+        self.index_ = _Index(features=features, clip_of=clip_of, win=win, last=np.repeat(counts - 1, counts),
+                             frames=_frames_of(features, present), sq=sq, Z=Z,
                              nn=NearestNeighbors(radius=self.slack * threshold).fit(Z), threshold=float(threshold),
                              components=int(d), explained=float(pca.explained_variance_ratio_.sum()))
         return self
