@@ -15,15 +15,21 @@ library's frames. Here each window is instead put in a frame of its own once:
    ``d_c <= r`` (and some more).
 3. **Radius query** (``sklearn.neighbors.NearestNeighbors``) at ``r = slack * threshold``,
    in bounded chunks of queries.
-4. **Exact distance on the candidates only**, then the same local minima as the
+4. **Exact distance on the candidates only** (per-frame products summed along the
+   diagonals of clip pairs, :func:`_pair_distances`), then the same local minima as the
    exhaustive search: a candidate under the threshold is kept when no other
-   under-threshold pair within ``separation`` frames in both clips is smaller. Any such
-   smaller pair is itself under the threshold, so the minima are the exhaustive search's
-   wherever every under-threshold pair was a candidate (recall, reported by
-   :func:`recall`).
+   under-threshold pair within ``separation`` frames in both clips is smaller
+   (:func:`_local_minima`, all clip pairs of a chunk at once). Any such smaller pair is
+   itself under the threshold, so the minima are the exhaustive search's wherever every
+   under-threshold pair was a candidate and no near-tie is decided otherwise (recall,
+   reported by :func:`recall`). The kept transitions' costs and alignments are the exact
+   ones, the exhaustive search's bits.
 
 ``slack`` covers the pairs whose canonical turns disagree with their optimal one; the
-default was chosen by measurement (``benchmarks/candidate_search.py``).
+default 1.2 was chosen by measurement: on the 1x and 8x walking libraries of
+``benchmarks/candidate_search.py`` it finds every under-threshold pair 1.5 does (1.0 misses
+104 of 128,858), and recall was unchanged from 1.5 on the 117 Bandai Namco clips, the CMU
+walks and the held-out Xia clips.
 """
 from __future__ import annotations
 

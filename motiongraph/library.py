@@ -424,20 +424,19 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
 
 
 SEARCHES = ("auto", "exhaustive", "candidates")
-AUTO_MIN_WINDOWS = 20000     # below this the exhaustive search is at least as fast (benchmarks/candidate_search.py)
-AUTO_MAX_SHARE = 0.6         # above this share of windows per query chunk, candidates cost more than all pairs
+AUTO_MIN_WINDOWS = 10000     # below this the exhaustive search is at least as fast (benchmarks/candidate_search.py)
+AUTO_MAX_SHARE = 0.6         # above this share of windows per query chunk, candidates may cost more than all pairs
 
 
 def choose_search(features, threshold: float, search: str = "auto"):
     """``(name, fitted CandidateSearch or None, why)`` for a transition search.
 
     Measured on libraries made from the shipped walks (``benchmarks/candidate_search.py``,
-    both searches from per-frame products): where each chunk of queries meets 59% of the
-    windows (33,510 windows) the candidates took 28.6 s against 30.9 s for all pairs (and
-    half the memory), at 53% (16,106 windows) 8.3 s against 7.1 s; below
-    ``AUTO_MIN_WINDOWS`` windows the exhaustive search is faster (3,950 windows: 0.4 s
-    against 1.2 s). A library of one kind of motion, where every gait cycle matches every
-    other, meets a large share.
+    2 cores): the candidates took 14.5 s against 29.9 s for all pairs on 33,510 windows
+    (each chunk of queries meeting 46% of the windows), 5.4 s against 7.6 s on 16,106
+    (41%), 2.1 s against 2.0 s on 7,900, 1.1 s against 0.5 s on 3,950: below
+    ``AUTO_MIN_WINDOWS`` windows the exhaustive search is as fast or faster. A library of
+    one kind of motion, where every gait cycle matches every other, meets a large share.
     """
     if search not in SEARCHES:
         raise LibraryError(f"search must be one of {', '.join(SEARCHES)}, got {search!r}")
