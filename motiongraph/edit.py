@@ -28,12 +28,13 @@ round in one frame. The residual keeps the rest, so the edit stays exact.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 
 from . import quat
+from .memo import memo
 from .errors import MotionGraphError
 from .kinematics import GlobalPose, ancestors_transform, local_from_world_root, root_world
 from .motion import Motion
@@ -151,7 +152,6 @@ class Factored:
     frame_heading: np.ndarray    # heading of R0 (T,), radians
     root_rotation: np.ndarray    # root world rotation (T, 4)
     root_position: np.ndarray    # root world position (T, 3)
-    cache: dict = field(default_factory=dict, repr=False)  # derived data reused across edits
 
 
 def factor(motion: Motion, path: Path | Fit | None = None, *, knots: int | None = None) -> Factored:
@@ -218,10 +218,10 @@ def edit_transform(f: Factored, new_path: Path, *, timing: str = "arclength", of
     u = _new_params(f, new_path, timing, float(offset))
     p = new_path.point(u)
     angle = frame_heading(new_path, u, f.motion.fps) - f.frame_heading
-    if "frame_ground" not in f.cache:      # P0 on the ground as z + i x
-        f.cache["frame_ground"] = f.frame_position[:, 2] + 1j * f.frame_position[:, 0]
+    if "frame_ground" not in memo(f):      # P0 on the ground as z + i x
+        memo(f)["frame_ground"] = f.frame_position[:, 2] + 1j * f.frame_position[:, 0]
     # P(t) - Ry(angle) P0(t), the yaw as a complex product
-    t = (p[:, 1] + 1j * p[:, 0]) - f.cache["frame_ground"] * np.exp(1j * angle)
+    t = (p[:, 1] + 1j * p[:, 0]) - memo(f)["frame_ground"] * np.exp(1j * angle)
     tr = np.empty((len(u), 3))
     tr[:, 0] = t.imag
     tr[:, 1] = 0.0 - f.frame_position[:, 1]
@@ -261,13 +261,13 @@ def _edit_base(f: Factored) -> dict:
     """What every edit of ``f`` reuses (cached on ``f``): the captured world positions on the
     ground as complex numbers ``z + i x`` (a yaw rotation is then one complex product) and
     their heights, for the joints from the root on, and the root's parent frame."""
-    if "edit_base" not in f.cache:
+    if "edit_base" not in memo(f):
         m = f.motion
         first = m.skeleton.root       # joints from the root on are its descendants
         P = m.fk().positions[:, first:]
-        f.cache["edit_base"] = {"first": first, "ground": P[..., 2] + 1j * P[..., 0], "height": P[..., 1],
+        memo(f)["edit_base"] = {"first": first, "ground": P[..., 2] + 1j * P[..., 0], "height": P[..., 1],
                                 "ancestors": ancestors_transform(m.skeleton, m.rotations[0])}
-    return f.cache["edit_base"]
+    return memo(f)["edit_base"]
 
 
 def apply_path(f: Factored, new_path: Path, *, timing: str = "arclength", offset: float = 0.0) -> Motion:
@@ -308,8 +308,8 @@ def transformed_motion(f: Factored, T: EditTransform) -> Motion:
         gq[:, :first] = g.rotations[:, :first]
         return GlobalPose(gq, gp)
 
-    out._cache["positions"] = gp
-    out._cache["fk_lazy"] = rotations_then_pose
+    memo(out)["positions"] = gp
+    memo(out)["fk_lazy"] = rotations_then_pose
     return out
 
 

@@ -17,12 +17,13 @@ import json
 import time
 import zipfile
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from . import bvh
+from .memo import memo
 from .constraints import Footplants, detect_footplants, footplants_for
 from .errors import LibraryError, MotionGraphError
 from .graph import Transition, build_graph, find_transitions, prune, relative_threshold, window_features
@@ -72,7 +73,6 @@ class Library:
     transitions: tuple
     params: dict
     key: str = ""
-    _cache: dict = field(default_factory=dict, repr=False)
 
     @property
     def window(self) -> int:
@@ -82,14 +82,14 @@ class Library:
         """The pruned motion graph (largest strongly connected component) of the clips whose
         category is in ``categories`` and style in ``styles`` (all by default); cached."""
         key = ("graph", tuple(sorted(categories)) if categories else None, tuple(sorted(styles)) if styles else None)
-        if key not in self._cache:
-            if ("full", None) not in self._cache:
-                self._cache[("full", None)] = build_graph(
+        if key not in memo(self):
+            if ("full", None) not in memo(self):
+                memo(self)[("full", None)] = build_graph(
                     [c.num_frames for c in self.clips], self.transitions, self.window,
                     categories=[c.category for c in self.clips], styles=[c.style for c in self.clips])
-            self._cache[key] = prune(self._cache[("full", None)], set(categories) if categories else None,
+            memo(self)[key] = prune(memo(self)[("full", None)], set(categories) if categories else None,
                                      set(styles) if styles else None)
-        return self._cache[key]
+        return memo(self)[key]
 
     def family(self, style: str | None = None, categories=None):
         """The gait family (:mod:`motiongraph.gait`) of this library's walking clips of one
@@ -99,16 +99,16 @@ class Library:
         from .gait import WALKING_CATEGORIES, family_from_clips
         cats = tuple(c for c in WALKING_CATEGORIES if not categories or c in set(categories))
         key = ("family", style, cats)
-        if key not in self._cache:
+        if key not in memo(self):
             # where mirrored clips may not be blended with the originals (asymmetric rest
             # frames), the family is made of the original clips only
             mix = bool(self.params.get("mirror_mixing", True))
             try:
-                self._cache[key] = family_from_clips(self.clips, style=style, categories=cats,
+                memo(self)[key] = family_from_clips(self.clips, style=style, categories=cats,
                                                      mirrored=None if mix else False) if cats else None
             except MotionGraphError:
-                self._cache[key] = None
-        return self._cache[key]
+                memo(self)[key] = None
+        return memo(self)[key]
 
     @property
     def styles(self) -> list:
@@ -116,7 +116,7 @@ class Library:
 
     def info(self) -> dict:
         G = self.graph()
-        full = self._cache[("full", None)]
+        full = memo(self)[("full", None)]
         by_style = {s: sum(n[2] - n[1] for n in self.graph(styles=[s]).nodes) for s in self.styles}
         kept_frames = sum(n[2] - n[1] for n in G.nodes)
         loops = sum(1 for t in self.transitions if t.a == t.b and t.j < t.i)
@@ -787,5 +787,5 @@ def load_family(library: Library, folder) -> bool:
     except (OSError, ValueError, KeyError, TypeError, RecursionError, AttributeError, OverflowError, zipfile.BadZipFile,
             MotionGraphError):
         return False
-    library._cache[("family", None, WALKING_CATEGORIES)] = fam
+    memo(library)[("family", None, WALKING_CATEGORIES)] = fam
     return True

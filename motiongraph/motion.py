@@ -11,7 +11,7 @@ time, concatenation, resampling (slerp), mirroring left/right.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import NamedTuple
 
 import numpy as np
@@ -19,6 +19,7 @@ from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, RotationSpline, Slerp
 
 from . import quat
+from .memo import memo
 from .errors import MotionGraphError
 from .kinematics import GlobalPose, fk
 
@@ -59,7 +60,6 @@ class Motion:
     units: Units = UNITS["m"]
     name: str = ""
     stretch: np.ndarray | None = None
-    _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self):
         try:
@@ -126,25 +126,26 @@ class Motion:
     # -- kinematics ------------------------------------------------------------
     def fk(self) -> GlobalPose:
         """World rotations and positions of all joints (cached)."""
-        if "fk" not in self._cache:
-            lazy = self._cache.pop("fk_lazy", None)
+        cache = memo(self)
+        if "fk" not in cache:
+            lazy = cache.pop("fk_lazy", None)
             g = lazy() if lazy is not None else fk(self.skeleton, self.rotations, self.root_translation,
                                                     stretch=self.stretch)
             for a in g:
                 a.setflags(write=False)
-            self._cache["fk"] = g
-        return self._cache["fk"]
+            cache["fk"] = g
+        return cache["fk"]
 
     @property
     def positions(self) -> np.ndarray:
         """World joint positions (T, J, 3), metres."""
-        if "positions" in self._cache:
-            return self._cache["positions"]
+        cache = memo(self)
+        if "positions" in cache:
+            return cache["positions"]
         return self.fk().positions
 
     def with_(self, **changes) -> "Motion":
         """A copy with fields replaced (``rotations=``, ``root_translation=``, ...)."""
-        changes.setdefault("_cache", {})
         return replace(self, **changes)
 
     def _derive(self, rotations: np.ndarray | None = None, root_translation: np.ndarray | None = None,
@@ -160,8 +161,7 @@ class Motion:
         for a in (rotations, root_translation) + (() if stretch is None else (stretch,)):
             a.setflags(write=False)
         for k, v in (("skeleton", self.skeleton), ("rotations", rotations), ("root_translation", root_translation),
-                     ("fps", self.fps), ("units", self.units), ("name", self.name), ("stretch", stretch),
-                     ("_cache", {})):
+                     ("fps", self.fps), ("units", self.units), ("name", self.name), ("stretch", stretch)):
             object.__setattr__(out, k, v)
         return out
 

@@ -16,13 +16,14 @@ little past the end of a curve.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 from scipy.interpolate import BSpline, make_lsq_spline
 
 from . import quat
+from .memo import memo
 from .errors import CurveError
 
 __all__ = ["Path", "Fit", "fit_path", "default_knot_count", "travel_parameter", "trim_to_length"]
@@ -69,7 +70,6 @@ class Path:
 
     control_points: np.ndarray
     domain: tuple
-    _cache: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self):
         cp = np.asarray(self.control_points, dtype=float)
@@ -101,9 +101,9 @@ class Path:
 
     @property
     def spline(self) -> BSpline:
-        if "spline" not in self._cache:
-            self._cache["spline"] = BSpline(self.knots, self.control_points, DEGREE, extrapolate=False)
-        return self._cache["spline"]
+        if "spline" not in memo(self):
+            memo(self)["spline"] = BSpline(self.knots, self.control_points, DEGREE, extrapolate=False)
+        return memo(self)["spline"]
 
     @classmethod
     def fit(cls, u: np.ndarray, points: np.ndarray, n_intervals: int) -> "Path":
@@ -214,25 +214,25 @@ class Path:
 
     # -- arc length -------------------------------------------------------------
     def _table(self):
-        if "table" not in self._cache:
+        if "table" not in memo(self):
             u0, u1 = self.domain
             # chords of a few cm: the arc-length error is far below a micrometre
             n = 24 * (len(self.control_points) - DEGREE) + 1
             uu = np.linspace(u0, u1, n)
             p = self.spline(uu)
             s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))]
-            self._cache["table"] = (uu, s)
-        return self._cache["table"]
+            memo(self)["table"] = (uu, s)
+        return memo(self)["table"]
 
     def _inverse_table(self):
         """The arc-length table made strictly increasing (for :meth:`param_at_length`), and
         the path's speed ``|dP/du|`` at either end (for the straight continuations)."""
-        if "inverse" not in self._cache:
+        if "inverse" not in memo(self):
             uu, table = self._table()
             keep = np.r_[True, np.diff(table) > 1e-12]
             d = np.linalg.norm(self.derivative(np.array([uu[0], uu[-1]])), axis=-1)
-            self._cache["inverse"] = (uu[keep], table[keep], float(d[0]), float(d[1]))
-        return self._cache["inverse"]
+            memo(self)["inverse"] = (uu[keep], table[keep], float(d[0]), float(d[1]))
+        return memo(self)["inverse"]
 
     @property
     def length(self) -> float:

@@ -20,6 +20,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .memo import memo
 from .blend import Piece, Placement, compose
 from .errors import MotionGraphError
 from .path import fit_path, walk_overrun
@@ -47,9 +48,9 @@ def _prepare(library, categories, styles=None):
     """The kept clips (fitted trajectories, runs, facings) and transitions of the pruned
     graph, computed once per library and selection."""
     key = ("planner", tuple(sorted(categories)) if categories else None, tuple(sorted(styles)) if styles else None)
-    if key not in library._cache:
-        library._cache[key] = _prepare_uncached(library, categories, styles)
-    return library._cache[key]
+    if key not in memo(library):
+        memo(library)[key] = _prepare_uncached(library, categories, styles)
+    return memo(library)[key]
 
 
 def _prepare_uncached(library, categories, styles):

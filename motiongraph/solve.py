@@ -41,6 +41,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
 from . import quat
+from .memo import memo
 from .constraints import Footplants, _run_frames, detect_footplants, edit_targets, plant_targets, runs
 from .errors import MotionGraphError
 from .ik import hinge_axis, reach_distance, two_bone
@@ -985,7 +986,7 @@ def _set_pose(motion, pose):
     """``motion`` (made here, its cache empty) with its world pose known: ``pose``."""
     for a in pose:
         a.setflags(write=False)
-    motion._cache["fk"] = pose
+    memo(motion)["fk"] = pose
     return motion
 
 
@@ -1013,7 +1014,7 @@ def edit_with_constraints(factored, new_path, *, timing: str = "arclength", offs
     transform of one instant (``begin``/``middle``/``end``) and re-established by :func:`solve`."""
     from .constraints import plant_anchors
     from .edit import edit_transform, transformed_motion
-    cache = factored.cache
+    cache = memo(factored)
     if footplants is None:
         if "footplants" not in cache:
             cache["footplants"] = detect_footplants(factored.motion)

@@ -12,6 +12,7 @@ import pytest
 from motiongraph import bvh, metrics
 from motiongraph.curves import load_curve
 from motiongraph.library import build
+from motiongraph.memo import memo
 from motiongraph.synth import synthesize
 
 
@@ -165,7 +166,7 @@ def test_the_cached_gait_family_is_the_built_one(tmp_path, monkeypatch):
     with monkeypatch.context() as mp:
         mp.setattr(gait, "family_from_clips", no_rebuild)
         warm, how = cached()
-        assert how == "cached" and ("family", None, WALKING_CATEGORIES) in warm._cache   # loaded
+        assert how == "cached" and ("family", None, WALKING_CATEGORIES) in memo(warm)   # loaded
         b = warm.family()
     a = built.family()
     for name in ("rotations", "time", "step", "contacts", "successor"):
