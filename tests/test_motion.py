@@ -301,3 +301,29 @@ def test_between_takes_directions_onto_directions_and_zero_vectors_nowhere():
     # a zero vector has no direction: the identity, never a zero quaternion
     assert np.array_equal(quat.between(np.zeros(3), x), [0.0, 0.0, 0.0, 1.0])
     assert np.array_equal(quat.between(x, np.zeros((2, 3))), [[0.0, 0.0, 0.0, 1.0]] * 2)
+
+
+def test_derived_data_lives_beside_values_not_in_them():
+    """Forward kinematics is remembered for a motion, not copied into its edits, and the
+    table lets go of what is no longer used."""
+    import dataclasses
+    import gc
+
+    from motiongraph import memo as M
+    from motiongraph.edit import Factored
+    from motiongraph.library import Library
+    from motiongraph.path import Path
+    for cls in (mg.Motion, Path, Factored, Library):
+        assert not any("cache" in f.name for f in dataclasses.fields(cls)), cls
+    m = load("dataset-2_walk_normal_001")[:40]
+    first = m.fk()
+    assert m.fk() is first and "fk" in M.memo(m)
+    other = m.with_(name="renamed")
+    assert "fk" not in M.memo(other)
+    assert np.array_equal(other.positions, m.positions)
+    p = Path.line((0.0, 0.0), 0.3, 5.0)
+    p.arclength(np.array([1.0]))
+    before = len(M._TABLE)
+    del p
+    gc.collect()
+    assert len(M._TABLE) == before - 1
