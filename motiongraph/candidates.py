@@ -239,9 +239,11 @@ def _local_minima(R: np.ndarray, C: np.ndarray, D: np.ndarray, reach: int) -> np
     ``2 reach + 1`` squares, where the points left out are infinite.
 
     Range minima over the points sorted by row then column (a sparse table,
-    :func:`_range_min_table`): first along each point's own row, then its own column,
-    those that survive both against every row within reach. Points of different clip
-    pairs must lie more than ``reach`` apart (the caller spaces the clips so).
+    :func:`_range_min_table`): first along each point's own row, then its diagonal (a walk's
+    costs run along diagonals: of a chunk's under-threshold pairs about 40% are least along
+    their row, 3.5% also along their diagonal), then its column, and those that survive all
+    three against every row within reach. Points of different clip pairs must lie more than
+    ``reach`` apart (the caller spaces the clips so).
     """
     n = len(D)
     if n == 0:
