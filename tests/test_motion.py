@@ -308,6 +308,7 @@ def test_derived_data_lives_beside_values_not_in_them():
     table lets go of what is no longer used."""
     import dataclasses
     import gc
+    import weakref
 
     from motiongraph import memo as M
     from motiongraph.edit import Factored
@@ -323,7 +324,8 @@ def test_derived_data_lives_beside_values_not_in_them():
     assert np.array_equal(other.positions, m.positions)
     p = Path.line((0.0, 0.0), 0.3, 5.0)
     p.arclength(np.array([1.0]))
-    before = len(M._TABLE)
+    assert M.memo(p)                                 # its spline and arc-length table
+    alive = weakref.ref(p)
     del p
     gc.collect()
-    assert len(M._TABLE) == before - 1
+    assert alive() is None                           # the table did not keep it
