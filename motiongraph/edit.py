@@ -218,10 +218,11 @@ def edit_transform(f: Factored, new_path: Path, *, timing: str = "arclength", of
     u = _new_params(f, new_path, timing, float(offset))
     p = new_path.point(u)
     angle = frame_heading(new_path, u, f.motion.fps) - f.frame_heading
-    if "frame_ground" not in memo(f):      # P0 on the ground as z + i x
-        memo(f)["frame_ground"] = f.frame_position[:, 2] + 1j * f.frame_position[:, 0]
+    derived = memo(f)
+    if "frame_ground" not in derived:      # P0 on the ground as z + i x
+        derived["frame_ground"] = f.frame_position[:, 2] + 1j * f.frame_position[:, 0]
     # P(t) - Ry(angle) P0(t), the yaw as a complex product
-    t = (p[:, 1] + 1j * p[:, 0]) - memo(f)["frame_ground"] * np.exp(1j * angle)
+    t = (p[:, 1] + 1j * p[:, 0]) - derived["frame_ground"] * np.exp(1j * angle)
     tr = np.empty((len(u), 3))
     tr[:, 0] = t.imag
     tr[:, 1] = 0.0 - f.frame_position[:, 1]
@@ -261,13 +262,14 @@ def _edit_base(f: Factored) -> dict:
     """What every edit of ``f`` reuses (cached on ``f``): the captured world positions on the
     ground as complex numbers ``z + i x`` (a yaw rotation is then one complex product) and
     their heights, for the joints from the root on, and the root's parent frame."""
-    if "edit_base" not in memo(f):
+    derived = memo(f)
+    if "edit_base" not in derived:
         m = f.motion
         first = m.skeleton.root       # joints from the root on are its descendants
         P = m.fk().positions[:, first:]
-        memo(f)["edit_base"] = {"first": first, "ground": P[..., 2] + 1j * P[..., 0], "height": P[..., 1],
+        derived["edit_base"] = {"first": first, "ground": P[..., 2] + 1j * P[..., 0], "height": P[..., 1],
                                 "ancestors": ancestors_transform(m.skeleton, m.rotations[0])}
-    return memo(f)["edit_base"]
+    return derived["edit_base"]
 
 
 def apply_path(f: Factored, new_path: Path, *, timing: str = "arclength", offset: float = 0.0) -> Motion:
@@ -308,8 +310,7 @@ def transformed_motion(f: Factored, T: EditTransform) -> Motion:
         gq[:, :first] = g.rotations[:, :first]
         return GlobalPose(gq, gp)
 
-    memo(out)["positions"] = gp
-    memo(out)["fk_lazy"] = rotations_then_pose
+    memo(out).update(positions=gp, fk_lazy=rotations_then_pose)
     return out
 
 

@@ -101,9 +101,10 @@ class Path:
 
     @property
     def spline(self) -> BSpline:
-        if "spline" not in memo(self):
-            memo(self)["spline"] = BSpline(self.knots, self.control_points, DEGREE, extrapolate=False)
-        return memo(self)["spline"]
+        m = memo(self)
+        if "spline" not in m:
+            m["spline"] = BSpline(self.knots, self.control_points, DEGREE, extrapolate=False)
+        return m["spline"]
 
     @classmethod
     def fit(cls, u: np.ndarray, points: np.ndarray, n_intervals: int) -> "Path":
@@ -214,25 +215,27 @@ class Path:
 
     # -- arc length -------------------------------------------------------------
     def _table(self):
-        if "table" not in memo(self):
+        m = memo(self)
+        if "table" not in m:
             u0, u1 = self.domain
             # chords of a few cm: the arc-length error is far below a micrometre
             n = 24 * (len(self.control_points) - DEGREE) + 1
             uu = np.linspace(u0, u1, n)
             p = self.spline(uu)
             s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))]
-            memo(self)["table"] = (uu, s)
-        return memo(self)["table"]
+            m["table"] = (uu, s)
+        return m["table"]
 
     def _inverse_table(self):
         """The arc-length table made strictly increasing (for :meth:`param_at_length`), and
         the path's speed ``|dP/du|`` at either end (for the straight continuations)."""
-        if "inverse" not in memo(self):
+        m = memo(self)
+        if "inverse" not in m:
             uu, table = self._table()
             keep = np.r_[True, np.diff(table) > 1e-12]
             d = np.linalg.norm(self.derivative(np.array([uu[0], uu[-1]])), axis=-1)
-            memo(self)["inverse"] = (uu[keep], table[keep], float(d[0]), float(d[1]))
-        return memo(self)["inverse"]
+            m["inverse"] = (uu[keep], table[keep], float(d[0]), float(d[1]))
+        return m["inverse"]
 
     @property
     def length(self) -> float:
