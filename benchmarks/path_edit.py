@@ -1,8 +1,9 @@
 """Time path edits of a 550-frame clip: the size of the searching example in Gleicher 2001,
 which ran at 30 Hz without constraints (5-10 Hz with) on a 2001 PC.
 
-One edit = new control points in, new motion out, arc-length timing, world positions of
-every joint computed. Compared in the same run against the baseline a naive
+One edit = new control points in (a new path: its spline and arc-length tables built), new
+motion out, arc-length timing, world positions of every joint computed; also onto one of 16
+ready paths, whose tables earlier edits made. Compared in the same run against the baseline a naive
 implementation would use: the same edit followed by a full forward-kinematics pass.
 Each is timed in five windows after a warm-up, the best window reported (and the median,
 ``median_*``). Prints a table and last a JSON line with ``edits_per_s`` (and
@@ -54,15 +55,35 @@ def rates(fn, seconds=2.0, windows=5):
 
 
 
+class NewPaths:
+    """Target paths from 16 sets of control points, a new :class:`Path` at every access: each
+    edit builds its path's spline and arc-length tables, as an edit of new control points
+    does (cycling 16 ready paths would reuse them)."""
+
+    def __init__(self, path, control_points):
+        self.path, self.control_points = path, control_points
+
+    def __len__(self):
+        return len(self.control_points)
+
+    def __getitem__(self, i):
+        return self.path.with_control_points(self.control_points[i])
+
+
 def main():
     m = clip_550()
     f = factor(m)
     cp = f.path.control_points
     rng = np.random.default_rng(0)
-    targets = [f.path.with_control_points(cp + rng.normal(scale=0.5, size=cp.shape)) for _ in range(16)]
+    targets = NewPaths(f.path, [cp + rng.normal(scale=0.5, size=cp.shape) for _ in range(16)])
+    ready = [targets[i] for i in range(16)]
 
     def ours(i):
         e = apply_path(f, targets[i % 16])
+        return e.positions
+
+    def ours_ready(i):
+        e = apply_path(f, ready[i % 16])
         return e.positions
 
     def baseline(i):
@@ -76,10 +97,12 @@ def main():
         medians.append(median)
         return best
 
-    rows = [("edit, batched rigid transform (ours)", rate(ours)), ("edit + full FK (baseline)", rate(baseline))]
+    rows = [("edit, batched rigid transform (ours)", rate(ours)), ("edit + full FK (baseline)", rate(baseline)),
+            ("edit onto one of 16 ready paths (ours)", rate(ours_ready))]
     result = {"frames": m.num_frames, "joints": m.skeleton.num_joints, "edits_per_s": round(rows[0][1], 1),
               "baseline_edits_per_s": round(rows[1][1], 1), "median_edits_per_s": round(medians[0], 1),
-              "median_baseline_edits_per_s": round(medians[1], 1)}
+              "median_baseline_edits_per_s": round(medians[1], 1),
+              "ready_path_edits_per_s": round(rows[2][1], 1)}
     try:
         from motiongraph.solve import constrained_edit_benchmark
     except ImportError:

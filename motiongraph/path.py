@@ -43,6 +43,16 @@ def default_knot_count(distance: float, spacing: float = 1.5) -> int:
 MIN_SPACING = 0.05
 
 
+def _even(u0: float, u1: float, n: int) -> np.ndarray:
+    """``np.linspace(u0, u1, n)`` (n >= 2), the same bits, without its general-purpose
+    overhead (most of the time of a path's knots and arc-length table)."""
+    out = np.arange(n, dtype=float)
+    out *= (u1 - u0) / (n - 1)
+    out += u0
+    out[-1] = u1
+    return out
+
+
 def _unwrap(h: np.ndarray) -> np.ndarray:
     """Angles (N,) with every jump of more than pi between neighbours taken the short way
     round (as ``np.unwrap``, without its generality)."""
@@ -75,7 +85,7 @@ class Path:
         cp = np.asarray(self.control_points, dtype=float)
         if cp.ndim != 2 or cp.shape[1] != 2 or len(cp) < DEGREE + 1:
             raise CurveError(f"control points: expected (n >= 4, 2), got {cp.shape}")
-        if not np.all(np.isfinite(cp)):
+        if not np.isfinite(cp).all():
             raise CurveError("control points contain NaN or infinite values")
         if np.abs(cp).max() > MAX_COORDINATE:
             raise CurveError(f"control points: expected metres within {MAX_COORDINATE / 1000:g} km of the origin, "
@@ -92,8 +102,8 @@ class Path:
     @staticmethod
     def knot_vector(n_control: int, domain) -> np.ndarray:
         u0, u1 = domain
-        inner = np.linspace(u0, u1, n_control - DEGREE + 1)
-        return np.r_[[u0] * DEGREE, inner, [u1] * DEGREE]
+        inner = _even(float(u0), float(u1), n_control - DEGREE + 1)
+        return np.concatenate((np.full(DEGREE, float(u0)), inner, np.full(DEGREE, float(u1))))
 
     @property
     def knots(self) -> np.ndarray:
@@ -103,7 +113,8 @@ class Path:
     def spline(self) -> BSpline:
         m = memo(self)
         if "spline" not in m:
-            m["spline"] = BSpline(self.knots, self.control_points, DEGREE, extrapolate=False)
+            # the knots and control points are valid by construction: no checks again
+            m["spline"] = BSpline.construct_fast(self.knots, self.control_points, DEGREE, extrapolate=False)
         return m["spline"]
 
     @classmethod
@@ -220,9 +231,11 @@ class Path:
             u0, u1 = self.domain
             # chords of a few cm: the arc-length error is far below a micrometre
             n = 24 * (len(self.control_points) - DEGREE) + 1
-            uu = np.linspace(u0, u1, n)
-            p = self.spline(uu)
-            s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))]
+            uu = _even(u0, u1, n)
+            d = np.diff(self.spline(uu), axis=0)
+            s = np.empty(n)
+            s[0] = 0.0
+            np.cumsum(np.hypot(d[:, 0], d[:, 1]), out=s[1:])
             m["table"] = (uu, s)
         return m["table"]
 
@@ -232,9 +245,15 @@ class Path:
         m = memo(self)
         if "inverse" not in m:
             uu, table = self._table()
-            keep = np.r_[True, np.diff(table) > 1e-12]
-            d = np.linalg.norm(self.derivative(np.array([uu[0], uu[-1]])), axis=-1)
-            m["inverse"] = (uu[keep], table[keep], float(d[0]), float(d[1]))
+            keep = np.empty(len(table), dtype=bool)
+            keep[0] = True
+            np.greater(np.diff(table), 1e-12, out=keep[1:])
+            d = self.derivative(np.array([uu[0], uu[-1]]))
+            d = np.hypot(d[:, 0], d[:, 1])
+            if keep.all():
+                m["inverse"] = (uu, table, float(d[0]), float(d[1]))
+            else:
+                m["inverse"] = (uu[keep], table[keep], float(d[0]), float(d[1]))
         return m["inverse"]
 
     @property

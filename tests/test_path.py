@@ -371,3 +371,13 @@ def test_paths_made_in_python_keep_to_the_coordinate_bound():
     with pytest.raises(CurveError, match="within 1000 km"):
         Path(control_points=np.full((5, 2), 1e7), domain=(0.0, 1.0))
     assert p.transformed(translation=(9e5, 0.0)).length == pytest.approx(p.length, rel=1e-6)
+
+
+def test_even_spacing_is_linspace_bit_for_bit():
+    from motiongraph.path import _even
+    rng = np.random.default_rng(0)
+    for _ in range(500):
+        u0 = float(rng.normal() * 10.0 ** rng.integers(-3, 4))
+        u1 = u0 + float(rng.random() * 10.0 ** rng.integers(-3, 4)) + 1e-9
+        n = int(rng.integers(2, 3000))
+        assert np.array_equal(_even(u0, u1, n), np.linspace(u0, u1, n))
