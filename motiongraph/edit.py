@@ -34,9 +34,9 @@ from typing import NamedTuple
 import numpy as np
 
 from . import quat
-from .memo import memo
 from .errors import MotionGraphError
 from .kinematics import GlobalPose, ancestors_transform, local_from_world_root, root_world
+from .memo import memo
 from .motion import Motion
 from .path import _HOLD_SPEED, Fit, Path, _unwrap, fit_path, travel_parameter
 

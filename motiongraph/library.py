@@ -23,10 +23,10 @@ from pathlib import Path
 import numpy as np
 
 from . import bvh
-from .memo import memo
 from .constraints import Footplants, detect_footplants, footplants_for
 from .errors import LibraryError, MotionGraphError
 from .graph import Transition, build_graph, find_transitions, prune, relative_threshold, window_features
+from .memo import memo
 from .motion import Motion, Units
 from .resources import shipped_library_dir, shipped_manifest
 from .skeleton import Skeleton
@@ -82,14 +82,15 @@ class Library:
         """The pruned motion graph (largest strongly connected component) of the clips whose
         category is in ``categories`` and style in ``styles`` (all by default); cached."""
         key = ("graph", tuple(sorted(categories)) if categories else None, tuple(sorted(styles)) if styles else None)
-        if key not in memo(self):
-            if ("full", None) not in memo(self):
-                memo(self)[("full", None)] = build_graph(
+        derived = memo(self)
+        if key not in derived:
+            if ("full", None) not in derived:
+                derived[("full", None)] = build_graph(
                     [c.num_frames for c in self.clips], self.transitions, self.window,
                     categories=[c.category for c in self.clips], styles=[c.style for c in self.clips])
-            memo(self)[key] = prune(memo(self)[("full", None)], set(categories) if categories else None,
-                                     set(styles) if styles else None)
-        return memo(self)[key]
+            derived[key] = prune(derived[("full", None)], set(categories) if categories else None,
+                                 set(styles) if styles else None)
+        return derived[key]
 
     def family(self, style: str | None = None, categories=None):
         """The gait family (:mod:`motiongraph.gait`) of this library's walking clips of one
@@ -99,16 +100,17 @@ class Library:
         from .gait import WALKING_CATEGORIES, family_from_clips
         cats = tuple(c for c in WALKING_CATEGORIES if not categories or c in set(categories))
         key = ("family", style, cats)
-        if key not in memo(self):
+        derived = memo(self)
+        if key not in derived:
             # where mirrored clips may not be blended with the originals (asymmetric rest
             # frames), the family is made of the original clips only
             mix = bool(self.params.get("mirror_mixing", True))
             try:
-                memo(self)[key] = family_from_clips(self.clips, style=style, categories=cats,
-                                                     mirrored=None if mix else False) if cats else None
+                derived[key] = family_from_clips(self.clips, style=style, categories=cats,
+                                                 mirrored=None if mix else False) if cats else None
             except MotionGraphError:
-                memo(self)[key] = None
-        return memo(self)[key]
+                derived[key] = None
+        return derived[key]
 
     @property
     def styles(self) -> list:

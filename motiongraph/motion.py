@@ -19,9 +19,9 @@ from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, RotationSpline, Slerp
 
 from . import quat
-from .memo import memo
 from .errors import MotionGraphError
 from .kinematics import GlobalPose, fk
+from .memo import memo
 
 __all__ = ["Units", "Motion", "concatenate", "mirror_reference"]
 

@@ -23,8 +23,8 @@ import numpy as np
 from scipy.interpolate import BSpline, make_lsq_spline
 
 from . import quat
-from .memo import memo
 from .errors import CurveError
+from .memo import memo
 
 __all__ = ["Path", "Fit", "fit_path", "default_knot_count", "travel_parameter", "trim_to_length"]
 

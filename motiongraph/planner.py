@@ -20,9 +20,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .memo import memo
 from .blend import Piece, Placement, compose
 from .errors import MotionGraphError
+from .memo import memo
 from .path import fit_path, walk_overrun
 
 __all__ = ["Plan", "plan"]

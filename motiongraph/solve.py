@@ -41,11 +41,11 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
 from . import quat
-from .memo import memo
 from .constraints import Footplants, _run_frames, detect_footplants, edit_targets, plant_targets, runs
 from .errors import MotionGraphError
 from .ik import hinge_axis, reach_distance, two_bone
 from .kinematics import bone_offsets, fk_update, local_from_world_root, root_world, translated
+from .memo import memo
 from .util import smoothstep
 
 __all__ = ["SolveResult", "Reach", "Crouch", "Stretch", "solve", "cleanup", "edit_with_constraints", "ease_weights", "refine"]
