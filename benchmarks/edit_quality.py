@@ -128,18 +128,22 @@ def main():
     refined = [r for r in rows if r["refine"]]
     if refined:
         pairs = [(p, q) for p, q in zip(rows, rows[1:]) if not p["refine"] and q["refine"]]
-        print(f"\n--refine on {len(pairs)} edits: drift at most {max(q['drift_cm'] for _, q in pairs):.2f} cm, "
+        planted = [q for _, q in pairs if np.isfinite(q["drift_cm"])]     # NaN: no toe plant to drift
+        print(f"\n--refine on {len(pairs)} edits: drift at most {max((q['drift_cm'] for q in planted), default=0.0):.2f} cm, "
               f"edits with new pops {sum(q['new_pops'] > 0 for _, q in pairs)} (without: "
               f"{sum(p['new_pops'] > 0 for p, _ in pairs)}), largest acceleration lower on "
               f"{sum(q['max_accel'] < p['max_accel'] for p, q in pairs)}, 99th-percentile acceleration at or "
               f"below per-frame IK's on {sum(q['p99_accel'] <= p['p99_accel'] for p, q in pairs)}, drift at most "
-              f"1 cm on {sum(q['drift_cm'] <= 1.0 for _, q in pairs)}, "
+              f"1 cm on {sum(q['drift_cm'] <= 1.0 for q in planted)} of the {len(planted)} with toe plants "
+              f"(no worse than the capture's on {sum(q['drift_cm'] <= q['capture_drift_cm'] for q in planted)}), "
               f"median {np.median([q['time_s'] for _, q in pairs]):.2f} s, "
               f"slowest {max(q['time_s'] for _, q in pairs):.2f} s")
     print(json.dumps({
         "edits": len(plain), "clips": len({r["clip"] for r in plain}),
         "refined_edits": len(refined),
-        "refined_max_drift_cm": max((r["drift_cm"] for r in refined), default=None),
+        "refined_max_drift_cm": max((r["drift_cm"] for r in refined if np.isfinite(r["drift_cm"])), default=None),
+        "refined_drift_at_most_1cm": sum(r["drift_cm"] <= 1.0 for r in refined),
+        "refined_with_toe_plants": sum(bool(np.isfinite(r["drift_cm"])) for r in refined),
         "refined_p99_not_above_ik": sum(q["p99_accel"] <= p["p99_accel"]
                                         for p, q in zip(rows, rows[1:]) if not p["refine"] and q["refine"]),
         "edits_with_new_pops": sum(r["new_pops"] > 0 for r in plain),
