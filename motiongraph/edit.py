@@ -259,9 +259,10 @@ def coverage(f: Factored, new_path: Path, *, timing: str = "arclength", offset: 
 
 
 def _edit_base(f: Factored) -> dict:
-    """What every edit of ``f`` reuses (cached on ``f``): the captured world positions on the
-    ground as complex numbers ``z + i x`` (a yaw rotation is then one complex product) and
-    their heights, for the joints from the root on, and the root's parent frame."""
+    """What every edit of ``f`` reuses (remembered for ``f`` by :mod:`~motiongraph.memo`): the
+    captured world positions on the ground as complex numbers ``z + i x`` (a yaw rotation is
+    then one complex product) and their heights, for the joints from the root on, and the
+    root's parent frame."""
     derived = memo(f)
     if "edit_base" not in derived:
         m = f.motion
