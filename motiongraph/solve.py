@@ -161,17 +161,17 @@ def ease_weights(active: np.ndarray, blend: int):
                        lambda: _ease_weights(active, int(blend)))
 
 
-def _remembered(memo: dict, key, make):
-    """``memo[key]``, made by ``make()`` (a tuple of arrays, then made read-only) the first
+def _remembered(table: dict, key, make):
+    """``table[key]``, made by ``make()`` (a tuple of arrays, then made read-only) the first
     time; at most :data:`_EASE_MEMO_SIZE` entries, the oldest dropped first."""
-    hit = memo.get(key)
+    hit = table.get(key)
     if hit is None:
         hit = make()
         for a in hit:
             a.setflags(write=False)
-        if len(memo) >= _EASE_MEMO_SIZE:
-            memo.pop(next(iter(memo)))
-        memo[key] = hit
+        if len(table) >= _EASE_MEMO_SIZE:
+            table.pop(next(iter(table)))
+        table[key] = hit
     return hit
 
 

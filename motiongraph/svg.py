@@ -13,13 +13,14 @@ looks like a left turn on the page is a left turn for the walker.
 """
 from __future__ import annotations
 
+import io
 import re
 from pathlib import Path as FilePath
 
 import numpy as np
 
 from .errors import CurveError
-from .util import MAX_TEXT_BYTES
+from .util import MAX_TEXT_BYTES, read_regular
 
 __all__ = ["svg_points", "is_svg"]
 
@@ -40,22 +41,24 @@ def svg_points(spec: str, *, scale: float | None = None, step: float = 0.05) -> 
         raise CurveError("SVG curves need svgelements: pip install 'motiongraph[svg]'") from None
     file, _, ident = str(spec).partition("#")
     f = FilePath(file)
-    if not f.is_file():
-        raise CurveError(f"{file}: no such SVG file" if not f.exists() else f"{file}: not a regular file")
-    if f.stat().st_size > MAX_TEXT_BYTES:
-        raise CurveError(f"{file}: larger than the {MAX_TEXT_BYTES >> 20} MiB limit for a curve file")
+    if not f.exists():
+        raise CurveError(f"{file}: no such SVG file")
+    try:                               # bounded, and never a pipe or device: the one reader of inputs
+        raw = read_regular(f, MAX_TEXT_BYTES, "curve file", CurveError)
+    except OSError as e:
+        raise CurveError(f"{file}: cannot read: {e.strerror or e}") from None
     if scale is not None and not (np.isfinite(scale) and 0 < scale <= 1e3):
         raise CurveError(f"--svg-scale must be a positive number of metres per unit, got {scale}")
     import warnings
     with warnings.catch_warnings():     # svgelements and scipy's quadrature warn on odd drawings
         warnings.simplefilter("ignore")
-        return _svg_points(svg_parse=SVG.parse, Path=Path, Shape=Shape, f=f, file=file, ident=ident, scale=scale,
+        return _svg_points(svg_parse=SVG.parse, Path=Path, Shape=Shape, raw=raw, file=file, ident=ident, scale=scale,
                            step=step)
 
 
-def _svg_points(*, svg_parse, Path, Shape, f, file, ident, scale, step) -> np.ndarray:
+def _svg_points(*, svg_parse, Path, Shape, raw, file, ident, scale, step) -> np.ndarray:
     try:
-        svg = svg_parse(str(f), reify=True)
+        svg = svg_parse(io.BytesIO(raw), reify=True)
         shapes = [e for e in svg.elements() if isinstance(e, Shape)]
     except Exception as e:  # svgelements raises many kinds on malformed documents
         raise CurveError(f"{file}: not a readable SVG ({type(e).__name__}: {str(e)[:80]})") from None
