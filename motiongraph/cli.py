@@ -237,15 +237,16 @@ def _edit_with_constraints(f, new, args):
 
 
 def cmd_plants(args) -> int:
-    from .constraints import detect_footplants, save_footplants
+    from .constraints import detect_footplants, runs, save_footplants
     m = _read(args.input, args)
     fp = detect_footplants(m)
     out = _out_path(args.out) if args.out else Path(args.input).with_suffix(".plants.json")
     save_footplants(fp, out, skeleton=m.skeleton)
     plants = fp.plants()
+    slides = sum(len(runs(fp.sliding[:, f])) for f in range(len(fp.joints)))
     print(f"wrote {out}: {len(plants)} footplants "
-          f"({sum(p.leg == 'left' for p in plants)} left, {sum(p.leg == 'right' for p in plants)} right); "
-          "edit it and it is used for this clip")
+          f"({sum(p.leg == 'left' for p in plants)} left, {sum(p.leg == 'right' for p in plants)} right)"
+          f"{f', {slides} sliding toe contacts' if slides else ''}; edit it and it is used for this clip")
     return 0
 
 

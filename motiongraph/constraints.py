@@ -17,6 +17,14 @@ Constraint kinds:
   moves with the path. After a path edit, the whole plant is transformed by the edit
   transform of one instant (``"begin"``, ``"middle"`` or ``"end"`` of the plant), heel and
   toe together, so the foot stays rigid (:func:`edit_targets`, seed figure 6);
+- **sliding contacts**: the frames a heel or toe touches the ground but is not held still
+  (it pivots or slides, as a dancer's foot does: the detector's contact frames that
+  :func:`detect_footplants` trims from a plant because the joint is off where it rests).
+  Each is kept on its captured trajectory, moved with the plant it belongs to by that
+  plant's one transform, so the foot slides on the new path as it slid in the capture,
+  instead of being carried along by the path's changing transform (a dance clip on a
+  circle: a toe whose capture stays within 3 cm swept 20 cm). A plant then spans its
+  slides too (:meth:`Footplants.plants`);
 - **absolute positions**: a joint held at a world position over a frame range
   (:func:`add_absolute`).
 
@@ -64,13 +72,16 @@ def runs(mask: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class Footplants:
-    """Contacts (T, F) of the constrained joints ``joints`` (F,) with ``legs``/``roles`` names."""
+    """Contacts (T, F) of the constrained joints ``joints`` (F,) with ``legs``/``roles`` names,
+    and ``sliding`` (T, F): frames a joint touches the ground without being held still
+    (never a contact frame; None: none)."""
 
     joints: np.ndarray
     legs: tuple
     roles: tuple
     contacts: np.ndarray
     fps: float
+    sliding: np.ndarray | None = None
 
     def __post_init__(self):
         c = np.asarray(self.contacts, dtype=bool)
@@ -80,6 +91,12 @@ class Footplants:
         c.setflags(write=False)
         object.__setattr__(self, "contacts", c)
         object.__setattr__(self, "joints", np.asarray(self.joints, dtype=int))
+        s = np.zeros(c.shape, dtype=bool) if self.sliding is None else np.asarray(self.sliding, dtype=bool)
+        if s.shape != c.shape:
+            raise MotionGraphError(f"sliding: expected {c.shape} like the contacts, got {s.shape}")
+        s = s & ~c
+        s.setflags(write=False)
+        object.__setattr__(self, "sliding", s)
 
     @property
     def num_frames(self) -> int:
@@ -89,18 +106,23 @@ class Footplants:
         return [i for i, l in enumerate(self.legs) if l == leg]
 
     def plants(self) -> list[Plant]:
-        """Runs in which a foot's heel or toe is in contact, in time order."""
+        """Runs in which a foot's heel or toe is in contact or sliding, in time order."""
         out = []
+        touching = self.contacts | self.sliding
         for leg in dict.fromkeys(self.legs):
-            any_contact = self.contacts[:, self.columns(leg)].any(axis=1)
+            any_contact = touching[:, self.columns(leg)].any(axis=1)
             out.extend(Plant(leg, int(a), int(b)) for a, b in runs(any_contact))
         return sorted(out, key=lambda p: (p.start, p.leg))
 
     def __getitem__(self, frames: slice) -> "Footplants":
-        return Footplants(self.joints, self.legs, self.roles, self.contacts[frames], self.fps)
+        return Footplants(self.joints, self.legs, self.roles, self.contacts[frames], self.fps, self.sliding[frames])
 
     def with_contacts(self, contacts) -> "Footplants":
+        """These joints with new ``contacts`` and no slides."""
         return Footplants(self.joints, self.legs, self.roles, contacts, self.fps)
+
+    def without_slides(self) -> "Footplants":
+        return self.with_contacts(self.contacts)
 
 
 def _constrained_joints(skeleton):
@@ -155,7 +177,8 @@ def _clean_runs(mask: np.ndarray, min_len: int, max_gap: int) -> np.ndarray:
 
 
 def detect_footplants(motion, *, height: float = 0.05, speed: float = 0.25, loose: float = 1.6,
-                      min_duration: float = 0.1, max_gap: float = 0.07, settle: float = 0.015) -> Footplants:
+                      min_duration: float = 0.1, max_gap: float = 0.07, settle: float = 0.015,
+                      min_slide: float | None = 0.2) -> Footplants:
     """Find heel and toe contacts of both feet.
 
     Parameters
@@ -171,7 +194,18 @@ def detect_footplants(motion, *, height: float = 0.05, speed: float = 0.25, loos
         "planted" while it rose 1 cm at 0.2 m/s was held down, and the leg it then freed
         jerked at the next heel strike: an elderly turn at 120 fps, 1.8x the capture's largest
         acceleration, now 1.4-1.55x).
+    min_slide : seconds, or None for no slides. A toe's contact frames that ``settle`` trims
+        (and its contacts too short to keep) while it is within ``height / 2`` of the
+        ground, in runs at least this long, become sliding contacts
+        (:attr:`Footplants.sliding`): an edit keeps them on their captured trajectory instead
+        of letting them go (a dance clip's pivoting toes: footplant drift 5.3 cm edited
+        onto a circle, the capture's 3.7, now 3.5). Shorter runs are a toe's landing and
+        take-off, fast at 120 fps, left to the solver's easing. Toes only: a heel's slide
+        beside its planted toe asked for a foot no rigid foot makes.
     """
+    if min_slide is not None and not (isinstance(min_slide, (int, float, np.integer, np.floating))
+                                      and not isinstance(min_slide, bool) and 0.0 <= min_slide < np.inf):
+        raise MotionGraphError(f"detect_footplants: min_slide must be None or a finite number >= 0, got {min_slide!r}")
     # (name, value, least, may be infinite: an unbounded threshold)
     for name, v, lo, inf_ok in (("height", height, 0.0, True), ("speed", speed, 0.0, True),
                                 ("settle", settle, 0.0, True), ("loose", loose, 1.0, False),
@@ -188,10 +222,17 @@ def detect_footplants(motion, *, height: float = 0.05, speed: float = 0.25, loos
     loose_m = (h < height * loose) & (v < speed * loose)
     c = _hysteresis(strict, loose_m)
     min_len = max(2, int(round(min_duration * motion.fps)))
-    c = _clean_runs(c, min_len, int(round(max_gap * motion.fps)))
-    c = _settled(c, p, settle, rise=np.array([r == "toe" for r in roles]))
+    touching = _clean_runs(c, min_len, int(round(max_gap * motion.fps)))
+    c = _settled(touching, p, settle, rise=np.array([r == "toe" for r in roles]))
     c = _clean_runs(c, min_len, 0)
-    return Footplants(joints, legs, roles, c, motion.fps)
+    if min_slide is None:
+        return Footplants(joints, legs, roles, c, motion.fps)
+    # a toe rising at push-off (4-8 cm up) is leaving the ground, not sliding on it: held on
+    # its captured rise the foot was pitched upright by the toe roll and the knee jerked (an
+    # active walk at 120 fps on a circle, 1.0 -> 1.58x the capture's largest acceleration)
+    sliding = touching & ~c & (h < height / 2) & np.array([r == "toe" for r in roles])
+    sliding = _clean_runs(sliding, max(1, int(round(min_slide * motion.fps))), 0)
+    return Footplants(joints, legs, roles, c, motion.fps, sliding)
 
 
 def _settled(contacts: np.ndarray, p: np.ndarray, settle: float, rise=None) -> np.ndarray:
@@ -297,47 +338,111 @@ def plant_targets(motion, footplants: Footplants) -> np.ndarray:
 
 
 class Anchors(NamedTuple):
-    """Where each contact run of the original motion is planted, for moving plants with an
-    edit: per run its planted position (K, 3), the frames and column it covers, and the
-    instant frame of its plant for ``begin``/``middle``/``end``."""
+    """What an edit moves, computed once from the original motion: per constrained sample
+    (a frame and joint) its original position (N, 3): where the joint is planted for a
+    contact (one position per contact run), its captured position for a sliding contact
+    (offset to meet the plants it joins, :func:`plant_anchors`); the frame and column of
+    each sample, and the instant frame of its plant for ``begin``/``middle``/``end``."""
 
-    positions: np.ndarray
+    positions: np.ndarray  # (N, 3)
     frames: np.ndarray     # (N,) frame of each constrained sample
     columns: np.ndarray    # (N,) constrained-joint column of each sample
-    run: np.ndarray        # (N,) anchor index of each sample
-    instants: dict         # instant name -> (K,) frame of the plant's instant
+    instants: dict         # instant name -> (N,) frame of the sample's plant's instant
+
+
+def _slide_positions(p: np.ndarray, contacts: np.ndarray, sliding: np.ndarray, held: np.ndarray) -> np.ndarray:
+    """The original positions (T, C, 3) of one foot's sliding joints (``C`` columns: its
+    heel and toe): their captured positions ``p`` (T, C, 3) on the frames ``sliding``
+    (T, C) that no joint of the foot is held (``contacts`` (T, C)), all moved together by
+    one offset, so the foot stays rigid, that meets the held positions ``held`` (T, C, 3;
+    finite on ``contacts``) of the plants the slide adjoins: at each end of a slide run the
+    offset of the toe held there (else the heel), blended across the run with a smoothstep
+    (one end: its offset throughout). The slide keeps its captured shape and the targets
+    do not jump where it meets a plant. NaN elsewhere."""
+    from .util import smoothstep
+    T, C = contacts.shape
+    out = np.full((T, C, 3), np.nan)
+    held_any = contacts.any(axis=1)
+    slide = sliding & ~held_any[:, None]
+    bounds = runs(slide.any(axis=1))
+    if len(bounds) == 0:
+        return out
+    frames, run_of = _run_frames(bounds)
+    a, b = bounds[:, 0], bounds[:, 1]
+
+    def offset(t, ok):                    # (R, 3): held - captured at frames t, the last column held first
+        d = np.zeros((len(t), 3))
+        tt = np.clip(t, 0, T - 1)
+        for c in range(C):                # later columns (the toe) overwrite earlier ones
+            use = ok & contacts[tt, c]
+            d[use] = held[tt[use], c] - p[tt[use], c]
+        return d, ok & held_any[tt]
+
+    dl, left = offset(a - 1, a > 0)
+    dr, right = offset(b, b < T)
+    dl = np.where((~left & right)[:, None], dr, dl)          # one end: its offset throughout
+    dr = np.where((left & ~right)[:, None], dl, dr)
+    w = smoothstep((frames - (a[run_of] - 1)) / (b - a + 1)[run_of])[:, None]
+    d = (1.0 - w) * dl[run_of] + w * dr[run_of]
+    for c in range(C):
+        on = slide[frames, c]
+        out[frames[on], c] = p[frames[on], c] + d[on]
+    return out
 
 
 def plant_anchors(original, footplants: Footplants) -> Anchors:
-    """Compute once what :func:`edit_targets` needs from the original motion."""
+    """Compute once what :func:`edit_targets` needs from the original motion: each contact
+    run held where the joint is planted (:func:`planted_position`), each slide of a foot
+    on its captured trajectory (:func:`_slide_positions`), every sample with its plant's
+    instants."""
     p = original.positions[:, footplants.joints]
-    positions, frames, columns, run_of = [], [], [], []
+    T = footplants.num_frames
+    positions, frames, columns = [], [], []
     inst = {k: [] for k in INSTANTS}
-    for plant in footplants.plants():
-        for f in footplants.columns(plant.leg):
-            sel = np.flatnonzero(footplants.contacts[plant.start:plant.stop, f]) + plant.start
+    plants = footplants.plants()
+    for leg in dict.fromkeys(footplants.legs):
+        cols = footplants.columns(leg)
+        mine = [q for q in plants if q.leg == leg]
+        starts = np.array([q.start for q in mine], dtype=int)
+        held = np.full((T, len(cols), 3), np.nan)
+        for i, f in enumerate(cols):
+            # one planted position per plant, or per piece of it where slides part them
+            fc = np.flatnonzero(footplants.contacts[:, f])
+            if len(fc) == 0:
+                continue
+            slide_starts = np.cumsum(np.diff(footplants.sliding[:, f].astype(np.int8), prepend=0) == 1)
+            key = np.stack([np.searchsorted(starts, fc, side="right") - 1, slide_starts[fc]], axis=1)
+            _, group = np.unique(key, axis=0, return_inverse=True)
+            group = group.reshape(-1)
+            for g in range(group.max() + 1):
+                sel = fc[group == g]
+                held[sel, i] = planted_position(p[sel, f])
+        slid = _slide_positions(p[:, cols], footplants.contacts[:, cols], footplants.sliding[:, cols], held)
+        want = np.where(np.isfinite(held[..., :1]), held, slid)
+        for i, f in enumerate(cols):
+            sel = np.flatnonzero(np.isfinite(want[:, i, 0]))
             if len(sel) == 0:
                 continue
-            k = len(positions)
-            positions.append(planted_position(p[sel, f]))
+            which = np.searchsorted(starts, sel, side="right") - 1       # the plant holding each frame
+            positions.append(want[sel, i])
             frames.append(sel)
             columns.append(np.full(len(sel), f))
-            run_of.append(np.full(len(sel), k))
             for name in INSTANTS:
-                inst[name].append(_instant(plant, name))
+                inst[name].append(np.array([_instant(q, name) for q in mine], dtype=int)[which])
     if not positions:
         e = np.zeros(0, dtype=int)
-        return Anchors(np.zeros((0, 3)), e, e, e, {k: e for k in INSTANTS})
-    return Anchors(np.array(positions), np.concatenate(frames), np.concatenate(columns),
-                   np.concatenate(run_of), {k: np.array(v) for k, v in inst.items()})
+        return Anchors(np.zeros((0, 3)), e, e, {k: e for k in INSTANTS})
+    return Anchors(np.concatenate(positions), np.concatenate(frames), np.concatenate(columns),
+                   {k: np.concatenate(v) for k, v in inst.items()})
 
 
 def edit_targets(original, footplants: Footplants, transform, *, instant: str = "middle",
                  anchors: Anchors | None = None) -> np.ndarray:
     """Targets (T, F, 3) for a path-edited motion: each plant of the ``original`` motion
-    moved by the edit ``transform`` (an :class:`~motiongraph.edit.EditTransform`) of one
-    instant of the plant, heel and toe together (relative footplants). ``anchors`` from
-    :func:`plant_anchors` saves recomputing the original's plants on repeated edits."""
+    (its contacts and slides) moved by the edit ``transform`` (an
+    :class:`~motiongraph.edit.EditTransform`) of one instant of the plant, heel and toe
+    together (relative footplants). ``anchors`` from :func:`plant_anchors` saves
+    recomputing the original's plants on repeated edits."""
     from . import quat
     if instant not in INSTANTS:
         raise MotionGraphError(f"plant instant must be one of {', '.join(INSTANTS)}, got {instant!r}")
@@ -346,8 +451,7 @@ def edit_targets(original, footplants: Footplants, transform, *, instant: str = 
     if len(a.positions) == 0:
         return out
     k = a.instants[instant]
-    moved = quat.yaw_rotate(transform.angle[k], a.positions) + transform.translation[k]
-    out[a.frames, a.columns] = moved[a.run]
+    out[a.frames, a.columns] = quat.yaw_rotate(transform.angle[k], a.positions) + transform.translation[k]
     return out
 
 
@@ -368,11 +472,14 @@ def add_absolute(targets: np.ndarray, footplants: Footplants, joint: int, start:
 
 # -- annotation files ---------------------------------------------------------------
 def save_footplants(footplants: Footplants, path, *, skeleton=None) -> FilePath:
-    """Write plants as editable JSON: one entry per contact run of each heel/toe joint."""
+    """Write plants as editable JSON: one entry per contact run of each heel/toe joint, and
+    one per sliding run (``"kind": "slide"``)."""
     entries = []
     for f, (leg, role) in enumerate(zip(footplants.legs, footplants.roles)):
         for a, b in runs(footplants.contacts[:, f]):
             entries.append({"leg": leg, "joint": role, "start": int(a), "stop": int(b)})
+        for a, b in runs(footplants.sliding[:, f]):
+            entries.append({"leg": leg, "joint": role, "start": int(a), "stop": int(b), "kind": "slide"})
     data = {"format": "motiongraph-footplants", "version": 1, "frames": footplants.num_frames,
             "fps": footplants.fps, "plants": entries}
     if skeleton is not None:
@@ -393,17 +500,19 @@ def load_footplants(path, motion) -> Footplants:
             raise ValueError(f"made for {T} frames, the clip has {motion.num_frames}")
         joints, legs, roles = _constrained_joints(motion.skeleton)
         c = np.zeros((T, len(joints)), dtype=bool)
+        slides = np.zeros_like(c)
         for e in data["plants"]:
             col = [i for i, (l, r) in enumerate(zip(legs, roles)) if l == e["leg"] and r == e["joint"]]
             a, b = int(e["start"]), int(e["stop"])
-            if not col or not 0 <= a < b <= T:
-                raise ValueError(f"bad entry {e}")
-            c[a:b, col[0]] = True
+            kind = e.get("kind", "plant")
+            if not col or not 0 <= a < b <= T or kind not in ("plant", "slide"):
+                raise ValueError(f"bad entry {str(e)[:80]}")
+            (slides if kind == "slide" else c)[a:b, col[0]] = True
     except MotionGraphError:
         raise
     except (OSError, ValueError, KeyError, TypeError, RecursionError, OverflowError) as e:
         raise MotionGraphError(f"{path}: {str(e)[:120]}") from None
-    return Footplants(joints, legs, roles, c, motion.fps)
+    return Footplants(joints, legs, roles, c, motion.fps, slides)
 
 
 def footplants_for(motion, clip_path=None, **detect_options) -> Footplants:

@@ -366,7 +366,7 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
             if diff and diff.startswith("bone lengths differ"):
                 # another subject of the same topology: moved onto the reference skeleton
                 m, ratio = retarget(m, skeleton)
-                fp_native = detect_footplants(m)
+                fp_native = detect_footplants(m, min_slide=None)
                 retargeted = f"; retargeted onto {reference}'s skeleton (legs x{ratio:.3f})"
             elif diff:
                 # another skeleton family: moved through joint maps once the reference
@@ -376,7 +376,7 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
         m = m.resample(fps) if abs(m.fps - fps) > 1e-9 else m
         m = m.with_(skeleton=skeleton)
         fp = fp_native if fp_native.num_frames == m.num_frames and abs(fp_native.fps - fps) < 1e-9 \
-            else detect_footplants(m)
+            else detect_footplants(m, min_slide=None)
         row.update(kept=True, why=row.get("why_class", "category from the manifest") + retargeted)
         role = e.get("role", "graph")
         clips.append(Clip(name, m, fp, category, e["style"], str(e["source"]), False, role))
@@ -402,7 +402,7 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
             row.update(kept=True, why=row.get("why_class", "category from the manifest")
                        + f"; retargeted by joint map from {len(smap)} mapped joints onto {reference}'s skeleton "
                        f"(legs x{ratio:.3f})")
-            clips.append(Clip(name, m, detect_footplants(m), category, e["style"], str(e["source"]), False,
+            clips.append(Clip(name, m, detect_footplants(m, min_slide=None), category, e["style"], str(e["source"]), False,
                               e.get("role", "graph")))
     elif foreign:
         for _, row, *_, diff in foreign:
@@ -415,7 +415,7 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
         originals, clips = clips, []
         for c in originals:
             mm = c.motion.mirror(ref)
-            clips += [c, Clip(c.name + "-mirror", mm, detect_footplants(mm), _MIRROR_CATEGORY.get(c.category, c.category),
+            clips += [c, Clip(c.name + "-mirror", mm, detect_footplants(mm, min_slide=None), _MIRROR_CATEGORY.get(c.category, c.category),
                               c.style, c.source, True, c.role)]
     if not clips:
         why = Counter(r["why"].split(":")[0].split(",")[0] for r in report)
