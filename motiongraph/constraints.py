@@ -17,14 +17,14 @@ Constraint kinds:
   moves with the path. After a path edit, the whole plant is transformed by the edit
   transform of one instant (``"begin"``, ``"middle"`` or ``"end"`` of the plant), heel and
   toe together, so the foot stays rigid (:func:`edit_targets`, seed figure 6);
-- **sliding contacts**: the frames a heel or toe touches the ground but is not held still
-  (it pivots or slides, as a dancer's foot does: the detector's contact frames that
-  :func:`detect_footplants` trims from a plant because the joint is off where it rests).
-  Each is kept on its captured trajectory, moved with the plant it belongs to by that
-  plant's one transform, so the foot slides on the new path as it slid in the capture,
-  instead of being carried along by the path's changing transform (a dance clip on a
-  circle: a toe whose capture stays within 3 cm swept 20 cm). A plant then spans its
-  slides too (:meth:`Footplants.plants`);
+- **sliding contacts**: the frames a toe touches the ground but is not held still (it
+  pivots or slides, as a dancer's foot does: contact frames :func:`detect_footplants`
+  trims from a plant because the toe is off where it rests). Each is kept on its captured
+  trajectory, moved with the plant it belongs to by that plant's one transform, so the
+  foot slides on the new path as it slid in the capture instead of being carried along
+  by the path's changing transform (a dance clip on a circle: a toe whose capture stays
+  within 3 cm swept 20 cm; the clip's drift 5.3 cm, the capture's 3.7, now 3.9). A plant
+  then spans its slides too (:meth:`Footplants.plants`);
 - **absolute positions**: a joint held at a world position over a frame range
   (:func:`add_absolute`).
 
@@ -199,7 +199,7 @@ def detect_footplants(motion, *, height: float = 0.05, speed: float = 0.25, loos
         ground, in runs at least this long, become sliding contacts
         (:attr:`Footplants.sliding`): an edit keeps them on their captured trajectory instead
         of letting them go (a dance clip's pivoting toes: footplant drift 5.3 cm edited
-        onto a circle, the capture's 3.7, now 3.5). Shorter runs are a toe's landing and
+        onto a circle, the capture's 3.7, now 3.9). Shorter runs are a toe's landing and
         take-off, fast at 120 fps, left to the solver's easing. Toes only: a heel's slide
         beside its planted toe asked for a foot no rigid foot makes.
     """
@@ -352,41 +352,42 @@ class Anchors(NamedTuple):
 
 def _slide_positions(p: np.ndarray, contacts: np.ndarray, sliding: np.ndarray, held: np.ndarray) -> np.ndarray:
     """The original positions (T, C, 3) of one foot's sliding joints (``C`` columns: its
-    heel and toe): their captured positions ``p`` (T, C, 3) on the frames ``sliding``
-    (T, C) that no joint of the foot is held (``contacts`` (T, C)), all moved together by
-    one offset, so the foot stays rigid, that meets the held positions ``held`` (T, C, 3;
-    finite on ``contacts``) of the plants the slide adjoins: at each end of a slide run the
-    offset of the toe held there (else the heel), blended across the run with a smoothstep
-    (one end: its offset throughout). The slide keeps its captured shape and the targets
-    do not jump where it meets a plant. NaN elsewhere."""
+    heel and toe): each joint's captured positions ``p`` (T, C, 3) over its slide runs
+    (``sliding`` (T, C)), offset to meet its own held positions ``held`` (T, C, 3; finite
+    on ``contacts`` (T, C)) at the plants the run adjoins: the offsets at its two ends
+    blended across it with a smoothstep (one end: its offset throughout; neither: none).
+    The slide keeps its captured shape and its target does not jump where it meets a
+    plant. Kept only on the frames no joint of the foot is held (a slide beside a held heel
+    is the heel's plant's to place) that go on from the joint's own plant; NaN elsewhere."""
     from .util import smoothstep
     T, C = contacts.shape
     out = np.full((T, C, 3), np.nan)
-    held_any = contacts.any(axis=1)
-    slide = sliding & ~held_any[:, None]
-    bounds = runs(slide.any(axis=1))
-    if len(bounds) == 0:
-        return out
-    frames, run_of = _run_frames(bounds)
-    a, b = bounds[:, 0], bounds[:, 1]
-
-    def offset(t, ok):                    # (R, 3): held - captured at frames t, the last column held first
-        d = np.zeros((len(t), 3))
-        tt = np.clip(t, 0, T - 1)
-        for c in range(C):                # later columns (the toe) overwrite earlier ones
-            use = ok & contacts[tt, c]
-            d[use] = held[tt[use], c] - p[tt[use], c]
-        return d, ok & held_any[tt]
-
-    dl, left = offset(a - 1, a > 0)
-    dr, right = offset(b, b < T)
-    dl = np.where((~left & right)[:, None], dr, dl)          # one end: its offset throughout
-    dr = np.where((left & ~right)[:, None], dl, dr)
-    w = smoothstep((frames - (a[run_of] - 1)) / (b - a + 1)[run_of])[:, None]
-    d = (1.0 - w) * dl[run_of] + w * dr[run_of]
+    free = ~contacts.any(axis=1)
     for c in range(C):
-        on = slide[frames, c]
-        out[frames[on], c] = p[frames[on], c] + d[on]
+        bounds = runs(sliding[:, c])
+        if len(bounds) == 0:
+            continue
+        frames, run_of = _run_frames(bounds)
+        a, b = bounds[:, 0], bounds[:, 1]
+        before, after = np.maximum(a - 1, 0), np.minimum(b, T - 1)
+        left = (a > 0) & contacts[before, c]
+        right = (b < T) & contacts[after, c]
+        dl = np.where(left[:, None], held[before, c] - p[before, c], 0.0)
+        dr = np.where(right[:, None], held[after, c] - p[after, c], 0.0)
+        dl = np.where((~left & right)[:, None], dr, dl)          # one end: its offset throughout
+        dr = np.where((left & ~right)[:, None], dl, dr)
+        w = smoothstep((frames - (a[run_of] - 1)) / (b - a + 1)[run_of])[:, None]
+        d = (1.0 - w) * dl[run_of] + w * dr[run_of]
+        # targets on the slide's free frames that go on from one of its own plants: where a
+        # held heel parts a slide from the toe's plants, or it has none, the toe is wherever
+        # the foot's other constraints put it, and a target there would jump from it
+        mask = np.zeros(T, dtype=bool)
+        mask[frames] = free[frames]
+        for s_, e_ in runs(mask):
+            if not ((s_ > 0 and contacts[s_ - 1, c]) or (e_ < T and contacts[e_, c])):
+                mask[s_:e_] = False
+        keep = mask[frames]
+        out[frames[keep], c] = p[frames[keep], c] + d[keep]
     return out
 
 

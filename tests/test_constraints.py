@@ -1065,3 +1065,104 @@ def test_footplant_detection_refuses_meaningless_thresholds():
         with pytest.raises(MotionGraphError, match="detect_footplants"):
             detect_footplants(m, **bad)
     assert detect_footplants(m, settle=float("inf")).contacts.sum() >= detect_footplants(m).contacts.sum()
+
+
+DANCE = "dataset-1_dance-short_normal_001"
+
+
+def test_sliding_toe_contacts_are_found_beside_plants_not_on_them():
+    """Slides are toe frames touching the ground (within half the contact height) that the
+    settle trimmed from a plant, in runs of at least ``min_slide``; never a contact frame, never
+    a heel; a steady walk at 30 fps has next to none, the dance clip's pivots have many."""
+    m = load(DANCE)
+    fp = detect_footplants(m)
+    assert not (fp.sliding & fp.contacts).any()
+    heels = [k for k, r in enumerate(fp.roles) if r == "ankle"]
+    assert not fp.sliding[:, heels].any()
+    P = m.positions[:, fp.joints]
+    h = P[..., 1] - np.percentile(P[..., 1], 2, axis=0)
+    assert np.all(h[fp.sliding] < 0.025 + 1e-9)
+    for k in range(len(fp.joints)):
+        for a, b in runs(fp.sliding[:, k]):
+            assert b - a >= round(0.2 * m.fps)
+    assert fp.sliding.sum() > 0.05 * fp.contacts.sum()
+    assert not detect_footplants(m, min_slide=None).sliding.any()
+    # a plant spans its slides: every slide frame lies inside one of its leg's plants
+    for k, leg in enumerate(fp.legs):
+        inside = np.zeros(len(fp.sliding), bool)
+        for p in fp.plants():
+            if p.leg == leg:
+                inside[p.start:p.stop] = True
+        assert inside[fp.sliding[:, k]].all()
+    for bad in (-0.1, float("nan"), float("inf"), "long", True):
+        with pytest.raises(MotionGraphError, match="min_slide"):
+            detect_footplants(m, min_slide=bad)
+
+
+def test_a_dance_edited_onto_a_circle_keeps_its_toes_sliding_as_captured():
+    """The dance clip's toes pivot and slide on the floor between the plants the detector
+    holds. Left free, those frames were carried along by the path's changing transform:
+    footplant drift 5.3 cm on a circle against the capture's 3.7. Kept as slides (the
+    captured trajectory moved with the plant by its one transform) 3.9 cm; without the
+    slides the same edit drifts by more than a centimetre more."""
+    m = load(DANCE)
+    f = factor(m)
+    circle = load_curve("circle:radius=3")
+    capture = metrics.footplant_drift(m).mean
+    with_slides = edit_with_constraints(f, circle, footplants=detect_footplants(m))
+    without = edit_with_constraints(f, circle, footplants=detect_footplants(m, min_slide=None))
+    assert metrics.footplant_drift(with_slides.motion).mean <= capture + 0.4
+    assert metrics.footplant_drift(without.motion).mean > capture + 1.0
+    # and the legs do not jerk for it
+    assert metrics.pops(with_slides.motion).max <= 1.05 * metrics.pops(m).max
+
+
+def test_slide_targets_follow_the_captured_trajectory_and_meet_their_plants():
+    """On a slide's frames the target is the captured toe moved by the plant's transform
+    plus an offset that is constant or blends smoothly between the plants' held positions:
+    its frame-to-frame steps are the captured ones (up to the blend's slope), and it meets the
+    plant beside it without a jump larger than the captured step there. (Where the foot's
+    heel is held, a slide is left to the heel's plant: no target.)"""
+    m = load(DANCE)
+    f = factor(m)
+    fp = detect_footplants(m)
+    tr = edit_transform(f, load_curve("circle:radius=3"))
+    tg = edit_targets(m, fp, tr)
+    P = m.positions[:, fp.joints]
+    checked = 0
+    for k in range(len(fp.joints)):
+        targeted = fp.sliding[:, k] & np.isfinite(tg[:, k, 0])
+        heel = [j for j in fp.columns(fp.legs[k]) if fp.roles[j] == "ankle"]
+        assert not (targeted & fp.contacts[:, heel].any(axis=1)).any()
+        for a, b in runs(targeted):
+            if b - a < 4:
+                continue
+            t = tg[a:b, k]
+            c = P[a:b, k]
+            # the plant's transform is one yaw: steps turn by it, lengths are kept
+            step_t = np.linalg.norm(np.diff(t, axis=0), axis=1)
+            step_c = np.linalg.norm(np.diff(c, axis=0), axis=1)
+            # the offset blends between two held positions each within the settle (1.5 cm)
+            # of the captured toe: a smoothstep's slope is at most 1.5 over the run
+            assert np.abs(step_t - step_c).max() <= 1.5 * 0.03 / (b - a + 1) + 0.001
+            for edge, inner in ((a - 1, a), (b, b - 1)):
+                if 0 <= edge < len(tg) and np.isfinite(tg[edge, k]).all():
+                    jump = np.linalg.norm(tg[inner, k] - tg[edge, k])
+                    assert jump <= np.linalg.norm(P[inner, k] - P[edge, k]) + 0.004
+            checked += 1
+    assert checked >= 5
+
+
+def test_slides_survive_an_annotation_file(tmp_path):
+    m = load(DANCE)
+    fp = detect_footplants(m)
+    out = tmp_path / "dance.plants.json"
+    save_footplants(fp, out, skeleton=m.skeleton)
+    again = load_footplants(out, m)
+    assert np.array_equal(again.contacts, fp.contacts) and np.array_equal(again.sliding, fp.sliding)
+    data = json.loads(out.read_text())
+    assert any(e.get("kind") == "slide" for e in data["plants"])
+    data["plants"][0]["kind"] = "hover"
+    out.write_text(json.dumps(data))
+    with pytest.raises(MotionGraphError, match="bad entry"):
+        load_footplants(out, m)
