@@ -121,9 +121,6 @@ class Footplants:
         """These joints with new ``contacts`` and no slides."""
         return Footplants(self.joints, self.legs, self.roles, contacts, self.fps)
 
-    def without_slides(self) -> "Footplants":
-        return self.with_contacts(self.contacts)
-
 
 def _constrained_joints(skeleton):
     legs = skeleton.legs
@@ -340,7 +337,8 @@ def plant_targets(motion, footplants: Footplants) -> np.ndarray:
 class Anchors(NamedTuple):
     """What an edit moves, computed once from the original motion: per constrained sample
     (a frame and joint) its original position (N, 3): where the joint is planted for a
-    contact (one position per contact run), its captured position for a sliding contact
+    contact (one position per plant, or per piece of it that slides part), its captured
+    position for a sliding contact
     (offset to meet the plants it joins, :func:`plant_anchors`); the frame and column of
     each sample, and the instant frame of its plant for ``begin``/``middle``/``end``."""
 
