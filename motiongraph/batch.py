@@ -31,7 +31,7 @@ MAX_JOBS = 100_000
 MANIFEST_FIELDS = ("name", "curve", "seed", "status", "error", "bvh", "frames", "seconds", "target_length_m",
                    "walk_length_m", "planner", "deviation_mean_m", "deviation_p95_m", "end_gap_m",
                    "footplant_drift_mean_cm", "foot_skate_cm_s", "max_accel_m_s2", "turn_agreement",
-                   "pelvis_drop_max_m", "stretch_max", "out_of_reach_frames")
+                   "pelvis_drop_max_m", "stretch_max", "out_of_reach_frames", "plan_shape_deviation_m", "warnings")
 
 
 class Job(NamedTuple):
@@ -112,7 +112,8 @@ def run_job(job: Job, out_dir: str, library: str | None = None, options: dict | 
             "deviation_p95_m": d["p95"], "end_gap_m": rep["end_gap_m"],
             "footplant_drift_mean_cm": rep["footplant_drift_cm"]["mean"], "foot_skate_cm_s": rep["foot_skate_cm_s"],
             "max_accel_m_s2": rep["max_accel_m_s2"], "turn_agreement": rep["plan"]["turn_agreement"],
-            **{k: (rep["reach"] or {}).get(k) for k in ("pelvis_drop_max_m", "stretch_max", "out_of_reach_frames")}}
+            **{k: (rep["reach"] or {}).get(k) for k in ("pelvis_drop_max_m", "stretch_max", "out_of_reach_frames")},
+            "plan_shape_deviation_m": rep["plan"]["shape_deviation_m"]["mean"], "warnings": len(rep["warnings"])}
 
 
 def run_batch(jobs, out_dir, *, library: str | None = None, options: dict | None = None, workers: int | None = None,

@@ -451,6 +451,8 @@ def cmd_synth(args) -> int:
           f"{100 * rep['end_gap_m']:.0f} cm; footplant drift {rep['footplant_drift_cm']['mean']:.2f} cm mean; "
           f"{rep['time_s']['total']:.2f} s")
     print(_plan_line(rep))
+    for w in rep["warnings"]:
+        print(f"motiongraph: warning: {w}", file=sys.stderr)
     return 0
 
 
@@ -499,6 +501,8 @@ def cmd_demo(args) -> int:
     print(f"  {rep['time_s']['total']:.2f} s ({rep['output_fps_per_s']:.0f} output frames per second)")
     print(f"wrote {out}, {folder / 'report.json'}, {folder / 'demo.html'} (open in a browser)"
           + (f", {pic}" if pic else " (pip install 'motiongraph[viz]' for a picture)"))
+    for w in rep["warnings"]:
+        print(f"motiongraph: warning: {w}", file=sys.stderr)
     return 0
 
 

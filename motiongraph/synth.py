@@ -104,6 +104,34 @@ def _reach_report(res) -> dict | None:
             "out_of_reach_frames": int(len(res.reach.frames)), "missed_max_m": round(float(res.reach.missed), 4)}
 
 
+#: metres: the plan's mean local shape deviation from the curve past which the report warns
+#: (the synthesis benchmark's target for the planner: on smooth curves and zig-zags the gait
+#: planner keeps 1-7 cm; a circle of half a metre, or corners every metre, 40-50 cm)
+PLAN_SHAPE_WARN = 0.15
+
+
+def plan_warnings(report: dict) -> list:
+    """One-line warnings from a synthesis report: a plan that could not follow the curve's
+    shape (its turns tighter than the library's walks turn), and plants the final cleanup
+    kept only by a deep crouch or missed."""
+    out = []
+    p = report["plan"]
+    shape = p["shape_deviation_m"]["mean"]
+    if shape > PLAN_SHAPE_WARN:
+        out.append(f"the walk as planned departs from the curve's shape by {100 * shape:.0f} cm on average: the "
+                   f"curve turns tighter than the library's walks can (on average {p['target_turning_deg_per_m']:.0f} "
+                   f"deg/m); the path edit bends the walk onto it and the feet may slide (footplant drift "
+                   f"{report['footplant_drift_cm']['mean']:.2f} cm)")
+    r = report.get("reach")
+    if r and r["out_of_reach_frames"]:
+        out.append(f"{r['out_of_reach_frames']} frames' footplants are out of reach, missed by up to "
+                   f"{100 * r['missed_max_m']:.1f} cm")
+    if r and r["deep_crouch_frames"]:
+        out.append(f"{r['deep_crouch_frames']} frames crouch to keep the footplants (the pelvis lowered up to "
+                   f"{100 * r['pelvis_drop_max_m']:.0f} cm)")
+    return out
+
+
 def synthesize(library, curve, *, seed: int = 0, categories=None, clean: bool = True, instant: str = "middle",
                planner: str = "auto", raw: bool = False, planner_options: dict | None = None, progress=None,
                **plan_options):
@@ -119,7 +147,7 @@ def synthesize(library, curve, *, seed: int = 0, categories=None, clean: bool = 
 
     Returns ``(motion, report)``; the report (a dict) lists the clips and transitions
     used, the plan's own measures, the path deviation, footplant drift, pops, the end gap,
-    frames and time taken.
+    frames and time taken, and ``warnings`` (:func:`plan_warnings`).
     """
     if planner not in PLANNERS:
         raise MotionGraphError(f"planner must be one of {', '.join(PLANNERS)}, got {planner!r}")
@@ -194,4 +222,5 @@ def synthesize(library, curve, *, seed: int = 0, categories=None, clean: bool = 
         "seed": seed, "time_s": {"total": round(elapsed, 3), "plan": round(t_plan, 3), "edit_and_clean": round(t_edit, 3)},
         "output_fps_per_s": round(motion.num_frames / max(elapsed, 1e-9), 1),
     }
+    report["warnings"] = plan_warnings(report)
     return motion, report

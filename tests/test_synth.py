@@ -55,6 +55,19 @@ def test_impossible_curves_still_get_a_walk(library):
     assert "path_deviation_m" in report
 
 
+@pytest.mark.parametrize("spec", ["circle:radius=0.5", "zigzag:length=12,amplitude=3,wavelength=2"])
+def test_a_curve_tighter_than_the_walks_turn_is_warned_about(library, spec):
+    """The planner's own measure decides: where the walk as planned departs from the curve's
+    shape by more than PLAN_SHAPE_WARN (40-50 cm on a half-metre circle or corners every
+    metre, 1-7 cm on the curves the planner can follow), the report and the CLI say so."""
+    from motiongraph.synth import PLAN_SHAPE_WARN
+    _, report = synthesize(library, load_curve(spec))
+    assert report["plan"]["shape_deviation_m"]["mean"] > PLAN_SHAPE_WARN
+    assert any("departs from the curve's shape" in w for w in report["warnings"])
+    _, fine = synthesize(library, load_curve("sine:length=25,amplitude=2,wavelength=12"))
+    assert fine["plan"]["shape_deviation_m"]["mean"] < PLAN_SHAPE_WARN / 2 and fine["warnings"] == []
+
+
 def run(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", "motiongraph", *map(str, args)], capture_output=True, text=True,
                           cwd=cwd)
@@ -74,9 +87,13 @@ def test_cli_synth_and_library(tmp_path, library):
     rep = tmp_path / "walk.json"
     r = run("synth", "--path", "circle:radius=5", "--library", libdir, "--out", out, "--report", rep, "--units", "m")
     assert r.returncode == 0, r.stderr
+    assert "warning" not in r.stderr
     m = bvh.read(out)
     assert m.units.name == "m" and m.num_frames > 100
     assert json.loads(rep.read_text())["frames"] == m.num_frames
+    r = run("synth", "--path", "circle:radius=0.5", "--library", libdir, "--out", out, "--report", rep)
+    assert r.returncode == 0 and "warning: the walk as planned departs from the curve's shape" in r.stderr
+    assert json.loads(rep.read_text())["warnings"]
 
 
 def test_cli_synth_refuses_bad_input(tmp_path):
