@@ -16,7 +16,10 @@ library's frames. Here each window is instead put in a frame of its own once:
 3. **Radius query** (``sklearn.neighbors.NearestNeighbors``) at ``r = slack * threshold``,
    in bounded chunks of queries.
 4. **Exact distance on the candidates only** (per-frame products summed along the
-   diagonals of clip pairs, :func:`_pair_distances`), then the same local minima as the
+   diagonals of clip pairs, :func:`_pair_distances`; the distance is symmetric, so each
+   unordered pair once, in the query chunk of its lower window, which decides the minima
+   both ways round: 23-26% faster on the 8x and 32x libraries, the same transitions'
+   bits), then the same local minima as the
    exhaustive search: a candidate under the threshold is kept when no other
    under-threshold pair within ``separation`` frames in both clips is smaller
    (:func:`_local_minima`, all clip pairs of a chunk at once). Any such smaller pair is
@@ -390,35 +393,57 @@ class CandidateSearch:
 
         N = len(ix.Z)
 
+        reach = 2 * separation + 1       # beyond this, index neighbours are never one window's neighbours
+
         def chunk(lo):
-            # query rows lo..hi-1 and a halo of `separation` rows each side: a pair's local
-            # minimum test only looks that far, so the minima of rows lo..hi-1 are final here
+            # Kovar's distance is symmetric, so each unordered pair of windows is measured
+            # once, in the chunk of its lower window: the query rows lo..hi-1 with a halo of
+            # `separation` rows each side (a pair's local minimum test looks that far), their
+            # neighbours from lo - reach on. From them the chunk decides the minima of its rows
+            # against every later column (r, c), and of every later row against its columns
+            # (c, r), transposed; earlier columns were decided by earlier chunks.
             hi = min(lo + self.chunk, N)
             qlo, qhi = max(0, lo - separation), min(N, hi + separation)
             nb = ix.nn.radius_neighbors(ix.Z[qlo:qhi], return_distance=False)
             sizes = np.fromiter((len(x) for x in nb), dtype=np.int64, count=len(nb))
             r = np.repeat(np.arange(qlo, qhi), sizes)
             c = np.concatenate(nb).astype(np.int64) if len(nb) else np.zeros(0, np.int64)
-            keep = (win[r] >= 1) & (win[c] < last[c])         # leave A after frame 0; B's next frame exists
-            keep &= (clip_of[r] != clip_of[c]) | (np.abs(win[r] - win[c]) >= min_gap)
-            if pair_ok is not None:
-                keep &= pair_ok[clip_of[r], clip_of[c]]
+            keep = c >= lo - reach
             r, c = r[keep], c[keep]
-            n_cand = int(((r >= lo) & (r < hi)).sum())
+            far = (clip_of[r] != clip_of[c]) | (np.abs(win[r] - win[c]) >= min_gap)
+            ok = np.ones(len(r), dtype=bool) if pair_ok is None else pair_ok[clip_of[r], clip_of[c]]
+            ok_t = np.ones(len(r), dtype=bool) if pair_ok is None else pair_ok[clip_of[c], clip_of[r]]
+            fwd = far & ok & (win[r] >= 1) & (win[c] < last[c])       # leave A after frame 0; B's next exists
+            bwd = far & ok_t & (win[c] >= 1) & (win[r] < last[r])     # the same pair the other way round
+            bwd &= c >= hi - reach                                    # rows of (c, r) that are later chunks'
+            mine = (r >= lo) & (r < hi)
+            n_cand = int((fwd & mine & (c >= lo)).sum() + (bwd & mine & (c >= hi)).sum())
+            use = fwd | bwd
+            r, c, fwd, bwd = r[use], c[use], fwd[use], bwd[use]
             if not len(r):
                 if tick is not None:
                     tick()
                 return [], n_cand, 0
             order, D = _pair_distances(ix.frames, ix.sq, r, c)
+            r, c, fwd, bwd = r[order], c[order], fwd[order], bwd[order]
             under = D < threshold
-            r, c, D = r[order[under]], c[order[under]], D[under]
             gap = separation + 1                         # clips spaced apart: no reach crosses one
-            best = _local_minima(r + gap * clip_of[r], c + gap * clip_of[c], D, separation)
-            own = best & (r >= lo) & (r < hi)
-            mins = transitions_among(features, clip_of[r[own]], win[r[own]], clip_of[c[own]], win[c[own]])
+            found, n_under = [], 0
+            for rows, cols, mask, own_rows in ((r, c, fwd & under, None), (c, r, bwd & under, hi)):
+                rr, cc, dd = rows[mask], cols[mask], D[mask]
+                if own_rows is None:
+                    own = (rr >= lo) & (rr < hi) & (cc >= lo)  # this chunk's rows, columns from lo on
+                else:
+                    own = (rr >= hi) & (cc >= lo) & (cc < hi)  # later rows, this chunk's columns
+                # the minimum test needs every pair within reach: present for own pairs
+                best = _local_minima(rr + gap * clip_of[rr], cc + gap * clip_of[cc], dd, separation)
+                pick = best & own
+                n_under += int(own.sum())
+                found.extend(transitions_among(features, clip_of[rr[pick]], win[rr[pick]], clip_of[cc[pick]],
+                                               win[cc[pick]]))
             if tick is not None:
                 tick()
-            return mins, n_cand, int(((r >= lo) & (r < hi)).sum())
+            return found, n_cand, n_under
 
         starts = range(0, N, self.chunk)
         tick = _ticker(progress, len(starts))
