@@ -463,6 +463,33 @@ def leg_plans(P, legs, joints, targets, nblend: int) -> list:
     return plan
 
 
+def smooth_plans(plan, P, sigma: float) -> list:
+    """Step 1b, the displacement map low-passed: each leg's ankle correction (its target
+    minus where the ankle is, ``P`` (T, J, 3)) smoothed over time by a Gaussian of
+    ``sigma`` frames (Lee and Shin 1999: a smooth displacement map on the captured motion,
+    not a per-frame fix). On a plant the target is fixed while the capture's ankle carries
+    its frame-to-frame jitter (a standing CMU take at 120 fps: single frames at 30-66 m/s^2
+    at the knee); corrected exactly, the ankle stood still while the hip jittered and the
+    knee took it all, two to three times over (66 -> 203 m/s^2). Smoothed, the ankle keeps
+    the capture's jitter (a fraction of a millimetre off its target) and the leg moves as
+    captured. Nothing for ``sigma`` under a tenth of a frame. Pure."""
+    if sigma < 0.1:
+        return plan
+    out = []
+    for lp in plan:
+        a = P[:, lp.leg.ankle]
+        out.append(lp._replace(ankle_target=a + gaussian_filter1d(lp.ankle_target - a, sigma, axis=0,
+                                                                    mode="nearest", truncate=3.0)))
+    return out
+
+
+#: seconds: the Gaussian the legs' displacement maps are low-passed with (:func:`smooth_plans`).
+#: Measured (``benchmarks/edit_quality.py``, 335 edits): 0 -> 12.5 ms takes the edits with
+#: new pop frames 9 -> 6 and those over 1.5x the capture's largest acceleration 9 -> 5 (of
+#: them unwarned 3 -> 1), plants held to 0.1-3 mm; 25 ms did a little more (over 1.5x: 2)
+#: but let plants slip further
+SMOOTH_S = 0.0125
+
 #: radians: the most a toe-only plant's foot is pitched past its captured orientation
 MAX_ROLL = 0.35
 
@@ -853,7 +880,7 @@ def floor_lift(plan, P, joints, targets, *, clearance: float, nblend: int, pose=
 def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: float = 0.97,
           tolerance: float = 0.005, clearance: float | None = 0.03, max_crouch: float = 0.2,
           max_shift: float = 0.1, max_stretch: float = 0.03, crouch_notice: float = 0.1,
-          hinge: dict | None = None) -> SolveResult:
+          hinge: dict | None = None, smooth: float = SMOOTH_S) -> SolveResult:
     """Re-establish position targets of heel/toe joints (per-frame IK on eased targets).
 
     On constrained frames each foot's offset from where it is (the ankle's displacement,
@@ -887,6 +914,9 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
         before the frames are reported in the result's ``crouch`` (the plants are kept, but
         the figure visibly crouches).
     hinge : the legs' knee hinge axes (:func:`hinge_axes`; found from ``motion`` when None).
+    smooth : seconds; the Gaussian the ankle corrections are low-passed with
+        (:func:`smooth_plans`; 0: plants met exactly, the capture's jitter fought frame by
+        frame).
     """
     joints = np.asarray(joints, dtype=int)
     targets = np.asarray(targets, dtype=float)
@@ -894,7 +924,8 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     for name, v, top in (("max_crouch", max_crouch, np.inf), ("max_shift", max_shift, np.inf),
                          ("max_stretch", max_stretch, STRETCH_LIMIT), ("blend", blend, np.inf),
                          ("tolerance", tolerance, np.inf), ("crouch_notice", crouch_notice, np.inf),
-                         ("reach", reach, 1.0), ("clearance", 0.0 if clearance is None else clearance, np.inf)):
+                         ("reach", reach, 1.0), ("clearance", 0.0 if clearance is None else clearance, np.inf),
+                         ("smooth", smooth, 1.0)):
         if not (np.isfinite(v) and 0.0 <= v <= top):
             raise MotionGraphError(f"{name}: expected a finite value from 0 to {top:g}, got {v}")
     if np.isinf(targets).any():
@@ -910,6 +941,7 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     given = targets
     targets = rigid_foot_targets(motion.positions, legs, joints, targets)                  # 0. a rigid foot
     plan = leg_plans(motion.positions, legs, joints, targets, nblend)                      # 1. targets, easing
+    plan = smooth_plans(plan, motion.positions, smooth * motion.fps)                      # 1b. smooth map
     pd = pelvis_drop(plan, sk, motion.positions, reach=reach, tolerance=tolerance,        # 2. pelvis
                      max_crouch=max_crouch, nblend=nblend)
     shift = pelvis_shift(plan, sk, motion.positions, pd.drop, reach=reach, max_shift=max_shift, nblend=nblend,

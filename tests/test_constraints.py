@@ -376,7 +376,7 @@ def test_soft_extension_keeps_a_120_fps_edit_free_of_knee_snaps():
     assert metrics.pops(hard.motion).max > 3.0 * cap          # what the soft zone removes
 
 
-def _edit_120(clip, edit):
+def _edit_120(clip, edit, **options):
     import motiongraph as mg
     from motiongraph import metrics
     from motiongraph.curves import load_curve
@@ -387,19 +387,21 @@ def _edit_120(clip, edit):
     f = factor(m)
     path, timing = ((f.path.transformed(scale=float(edit[1:])), "time") if edit.startswith("x")
                     else (load_curve(edit), "arclength"))
-    res = edit_with_constraints(f, path, timing=timing)
+    res = edit_with_constraints(f, path, timing=timing, **options)
     return metrics.pops(m).max, metrics.pops(res.motion).max, res, m
 
 
 def _worse_without(monkeypatch, clip, edit, name, value, kept, worse):
     """``clip`` at 120 fps under ``edit`` (:func:`_edit_120`) stays under ``kept`` times the
     capture's largest acceleration with its plants held, and passes ``worse`` times it with
-    ``motiongraph.solve.<name>`` set to ``value`` (the feature replaced)."""
+    ``motiongraph.solve.<name>`` set to ``value`` (the feature replaced). The displacement
+    map is left unsmoothed (``smooth=0``), so the step is judged on its own: the smoothing
+    (:func:`motiongraph.solve.smooth_plans`) hides some of what these steps fix."""
     import motiongraph.solve as solve_mod
-    cap, new, res, _ = _edit_120(clip, edit)
+    cap, new, res, _ = _edit_120(clip, edit, smooth=0.0)
     assert new < kept * cap and res.max_error < 0.005
     monkeypatch.setattr(solve_mod, name, value)
-    assert _edit_120(clip, edit)[1] > worse * cap
+    assert _edit_120(clip, edit, smooth=0.0)[1] > worse * cap
 
 
 def test_the_pelvis_drops_before_a_knee_is_swept_into_its_last_millimetres(monkeypatch):
@@ -556,8 +558,9 @@ def test_a_stretch_beyond_reach_is_reported_not_crumpled(tmp_path):
 
 def test_a_time_stretch_that_crouches_deep_says_so(tmp_path):
     # sped up by half in time mode, a normal walk keeps its plants only by crouching (13 cm
-    # on walk_feminine_001), and its largest acceleration is 2x the capture's: the result
-    # and the CLI name the frames and the depth. An ordinary edit says nothing.
+    # on walk_feminine_001), and its largest acceleration is near 1.5x the capture's (2x
+    # before the toe roll, 1.51x before the smoothed displacement map): the result and the
+    # CLI name the frames and the depth. An ordinary edit says nothing.
     import json
     import subprocess
     import sys
@@ -571,7 +574,7 @@ def test_a_time_stretch_that_crouches_deep_says_so(tmp_path):
     f = factor(walk)
     longer = f.path.transformed(scale=1.5)
     r = edit_with_constraints(f, longer, timing="time")
-    assert not r.reach and r.max_error < 0.01 and metrics.pops(r.motion).max > 1.5 * metrics.pops(walk).max
+    assert not r.reach and r.max_error < 0.01 and metrics.pops(r.motion).max > 1.4 * metrics.pops(walk).max
     assert r.crouch and r.crouch.depth > 0.1 and 0.05 < r.crouch.threshold < 0.15
     root = walk.skeleton.root
     sunk = walk.positions[:, root, 1] - r.motion.positions[:, root, 1]
@@ -948,11 +951,14 @@ def test_cleanup_of_a_sliding_walk_holds_the_toe_through_the_heel_phase(clip):
     # come from different frames of the slide. Before the targets were made rigid, the toe
     # stayed 1-2 cm off its target while the heel was down and then snapped onto it
     # (drift 0.25-0.49 cm here; 1.7 cm on synthesized walks of an unseen library)
+    # (judged with the displacement map unsmoothed: smoothed, the plants give up a tenth of
+    # a millimetre to the capture's jitter, drift 0.11 cm on 12_01)
     m = load(clip)
     slid = apply_path(factor(m), load_curve("circle:radius=1.5"))
-    r = cleanup(slid)
+    r = cleanup(slid, smooth=0.0)
     assert metrics.footplant_drift(slid).mean > 1.0
     assert metrics.footplant_drift(r.motion).mean < 0.1
+    assert metrics.footplant_drift(cleanup(slid).motion).mean < 0.15
     fp = detect_footplants(slid)
     toe_cols = [c for c, j in enumerate(fp.joints) if j in {leg.toe for leg in m.skeleton.legs.values()}]
     err = r.errors[:, toe_cols]
@@ -1166,3 +1172,47 @@ def test_slides_survive_an_annotation_file(tmp_path):
     out.write_text(json.dumps(data))
     with pytest.raises(MotionGraphError, match="bad entry"):
         load_footplants(out, m)
+
+
+def test_step_smooth_map_keeps_the_plants_and_smooths_the_correction():
+    """The smoothing step alone, on a 120 fps capture: the ankle corrections are low-passed
+    (their frame-to-frame second differences shrink by more than half), every plant stays
+    within millimetres of its target,
+    far frames stay untouched, and under a tenth of a frame it is the identity."""
+    from motiongraph.solve import leg_plans, smooth_plans
+    m = load("01_01")                      # 120 fps as captured, with the capture's jitter
+    fp = detect_footplants(m)
+    targets = plant_targets(m, fp) + np.array([0.04, 0.0, -0.03])          # every plant moved a few cm
+    plan = leg_plans(m.positions, m.skeleton.legs, fp.joints, targets, nblend=30)
+    assert smooth_plans(plan, m.positions, 0.05) is plan
+    smooth = smooth_plans(plan, m.positions, 1.5)
+    for lp, ls in zip(plan, smooth):
+        a = m.positions[:, lp.leg.ankle]
+        raw, soft = lp.ankle_target - a, ls.ankle_target - a
+        assert np.abs(np.diff(soft, 2, axis=0)).sum() < 0.5 * np.abs(np.diff(raw, 2, axis=0)).sum()
+        col = int(np.flatnonzero(fp.joints == lp.leg.ankle)[0])
+        on = np.all(np.isfinite(targets[:, col]), axis=-1)
+        e = np.linalg.norm(ls.ankle_target[on] - targets[on, col], axis=1)
+        # the capture's own jitter (and its glitches: this take reaches 9,700 m/s^2) passes
+        # through: a median 0.3 mm, at most 7.5 mm on a glitch frame
+        assert np.median(e) < 0.0005 and np.percentile(e, 99) < 0.003 and e.max() < 0.01
+        from scipy.ndimage import maximum_filter1d
+        quiet = ~maximum_filter1d(lp.support, size=2 * 5 + 1)      # beyond the kernel's reach (3 sigma)
+        assert quiet.any() and np.abs(soft[quiet]).max() < 1e-9
+
+
+def test_a_jittery_120_fps_capture_is_not_amplified_at_the_knee():
+    """CMU 01_01 (a standing take at 120 fps whose knees jitter 30-66 m/s^2 frame to frame)
+    onto a circle: with the displacement map smoothed no frame passes 200 m/s^2 that the
+    capture does not; corrected exactly frame by frame, the planted legs absorb the hip's
+    jitter and a knee reaches 203 m/s^2. The plants are held as well as before (this take
+    misses some by up to 5 cm either way, where it reaches out of the legs' reach)."""
+    def new_pops(**options):
+        cap, _, res, m = _edit_120("01_01", "circle:radius=3", **options)
+        p0, p1 = metrics.pops(m).per_frame, metrics.pops(res.motion).per_frame
+        e = res.errors[np.isfinite(res.errors)]
+        return int(np.sum((p1 > 200) & ~(p0 > 200))), res, float(np.median(e))
+    n, res, median = new_pops()
+    n0, res0, median0 = new_pops(smooth=0.0)
+    assert n == 0 and n0 >= 1
+    assert res.max_error < res0.max_error + 0.001 and median < 0.001
