@@ -955,7 +955,7 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     dropped = motion if root_tr is motion.root_translation else motion._derive(root_translation=root_tr)
     if dropped is not motion:        # the whole body moved by the drop and shift: no new FK
         _set_pose(dropped, translated(sk, motion.fk(), delta))
-    moved = (pd.drop > 1e-6) | (np.abs(shift).max(axis=1) > 1e-9)
+    moved = (pd.drop > MOVE_EPS) | (np.abs(shift).max(axis=1) > 1e-9)
     if ls.stretch is not None:       # lengthened legs: their subtrees on those frames
         st = ls.stretch if motion.stretch is None else motion.stretch * ls.stretch
         longer = np.any(ls.stretch != 1.0, axis=1)
@@ -999,6 +999,12 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
 FULL_REACH = 0.99
 #: metres the pelvis moves (dropped or shifted) before a free leg gets the full soft reach
 SOFTEN_MOVE = 0.01
+#: metres of pelvis drop under which a frame's legs are not solved for it: the drop's smoothed
+#: tail runs on for frames at fractions of a millimetre, and a free leg solved there, nearly
+#: straight, was held at the IK's soft extension where the capture's straightened and bent
+#: back (a held-out depressed walk at 120 fps, x1.2: 2.01x the capture's largest
+#: acceleration; 1.26x with the tail left alone)
+MOVE_EPS = 1e-4
 #: the most ``max_stretch`` may ask: a quarter of a bone (a few percent already reads as
 #: long legs; the solver stretches only past every other limit)
 STRETCH_LIMIT = 0.25

@@ -1216,3 +1216,41 @@ def test_a_jittery_120_fps_capture_is_not_amplified_at_the_knee():
     n0, res0, median0 = new_pops(smooth=0.0)
     assert n == 0 and n0 >= 1
     assert res.max_error < res0.max_error + 0.001 and median < 0.001
+
+
+def test_a_pelvis_drop_under_a_tenth_of_a_millimetre_leaves_the_legs_alone(monkeypatch):
+    """The pelvis drop's smoothed tail runs on at fractions of a millimetre; a free leg solved
+    there, nearly straight, was held at the IK's soft extension where the capture's leg
+    straightened and bent back (2.01x the capture's largest acceleration on a held-out
+    120 fps walk). Frames whose drop is under MOVE_EPS and that no plant's correction reaches
+    keep the input's legs exactly; solved for any drop, they would not."""
+    import motiongraph.solve as solve_mod
+    from scipy.ndimage import maximum_filter1d
+    m = load("dataset-2_walk_normal_001").resample(120.0)
+    fp = detect_footplants(m)
+    targets = plant_targets(m, fp)
+    half = m.num_frames // 2
+    targets[half:] = np.nan                                   # plants in the first half only
+    targets[:half, :, 1] -= 0.03                              # held 3 cm low: the pelvis drops
+    seen = {}
+    drop_step = solve_mod.pelvis_drop
+
+    def recording(*a, **k):
+        out = drop_step(*a, **k)
+        seen["drop"] = out.drop
+        return out
+
+    monkeypatch.setattr(solve_mod, "pelvis_drop", recording)
+    legs = [j for leg in m.skeleton.legs.values() for j in (leg.hip, leg.knee, leg.ankle)]
+    blend = int(round(0.25 * m.fps))
+    near = maximum_filter1d(np.isfinite(targets[..., 0]).any(axis=1), size=2 * 2 * blend + 1)
+
+    def tail_change(eps):
+        monkeypatch.setattr(solve_mod, "MOVE_EPS", eps)
+        r = solve(m, joints=fp.joints, targets=targets)
+        tail = (seen["drop"] > 0) & (seen["drop"] < 1e-4) & ~near
+        return int(tail.sum()), float(np.abs(r.motion.rotations[tail][:, legs] - m.rotations[tail][:, legs]).max())
+
+    frames, change = tail_change(solve_mod.MOVE_EPS)
+    assert frames > 10 and change == 0.0
+    assert tail_change(1e-12)[1] > 1e-9
