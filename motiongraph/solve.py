@@ -486,8 +486,8 @@ def smooth_plans(plan, P, sigma: float) -> list:
 #: seconds: the Gaussian the legs' displacement maps are low-passed with (:func:`smooth_plans`).
 #: Measured (``benchmarks/edit_quality.py``, 335 edits): 0 -> 12.5 ms takes the edits with
 #: new pop frames 9 -> 6 and those over 1.5x the capture's largest acceleration 9 -> 5 (of
-#: them unwarned 3 -> 1), plants held to 0.1-3 mm; 25 ms did a little more (over 1.5x: 2)
-#: but let plants slip further
+#: them unwarned 3 -> 1), plants held to a median 0.3 mm (99% within 3 mm on a jittery CMU
+#: take); 25 ms did a little more (over 1.5x: 2) but let plants slip further
 SMOOTH_S = 0.0125
 
 #: radians: the most a toe-only plant's foot is pitched past its captured orientation
