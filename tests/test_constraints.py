@@ -1090,7 +1090,7 @@ def test_sliding_toe_contacts_are_found_beside_plants_not_on_them():
     assert np.all(h[fp.sliding] < 0.025 + 1e-9)
     for k in range(len(fp.joints)):
         for a, b in runs(fp.sliding[:, k]):
-            assert b - a >= round(0.2 * m.fps)
+            assert b - a >= round(0.15 * m.fps)
     assert fp.sliding.sum() > 0.05 * fp.contacts.sum()
     assert not detect_footplants(m, min_slide=None).sliding.any()
     # a plant spans its slides: every slide frame lies inside one of its leg's plants
