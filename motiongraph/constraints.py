@@ -41,7 +41,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .errors import MotionGraphError
-from .util import MAX_TEXT_BYTES, atomic_write_text, read_regular
+from .util import MAX_TEXT_BYTES, atomic_write_text, read_regular, smoothstep
 
 __all__ = ["Footplants", "Plant", "Anchors", "plant_anchors", "detect_footplants", "plant_targets", "planted_position", "edit_targets", "add_absolute",
            "save_footplants", "load_footplants", "footplants_for", "INSTANTS", "runs"]
@@ -360,7 +360,6 @@ def _slide_positions(p: np.ndarray, contacts: np.ndarray, sliding: np.ndarray, h
     The slide keeps its captured shape and its target does not jump where it meets a
     plant. Kept only on the frames no joint of the foot is held (a slide beside a held heel
     is the heel's plant's to place) that go on from the joint's own plant; NaN elsewhere."""
-    from .util import smoothstep
     T, C = contacts.shape
     out = np.full((T, C, 3), np.nan)
     free = ~contacts.any(axis=1)
