@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import csv
 import functools
+import json
 import os
 import sys
 
@@ -44,6 +45,10 @@ def test_batch_writes_every_curve_and_seed_with_a_manifest(serial):
         assert float(r["deviation_mean_m"]) < 0.05 and float(r["footplant_drift_mean_cm"]) < 1.5
         assert int(r["frames"]) > 100
         assert 0.0 <= float(r["pelvis_drop_max_m"]) < 0.1 and int(r["out_of_reach_frames"]) == 0   # the edit's reach
+        # the plan's own measure and the report's warnings, counted (none on curves this gentle)
+        report = json.loads((serial / f"{r['name']}.json").read_text())
+        assert float(r["plan_shape_deviation_m"]) == report["plan"]["shape_deviation_m"]["mean"] < 0.15
+        assert int(r["warnings"]) == len(report["warnings"]) == 0
     # other seeds walk the same curve with other captured steps
     assert (serial / "bend_s0.bvh").read_bytes() != (serial / "bend_s1.bvh").read_bytes()
 

@@ -1254,3 +1254,17 @@ def test_a_pelvis_drop_under_a_tenth_of_a_millimetre_leaves_the_legs_alone(monke
     frames, change = tail_change(solve_mod.MOVE_EPS)
     assert frames > 10 and change == 0.0
     assert tail_change(1e-12)[1] > 1e-9
+
+
+def test_footplants_keep_their_slides_when_cut_and_drop_them_for_new_contacts():
+    from motiongraph.constraints import Footplants
+    m = load(DANCE)
+    fp = detect_footplants(m)
+    part = fp[100:900]
+    assert np.array_equal(part.sliding, fp.sliding[100:900]) and np.array_equal(part.contacts, fp.contacts[100:900])
+    assert not fp.with_contacts(fp.contacts).sliding.any()
+    # a slide never lies on a contact frame of its own joint, however it is given
+    both = Footplants(fp.joints, fp.legs, fp.roles, fp.contacts, fp.fps, np.ones_like(fp.contacts))
+    assert not (both.sliding & both.contacts).any() and both.sliding.sum() == (~fp.contacts).sum()
+    with pytest.raises(MotionGraphError, match="sliding"):
+        Footplants(fp.joints, fp.legs, fp.roles, fp.contacts, fp.fps, np.ones((3, 4), bool))
