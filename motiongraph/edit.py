@@ -309,6 +309,7 @@ def transformed_motion(f: Factored, T: EditTransform) -> Motion:
     def rotations_then_pose():  # world rotations only when someone asks for them
         gq = quat.yaw_mul(a, g.rotations)
         gq[:, :first] = g.rotations[:, :first]
+        gq.setflags(write=False)          # a cached pose, read-only like every other
         return GlobalPose(gq, gp)
 
     memo(out).update(positions=gp, fk_lazy=rotations_then_pose)
