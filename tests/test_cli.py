@@ -111,6 +111,19 @@ def test_cli_plants_writes_annotations_the_edit_then_uses(tmp_path, capsys):
     assert np.abs(mg.read_bvh(out[0]).positions - raw.positions).max() > 0.01
 
 
+def test_cli_plants_counts_and_saves_a_dancers_sliding_toes(tmp_path, capsys):
+    import shutil
+    from motiongraph.resources import shipped_clip
+    clip = tmp_path / "dance.bvh"
+    shutil.copy(shipped_clip("dataset-1_dance-short_normal_001"), clip)
+    assert main(["plants", str(clip)]) == 0
+    said = capsys.readouterr().out
+    data = json.loads(clip.with_suffix(".plants.json").read_text())
+    slides = [e for e in data["plants"] if e.get("kind") == "slide"]
+    assert slides and f", {len(slides)} sliding toe contacts;" in said
+    assert all(e["joint"] == "toe" for e in slides)
+
+
 def test_cli_plant_time_moves_each_plant_by_its_chosen_instant(tmp_path):
     from motiongraph import metrics
     clip = _copy_clip(tmp_path)
