@@ -393,49 +393,46 @@ class CandidateSearch:
 
         N = len(ix.Z)
 
-        reach = 2 * separation + 1       # beyond this, index neighbours are never one window's neighbours
-
         def chunk(lo):
             # Kovar's distance is symmetric, so each unordered pair of windows is measured
             # once, in the chunk of its lower window: the query rows lo..hi-1 with a halo of
-            # `separation` rows each side (a pair's local minimum test looks that far), their
-            # neighbours from lo - reach on. From them the chunk decides the minima of its rows
-            # against every later column (r, c), and of every later row against its columns
-            # (c, r), transposed; earlier columns were decided by earlier chunks.
+            # `separation` rows each side, their neighbours from lo - separation on (a pair's
+            # local minimum test looks `separation` windows each way). From them the chunk
+            # decides the minima of its rows against every column from lo on (r, c), and of
+            # every later row against its columns (c, r), transposed; pairs with an earlier
+            # column were decided by that column's chunk.
             hi = min(lo + self.chunk, N)
             qlo, qhi = max(0, lo - separation), min(N, hi + separation)
             nb = ix.nn.radius_neighbors(ix.Z[qlo:qhi], return_distance=False)
             sizes = np.fromiter((len(x) for x in nb), dtype=np.int64, count=len(nb))
             r = np.repeat(np.arange(qlo, qhi), sizes)
             c = np.concatenate(nb).astype(np.int64) if len(nb) else np.zeros(0, np.int64)
-            keep = c >= lo - reach
+            keep = c >= lo - separation
             r, c = r[keep], c[keep]
             far = (clip_of[r] != clip_of[c]) | (np.abs(win[r] - win[c]) >= min_gap)
             ok = np.ones(len(r), dtype=bool) if pair_ok is None else pair_ok[clip_of[r], clip_of[c]]
             ok_t = np.ones(len(r), dtype=bool) if pair_ok is None else pair_ok[clip_of[c], clip_of[r]]
             fwd = far & ok & (win[r] >= 1) & (win[c] < last[c])       # leave A after frame 0; B's next exists
             bwd = far & ok_t & (win[c] >= 1) & (win[r] < last[r])     # the same pair the other way round
-            bwd &= c >= hi - reach                                    # rows of (c, r) that are later chunks'
+            bwd &= c >= hi - separation                               # (c, r) rows from the later chunks on
             mine = (r >= lo) & (r < hi)
-            n_cand = int((fwd & mine & (c >= lo)).sum() + (bwd & mine & (c >= hi)).sum())
+            own_fwd = mine & (c >= lo)              # decided here: this chunk's rows, columns from lo on
+            own_bwd = mine & (c >= hi)              # and, transposed, later rows against its columns
+            n_cand = int((fwd & own_fwd).sum() + (bwd & own_bwd).sum())
             use = fwd | bwd
-            r, c, fwd, bwd = r[use], c[use], fwd[use], bwd[use]
+            r, c, fwd, bwd, own_fwd, own_bwd = r[use], c[use], fwd[use], bwd[use], own_fwd[use], own_bwd[use]
             if not len(r):
                 if tick is not None:
                     tick()
                 return [], n_cand, 0
             order, D = _pair_distances(ix.frames, ix.sq, r, c)
-            r, c, fwd, bwd = r[order], c[order], fwd[order], bwd[order]
+            r, c, fwd, bwd, own_fwd, own_bwd = (a[order] for a in (r, c, fwd, bwd, own_fwd, own_bwd))
             under = D < threshold
             gap = separation + 1                         # clips spaced apart: no reach crosses one
             found, n_under = [], 0
-            for rows, cols, mask, own_rows in ((r, c, fwd & under, None), (c, r, bwd & under, hi)):
-                rr, cc, dd = rows[mask], cols[mask], D[mask]
-                if own_rows is None:
-                    own = (rr >= lo) & (rr < hi) & (cc >= lo)  # this chunk's rows, columns from lo on
-                else:
-                    own = (rr >= hi) & (cc >= lo) & (cc < hi)  # later rows, this chunk's columns
-                # the minimum test needs every pair within reach: present for own pairs
+            for rows, cols, mask, owned in ((r, c, fwd & under, own_fwd), (c, r, bwd & under, own_bwd)):
+                rr, cc, dd, own = rows[mask], cols[mask], D[mask], owned[mask]
+                # every pair within `separation` of an own pair is among these
                 best = _local_minima(rr + gap * clip_of[rr], cc + gap * clip_of[cc], dd, separation)
                 pick = best & own
                 n_under += int(own.sum())

@@ -222,15 +222,16 @@ def detect_footplants(motion, *, height: float = 0.05, speed: float = 0.25, loos
     loose_m = (h < height * loose) & (v < speed * loose)
     c = _hysteresis(strict, loose_m)
     min_len = max(2, int(round(min_duration * motion.fps)))
+    toe = np.array([r == "toe" for r in roles])
     touching = _clean_runs(c, min_len, int(round(max_gap * motion.fps)))
-    c = _settled(touching, p, settle, rise=np.array([r == "toe" for r in roles]))
+    c = _settled(touching, p, settle, rise=toe)
     c = _clean_runs(c, min_len, 0)
     if min_slide is None:
         return Footplants(joints, legs, roles, c, motion.fps)
     # a toe rising at push-off (4-8 cm up) is leaving the ground, not sliding on it: held on
     # its captured rise the foot was pitched upright by the toe roll and the knee jerked (an
     # active walk at 120 fps on a circle, 1.0 -> 1.58x the capture's largest acceleration)
-    sliding = touching & ~c & (h < height / 2) & np.array([r == "toe" for r in roles])
+    sliding = touching & ~c & (h < height / 2) & toe
     sliding = _clean_runs(sliding, max(1, int(round(min_slide * motion.fps))), 0)
     return Footplants(joints, legs, roles, c, motion.fps, sliding)
 
@@ -405,6 +406,7 @@ def plant_anchors(original, footplants: Footplants) -> Anchors:
         cols = footplants.columns(leg)
         mine = [q for q in plants if q.leg == leg]
         starts = np.array([q.start for q in mine], dtype=int)
+        instant_of = {name: np.array([_instant(q, name) for q in mine], dtype=int) for name in INSTANTS}
         held = np.full((T, len(cols), 3), np.nan)
         for i, f in enumerate(cols):
             # one planted position per plant, or per piece of it where slides part them
@@ -429,7 +431,7 @@ def plant_anchors(original, footplants: Footplants) -> Anchors:
             frames.append(sel)
             columns.append(np.full(len(sel), f))
             for name in INSTANTS:
-                inst[name].append(np.array([_instant(q, name) for q in mine], dtype=int)[which])
+                inst[name].append(instant_of[name][which])
     if not positions:
         e = np.zeros(0, dtype=int)
         return Anchors(np.zeros((0, 3)), e, e, {k: e for k in INSTANTS})

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from . import bvh
-from .constraints import Footplants, detect_footplants, footplants_for
+from .constraints import Footplants, footplants_for
 from .errors import LibraryError, MotionGraphError
 from .graph import Transition, build_graph, find_transitions, prune, relative_threshold, window_features
 from .memo import memo
@@ -291,6 +291,15 @@ def build_params(*, fps: float = 30.0, mirror: bool = False, categories=DEFAULT_
             "separation_s": float(separation), "min_loop_s": float(min_loop)}
 
 
+def _clip_footplants(motion, clip_path=None) -> Footplants:
+    """A library clip's footplants (its hand-corrected ones beside ``clip_path`` if any, else
+    detected): contacts only, no sliding contacts, since the saved arrays hold the contacts
+    alone (a loaded library then has the plants a fresh build has); synthesis and its
+    cleanup use contacts only."""
+    fp = footplants_for(motion, clip_path, min_slide=None)
+    return fp.with_contacts(fp.contacts) if fp.sliding.any() else fp
+
+
 def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=DEFAULT_CATEGORIES,
           window: float = 1 / 3, threshold: float | None = None, threshold_factor: float = 2.5,
           separation: float = 0.5, min_loop: float = 1.0, entries=None, scheduler: str | None = None,
@@ -346,7 +355,7 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
             if m.num_frames < 2:
                 row.update(kept=False, why=f"its frame range {e['frames']} leaves under 2 frames")
                 continue
-        fp_native = footplants_for(m, e["path"])
+        fp_native = _clip_footplants(m, e["path"])
         category = e["category"]
         if category == "auto":
             c = classify(m, fp_native)
@@ -366,7 +375,7 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
             if diff and diff.startswith("bone lengths differ"):
                 # another subject of the same topology: moved onto the reference skeleton
                 m, ratio = retarget(m, skeleton)
-                fp_native = detect_footplants(m, min_slide=None)
+                fp_native = _clip_footplants(m)
                 retargeted = f"; retargeted onto {reference}'s skeleton (legs x{ratio:.3f})"
             elif diff:
                 # another skeleton family: moved through joint maps once the reference
@@ -376,7 +385,7 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
         m = m.resample(fps) if abs(m.fps - fps) > 1e-9 else m
         m = m.with_(skeleton=skeleton)
         fp = fp_native if fp_native.num_frames == m.num_frames and abs(fp_native.fps - fps) < 1e-9 \
-            else detect_footplants(m, min_slide=None)
+            else _clip_footplants(m)
         row.update(kept=True, why=row.get("why_class", "category from the manifest") + retargeted)
         role = e.get("role", "graph")
         clips.append(Clip(name, m, fp, category, e["style"], str(e["source"]), False, role))
@@ -402,7 +411,7 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
             row.update(kept=True, why=row.get("why_class", "category from the manifest")
                        + f"; retargeted by joint map from {len(smap)} mapped joints onto {reference}'s skeleton "
                        f"(legs x{ratio:.3f})")
-            clips.append(Clip(name, m, detect_footplants(m, min_slide=None), category, e["style"], str(e["source"]), False,
+            clips.append(Clip(name, m, _clip_footplants(m), category, e["style"], str(e["source"]), False,
                               e.get("role", "graph")))
     elif foreign:
         for _, row, *_, diff in foreign:
@@ -415,7 +424,7 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
         originals, clips = clips, []
         for c in originals:
             mm = c.motion.mirror(ref)
-            clips += [c, Clip(c.name + "-mirror", mm, detect_footplants(mm, min_slide=None), _MIRROR_CATEGORY.get(c.category, c.category),
+            clips += [c, Clip(c.name + "-mirror", mm, _clip_footplants(mm), _MIRROR_CATEGORY.get(c.category, c.category),
                               c.style, c.source, True, c.role)]
     if not clips:
         why = Counter(r["why"].split(":")[0].split(",")[0] for r in report)
@@ -434,9 +443,9 @@ def choose_search(features, threshold: float, search: str = "auto"):
     """``(name, fitted CandidateSearch or None, why)`` for a transition search.
 
     Measured on libraries made from the shipped walks (``benchmarks/candidate_search.py``,
-    2 cores): the candidates took 14.5 s against 29.9 s for all pairs on 33,510 windows
-    (each chunk of queries meeting 46% of the windows), 5.4 s against 7.6 s on 16,106
-    (41%), 2.1 s against 2.0 s on 7,900, 1.1 s against 0.5 s on 3,950: below
+    2 cores): the candidates took 11.1 s against 31.3 s for all pairs on 33,510 windows
+    (each chunk of queries meeting 46% of the windows), 4.6 s against 7.5 s on 16,106
+    (41%), 2.1 s against 2.0 s on 7,900, 1.1 s against 0.4 s on 3,950: below
     ``AUTO_MIN_WINDOWS`` windows the exhaustive search is as fast or faster. A library of
     one kind of motion, where every gait cycle matches every other, meets a large share.
     """

@@ -48,9 +48,10 @@ def _prepare(library, categories, styles=None):
     """The kept clips (fitted trajectories, runs, facings) and transitions of the pruned
     graph, computed once per library and selection."""
     key = ("planner", tuple(sorted(categories)) if categories else None, tuple(sorted(styles)) if styles else None)
-    if key not in memo(library):
-        memo(library)[key] = _prepare_uncached(library, categories, styles)
-    return memo(library)[key]
+    derived = memo(library)
+    if key not in derived:
+        derived[key] = _prepare_uncached(library, categories, styles)
+    return derived[key]
 
 
 def _prepare_uncached(library, categories, styles):

@@ -827,8 +827,8 @@ def _edge_distance(mask: np.ndarray) -> np.ndarray:
 def floor_lift(plan, P, joints, targets, *, clearance: float, nblend: int, pose=None, soften=None) -> list:
     """Step 2d, the filter on free feet (run before the IK, once the pelvis has moved):
     cleanup must not make a free foot scuff. Off its plants each heel and toe stays at least
-    as high as in the input ``P`` (T, J, 3), up to ``clearance`` above the leg's plant level (the lowest of ``targets`` (T, F, 3) at
-    ``joints``). Where the planned correction would put it lower, the ankle target is raised
+    as high as in the input ``P`` (T, J, 3), up to ``clearance`` above the leg's plant level
+    (the lowest of ``targets`` (T, F, 3) at ``joints``). Where the planned correction would put it lower, the ankle target is raised
     by the deficit (dilated, smoothed and faded in from the plant's edge, so it cannot pop).
     The heights are those the IK will give: the ankle on the hip-target line at the distance
     the leg reaches (:func:`motiongraph.ik.reach_distance`, from ``pose`` (T, J, 3): the

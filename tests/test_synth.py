@@ -40,6 +40,15 @@ def test_synthesis_follows_and_stays_clean(library, spec):
     assert reach["stretch_max"] == 0.0 and reach["out_of_reach_frames"] == 0
 
 
+def test_library_clips_keep_contacts_only_as_their_saved_arrays_do(library):
+    """A built library's clips carry no sliding contacts (the saved arrays hold contacts
+    only, so a loaded library must plan and clean up with the same plants); detected on the
+    same motions, some clips do have slides, so the check is not empty."""
+    from motiongraph.constraints import detect_footplants
+    assert not any(c.footplants.sliding.any() for c in library.clips)
+    assert any(detect_footplants(c.motion).sliding.any() for c in library.clips[:40])
+
+
 def test_synthesis_is_deterministic(library):
     curve = load_curve("sine:length=20,amplitude=1.5,wavelength=10")
     a = bvh.dumps(synthesize(library, curve, seed=5)[0])
