@@ -29,10 +29,11 @@ library's frames. Here each window is instead put in a frame of its own once:
    ones, the exhaustive search's bits.
 
 ``slack`` covers the pairs whose canonical turns disagree with their optimal one; the
-default 1.2 was chosen by measurement: on the 1x and 8x walking libraries of
-``benchmarks/candidate_search.py`` it finds every under-threshold pair 1.5 does (1.0 misses
-104 of 128,858), and recall was unchanged from 1.5 on the 117 Bandai Namco clips, the CMU
-walks and the held-out Xia clips.
+default 1.1 was chosen by measurement: on the 8x walking library of
+``benchmarks/candidate_search.py`` it finds all but 144 of the 8,494,980 under-threshold
+pairs 1.2 finds from 24% fewer candidates, the same transitions (1.0 misses 11,744, and 42
+transitions differ), and on the 117 Bandai Namco clips, the CMU walks and the held-out Xia clips
+its recall equals 1.2's (which equalled 1.5's).
 """
 from __future__ import annotations
 
@@ -75,14 +76,16 @@ class _Index(NamedTuple):
 class _Frames(NamedTuple):
     """Every indexed clip's points frame by frame, stacked clip after clip (F frames), each
     frame centred on its own mean point (so float32 products keep their digits): ground
-    coordinates (F, 2J), the same turned a quarter (F, 2J) and heights (F, J), float32;
-    the mean points (F, 3) ``(x, z, y)`` from the clip's own origin, float64; the first
-    frame of each window (N,), and each window's centroid from its clip's origin (N, 2)."""
+    points as ``x + i z`` (F, J) complex64 (one complex product ``conj(a) b`` gives a pair's
+    ``sum(xa xb + za zb)`` and ``sum(xa zb - za xb)`` at once) and heights (F, J) float32;
+    the mean points' ground ``x + i z`` (F,) complex128 and height (F,) float64, from the
+    clip's own origin; the first frame of each window (N,), and each window's centroid from
+    its clip's origin (N, 2)."""
 
     ground: np.ndarray
-    turned: np.ndarray
     heights: np.ndarray
-    mean: np.ndarray
+    mean_ground: np.ndarray
+    mean_height: np.ndarray
     first: np.ndarray
     centroid: np.ndarray
     k: int
@@ -103,12 +106,10 @@ def _frames_of(features: list, present: list) -> _Frames:
     heights = np.concatenate([s.heights for s in parts])
     F, J = heights.shape
     g = ground.reshape(F, J, 2)
-    mean = np.concatenate([g.mean(axis=1), heights.mean(axis=1, keepdims=True)], axis=1)
-    g = g - mean[:, None, :2]
-    turned = np.stack([g[..., 1], -g[..., 0]], axis=-1).reshape(F, 2 * J)
-    return _Frames(g.reshape(F, 2 * J).astype(np.float32), turned.astype(np.float32),
-                   (heights - mean[:, 2:]).astype(np.float32), mean, np.concatenate(first), np.concatenate(cents),
-                   int(k), int(features[present[0]].y.shape[1]))
+    g = g[..., 0] + 1j * g[..., 1]
+    mg, mh = g.mean(axis=1), heights.mean(axis=1)
+    return _Frames((g - mg[:, None]).astype(np.complex64), (heights - mh[:, None]).astype(np.float32), mg, mh,
+                   np.concatenate(first), np.concatenate(cents), int(k), int(features[present[0]].y.shape[1]))
 
 
 #: frames gathered at a time by :func:`_pair_distances` (bounds its memory: about 1 KB a frame)
@@ -153,15 +154,11 @@ def _pair_distances(fr: _Frames, sq: np.ndarray, r: np.ndarray, c: np.ndarray):
         within = np.arange(int(sp.sum())) - np.repeat(base, sp)
         ia = np.repeat(fa_s[starts[lo:hi]], sp) + within
         ib = np.repeat(fb_s[starts[lo:hi]], sp) + within
-        ga = fr.ground[ia]
         terms = np.empty((len(ia), 3))
-        terms[:, 0] = np.einsum("ij,ij->i", ga, fr.ground[ib])
-        terms[:, 1] = np.einsum("ij,ij->i", ga, fr.turned[ib])
+        z = np.vecdot(fr.ground[ia], fr.ground[ib]) + J * (np.conj(fr.mean_ground[ia]) * fr.mean_ground[ib])
+        terms[:, 0], terms[:, 1] = z.real, z.imag   # sum(xa xb + za zb), sum(xa zb - za xb); the means' in float64
         terms[:, 2] = np.einsum("ij,ij->i", fr.heights[ia], fr.heights[ib])
-        ma, mb = fr.mean[ia], fr.mean[ib]           # the frames' means' share, in float64
-        terms[:, 0] += J * (ma[:, 0] * mb[:, 0] + ma[:, 1] * mb[:, 1])
-        terms[:, 1] += J * (ma[:, 0] * mb[:, 1] - ma[:, 1] * mb[:, 0])
-        terms[:, 2] += J * (ma[:, 2] * mb[:, 2])
+        terms[:, 2] += J * (fr.mean_height[ia] * fr.mean_height[ib])
         p0 = starts[lo]
         p1 = starts[hi] if hi < len(starts) else n
         pr = run[p0:p1]
@@ -279,13 +276,12 @@ def _local_minima(R: np.ndarray, C: np.ndarray, D: np.ndarray, reach: int) -> np
         least = np.empty(len(idx), dtype=bool)
         least[by] = v[idx[by]] <= near(keys, T, needles[by])
         idx = idx[least]
-    best = np.full(len(idx), np.inf)
-    base = rk[idx]
-    for d in range(-reach, reach + 1):                  # every other row within reach
-        if d:
-            np.minimum(best, near(rk, Tr, base + d * rs), out=best)
+    for d in sorted(range(-reach, reach + 1), key=abs)[1:]:   # every other row within reach, nearest first
+        if not len(idx):
+            break
+        idx = idx[v[idx] <= near(rk, Tr, rk[idx] + d * rs)]   # a point beaten is out (most by rows +-1)
     ok[:] = False
-    ok[idx] = v[idx] <= best
+    ok[idx] = True
     out = np.empty(n, dtype=bool)
     out[ro] = ok
     return out
@@ -308,7 +304,7 @@ class CandidateSearch:
     distance); the index is this project's.
     """
 
-    def __init__(self, n_components: int = 24, slack: float = 1.2, sample: int = 20000, chunk: int = 256,
+    def __init__(self, n_components: int = 24, slack: float = 1.1, sample: int = 20000, chunk: int = 256,
                  random_state: int = 0):
         if not (isinstance(n_components, int) and n_components >= 1):
             raise LibraryError(f"n_components must be a positive integer, got {n_components!r}")
@@ -384,6 +380,7 @@ class CandidateSearch:
         """
         if features is not None:
             self.fit(features, threshold)
+        from sklearn.base import clone
         ix = self._fitted()
         features, threshold = ix.features, ix.threshold
         pair_ok = None
@@ -403,12 +400,11 @@ class CandidateSearch:
             # column were decided by that column's chunk.
             hi = min(lo + self.chunk, N)
             qlo, qhi = max(0, lo - separation), min(N, hi + separation)
-            nb = ix.nn.radius_neighbors(ix.Z[qlo:qhi], return_distance=False)
+            # only columns from qlo on are wanted: query those alone (half the query's work)
+            nb = clone(ix.nn).fit(ix.Z[qlo:]).radius_neighbors(ix.Z[qlo:qhi], return_distance=False)
             sizes = np.fromiter((len(x) for x in nb), dtype=np.int64, count=len(nb))
             r = np.repeat(np.arange(qlo, qhi), sizes)
-            c = np.concatenate(nb).astype(np.int64) if len(nb) else np.zeros(0, np.int64)
-            keep = c >= lo - separation
-            r, c = r[keep], c[keep]
+            c = np.concatenate(nb).astype(np.int64) + qlo if len(nb) else np.zeros(0, np.int64)
             far = (clip_of[r] != clip_of[c]) | (np.abs(win[r] - win[c]) >= min_gap)
             ok = np.ones(len(r), dtype=bool) if pair_ok is None else pair_ok[clip_of[r], clip_of[c]]
             ok_t = np.ones(len(r), dtype=bool) if pair_ok is None else pair_ok[clip_of[c], clip_of[r]]

@@ -198,6 +198,6 @@ def local_from_world_root(skeleton, rotations0: np.ndarray, world_rotation: np.n
     ``ancestors``: the root's parent frame ``(q, p)`` from ``rotations0``
     (:func:`ancestors_transform`) where the caller keeps it for many calls."""
     q0, p0 = ancestors_transform(skeleton, rotations0) if ancestors is None else ancestors
-    if not p0.any() and np.array_equal(q0, quat.identity()):     # the usual root: world = local
+    if not p0.any() and q0[3] == 1.0 and not q0[:3].any():      # the usual root: world = local
         return np.array(world_rotation, dtype=float), np.array(world_position, dtype=float)
     return quat.inv_mul(q0, world_rotation), quat.inv_mul_vec(q0, world_position - p0)

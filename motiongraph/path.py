@@ -172,11 +172,18 @@ class Path:
         if nu == 0 and outside:
             # straight continuation past either end
             lo, hi = u < u0, u > u1
-            d0 = self.spline(np.array([u0]), 1)[0]
-            d1 = self.spline(np.array([u1]), 1)[0]
+            d0, d1 = self._end_derivatives()
             out = out + np.where(lo[..., None], (u - u0)[..., None] * d0, 0.0)
             out = out + np.where(hi[..., None], (u - u1)[..., None] * d1, 0.0)
         return out
+
+    def _end_derivatives(self):
+        """dP/du (2,) at either end of the domain: the clamped knots make them the ends of
+        the control polygon, ``3 (c1 - c0) / h`` and ``3 (c[n-1] - c[n-2]) / h`` for the knot
+        span ``h`` (no spline evaluation)."""
+        c = self.control_points
+        h = (self.domain[1] - self.domain[0]) / (len(c) - DEGREE)
+        return DEGREE * (c[1] - c[0]) / h, DEGREE * (c[-1] - c[-2]) / h
 
     def point(self, u) -> np.ndarray:
         """Ground points (..., 2) as (x, z) metres."""
@@ -248,12 +255,11 @@ class Path:
             keep = np.empty(len(table), dtype=bool)
             keep[0] = True
             np.greater(np.diff(table), 1e-12, out=keep[1:])
-            d = self.derivative(np.array([uu[0], uu[-1]]))
-            d = np.hypot(d[:, 0], d[:, 1])
+            d = [float(np.hypot(*e)) for e in self._end_derivatives()]
             if keep.all():
-                m["inverse"] = (uu, table, float(d[0]), float(d[1]))
+                m["inverse"] = (uu, table, d[0], d[1])
             else:
-                m["inverse"] = (uu[keep], table[keep], float(d[0]), float(d[1]))
+                m["inverse"] = (uu[keep], table[keep], d[0], d[1])
         return m["inverse"]
 
     @property

@@ -381,3 +381,20 @@ def test_even_spacing_is_linspace_bit_for_bit():
         u1 = u0 + float(rng.random() * 10.0 ** rng.integers(-3, 4)) + 1e-9
         n = int(rng.integers(2, 3000))
         assert np.array_equal(_even(u0, u1, n), np.linspace(u0, u1, n))
+
+
+def test_paths_run_on_straight_past_their_ends_along_their_end_tangents():
+    """Past either end a path continues along its spline's end derivative (taken from the
+    control polygon's end legs, without evaluating the spline), and the arc length and its
+    inverse continue linearly at the end speeds."""
+    rng = np.random.default_rng(3)
+    for n in (4, 5, 13, 40):
+        p = Path(control_points=np.cumsum(rng.normal(size=(n, 2)), axis=0), domain=(0.3, 7.1))
+        d = p.spline(np.array([0.3, 7.1]), 1)
+        np.testing.assert_allclose(p.derivative(np.array([0.3, 7.1])), d, atol=1e-12)
+        past = p.point(np.array([0.3 - 0.5, 7.1 + 0.25]))
+        np.testing.assert_allclose(past, [p.point(np.array([0.3]))[0] - 0.5 * d[0],
+                                          p.point(np.array([7.1]))[0] + 0.25 * d[1]], atol=1e-12)
+        s = np.array([-0.4, p.length + 0.3])
+        np.testing.assert_allclose(p.param_at_length(s), [0.3 - 0.4 / np.hypot(*d[0]), 7.1 + 0.3 / np.hypot(*d[1])],
+                                   atol=1e-9)
