@@ -17,6 +17,7 @@ little past the end of a curve.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
@@ -41,6 +42,26 @@ def default_knot_count(distance: float, spacing: float = 1.5) -> int:
 #: the closest knots :meth:`Path.from_polyline` places (metres): closer ones fit every wobble
 #: of a drawn line, and on a long curve ask for millions of knots
 MIN_SPACING = 0.05
+
+
+#: control points up to which the arc-length table's B-spline basis is kept (a dense
+#: (24 (n - 3) + 1, n) matrix: 0.75 MB at 64): paths edited by moving control points keep
+#: their knots, so each new one's table is one small product instead of a spline evaluation
+TABLE_BASIS_MAX = 64
+
+
+@lru_cache(maxsize=8)
+def _table_basis(u0: float, u1: float, n_control: int):
+    """The arc-length table's parameters (chords of a few cm: the arc-length error is far
+    below a micrometre), 24 a knot span, and the B-spline basis there (None past
+    :data:`TABLE_BASIS_MAX` control points), both read-only."""
+    uu = _even(u0, u1, 24 * (n_control - DEGREE) + 1)
+    uu.setflags(write=False)
+    if n_control > TABLE_BASIS_MAX:
+        return uu, None
+    B = BSpline.design_matrix(uu, Path.knot_vector(n_control, (u0, u1)), DEGREE).toarray()
+    B.setflags(write=False)
+    return uu, B
 
 
 def _even(u0: float, u1: float, n: int) -> np.ndarray:
@@ -235,11 +256,9 @@ class Path:
     def _table(self):
         m = memo(self)
         if "table" not in m:
-            u0, u1 = self.domain
-            # chords of a few cm: the arc-length error is far below a micrometre
-            n = 24 * (len(self.control_points) - DEGREE) + 1
-            uu = _even(u0, u1, n)
-            d = np.diff(self.spline(uu), axis=0)
+            uu, basis = _table_basis(*self.domain, len(self.control_points))
+            d = np.diff(self.spline(uu) if basis is None else basis @ self.control_points, axis=0)
+            n = len(uu)
             s = np.empty(n)
             s[0] = 0.0
             np.cumsum(np.hypot(d[:, 0], d[:, 1]), out=s[1:])

@@ -398,3 +398,18 @@ def test_paths_run_on_straight_past_their_ends_along_their_end_tangents():
         s = np.array([-0.4, p.length + 0.3])
         np.testing.assert_allclose(p.param_at_length(s), [0.3 - 0.4 / np.hypot(*d[0]), 7.1 + 0.3 / np.hypot(*d[1])],
                                    atol=1e-9)
+
+
+def test_arc_length_tables_from_the_kept_basis_match_the_spline():
+    """Paths of the same knots share one basis for their arc-length tables (up to
+    TABLE_BASIS_MAX control points; longer ones evaluate the spline): either way the table
+    is the spline's own chord lengths, and paths of other knots get their own basis."""
+    from motiongraph.path import TABLE_BASIS_MAX
+    rng = np.random.default_rng(5)
+    for n in (4, 13, TABLE_BASIS_MAX, TABLE_BASIS_MAX + 9):
+        for domain in ((0.0, 9.3), (1.5, 4.0)):
+            p = Path(control_points=np.cumsum(rng.normal(size=(n, 2)), axis=0), domain=domain)
+            uu, s = p._table()
+            d = np.diff(p.spline(uu), axis=0)
+            np.testing.assert_allclose(s, np.r_[0.0, np.cumsum(np.hypot(d[:, 0], d[:, 1]))], rtol=1e-12, atol=1e-12)
+            assert uu[0] == domain[0] and uu[-1] == domain[1]
