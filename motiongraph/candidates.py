@@ -19,7 +19,8 @@ library's frames. Here each window is instead put in a frame of its own once:
    diagonals of clip pairs, :func:`_pair_distances`; the distance is symmetric, so each
    unordered pair once, in the query chunk of its lower window, which decides the minima
    both ways round: 23-26% faster on the 8x and 32x libraries, the same transitions'
-   bits), then the same local minima as the
+   bits; the chunk's radius query likewise searches only the windows from its own on),
+   then the same local minima as the
    exhaustive search: a candidate under the threshold is kept when no other
    under-threshold pair within ``separation`` frames in both clips is smaller
    (:func:`_local_minima`, all clip pairs of a chunk at once). Any such smaller pair is

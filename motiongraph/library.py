@@ -443,9 +443,9 @@ def choose_search(features, threshold: float, search: str = "auto"):
     """``(name, fitted CandidateSearch or None, why)`` for a transition search.
 
     Measured on libraries made from the shipped walks (``benchmarks/candidate_search.py``,
-    2 cores): the candidates took 11.1 s against 31.3 s for all pairs on 33,510 windows
-    (each chunk of queries meeting 46% of the windows), 4.6 s against 7.5 s on 16,106
-    (41%), 2.1 s against 2.0 s on 7,900, 1.1 s against 0.4 s on 3,950: below
+    2 cores): the candidates took 11.0 s against 34.3 s for all pairs on 33,510 windows
+    (each chunk of queries meeting 41% of the windows), 4.4 s against 7.7 s on 16,106
+    (36%), 1.9 s against 1.9 s on 7,900, 1.2 s against 0.5 s on 3,950: below
     ``AUTO_MIN_WINDOWS`` windows the exhaustive search is as fast or faster. A library of
     one kind of motion, where every gait cycle matches every other, meets a large share.
     """
