@@ -768,7 +768,64 @@ def _soft_weight(lp, soften):
     return np.maximum(lp.weight, soften)
 
 
-def solve_legs(motion, plan, lowered: np.ndarray, axes: dict | None = None, soften=None, edge: int = 0) -> np.ndarray:
+def _smooth_swivel(rot, sk, leg, idx, g, ankle_world, sigma: float, stretch=None) -> None:
+    """The solved leg's swivel (the knee's turn about the hip-ankle line) low-passed by a
+    Gaussian of ``sigma`` frames over each run of solved frames ``idx``, in place on the
+    local rotations ``rot``: hip and ankle stay where the IK put them, and the foot keeps its
+    world orientation ``ankle_world`` (len(idx), 4). The IK keeps the captured thigh's
+    swivel, so a capture's one-frame knee glitch (a CMU walk at 120 fps: 96 m/s^2) comes
+    back, and larger where the lowered pelvis bends the leg more (208 m/s^2): the share of
+    the filter applied on a frame is what that extra bend adds (``1 - r0 / r`` for the knee's
+    distance ``r`` from the hip-ankle line, ``r0`` captured), so a leg bent as captured keeps
+    its captured swivel."""
+    if len(idx) < 3:
+        return
+    parent = g.rotations[idx, sk.parents[leg.hip]]
+    hip_w = quat.mul(parent, rot[idx, leg.hip])
+    knee_w = quat.mul(hip_w, rot[idx, leg.knee])
+    hip = g.positions[idx, leg.hip]
+    knee = hip + quat.mul_vec(hip_w, np.broadcast_to(bone_offsets(sk, leg.knee, stretch, idx), hip.shape))
+    ankle = knee + quat.mul_vec(knee_w, np.broadcast_to(bone_offsets(sk, leg.ankle, stretch, idx), hip.shape))
+    a = ankle - hip
+    a = a / np.maximum(quat.length(a)[:, None], 1e-12)
+    k = knee - hip
+    kp = k - quat.dot(k, a)[:, None] * a
+    ref = quat.mul_vec(parent, np.broadcast_to([0.0, 0.0, 1.0], hip.shape))   # the pelvis's forward,
+    for lo, hi in _idx_runs(idx):                                            # low-passed like the swivel
+        if hi - lo > 2:                                                      # (its own jitter is not added)
+            ref[lo:hi] = gaussian_filter1d(ref[lo:hi], sigma, axis=0, mode="nearest", truncate=3.0)
+    ref = ref - quat.dot(ref, a)[:, None] * a
+    phi = np.arctan2(quat.dot(quat.cross(ref, kp), a), quat.dot(ref, kp))
+    # a weighted circular mean: a straight leg's swivel is undefined and weighs nothing
+    w = quat.dot(kp, kp)
+    cs = np.stack([w * np.cos(phi), w * np.sin(phi)], axis=1)
+    smooth = phi.copy()
+    for lo, hi in _idx_runs(idx):
+        if hi - lo > 2:
+            m = gaussian_filter1d(cs[lo:hi], sigma, axis=0, mode="nearest", truncate=3.0)
+            smooth[lo:hi] = np.arctan2(m[:, 1], m[:, 0])
+    # a swivel jitter moves the knee by its distance from the line: only what the solve's
+    # extra bend adds to the capture's own is taken out (none where the leg is bent as captured)
+    k0, a0 = g.positions[idx, leg.knee] - hip, g.positions[idx, leg.ankle] - hip
+    a0 = a0 / np.maximum(quat.length(a0)[:, None], 1e-12)
+    r0 = quat.length(k0 - quat.dot(k0, a0)[:, None] * a0)
+    share = np.clip(1.0 - r0 / np.maximum(np.sqrt(w), 1e-12), 0.0, 1.0)
+    turn = quat.from_axis_angle(a, share * quat.wrap(smooth - phi))
+    hip_w = quat.mul(turn, hip_w)
+    knee_w = quat.mul(turn, knee_w)
+    rot[idx, leg.hip] = quat.normalize(quat.inv_mul(parent, hip_w))
+    rot[idx, leg.ankle] = quat.normalize(quat.inv_mul(knee_w, ankle_world))
+
+
+def _idx_runs(idx):
+    """``(lo, hi)`` positions in the sorted frame indices ``idx`` of each run of consecutive frames."""
+    cut = np.flatnonzero(np.diff(idx) != 1) + 1
+    edges = np.r_[0, cut, len(idx)]
+    return list(zip(edges[:-1].tolist(), edges[1:].tolist()))
+
+
+def solve_legs(motion, plan, lowered: np.ndarray, axes: dict | None = None, soften=None, edge: int = 0,
+               swivel: float = 0.0) -> np.ndarray:
     """Step 3, IK: local rotations with each planned leg solved by analytic two-bone IK on
     every frame its correction reaches or the pelvis is lowered (``lowered`` (T,) bool),
     the ankle on its target with the foot turned by its turn. ``motion`` is the pose with
@@ -793,6 +850,9 @@ def solve_legs(motion, plan, lowered: np.ndarray, axes: dict | None = None, soft
             _legs_ik(rot, sk, [job], g.rotations, g.positions, axes)
     else:
         _legs_ik(rot, sk, jobs, g.rotations, g.positions, axes)
+    if swivel > 0.5:
+        for lp, (_, idx, _, ankle_world, _) in zip(plan, jobs):
+            _smooth_swivel(rot, sk, lp.leg, idx, g, ankle_world, swivel, motion.stretch)
     if edge > 0:
         # the solved frames' edges ease back to the pose as it was: there the correction is
         # nearly nothing, but the IK's knee (turned about the hinge, an average) can differ
@@ -968,7 +1028,8 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
         plan = floor_lift(plan, motion.positions, joints, targets, clearance=clearance, nblend=nblend,
                           pose=dropped.positions, soften=soften)
     axes = hinge_axes(motion, [lp.leg for lp in plan]) if hinge is None else hinge
-    rot = solve_legs(dropped, plan, moved, axes, soften=soften, edge=max(1, nblend // 2))   # 3. IK
+    rot = solve_legs(dropped, plan, moved, axes, soften=soften, edge=max(1, nblend // 2),   # 3. IK
+                     swivel=smooth * motion.fps)
     hips = [lp.leg.hip for lp in plan]                   # only the legs' subtrees change below
     solved = moved.copy()                                # the frames solve_legs touches
     for lp in plan:

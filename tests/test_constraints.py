@@ -1268,3 +1268,81 @@ def test_footplants_keep_their_slides_when_cut_and_drop_them_for_new_contacts():
     assert not (both.sliding & both.contacts).any() and both.sliding.sum() == (~fp.contacts).sum()
     with pytest.raises(MotionGraphError, match="sliding"):
         Footplants(fp.joints, fp.legs, fp.roles, fp.contacts, fp.fps, np.ones((3, 4), bool))
+
+
+def test_a_captured_knee_swivel_glitch_is_not_amplified_by_a_bent_free_leg(monkeypatch):
+    """CMU 131_01 at 120 fps lengthened by half in time mode: the lowered pelvis bends the
+    free swinging leg more than captured, and the IK keeps the captured thigh's swivel, so
+    the capture's one-frame knee glitches (96-98 m/s^2) came back at 202-208 m/s^2. With the
+    solved swivel low-passed no frame passes 200 m/s^2 that the capture does not; with it
+    left as solved, two do."""
+    import motiongraph.solve as solve_mod
+
+    def new_pops():
+        _, _, res, m = _edit_120("131_01", "x1.5")
+        p0, p1 = metrics.pops(m).per_frame, metrics.pops(res.motion).per_frame
+        return int(np.sum((p1 > 200) & ~(p0 > 200))), res
+    n, res = new_pops()
+    monkeypatch.setattr(solve_mod, "_smooth_swivel", lambda *a, **k: None)
+    n0, res0 = new_pops()
+    assert n == 0 and n0 >= 1
+    assert res.max_error <= res0.max_error + 1e-6          # the plants as well held
+
+
+def test_swivel_smoothing_turns_the_knee_about_the_hip_ankle_line_only():
+    """The swivel filter moves the knee and nothing else: on every solved frame the hip and
+    the ankle stay where they were and the foot keeps its world orientation. On a leg the
+    solve bent further than captured, a one-frame turn of the thigh about the hip-ankle line
+    is largely taken out and a smoothly swivelling leg barely moves; a leg bent as captured
+    keeps its swivel, glitch and all (the capture's own)."""
+    from motiongraph.kinematics import fk
+    from motiongraph.solve import _smooth_swivel, hinge_axes
+    m = load("12_01")
+    sk, g = m.skeleton, m.fk()
+    leg = sk.legs["left"]
+    idx = np.arange(100, 220)
+    axis = hinge_axes(m, [leg])[leg.hip]
+
+    def bent(angle):                    # the knee flexed further about its hinge on every frame
+        rot = np.array(m.rotations)
+        rot[:, leg.knee] = quat.mul(quat.from_axis_angle(np.broadcast_to(axis, (m.num_frames, 3)),
+                                                          np.full(m.num_frames, angle)), rot[:, leg.knee])
+        return rot
+
+    def off_line(P):
+        a = P[:, leg.ankle] - P[:, leg.hip]
+        a = a / np.linalg.norm(a, axis=1)[:, None]
+        k = P[:, leg.knee] - P[:, leg.hip]
+        return np.linalg.norm(k - np.sum(k * a, axis=1)[:, None] * a, axis=1)
+    rot = max((bent(s * 0.6) for s in (1, -1)), key=lambda r: off_line(fk(sk, r, m.root_translation).positions)[idx].mean())
+    smooth_pose = fk(sk, rot, m.root_translation)
+    assert off_line(smooth_pose.positions)[idx].mean() > 1.5 * off_line(g.positions)[idx].mean()
+
+    def glitch(rot, t=160, angle=0.3):  # one frame's thigh turned about its hip-ankle line
+        rot = np.array(rot)
+        G, P = fk(sk, rot, m.root_translation)
+        a = P[t, leg.ankle] - P[t, leg.hip]
+        turn = quat.from_axis_angle(a / np.linalg.norm(a), np.array(angle))
+        hip_w = quat.mul(turn, G[t, leg.hip])
+        rot[t, leg.hip] = quat.inv_mul(G[t, sk.parents[leg.hip]], hip_w)
+        rot[t, leg.ankle] = quat.inv_mul(quat.mul(hip_w, rot[t, leg.knee]), G[t, leg.ankle])
+        return rot
+
+    def filtered(rot):
+        before = fk(sk, rot, m.root_translation)
+        out = np.array(rot)
+        _smooth_swivel(out, sk, leg, idx, g, before.rotations[idx, leg.ankle], 1.5)
+        after = fk(sk, out, m.root_translation)
+        for j in (leg.hip, leg.ankle):
+            np.testing.assert_allclose(after.positions[idx, j], before.positions[idx, j], atol=1e-9)
+        assert np.all(np.abs(quat.dot(after.rotations[idx, leg.ankle], before.rotations[idx, leg.ankle])) > 1 - 1e-12)
+        return before.positions, after.positions
+    t = 160
+    before, after = filtered(glitch(rot))
+    off = np.linalg.norm(before[t, leg.knee] - smooth_pose.positions[t, leg.knee])
+    left = np.linalg.norm(after[t, leg.knee] - smooth_pose.positions[t, leg.knee])
+    assert off > 0.02 and left < 0.7 * off
+    calm = np.r_[idx[:40], idx[-40:]]              # far from the glitch
+    assert np.abs(after[calm, leg.knee] - before[calm, leg.knee]).max() < 0.003
+    before, after = filtered(glitch(m.rotations))  # bent as captured: left alone
+    assert np.abs(after[idx, leg.knee] - before[idx, leg.knee]).max() < 1e-9
