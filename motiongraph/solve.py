@@ -24,7 +24,11 @@ rigid foot's length apart, :func:`rigid_foot_targets`):
 4. a free foot is kept as high as the input had it, up to a clearance above its plant
    level, so cleanup never makes a swinging foot scuff: the heights the IK will give
    (the ankle on its target, the toe turned with the foot) are known before it runs, so
-   the lift goes into the ankle targets and one IK pass solves both.
+   the lift goes into the ankle targets and one IK pass solves both;
+5. the ankle corrections are low-passed (a 12.5 ms Gaussian, :func:`smooth_plans`), and
+   above 40 fps so is the solved knee's swivel about the hip-ankle line where the solve
+   bends the leg more than captured (:func:`_smooth_swivel`), so neither the capture's
+   frame-to-frame jitter nor its one-frame knee glitches come back amplified.
 
 Constrained frames end exactly on their targets (up to the reach of the leg). Each step is
 a pure function, testable alone: :func:`rigid_foot_targets`, :func:`toe_roll` and :func:`leg_plans` (targets and easing), :func:`pelvis_drop`,
@@ -834,7 +838,9 @@ def solve_legs(motion, plan, lowered: np.ndarray, axes: dict | None = None, soft
     each frame (where the pelvis moved, so a free leg nearly straight in the capture eases
     towards full extension instead of snapping there). ``edge`` frames: how far in from the
     ends of each leg's solved frames the result eases from the input pose (0: not at all).
-    Returns a new array."""
+    ``swivel`` frames: the Gaussian each solved leg's swivel is low-passed with where the
+    solve bends it more than captured (:func:`_smooth_swivel`; under half a frame: not at
+    all). Returns a new array."""
     sk = motion.skeleton
     g = motion.fk()
     axes = hinge_axes(motion, [lp.leg for lp in plan]) if axes is None else axes
