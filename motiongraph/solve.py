@@ -1059,6 +1059,14 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     return SolveResult(out, float(finite.max()) if finite.size else 0.0, err, reach_, crouch, stretch)
 
 
+#: share of the leg a plant may ask beyond the captured extension before the pelvis is
+#: lowered (the drop's ``tolerance`` still leaves the last 5 mm to the knee). Measured
+#: (``benchmarks/edit_quality.py``, 335 edits): 0.01 -> 0 takes the largest acceleration
+#: down on most stretches (a giant walk x1.5 at 120 fps 1.73 -> 1.58x, an elderly turn 1.67
+#: -> 1.54x; over 1.5x 5 -> 4, worst 1.73 -> 1.62x, none 0.005x worse) for a pelvis 2 mm
+#: lower on average (at most 1.3 cm; crouch-warned edits 62 -> 63); drift unchanged
+REACH_SLACK = 0.0
+
 #: the most of its length a leg is asked to reach before the pelvis is lowered: the soft
 #: zone of the IK (:func:`motiongraph.ik.two_bone`) starts about here, so targets the
 #: pelvis leaves further out would be reached short, and a knee swept into the last
@@ -1095,14 +1103,13 @@ def _set_pose(motion, pose):
     return motion
 
 
-def _reach_limit(sk, leg, P, reach, slack: float = 0.01):
+def _reach_limit(sk, leg, P, reach, slack: float = REACH_SLACK):
     """How far (m) each frame's hip may reach: ``reach`` of the leg, or as far as the
-    captured pose itself reaches, but never past :data:`FULL_REACH` of the leg."""
+    captured pose itself reaches (plus ``slack`` of the leg), but never past
+    :data:`FULL_REACH` of the leg."""
     a = np.linalg.norm(sk.offsets[leg.knee])
     b = np.linalg.norm(sk.offsets[leg.ankle])
     own = quat.length(P[:, leg.ankle] - P[:, leg.hip])
-    # a centimetre-scale margin over the captured extension: targets a few millimetres
-    # off (a heel still settling at heel strike) are reached by the knee, not the pelvis
     return np.minimum(np.maximum(reach * (a + b), own + slack * (a + b)), (a + b) * FULL_REACH)
 
 

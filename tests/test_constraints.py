@@ -558,9 +558,10 @@ def test_a_stretch_beyond_reach_is_reported_not_crumpled(tmp_path):
 
 def test_a_time_stretch_that_crouches_deep_says_so(tmp_path):
     # sped up by half in time mode, a normal walk keeps its plants only by crouching (13 cm
-    # on walk_feminine_001), and its largest acceleration is near 1.5x the capture's (2x
-    # before the toe roll, 1.51x before the smoothed displacement map): the result and the
-    # CLI name the frames and the depth. An ordinary edit says nothing.
+    # on walk_feminine_001), and its largest acceleration is well above the capture's (1.33x;
+    # 1.5x before the plants could no longer ask the knee past the captured extension, 2x
+    # before the toe roll): the result and the CLI name the frames and the depth. An
+    # ordinary edit says nothing.
     import json
     import subprocess
     import sys
@@ -574,7 +575,7 @@ def test_a_time_stretch_that_crouches_deep_says_so(tmp_path):
     f = factor(walk)
     longer = f.path.transformed(scale=1.5)
     r = edit_with_constraints(f, longer, timing="time")
-    assert not r.reach and r.max_error < 0.01 and metrics.pops(r.motion).max > 1.4 * metrics.pops(walk).max
+    assert not r.reach and r.max_error < 0.01 and metrics.pops(r.motion).max > 1.2 * metrics.pops(walk).max
     assert r.crouch and r.crouch.depth > 0.1 and 0.05 < r.crouch.threshold < 0.15
     root = walk.skeleton.root
     sunk = walk.positions[:, root, 1] - r.motion.positions[:, root, 1]
@@ -1204,17 +1205,24 @@ def test_step_smooth_map_keeps_the_plants_and_smooths_the_correction():
 def test_a_jittery_120_fps_capture_is_not_amplified_at_the_knee():
     """CMU 01_01 (a standing take at 120 fps whose knees jitter 30-66 m/s^2 frame to frame)
     onto a circle: with the displacement map smoothed no frame passes 200 m/s^2 that the
-    capture does not; corrected exactly frame by frame, the planted legs absorb the hip's
-    jitter and a knee reaches 203 m/s^2. The plants are held as well as before (this take
+    capture does not, and the knees' 99th-percentile acceleration stays at the capture's;
+    corrected exactly frame by frame, the planted legs absorb the hip's jitter, the knees'
+    at 1.16x the capture's (a knee reached 203 m/s^2 before the plants stopped asking the
+    knee past the captured extension). The plants are held as well as before (this take
     misses some by up to 5 cm either way, where it reaches out of the legs' reach)."""
-    def new_pops(**options):
+    def run(**options):
         cap, _, res, m = _edit_120("01_01", "circle:radius=3", **options)
         p0, p1 = metrics.pops(m).per_frame, metrics.pops(res.motion).per_frame
+        knees = [m.skeleton.legs[s].knee for s in ("left", "right")]
+
+        def p99(mm):
+            P = mm.positions[:, knees]
+            return float(np.percentile(np.linalg.norm(P[2:] - 2 * P[1:-1] + P[:-2], axis=-1).max(axis=1), 99))
         e = res.errors[np.isfinite(res.errors)]
-        return int(np.sum((p1 > 200) & ~(p0 > 200))), res, float(np.median(e))
-    n, res, median = new_pops()
-    n0, res0, median0 = new_pops(smooth=0.0)
-    assert n == 0 and n0 >= 1
+        return int(np.sum((p1 > 200) & ~(p0 > 200))), p99(res.motion) / p99(m), res, float(np.median(e))
+    n, knee, res, median = run()
+    n0, knee0, res0, median0 = run(smooth=0.0)
+    assert n == 0 and knee <= 1.02 and knee0 > 1.1
     assert res.max_error < res0.max_error + 0.001 and median < 0.001
 
 
