@@ -494,6 +494,21 @@ def smooth_plans(plan, P, sigma: float) -> list:
 #: take); 25 ms did a little more (over 1.5x: 2) but let plants slip further
 SMOOTH_S = 0.0125
 
+#: share of the leg a plant may ask beyond the pose's own extension before the pelvis is
+#: lowered (the drop's ``tolerance`` then leaves the last 5 mm to the knee), in a cleanup
+#: (:func:`cleanup`: a blend's own extension understates its clips', and the knee closing
+#: that centimetre keeps the pose near the captured ones: the transitions' L2P 1.46 where
+#: 0 gives 2.05) ...
+REACH_SLACK = 0.01
+#: ... and in a path edit (:func:`edit_with_constraints`), where a plant beyond the captured
+#: extension is a longer stride, which the knee takes only into the IK's soft-reach zone
+#: and back at each heel strike. Measured (``benchmarks/edit_quality.py``, 335 edits):
+#: 0.01 -> 0 takes over 1.5x the capture's largest acceleration 5 -> 4, the worst 1.73 ->
+#: 1.62x (a giant walk x1.5 at 120 fps 1.73 -> 1.58x, an elderly turn 1.67 -> 1.54x; none
+#: 0.005x worse) for a pelvis 2 mm lower on average (at most 1.3 cm; crouch-warned edits
+#: 62 -> 63), the same drift
+EDIT_REACH_SLACK = 0.0
+
 #: radians: the most a toe-only plant's foot is pitched past its captured orientation
 MAX_ROLL = 0.35
 
@@ -636,16 +651,17 @@ def _smooth_switches(offset: np.ndarray, ha: np.ndarray, ht: np.ndarray, nblend:
     return out
 
 
-def pelvis_drop(plan, sk, P, *, reach: float, tolerance: float, max_crouch: float, nblend: int) -> PelvisDrop:
+def pelvis_drop(plan, sk, P, *, reach: float, tolerance: float, max_crouch: float, nblend: int,
+                slack: float = REACH_SLACK) -> PelvisDrop:
     """Step 2, the pelvis: how far to lower it where a leg cannot reach its ankle target
-    (at most ``reach`` of the leg, :func:`_reach_limit`), ignoring the last ``tolerance``
-    metres, capped at ``max_crouch``, then dilated and smoothed over time so it never bobs.
-    Pure."""
+    (at most ``reach`` of the leg, or its own extension plus ``slack`` of it,
+    :func:`_reach_limit`), ignoring the last ``tolerance`` metres, capped at ``max_crouch``,
+    then dilated and smoothed over time so it never bobs. Pure."""
     T = len(P)
     drop = np.zeros(T)
     for lp in plan:
         H = P[:, lp.leg.hip]
-        L = _reach_limit(sk, lp.leg, P, reach)
+        L = _reach_limit(sk, lp.leg, P, reach, slack)
         d = lp.ankle_target - H
         dh2 = d[:, 0] ** 2 + d[:, 2] ** 2
         need = np.where(lp.support, -d[:, 1] - np.sqrt(np.maximum(L * L - dh2, 0.0)), 0.0)
@@ -664,7 +680,7 @@ def pelvis_drop(plan, sk, P, *, reach: float, tolerance: float, max_crouch: floa
 
 
 def pelvis_shift(plan, sk, P, drop: np.ndarray, *, reach: float, max_shift: float, nblend: int,
-                 tolerance: float = 0.005) -> np.ndarray:
+                 tolerance: float = 0.005, slack: float = REACH_SLACK) -> np.ndarray:
     """Step 2b, the pelvis sideways, as the last resort before a plant is missed (Kovar,
     Schreiner and Gleicher 2002 move the root horizontally as well): on frames where a leg
     still cannot reach its ankle target with the pelvis lowered by ``drop``, the ground
@@ -678,7 +694,7 @@ def pelvis_shift(plan, sk, P, drop: np.ndarray, *, reach: float, max_shift: floa
     legs = []
     for lp in plan:
         H = P[:, lp.leg.hip] - drop[:, None] * np.array([0.0, 1.0, 0.0])
-        L = _reach_limit(sk, lp.leg, P, reach)
+        L = _reach_limit(sk, lp.leg, P, reach, slack)
         legs.append((lp.support, H, L, lp.ankle_target))
     short = np.zeros(T, bool)
     for support, H, L, A in legs:
@@ -946,7 +962,7 @@ def floor_lift(plan, P, joints, targets, *, clearance: float, nblend: int, pose=
 def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: float = 0.97,
           tolerance: float = 0.005, clearance: float | None = 0.03, max_crouch: float = 0.2,
           max_shift: float = 0.1, max_stretch: float = 0.03, crouch_notice: float = 0.1,
-          hinge: dict | None = None, smooth: float = SMOOTH_S) -> SolveResult:
+          hinge: dict | None = None, smooth: float = SMOOTH_S, reach_slack: float = REACH_SLACK) -> SolveResult:
     """Re-establish position targets of heel/toe joints (per-frame IK on eased targets).
 
     On constrained frames each foot's offset from where it is (the ankle's displacement,
@@ -980,6 +996,8 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
         before the frames are reported in the result's ``crouch`` (the plants are kept, but
         the figure visibly crouches).
     hinge : the legs' knee hinge axes (:func:`hinge_axes`; found from ``motion`` when None).
+    reach_slack : share of the leg a plant may ask beyond the pose's own extension before
+        the pelvis is lowered (:data:`REACH_SLACK`; path edits use :data:`EDIT_REACH_SLACK`).
     smooth : seconds; the Gaussian the ankle corrections are low-passed with
         (:func:`smooth_plans`; 0: plants met exactly, the capture's jitter fought frame by
         frame).
@@ -991,7 +1009,7 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
                          ("max_stretch", max_stretch, STRETCH_LIMIT), ("blend", blend, np.inf),
                          ("tolerance", tolerance, np.inf), ("crouch_notice", crouch_notice, np.inf),
                          ("reach", reach, 1.0), ("clearance", 0.0 if clearance is None else clearance, np.inf),
-                         ("smooth", smooth, 1.0)):
+                         ("smooth", smooth, 1.0), ("reach_slack", reach_slack, 1.0)):
         if not (np.isfinite(v) and 0.0 <= v <= top):
             raise MotionGraphError(f"{name}: expected a finite value from 0 to {top:g}, got {v}")
     if np.isinf(targets).any():
@@ -1009,9 +1027,9 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     plan = leg_plans(motion.positions, legs, joints, targets, nblend)                      # 1. targets, easing
     plan = smooth_plans(plan, motion.positions, smooth * motion.fps)                      # 1b. smooth map
     pd = pelvis_drop(plan, sk, motion.positions, reach=reach, tolerance=tolerance,        # 2. pelvis
-                     max_crouch=max_crouch, nblend=nblend)
+                     max_crouch=max_crouch, nblend=nblend, slack=reach_slack)
     shift = pelvis_shift(plan, sk, motion.positions, pd.drop, reach=reach, max_shift=max_shift, nblend=nblend,
-                         tolerance=tolerance)                                            # 2b. sideways
+                         tolerance=tolerance, slack=reach_slack)                         # 2b. sideways
     ls = leg_stretch(plan, sk, motion.positions, pd.drop, shift, max_stretch=max_stretch, nblend=nblend,
                      tolerance=tolerance)                                                # 2c. stretch
     root_tr = lowered_root(motion, pd.drop, shift)
@@ -1059,13 +1077,6 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     return SolveResult(out, float(finite.max()) if finite.size else 0.0, err, reach_, crouch, stretch)
 
 
-#: share of the leg a plant may ask beyond the captured extension before the pelvis is
-#: lowered (the drop's ``tolerance`` still leaves the last 5 mm to the knee). Measured
-#: (``benchmarks/edit_quality.py``, 335 edits): 0.01 -> 0 takes the largest acceleration
-#: down on most stretches (a giant walk x1.5 at 120 fps 1.73 -> 1.58x, an elderly turn 1.67
-#: -> 1.54x; over 1.5x 5 -> 4, worst 1.73 -> 1.62x, none 0.005x worse) for a pelvis 2 mm
-#: lower on average (at most 1.3 cm; crouch-warned edits 62 -> 63); drift unchanged
-REACH_SLACK = 0.0
 
 #: the most of its length a leg is asked to reach before the pelvis is lowered: the soft
 #: zone of the IK (:func:`motiongraph.ik.two_bone`) starts about here, so targets the
@@ -1145,6 +1156,7 @@ def edit_with_constraints(factored, new_path, *, timing: str = "arclength", offs
     hkey = ("hinge", tuple(leg.hip for leg in use.values()))
     if hkey not in cache:             # from the legs' local rotations: the same for every edit
         cache[hkey] = hinge_axes(factored.motion, use.values())
+    options.setdefault("reach_slack", EDIT_REACH_SLACK)   # beyond the captured extension: a longer stride
     return solve(edited, joints=fp.joints, targets=targets, legs=use, hinge=cache[hkey], **options)
 
 

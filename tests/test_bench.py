@@ -87,3 +87,27 @@ def test_cli_bench(tmp_path, capsys):
     assert main(["bench", *src, "--quick", "--out", str(tmp_path / "b")]) == 0
     out = capsys.readouterr().out
     assert "ours" in out and (tmp_path / "b" / "report.md").is_file()
+
+
+def test_transition_cleanup_lets_the_knee_close_a_blends_shortfall(tiny):
+    """A blend's own leg extension understates its clips', so at a transition's plants the
+    cleanup lets the knee ask up to REACH_SLACK of the leg beyond it before lowering the
+    pelvis: the cleaned pose stays nearer the blend (L2P 1.46 on the shipped library where
+    no margin gives 2.05) with the plants as well held."""
+    from motiongraph import metrics
+    from motiongraph.constraints import Footplants
+    from motiongraph.solve import REACH_SLACK, cleanup
+    assert REACH_SLACK > 0
+    moved = {True: [], False: []}
+    drift = {True: [], False: []}
+    for t in bench.select_transitions(tiny, n=8, cyclic=2):
+        m, c, _ = bench._blend(tiny, t)
+        fp0 = tiny.clips[0].footplants
+        fp = Footplants(fp0.joints, fp0.legs, fp0.roles, c, tiny.fps)
+        for margin in (True, False):
+            r = cleanup(m, fp, **({} if margin else {"reach_slack": 0.0}))
+            root = m.skeleton.root
+            moved[margin].append(np.abs(r.motion.positions[:, root] - m.positions[:, root]).max())
+            drift[margin].append(metrics.footplant_drift(r.motion).mean)
+    assert np.mean(moved[True]) < 0.8 * np.mean(moved[False])
+    assert np.nanmean(drift[True]) <= np.nanmean(drift[False]) + 0.05

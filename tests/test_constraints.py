@@ -1354,3 +1354,16 @@ def test_swivel_smoothing_turns_the_knee_about_the_hip_ankle_line_only():
     assert np.abs(after[calm, leg.knee] - before[calm, leg.knee]).max() < 0.003
     before, after = filtered(glitch(m.rotations))  # bent as captured: left alone
     assert np.abs(after[idx, leg.knee] - before[idx, leg.knee]).max() < 1e-9
+
+
+def test_an_edit_lowers_the_pelvis_rather_than_stretch_the_knee_past_its_capture():
+    """In a path edit a plant beyond the captured leg extension is a longer stride: asking
+    the knee for it (as a cleanup's centimetre of margin would) pulls the leg into the IK's
+    soft-reach zone and back at every heel strike. A giant walk lengthened by half at
+    120 fps: 1.58x the capture's largest acceleration, 1.73x with the margin."""
+    from motiongraph.solve import EDIT_REACH_SLACK, REACH_SLACK
+    assert EDIT_REACH_SLACK < REACH_SLACK
+    cap, got, res, _ = _edit_120("dataset-1_walk_giant_001", "x1.5")
+    _, got_margin, res_margin, _ = _edit_120("dataset-1_walk_giant_001", "x1.5", reach_slack=REACH_SLACK)
+    assert got / cap < 1.62 and got_margin / cap > 1.68
+    assert res.max_error <= res_margin.max_error + 0.001
