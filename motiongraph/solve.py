@@ -508,6 +508,15 @@ REACH_SLACK = 0.01
 #: 0.005x worse) for a pelvis 2 mm lower on average (at most 1.3 cm; crouch-warned edits
 #: 62 -> 63), the same drift
 EDIT_REACH_SLACK = 0.0
+#: metres of a plant's reach the pelvis is not lowered for in a path edit (``solve``'s
+#: ``tolerance``, 5 mm in a cleanup): there the knee takes them into the IK's soft zone at
+#: each heel strike of a lengthened stride. Measured (``benchmarks/edit_quality.py``, 335
+#: edits): 5 -> 2 mm takes over 1.5x the capture's largest acceleration 4 -> 3 (unwarned
+#: 1 -> 0: an elderly turn x1.5 at 120 fps 1.54 -> 1.42x), the worst 1.62 -> 1.59x, none
+#: 0.003x worse, the same drift, for a pelvis 3 mm lower on average; 2 more edits (a dance
+#: lengthened by half, 1-2 frames) need a hair past the 0.2 m crouch limit. 0 went further
+#: (over 1.5x: 2) but let a plant drift 0.07 cm more
+EDIT_TOLERANCE = 0.002
 
 #: radians: the most a toe-only plant's foot is pitched past its captured orientation
 MAX_ROLL = 0.35
@@ -1134,7 +1143,9 @@ def edit_with_constraints(factored, new_path, *, timing: str = "arclength", offs
                           instant: str = "middle", footplants: Footplants | None = None,
                           legs=None, **options) -> SolveResult:
     """A path edit with footplants kept: each plant of the original is moved by the edit
-    transform of one instant (``begin``/``middle``/``end``) and re-established by :func:`solve`."""
+    transform of one instant (``begin``/``middle``/``end``) and re-established by :func:`solve`
+    (with ``reach_slack`` :data:`EDIT_REACH_SLACK` and ``tolerance`` :data:`EDIT_TOLERANCE`
+    unless ``options`` give them: the pelvis, not the knee, takes a lengthened stride)."""
     from .constraints import plant_anchors
     from .edit import edit_transform, transformed_motion
     cache = memo(factored)
@@ -1157,6 +1168,7 @@ def edit_with_constraints(factored, new_path, *, timing: str = "arclength", offs
     if hkey not in cache:             # from the legs' local rotations: the same for every edit
         cache[hkey] = hinge_axes(factored.motion, use.values())
     options.setdefault("reach_slack", EDIT_REACH_SLACK)   # beyond the captured extension: a longer stride
+    options.setdefault("tolerance", EDIT_TOLERANCE)
     return solve(edited, joints=fp.joints, targets=targets, legs=use, hinge=cache[hkey], **options)
 
 

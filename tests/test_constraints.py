@@ -363,14 +363,16 @@ def test_soft_extension_keeps_a_120_fps_edit_free_of_knee_snaps():
     from motiongraph.resources import shipped_clip
     m = mg.read_bvh(shipped_clip("dataset-2_walk_youthful_001")).resample(120)
     f = factor(m)
-    soft = solve_mod.edit_with_constraints(f, load_curve("circle:radius=3"))
+    # judged with a cleanup's 5 mm tolerance (an edit's 2 mm lowers the pelvis for part of
+    # what the soft zone eases)
+    soft = solve_mod.edit_with_constraints(f, load_curve("circle:radius=3"), tolerance=0.005)
     cap = metrics.pops(m).max
     assert metrics.pops(soft.motion).max < 2.0 * cap and soft.max_error < 0.01
     original, full = solve_mod.two_bone, solve_mod.FULL_REACH
     try:   # a hard IK, and the pelvis lowered only at the leg's very end
         solve_mod.two_bone = lambda *a, **k: two_bone(*a, **{**k, "soft": None})
         solve_mod.FULL_REACH = 1.0 - 1e-4
-        hard = solve_mod.edit_with_constraints(factor(m), load_curve("circle:radius=3"))
+        hard = solve_mod.edit_with_constraints(factor(m), load_curve("circle:radius=3"), tolerance=0.005)
     finally:
         solve_mod.two_bone, solve_mod.FULL_REACH = original, full
     assert metrics.pops(hard.motion).max > 3.0 * cap          # what the soft zone removes
@@ -395,13 +397,15 @@ def _worse_without(monkeypatch, clip, edit, name, value, kept, worse):
     """``clip`` at 120 fps under ``edit`` (:func:`_edit_120`) stays under ``kept`` times the
     capture's largest acceleration with its plants held, and passes ``worse`` times it with
     ``motiongraph.solve.<name>`` set to ``value`` (the feature replaced). The displacement
-    map is left unsmoothed (``smooth=0``), so the step is judged on its own: the smoothing
-    (:func:`motiongraph.solve.smooth_plans`) hides some of what these steps fix."""
+    map is left unsmoothed (``smooth=0``) and the last 5 mm of reach left to the knee (a
+    cleanup's ``tolerance``), so the step is judged on its own: the smoothing
+    (:func:`motiongraph.solve.smooth_plans`) and an edit's 2 mm tolerance (the pelvis
+    lowered for more) hide some of what these steps fix."""
     import motiongraph.solve as solve_mod
-    cap, new, res, _ = _edit_120(clip, edit, smooth=0.0)
+    cap, new, res, _ = _edit_120(clip, edit, smooth=0.0, tolerance=0.005)
     assert new < kept * cap and res.max_error < 0.005
     monkeypatch.setattr(solve_mod, name, value)
-    assert _edit_120(clip, edit, smooth=0.0)[1] > worse * cap
+    assert _edit_120(clip, edit, smooth=0.0, tolerance=0.005)[1] > worse * cap
 
 
 def test_the_pelvis_drops_before_a_knee_is_swept_into_its_last_millimetres(monkeypatch):
@@ -412,13 +416,13 @@ def test_the_pelvis_drops_before_a_knee_is_swept_into_its_last_millimetres(monke
     # capture's accelerations, and the plants
     import motiongraph.solve as solve_mod
     from motiongraph import metrics
-    cap, new, res, m = _edit_120("dataset-1_walk_normal_001", "x1.2")
+    cap, new, res, m = _edit_120("dataset-1_walk_normal_001", "x1.2", tolerance=0.005)   # a cleanup's 5 mm
     assert new < 1.2 * cap and res.max_error < 0.005
     assert metrics.footplant_drift(res.motion).mean < metrics.footplant_drift(m).mean
     monkeypatch.setattr(solve_mod, "FULL_REACH", 1.0 - 1e-4)
     plans = solve_mod.leg_plans
     monkeypatch.setattr(solve_mod, "leg_plans", lambda *a, **k: [lp._replace(weight=None) for lp in plans(*a, **k)])
-    assert _edit_120("dataset-1_walk_normal_001", "x1.2")[1] > 1.6 * cap
+    assert _edit_120("dataset-1_walk_normal_001", "x1.2", tolerance=0.005)[1] > 1.6 * cap
 
 
 def test_the_soft_reach_is_a_smooth_function_of_the_target(monkeypatch):
@@ -428,11 +432,11 @@ def test_the_soft_reach_is_a_smooth_function_of_the_target(monkeypatch):
     # correction's ease, 53 (the capture: 53)
     import motiongraph.solve as solve_mod
     clip = "dataset-2_walk_youthful_001"
-    cap, new, res, _ = _edit_120(clip, "circle:radius=3")
+    cap, new, res, _ = _edit_120(clip, "circle:radius=3", tolerance=0.005)   # a cleanup's 5 mm
     assert res.max_error < 0.01 and new < 1.05 * cap
     plans = solve_mod.leg_plans
     monkeypatch.setattr(solve_mod, "leg_plans", lambda *a, **k: [lp._replace(weight=None) for lp in plans(*a, **k)])
-    assert new < 0.9 * _edit_120(clip, "circle:radius=3")[1]
+    assert new < 0.9 * _edit_120(clip, "circle:radius=3", tolerance=0.005)[1]
 
 
 def test_step_toe_roll_pitches_the_foot_over_its_toe_to_the_captured_reach():
@@ -1360,10 +1364,23 @@ def test_an_edit_lowers_the_pelvis_rather_than_stretch_the_knee_past_its_capture
     """In a path edit a plant beyond the captured leg extension is a longer stride: asking
     the knee for it (as a cleanup's centimetre of margin would) pulls the leg into the IK's
     soft-reach zone and back at every heel strike. A giant walk lengthened by half at
-    120 fps: 1.58x the capture's largest acceleration, 1.73x with the margin."""
+    120 fps, with a cleanup's 5 mm tolerance: 1.58x the capture's largest acceleration,
+    1.73x with the margin too (1.53x with neither)."""
     from motiongraph.solve import EDIT_REACH_SLACK, REACH_SLACK
     assert EDIT_REACH_SLACK < REACH_SLACK
-    cap, got, res, _ = _edit_120("dataset-1_walk_giant_001", "x1.5")
-    _, got_margin, res_margin, _ = _edit_120("dataset-1_walk_giant_001", "x1.5", reach_slack=REACH_SLACK)
+    cap, got, res, _ = _edit_120("dataset-1_walk_giant_001", "x1.5", tolerance=0.005)
+    _, got_margin, res_margin, _ = _edit_120("dataset-1_walk_giant_001", "x1.5", tolerance=0.005,
+                                             reach_slack=REACH_SLACK)
     assert got / cap < 1.62 and got_margin / cap > 1.68
     assert res.max_error <= res_margin.max_error + 0.001
+
+
+def test_a_normal_walk_lengthened_by_half_stays_within_one_and_a_half_times_its_acceleration():
+    """Issue 14's time-mode target on a shipped walk at 120 fps: the elderly turn lengthened
+    by half stays at or under 1.5x the capture's largest acceleration with no warning
+    needed (1.42x), where leaving the last 5 mm of each plant's reach to the knee, as a
+    cleanup does, took it to 1.54x."""
+    cap, got, res, _ = _edit_120("dataset-2_walk-turn-left_elderly_001", "x1.5")
+    _, got5, _, _ = _edit_120("dataset-2_walk-turn-left_elderly_001", "x1.5", tolerance=0.005)
+    assert got / cap <= 1.5 and got5 / cap > 1.5
+    assert not res.reach and res.max_error < 0.01
