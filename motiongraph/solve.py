@@ -993,7 +993,8 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     blend : seconds over which corrections ease in and out.
     reach : share of the full leg length the IK may use before the root is lowered
         (never less than the captured pose itself reaches).
-    tolerance : metres of reach the pelvis is not lowered for.
+    tolerance : metres of reach the pelvis is not lowered for (path edits use
+        :data:`EDIT_TOLERANCE`).
     clearance : metres; off its plants a heel or toe is kept at least as high as in the input
         motion, up to this much above its leg's plant level (None: no such guard).
     max_crouch : metres the pelvis may be lowered at most; where that is not enough the pelvis
@@ -1084,7 +1085,6 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
         stretch = Stretch(np.flatnonzero(np.any(ls.stretch > 1.0 + 1e-4, axis=1)), ls.amount, float(max_stretch),
                           ls.beyond)
     return SolveResult(out, float(finite.max()) if finite.size else 0.0, err, reach_, crouch, stretch)
-
 
 
 #: the most of its length a leg is asked to reach before the pelvis is lowered: the soft
