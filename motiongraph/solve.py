@@ -898,8 +898,8 @@ def solve_legs(motion, plan, lowered: np.ndarray, axes: dict | None = None, soft
             if not len(f):
                 continue
             j = [lp.leg.hip, lp.leg.knee, lp.leg.ankle]
-            q0 = motion.rotations[f][:, j]
-            step = quat.log(quat.inv_mul(q0, rot[f][:, j]))
+            q0 = motion.rotations[f[:, None], j]
+            step = quat.log(quat.inv_mul(q0, rot[f[:, None], j]))
             rot[f[:, None], j] = quat.mul(q0, quat.exp(w[f, None, None] * step))
     return rot
 
