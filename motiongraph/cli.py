@@ -173,9 +173,14 @@ def cmd_edit(args) -> int:
     print(f"wrote {out}: {edited.num_frames} frames along a {new.length:.2f} m path ({args.timing} timing), "
           f"covering {100 * cov.covered:.0f}% of it" + (f", {cov.overshoot:.1f} m past its end" if cov.overshoot > 0.05
                                                           else "") + reach)
-    for w in coverage_warnings(cov) + accel_warnings(m, edited):
-        print(f"motiongraph: warning: {w}", file=sys.stderr)
+    _warn(coverage_warnings(cov) + accel_warnings(m, edited))
     return 0
+
+
+def _warn(lines) -> None:
+    """Each line to stderr as a ``motiongraph: warning:``."""
+    for w in lines:
+        print(f"motiongraph: warning: {w}", file=sys.stderr)
 
 
 COVERAGE_WARN = 0.9      # share of the curve below which an edit is reported as short
@@ -451,8 +456,7 @@ def cmd_synth(args) -> int:
           f"{100 * rep['end_gap_m']:.0f} cm; footplant drift {rep['footplant_drift_cm']['mean']:.2f} cm mean; "
           f"{rep['time_s']['total']:.2f} s")
     print(_plan_line(rep))
-    for w in rep["warnings"]:
-        print(f"motiongraph: warning: {w}", file=sys.stderr)
+    _warn(rep["warnings"])
     return 0
 
 
@@ -501,8 +505,7 @@ def cmd_demo(args) -> int:
     print(f"  {rep['time_s']['total']:.2f} s ({rep['output_fps_per_s']:.0f} output frames per second)")
     print(f"wrote {out}, {folder / 'report.json'}, {folder / 'demo.html'} (open in a browser)"
           + (f", {pic}" if pic else " (pip install 'motiongraph[viz]' for a picture)"))
-    for w in rep["warnings"]:
-        print(f"motiongraph: warning: {w}", file=sys.stderr)
+    _warn(rep["warnings"])
     return 0
 
 

@@ -819,20 +819,21 @@ def _smooth_swivel(rot, sk, leg, idx, g, ankle_world, sigma: float, stretch=None
     a = a / np.maximum(quat.length(a)[:, None], 1e-12)
     k = knee - hip
     kp = k - quat.dot(k, a)[:, None] * a
-    ref = quat.mul_vec(parent, np.broadcast_to([0.0, 0.0, 1.0], hip.shape))   # the pelvis's forward,
-    for lo, hi in _idx_runs(idx):                                            # low-passed like the swivel
-        if hi - lo > 2:                                                      # (its own jitter is not added)
-            ref[lo:hi] = gaussian_filter1d(ref[lo:hi], sigma, axis=0, mode="nearest", truncate=3.0)
+    spans = [(lo, hi) for lo, hi in _idx_runs(idx) if hi - lo > 2]
+
+    def lowpass(x):                       # over each run of solved frames
+        x = np.array(x)
+        for lo, hi in spans:
+            x[lo:hi] = gaussian_filter1d(x[lo:hi], sigma, axis=0, mode="nearest", truncate=3.0)
+        return x
+    # the pelvis's forward, low-passed like the swivel (its own jitter is not added)
+    ref = lowpass(quat.mul_vec(parent, np.broadcast_to([0.0, 0.0, 1.0], hip.shape)))
     ref = ref - quat.dot(ref, a)[:, None] * a
     phi = np.arctan2(quat.dot(quat.cross(ref, kp), a), quat.dot(ref, kp))
     # a weighted circular mean: a straight leg's swivel is undefined and weighs nothing
     w = quat.dot(kp, kp)
-    cs = np.stack([w * np.cos(phi), w * np.sin(phi)], axis=1)
-    smooth = phi.copy()
-    for lo, hi in _idx_runs(idx):
-        if hi - lo > 2:
-            m = gaussian_filter1d(cs[lo:hi], sigma, axis=0, mode="nearest", truncate=3.0)
-            smooth[lo:hi] = np.arctan2(m[:, 1], m[:, 0])
+    m = lowpass(np.stack([w * np.cos(phi), w * np.sin(phi)], axis=1))
+    smooth = np.arctan2(m[:, 1], m[:, 0])          # runs too short to filter: their own angle
     # a swivel jitter moves the knee by its distance from the line: only what the solve's
     # extra bend adds to the capture's own is taken out (none where the leg is bent as captured)
     k0, a0 = g.positions[idx, leg.knee] - hip, g.positions[idx, leg.ankle] - hip
