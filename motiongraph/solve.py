@@ -213,72 +213,55 @@ def _ease(values: np.ndarray, active: np.ndarray, blend: int, slack: float | Non
     to three times the value, plus ``slack`` (:data:`_SLOPE_SLACK` when None: a small
     correction changing fast, a toe released while it rolls or landing fast, keeps its slope
     and overshoots at most 15 mm).
+
+    Every eased frame is one Hermite curve ``v0 h00 + m0 h10 + v1 h01 + m1 h11`` between
+    the run frame on its left and the one on its right (:class:`_EasePlan`); a frame eased
+    from one side only has the other side's value and slope zero (a row of zeros), so all
+    are computed in one pass.
     """
     if not np.any(active):
         return np.zeros_like(values)
     e = _ease_plan(active, blend)
     shape = (-1,) + (1,) * (values.ndim - 1)
-    step = np.diff(values, axis=0)        # v[t+1] - v[t]
-    last = len(step) - 1
-
-    def slope_in(i, ok):                  # v[t] - v[t-1] where t-1 is in t's run, else 0
-        return np.where(ok.reshape(shape), step[np.maximum(i - 1, 0)], 0.0)
-
-    def slope_out(i, ok):                 # v[t+1] - v[t] where t+1 is in t's run, else 0
-        return np.where(ok.reshape(shape), step[np.minimum(i, last)], 0.0)
     out = np.where(active.reshape(shape), values, 0.0)
-
-    def clamp(m, v):
-        lim = 3.0 * np.abs(v) + (_SLOPE_SLACK if slack is None else slack)
-        return np.clip(m, -lim, lim)
-
-    # one-sided ease out after a run / in before a run
-    if len(e.only_l):
-        v = values[e.from_l]
-        m = clamp(slope_in(e.from_l, e.l_ok) * blend, v)
-        out[e.only_l] = v * e.l00.reshape(shape) + m * e.l10.reshape(shape)
-    if len(e.only_r):
-        v = values[e.from_r]
-        m = clamp(-slope_out(e.from_r, e.r_ok) * blend, v)
-        out[e.only_r] = v * e.r00.reshape(shape) + m * e.r10.reshape(shape)
-    if len(e.bridge):
-        sp = e.span.reshape(shape)
-        v0, v1 = values[e.bridge_l], values[e.bridge_r]
-        size = np.abs(v0) + np.abs(v1)
-        m0 = clamp(slope_in(e.bridge_l, e.bl_ok) * sp, size)
-        m1 = clamp(slope_out(e.bridge_r, e.br_ok) * sp, size)
-        out[e.bridge] = (v0 * e.b00.reshape(shape) + m0 * e.b10.reshape(shape)
-                         + v1 * e.b01.reshape(shape) + m1 * e.b11.reshape(shape))
+    if not len(e.frames):
+        return out
+    padded = np.concatenate([values, np.zeros((1,) + values.shape[1:])])   # row T: zero
+    step = np.concatenate([np.diff(values, axis=0), np.zeros((1,) + values.shape[1:])])
+    v0, v1 = padded[e.left], padded[e.right]
+    lim = 3.0 * (np.abs(v0) + np.abs(v1)) + (_SLOPE_SLACK if slack is None else slack)
+    # slopes into the run on the left (v[t] - v[t-1] within it) and out of the one on the
+    # right (v[t+1] - v[t] within it), times the curve's span; zero where there is none
+    m0 = np.where(e.slope_l.reshape(shape), step[e.step_l], 0.0) * e.span_l.reshape(shape)
+    m1 = np.where(e.slope_r.reshape(shape), step[e.step_r], 0.0) * e.span_r.reshape(shape)
+    m0, m1 = np.minimum(np.maximum(m0, -lim), lim), np.minimum(np.maximum(m1, -lim), lim)   # np.clip, cheaper
+    out[e.frames] = (v0 * e.h00.reshape(shape) + m0 * e.h10.reshape(shape)
+                     + v1 * e.h01.reshape(shape) + m1 * e.h11.reshape(shape))
     return out
 
 
 class _EasePlan(NamedTuple):
-    """What :func:`_ease` needs of a mask, computed once per mask: frame indices of the
-    constrained frames, and of the free frames eased from the run on their left only, their
-    right only, or bridged between both, each with the run frame it continues (and whether
-    that frame has an in-run neighbour to take a slope from) and its Hermite basis values."""
+    """What :func:`_ease` needs of a mask, computed once per mask: the free frames eased
+    (``frames``), each with the run frames it continues on its left and right (``left``,
+    ``right``; ``T``, a row of zeros, where it is eased from one side only), where to take
+    each side's slope (``step_l``, ``step_r`` into the values' differences, ``slope_l``,
+    ``slope_r`` whether that run frame has an in-run neighbour), the span the slopes are
+    scaled by and the Hermite basis values (a curve from the right alone runs backwards:
+    its slope's term is negated)."""
 
-    active: np.ndarray
-    only_l: np.ndarray
-    from_l: np.ndarray
-    l_ok: np.ndarray
-    l00: np.ndarray
-    l10: np.ndarray
-    only_r: np.ndarray
-    from_r: np.ndarray
-    r_ok: np.ndarray
-    r00: np.ndarray
-    r10: np.ndarray
-    bridge: np.ndarray
-    bridge_l: np.ndarray
-    bl_ok: np.ndarray
-    bridge_r: np.ndarray
-    br_ok: np.ndarray
-    span: np.ndarray
-    b00: np.ndarray
-    b10: np.ndarray
-    b01: np.ndarray
-    b11: np.ndarray
+    frames: np.ndarray
+    left: np.ndarray
+    right: np.ndarray
+    step_l: np.ndarray
+    slope_l: np.ndarray
+    span_l: np.ndarray
+    step_r: np.ndarray
+    slope_r: np.ndarray
+    span_r: np.ndarray
+    h00: np.ndarray
+    h10: np.ndarray
+    h01: np.ndarray
+    h11: np.ndarray
 
 
 _PLAN_MEMO: dict = {}
@@ -298,20 +281,23 @@ def _make_plan(active: np.ndarray, blend: int) -> _EasePlan:
     has_l = free & (wl > 0) & (left <= idx)
     has_r = free & (wr > 0) & (right >= idx)
     bridge = has_l & has_r
-    only_l = np.flatnonzero(has_l & ~bridge)
-    only_r = np.flatnonzero(has_r & ~bridge)
-    b = np.flatnonzero(bridge)
-    xl = (only_l - left[only_l]) / blend
-    xr = (right[only_r] - only_r) / blend
-    span = (right[b] - left[b]).astype(float)
-    xb = (b - left[b]) / span
-    h00 = lambda x: 2 * x**3 - 3 * x**2 + 1          # noqa: E731  (Hermite basis)
-    h10 = lambda x: x**3 - 2 * x**2 + x              # noqa: E731
-    return _EasePlan(np.flatnonzero(active),
-                     only_l, left[only_l], prev_ok[left[only_l]], h00(xl), h10(xl),
-                     only_r, right[only_r], next_ok[right[only_r]], h00(xr), h10(xr),
-                     b, left[b], prev_ok[left[b]], right[b], next_ok[right[b]], span, h00(xb), h10(xb),
-                     -2 * xb**3 + 3 * xb**2, xb**3 - xb**2)
+    frames = np.flatnonzero(has_l | has_r)
+    l_side, r_side, both = has_l[frames], has_r[frames], bridge[frames]
+    lf = np.where(l_side, left[frames], T)
+    rf = np.where(r_side, right[frames], T)
+    span = np.where(both, (right[frames] - left[frames]).astype(float), float(blend))
+    x = np.where(both, (frames - left[frames]) / span,
+                 np.where(l_side, (frames - left[frames]) / blend, (right[frames] - frames) / blend))
+    h00 = 2 * x**3 - 3 * x**2 + 1           # the Hermite basis
+    h10 = x**3 - 2 * x**2 + x
+    zero = np.zeros(len(frames))
+    only_r = r_side & ~both                 # from the right alone: x runs from the run backwards
+    return _EasePlan(frames, lf, rf,
+                     np.maximum(lf - 1, 0), l_side & prev_ok[np.minimum(lf, T - 1)], np.where(l_side, span, 0.0),
+                     np.minimum(rf, T - 1), r_side & next_ok[np.minimum(rf, T - 1)], np.where(r_side, span, 0.0),
+                     np.where(l_side, h00, zero), np.where(l_side, h10, zero),
+                     np.where(both, -2 * x**3 + 3 * x**2, np.where(only_r, h00, zero)),
+                     np.where(both, x**3 - x**2, np.where(only_r, -h10, zero)))
 
 
 def hinge_axes(motion, legs) -> dict:
