@@ -312,7 +312,14 @@ def transformed_motion(f: Factored, T: EditTransform) -> Motion:
         gq.setflags(write=False)          # a cached pose, read-only like every other
         return GlobalPose(gq, gp)
 
-    memo(out).update(positions=gp, fk_lazy=rotations_then_pose)
+    def rotation_columns(joints):  # some joints' world rotations, when only those are asked for
+        gq = quat.yaw_mul(a, g.rotations[:, joints])
+        above = joints < first
+        if above.any():
+            gq[:, above] = g.rotations[:, joints[above]]
+        return gq
+
+    memo(out).update(positions=gp, fk_lazy=rotations_then_pose, rotation_columns=rotation_columns)
     return out
 
 

@@ -118,8 +118,17 @@ def fk_update(skeleton, rotations: np.ndarray, base: GlobalPose, joints, frames=
     move with them), and only on ``frames`` (indices or a (T,) mask; all when None): only
     that subtree on those frames is recomputed, everything else is ``base``'s. The root's
     translation must be unchanged. New arrays; equal to :func:`fk` up to rounding."""
+    positions, world_rotations = fk_update_deferred(skeleton, rotations, base, joints, frames, stretch=stretch)
+    return GlobalPose(world_rotations(), positions)
+
+
+def fk_update_deferred(skeleton, rotations: np.ndarray, base: GlobalPose, joints, frames=None, *, stretch=None):
+    """:func:`fk_update` as ``(positions, world_rotations)``: the new positions (T, J, 3) and
+    a function making the new world rotations (T, J, 4) when called (``base``'s with the
+    subtree's written over them: a copy of the whole array a caller wanting positions only
+    need not pay for). ``base``'s arrays must not change until it is called."""
     rotations = np.asarray(rotations, dtype=float)
-    G = np.array(base.rotations)
+    G0 = base.rotations
     P = np.array(base.positions)
     f = slice(None) if frames is None else np.flatnonzero(frames) if np.asarray(frames).dtype == bool else frames
     if frames is not None and len(f) > 0.7 * rotations.shape[0]:
@@ -129,7 +138,7 @@ def fk_update(skeleton, rotations: np.ndarray, base: GlobalPose, joints, frames=
         if skeleton.parents[j] < 0 or j == skeleton.root:
             raise ValueError("fk_update: the root and joints above it cannot change; use fk")
     if not len(sub) or (not isinstance(f, slice) and not len(f)):
-        return GlobalPose(G, P)
+        return P, lambda: np.array(G0)
     # joints in one run of indices (a skeleton's legs usually are): slices, not gathers
     cols = slice(int(sub[0]), int(sub[-1]) + 1) if sub[-1] - sub[0] + 1 == len(sub) else sub
     # the subtree on those frames, component-major (k, 4, n) as in fk
@@ -144,16 +153,22 @@ def fk_update(skeleton, rotations: np.ndarray, base: GlobalPose, joints, frames=
         if p in at:
             a, pa = Gs[at[p]], Ps[at[p]]
         else:
-            a, pa = np.ascontiguousarray(G[f, p].T), np.ascontiguousarray(P[f, p].T)
+            a, pa = np.ascontiguousarray(G0[f, p].T), np.ascontiguousarray(P[f, p].T)
         v = bone_offsets(skeleton, j, stretch, f)
         _compose(a, pa, L[i], v.T if v.ndim == 2 else v, Gs[i], Ps[i])
     if isinstance(f, slice):
-        G[:, cols] = Gs.transpose(2, 0, 1)
         P[:, cols] = Ps.transpose(2, 0, 1)
     else:
-        G[f[:, None], sub] = Gs.transpose(2, 0, 1)
         P[f[:, None], sub] = Ps.transpose(2, 0, 1)
-    return GlobalPose(G, P)
+
+    def world_rotations():
+        G = np.array(G0)
+        if isinstance(f, slice):
+            G[:, cols] = Gs.transpose(2, 0, 1)
+        else:
+            G[f[:, None], sub] = Gs.transpose(2, 0, 1)
+        return G
+    return P, world_rotations
 
 
 def translated(skeleton, base: GlobalPose, shift: np.ndarray) -> GlobalPose:
@@ -161,17 +176,24 @@ def translated(skeleton, base: GlobalPose, shift: np.ndarray) -> GlobalPose:
     offsets ``shift`` (T, 3) (the root's translation changed, nothing else). New positions;
     the rotations do not change: ``base``'s when they are read-only (a motion's cached pose),
     else a copy."""
-    P0 = base.positions
+    R = base.rotations
+    return GlobalPose(np.array(R) if R.flags.writeable else R, translated_positions(skeleton, base.positions, shift))
+
+
+def translated_positions(skeleton, positions: np.ndarray, shift: np.ndarray) -> np.ndarray:
+    """World ``positions`` (T, J, 3) with the root and everything below it moved by the world
+    offsets ``shift`` (T, 3) (:func:`translated`'s positions). A new array."""
+    P0 = positions
     T, J = P0.shape[:2]
     # one contiguous add of the shift repeated per joint (a (T, 1, 3) broadcast, or a gather
     # of the joints below the root, is several times slower on these shapes)
     P = (P0.reshape(T, 3 * J) + np.tile(np.asarray(shift, dtype=float), J)).reshape(T, J, 3)
-    below = subtree(skeleton, [skeleton.root])
-    if len(below) < J:                             # static joints above the root stay
-        still = np.setdiff1d(np.arange(J), below)
-        P[:, still] = P0[:, still]
-    R = base.rotations
-    return GlobalPose(np.array(R) if R.flags.writeable else R, P)
+    if skeleton.root > 0:                          # static joints above the root stay
+        below = subtree(skeleton, [skeleton.root])
+        if len(below) < J:
+            still = np.setdiff1d(np.arange(J), below)
+            P[:, still] = P0[:, still]
+    return P
 
 
 def ancestors_transform(skeleton, rotations0: np.ndarray):

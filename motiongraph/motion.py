@@ -136,6 +136,17 @@ class Motion:
             cache["fk"] = g
         return cache["fk"]
 
+    def world_rotations(self, joints) -> np.ndarray:
+        """World rotations (T, len(joints), 4) of some joints: from the cached pose, or made
+        for those joints alone where the motion knows how (an edit's motion: a turn about Y
+        of the captured ones, :func:`motiongraph.edit.transformed_motion`), not the whole pose."""
+        joints = np.atleast_1d(np.asarray(joints, dtype=np.int64))
+        cache = memo(self)
+        columns = cache.get("rotation_columns")
+        if "fk" in cache or columns is None:
+            return self.fk().rotations[:, joints]
+        return columns(joints)
+
     @property
     def positions(self) -> np.ndarray:
         """World joint positions (T, J, 3), metres."""

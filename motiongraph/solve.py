@@ -48,7 +48,8 @@ from . import quat
 from .constraints import Footplants, _run_frames, detect_footplants, edit_targets, plant_targets, runs
 from .errors import MotionGraphError
 from .ik import hinge_axis, reach_distance, two_bone
-from .kinematics import bone_offsets, fk_update, local_from_world_root, root_world, translated
+from .kinematics import (GlobalPose, bone_offsets, fk_update, fk_update_deferred, local_from_world_root, root_world,
+                         translated_positions)
 from .memo import memo
 from .util import smoothstep
 
@@ -854,7 +855,7 @@ def solve_legs(motion, plan, lowered: np.ndarray, axes: dict | None = None, soft
     solve bends it more than captured (:func:`_smooth_swivel`; under half a frame: not at
     all). Returns a new array."""
     sk = motion.skeleton
-    g = motion.fk()
+    g = _pose_of(motion)
     axes = hinge_axes(motion, [lp.leg for lp in plan]) if axes is None else axes
     rot = np.array(motion.rotations)
     jobs = []
@@ -1035,7 +1036,10 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     # unmoved, the input itself (and its forward kinematics, often cached) is the pose to solve
     dropped = motion if root_tr is motion.root_translation else motion._derive(root_translation=root_tr)
     if dropped is not motion:        # the whole body moved by the drop and shift: no new FK
-        _set_pose(dropped, translated(sk, motion.fk(), delta))
+        P = translated_positions(sk, motion.positions, delta)   # the rotations: motion's
+        P.setflags(write=False)
+        memo(dropped).update(positions=P, fk_lazy=lambda: GlobalPose(motion.fk().rotations, P),
+                             rotation_columns=motion.world_rotations)
     moved = (pd.drop > MOVE_EPS) | (np.abs(shift).max(axis=1) > 1e-9)
     if ls.stretch is not None:       # lengthened legs: their subtrees on those frames
         st = ls.stretch if motion.stretch is None else motion.stretch * ls.stretch
@@ -1055,8 +1059,8 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     solved = moved.copy()                                # the frames solve_legs touches
     for lp in plan:
         solved |= lp.support
-    out = _set_pose(dropped._derive(rotations=rot), fk_update(sk, rot, dropped.fk(), hips, solved,
-                                                              stretch=dropped.stretch)) if hips else dropped
+    out = _set_pose_deferred(dropped._derive(rotations=rot), *fk_update_deferred(
+        sk, rot, _pose_of(dropped), hips, solved, stretch=dropped.stretch)) if hips else dropped
     err = quat.length(out.positions[:, joints] - given)      # against the targets asked for
     finite = err[np.isfinite(err)]
     reach_ = Reach(np.zeros(0, dtype=int), 0.0, float(max_crouch), 0.0)
@@ -1107,6 +1111,48 @@ def _set_pose(motion, pose):
     for a in pose:
         a.setflags(write=False)
     memo(motion)["fk"] = pose
+    return motion
+
+
+class _WorldRotations:
+    """A motion's world rotations as read by the solver, ``G[frames, joint]`` for a few
+    joints (a leg's, its hip's parent), each joint's column made once when first read
+    (:meth:`Motion.world_rotations`: of an edit's motion without turning the whole pose);
+    ``np.array(G)`` is the whole (T, J, 4) array."""
+
+    def __init__(self, motion):
+        self._motion, self._columns = motion, {}
+
+    def __getitem__(self, key):
+        frames, joint = key
+        j = int(joint)
+        if j not in self._columns:
+            self._columns[j] = self._motion.world_rotations([j])[:, 0]
+        return self._columns[j][frames]
+
+    def __array__(self, dtype=None, copy=None):
+        r = self._motion.fk().rotations                 # read-only: a copy unless asked not to
+        return np.array(r, dtype=dtype, copy=copy is not False)
+
+
+class _Pose(NamedTuple):
+    """:class:`~motiongraph.kinematics.GlobalPose` as the solver reads it: world rotations
+    by joint (:class:`_WorldRotations`), positions (T, J, 3)."""
+
+    rotations: _WorldRotations
+    positions: np.ndarray
+
+
+def _pose_of(motion) -> _Pose:
+    return _Pose(_WorldRotations(motion), motion.positions)
+
+
+def _set_pose_deferred(motion, positions, world_rotations):
+    """``motion`` (made here, its cache empty) with its world ``positions`` known and its
+    world rotations made by ``world_rotations()`` when first asked for (most callers of a
+    solve read positions only: the whole rotations array is not copied for them)."""
+    positions.setflags(write=False)
+    memo(motion).update(positions=positions, fk_lazy=lambda: GlobalPose(world_rotations(), positions))
     return motion
 
 

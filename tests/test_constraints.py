@@ -161,6 +161,22 @@ def test_curved_edit_keeps_footplants_without_pops(name, curve):
     assert r.max_error < 0.01
 
 
+def test_solved_pose_equals_fresh_fk():
+    """The solve's world pose, its positions made at once and its rotations only when
+    asked for (joints read column by column on the way), is a fresh FK of its local
+    transforms; so is the pelvis-lowered pose it solved from."""
+    m = load("dataset-2_walk_normal_003")
+    f = factor(m)
+    r = edit_with_constraints(f, f.path.transformed(scale=1.5), timing="time")
+    e = r.motion
+    raw = apply_path(f, f.path.transformed(scale=1.5), timing="time")
+    assert np.abs(e.root_translation - raw.root_translation).max() > 0.01     # the pelvis moved
+    ref = mg.fk(e.skeleton, e.rotations, e.root_translation)
+    assert np.abs(e.positions - ref.positions).max() < 1e-9
+    assert np.abs(np.abs(quat.dot(e.fk().rotations, ref.rotations)) - 1).max() < 1e-12
+    assert not e.fk().rotations.flags.writeable
+
+
 def test_lengthened_walk_in_time_mode():
     m = load("dataset-2_walk_normal_003")
     f = factor(m)

@@ -37,6 +37,20 @@ def test_identity_round_trip(walk):
                       - back.positions).max() < 1e-9
 
 
+def test_world_rotations_of_some_joints_equal_full_fk(walk):
+    """An edit's world rotations made for a few joints alone (a yaw of the captured ones,
+    joints above the root static) are fresh FK's, before and after the whole pose is made."""
+    e = apply_path(factor(walk), load_curve("circle:radius=3"))
+    sk = e.skeleton
+    ref = mg.fk(sk, e.rotations, e.root_translation).rotations
+    joints = np.array([0, sk.root, sk.num_joints - 1, 3])
+    assert sk.root > 0          # the Bandai skeleton: a static joint above the root, read as captured
+    part = e.world_rotations(joints)
+    assert part.shape == (e.num_frames, 4, 4)
+    assert np.abs(np.abs(quat.dot(part, ref[:, joints])) - 1).max() < 1e-12
+    assert np.abs(np.abs(quat.dot(e.world_rotations(joints), e.fk().rotations[:, joints])) - 1).max() < 1e-12
+
+
 def test_arc_edit_keeps_heights_and_speed(walk):
     arc = load_curve("arc:radius=5,angle=90")
     e = apply_path(factor(walk), arc)
