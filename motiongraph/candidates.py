@@ -233,7 +233,23 @@ def _range_min(T: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return np.where(nz, np.minimum(a, b), np.inf)
 
 
-def _local_minima(R: np.ndarray, C: np.ndarray, D: np.ndarray, reach: int) -> np.ndarray:
+def _beaten_on_diagonal(R: np.ndarray, C: np.ndarray, D: np.ndarray) -> np.ndarray:
+    """Which of the points ``(R[n], C[n])`` (values ``D[n]``) have a smaller point next to them
+    along their diagonal, ``(R - 1, C - 1)`` or ``(R + 1, C + 1)``, found as the point just
+    before or after them in the given order (pairs ordered along their diagonals, as
+    :func:`_pair_distances` computes them, find them all; any order finds a part). Such a
+    point is no local minimum: a walk's costs run along diagonals, so this O(n) test,
+    before any sort, leaves about one point in ten to :func:`_local_minima`."""
+    out = np.zeros(len(D), dtype=bool)
+    if len(D) < 2:
+        return out
+    nb = (R[1:] == R[:-1] + 1) & (C[1:] == C[:-1] + 1)
+    out[1:] = nb & (D[:-1] < D[1:])
+    out[:-1] |= nb & (D[1:] < D[:-1])
+    return out
+
+
+def _local_minima(R: np.ndarray, C: np.ndarray, D: np.ndarray, reach: int, decide=None) -> np.ndarray:
     """Which of the points ``(R[n], C[n])`` (distinct integer positions of a sparse image,
     values ``D[n]``) are at most every point within ``reach`` of them in both coordinates
     (ties kept): the minimum filter of :func:`~motiongraph.graph.minima_below` over
@@ -244,7 +260,8 @@ def _local_minima(R: np.ndarray, C: np.ndarray, D: np.ndarray, reach: int) -> np
     costs run along diagonals: of a chunk's under-threshold pairs about 40% are least along
     their row, 3.5% also along their diagonal), then its column, and those that survive all
     three against every row within reach. Points of different clip pairs must lie more than
-    ``reach`` apart (the caller spaces the clips so).
+    ``reach`` apart (the caller spaces the clips so). ``decide`` (n,) bool: the points to
+    test (default all); the others only compete, and are False in the result.
     """
     n = len(D)
     if n == 0:
@@ -266,8 +283,8 @@ def _local_minima(R: np.ndarray, C: np.ndarray, D: np.ndarray, reach: int) -> np
     rk, ro, rs = sorted_by(R, C)                       # work in row order: sorted needles search fast
     v = D[ro]
     Tr = _range_min_table(v, width)
-    ok = v <= near(rk, Tr, rk)                          # the least along its row
-    idx = np.flatnonzero(ok)
+    idx = np.arange(n) if decide is None else np.flatnonzero(np.asarray(decide, dtype=bool)[ro])
+    idx = idx[v[idx] <= near(rk, Tr, rk[idx])]           # the least along its row
     for major, minor in ((C - R, R), (C, R)):          # along its diagonal (where the costs run), its column
         keys, order, stride = sorted_by(major - major.min(), minor)
         T = _range_min_table(D[order], width)
@@ -281,7 +298,7 @@ def _local_minima(R: np.ndarray, C: np.ndarray, D: np.ndarray, reach: int) -> np
         if not len(idx):
             break
         idx = idx[v[idx] <= near(rk, Tr, rk[idx] + d * rs)]   # a point beaten is out (most by rows +-1)
-    ok[:] = False
+    ok = np.zeros(n, dtype=bool)
     ok[idx] = True
     out = np.empty(n, dtype=bool)
     out[ro] = ok
@@ -430,8 +447,9 @@ class CandidateSearch:
             for rows, cols, mask, owned in ((r, c, fwd & under, own_fwd), (c, r, bwd & under, own_bwd)):
                 rr, cc, dd, own = rows[mask], cols[mask], D[mask], owned[mask]
                 # every pair within `separation` of an own pair is among these
-                best = _local_minima(rr + gap * clip_of[rr], cc + gap * clip_of[cc], dd, separation)
-                pick = best & own
+                # decided: own pairs no diagonal neighbour beats (one in ten); all compete
+                decide = own & ~_beaten_on_diagonal(rr, cc, dd)
+                pick = _local_minima(rr + gap * clip_of[rr], cc + gap * clip_of[cc], dd, separation, decide)
                 n_under += int(own.sum())
                 found.extend(transitions_among(features, clip_of[rr[pick]], win[rr[pick]], clip_of[cc[pick]],
                                                win[cc[pick]]))

@@ -166,6 +166,20 @@ def test_sparse_local_minima_are_the_minimum_filters_minima():
             R.append(i + row0), Cc.append(w + col0), D.append(img[i, w]), want.append(best[i, w])
             row0 += n + reach + 1 + int(rng.integers(0, 3))           # rows apart; columns may overlap
             col0 = int(rng.integers(0, 50))
-        got = C._local_minima(np.concatenate(R), np.concatenate(Cc), np.concatenate(D), reach)
-        assert np.array_equal(got, np.concatenate(want)), trial
+        R, Cc, D, want = (np.concatenate(x) for x in (R, Cc, D, want))
+        got = C._local_minima(R, Cc, D, reach)
+        assert np.array_equal(got, want), trial
+        # the diagonal pre-test, on the points ordered along their diagonals: exactly the
+        # points with a smaller neighbour at (r - 1, c - 1) or (r + 1, c + 1); then only the
+        # points asked about are decided, against all
+        at = {(r, c): d for r, c, d in zip(R.tolist(), Cc.tolist(), D.tolist())}
+        smaller = np.array([min(at.get((r - 1, c - 1), np.inf), at.get((r + 1, c + 1), np.inf)) < d
+                            for r, c, d in zip(R.tolist(), Cc.tolist(), D.tolist())])
+        o = np.lexsort((R, Cc - R))
+        beaten = np.empty(len(D), dtype=bool)
+        beaten[o] = C._beaten_on_diagonal(R[o], Cc[o], D[o])
+        assert np.array_equal(beaten, smaller), trial
+        decide = ~beaten & (rng.random(len(D)) < 0.7)
+        assert np.array_equal(C._local_minima(R, Cc, D, reach, decide), want & decide), trial
     assert len(C._local_minima(np.zeros(0), np.zeros(0), np.zeros(0), 3)) == 0
+    assert not C._beaten_on_diagonal(np.zeros(1), np.zeros(1), np.zeros(1)).any()
