@@ -43,7 +43,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .errors import LibraryError
-from .graph import _gather, _ticker, aligned_rms, blas_parallel, clip_slices, transitions_among
+from .graph import _gather, _records, _ticker, aligned_rms, blas_parallel, clip_slices, costs_among
 
 __all__ = ["CandidateSearch", "SearchStats", "recall"]
 
@@ -438,7 +438,7 @@ class CandidateSearch:
             if not len(r):
                 if tick is not None:
                     tick()
-                return [], n_cand, 0
+                return None, n_cand, 0
             order, D = _pair_distances(ix.frames, ix.sq, r, c)
             r, c, fwd, bwd, own_fwd, own_bwd = (a[order] for a in (r, c, fwd, bwd, own_fwd, own_bwd))
             under = D < threshold
@@ -451,17 +451,22 @@ class CandidateSearch:
                 decide = own & ~_beaten_on_diagonal(rr, cc, dd)
                 pick = _local_minima(rr + gap * clip_of[rr], cc + gap * clip_of[cc], dd, separation, decide)
                 n_under += int(own.sum())
-                found.extend(transitions_among(features, clip_of[rr[pick]], win[rr[pick]], clip_of[cc[pick]],
-                                               win[cc[pick]]))
+                ends = (clip_of[rr[pick]], win[rr[pick]], clip_of[cc[pick]], win[cc[pick]])
+                found.append(ends + costs_among(features, *ends))
             if tick is not None:
                 tick()
-            return found, n_cand, n_under
+            return [np.concatenate(x) for x in zip(*found)], n_cand, n_under
 
         starts = range(0, N, self.chunk)
         tick = _ticker(progress, len(starts))
         parts = blas_parallel(chunk, starts, threads)
-        out = [t for p in parts for t in p[0]]
-        out.sort(key=lambda t: (t.a, t.i, t.b, t.j))
+        # each chunk's transitions as arrays: ordered by (a, i, b, j) in numpy, made records once
+        cols = [np.concatenate(x) for x in zip(*(p[0] for p in parts if p[0] is not None))]
+        out = []
+        if cols and len(cols[0]):
+            a, i, b, w, cost, al = cols
+            o = np.lexsort((w, b, i, a))
+            out = _records(a[o], i[o], b[o], w[o], features[int(a[0])].k, cost[o], al[o])
         self.stats_ = SearchStats(N, sum(p[1] for p in parts), sum(p[2] for p in parts), len(out), ix.components,
                                   ix.explained)
         return out
