@@ -35,7 +35,7 @@ import numpy as np
 
 from . import quat
 from .errors import MotionGraphError
-from .kinematics import GlobalPose, ancestors_transform, local_from_world_root, root_world
+from .kinematics import GlobalPose, ancestors_transform, local_from_world_root, local_root_position, root_world
 from .memo import memo
 from .motion import Motion
 from .path import _HOLD_SPEED, Fit, Path, _unwrap, fit_path, travel_parameter
@@ -299,11 +299,18 @@ def transformed_motion(f: Factored, T: EditTransform) -> Motion:
     gp[:, first:, 2] = w.real
     gp.setflags(write=False)
     # the root's local transform, from its new world one (position: gp's root row)
-    lq, lp = local_from_world_root(m.skeleton, m.rotations[0], quat.yaw_mul(T.angle, f.root_rotation), gp[:, first],
-                                   ancestors=base["ancestors"])
-    rot = np.array(m.rotations)
-    rot[:, first] = lq
-    out = m._derive(rot, lp)
+    # the root's local transform, from its new world one (position: gp's root row); the local
+    # rotations, a copy of the clip's with the root's new, only when someone reads them
+    lp = local_root_position(base["ancestors"], gp[:, first])
+
+    def local_rotations():
+        lq, _ = local_from_world_root(m.skeleton, m.rotations[0], quat.yaw_mul(T.angle, f.root_rotation),
+                                      gp[:, first], ancestors=base["ancestors"])
+        rot = np.array(m.rotations)
+        rot[:, first] = lq
+        return rot
+
+    out = m._derive_deferred(local_rotations, lp)
     a = T.angle[:, None]
 
     def rotations_then_pose():  # world rotations only when someone asks for them

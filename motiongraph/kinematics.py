@@ -220,6 +220,20 @@ def local_from_world_root(skeleton, rotations0: np.ndarray, world_rotation: np.n
     ``ancestors``: the root's parent frame ``(q, p)`` from ``rotations0``
     (:func:`ancestors_transform`) where the caller keeps it for many calls."""
     q0, p0 = ancestors_transform(skeleton, rotations0) if ancestors is None else ancestors
-    if not p0.any() and q0[3] == 1.0 and not q0[:3].any():      # the usual root: world = local
+    if _usual(q0, p0):                                            # the usual root: world = local
         return np.array(world_rotation, dtype=float), np.array(world_position, dtype=float)
     return quat.inv_mul(q0, world_rotation), quat.inv_mul_vec(q0, world_position - p0)
+
+
+def local_root_position(ancestors, world_position: np.ndarray) -> np.ndarray:
+    """:func:`local_from_world_root`'s translation (T, 3) alone, from the root's parent frame
+    ``ancestors`` (:func:`ancestors_transform`). A new array."""
+    q0, p0 = ancestors
+    if _usual(q0, p0):
+        return np.array(world_position, dtype=float)
+    return quat.inv_mul_vec(q0, world_position - p0)
+
+
+def _usual(q0, p0) -> bool:
+    """Whether the root's parent frame is the identity (a root with no joints above it)."""
+    return not p0.any() and q0[3] == 1.0 and not q0[:3].any()

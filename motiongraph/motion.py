@@ -109,7 +109,31 @@ class Motion:
     # -- sizes -----------------------------------------------------------------
     @property
     def num_frames(self) -> int:
-        return self.rotations.shape[0]
+        return self.root_translation.shape[0]
+
+    # -- local rotations made when first read (an edit's motion) --------------------------
+    def __getattr__(self, name):
+        # only for a field not set: a motion made by _derive_deferred, whose local rotations
+        # are made the first time they are read (an edit read for its positions never needs them)
+        if name == "rotations":
+            make = memo(self).get("rotations_deferred")
+            if make is not None:
+                rot = make()
+                rot.setflags(write=False)
+                object.__setattr__(self, "rotations", rot)
+                memo(self).pop("rotations_deferred", None)
+                return rot
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    def __getstate__(self):
+        self.rotations                   # a deferred motion is made whole before it is copied or sent
+        return dict(self.__dict__)
+
+    def __setstate__(self, state):
+        for v in state.values():         # read-only again, as every motion's arrays are
+            if isinstance(v, np.ndarray):
+                v.setflags(write=False)
+        self.__dict__.update(state)
 
     def __len__(self) -> int:
         return self.num_frames
@@ -174,6 +198,17 @@ class Motion:
         for k, v in (("skeleton", self.skeleton), ("rotations", rotations), ("root_translation", root_translation),
                      ("fps", self.fps), ("units", self.units), ("name", self.name), ("stretch", stretch)):
             object.__setattr__(out, k, v)
+        return out
+
+    def _derive_deferred(self, make_rotations, root_translation: np.ndarray) -> "Motion":
+        """Internal: :meth:`_derive` with the local rotations made by ``make_rotations()``
+        (the library's own (T, J, 4) array, as :meth:`_derive` takes) when first read."""
+        out = object.__new__(Motion)
+        root_translation.setflags(write=False)
+        for k, v in (("skeleton", self.skeleton), ("root_translation", root_translation), ("fps", self.fps),
+                     ("units", self.units), ("name", self.name), ("stretch", self.stretch)):
+            object.__setattr__(out, k, v)
+        memo(out)["rotations_deferred"] = make_rotations
         return out
 
     # -- slicing ---------------------------------------------------------------

@@ -51,6 +51,25 @@ def test_world_rotations_of_some_joints_equal_full_fk(walk):
     assert np.abs(np.abs(quat.dot(e.world_rotations(joints), e.fk().rotations[:, joints])) - 1).max() < 1e-12
 
 
+def test_an_edits_local_rotations_are_made_when_first_read(walk):
+    """An edit read for its positions never makes its local rotations (a copy of the whole
+    clip's); read, copied or pickled, they are made, read-only, and agree with the positions."""
+    import copy
+    import pickle
+    f = factor(walk)
+    circle = load_curve("circle:radius=3")
+    e = apply_path(f, circle)
+    assert e.num_frames == walk.num_frames and e.positions.shape == walk.positions.shape
+    assert "rotations" not in vars(e)                     # positions, frames: no rotations made
+    back = pickle.loads(pickle.dumps(apply_path(f, circle)))
+    twin = copy.copy(apply_path(f, circle))
+    for m in (e, back, twin):
+        assert not m.rotations.flags.writeable and not m.root_translation.flags.writeable
+        assert np.array_equal(m.rotations, e.rotations)
+        assert np.abs(mg.fk(m.skeleton, m.rotations, m.root_translation).positions - e.positions).max() < 1e-9
+    assert "rotations" in vars(e)
+
+
 def test_arc_edit_keeps_heights_and_speed(walk):
     arc = load_curve("arc:radius=5,angle=90")
     e = apply_path(factor(walk), arc)
