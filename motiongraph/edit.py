@@ -326,7 +326,8 @@ def transformed_motion(f: Factored, T: EditTransform) -> Motion:
             gq[:, above] = g.rotations[:, joints[above]]
         return gq
 
-    memo(out).update(positions=gp, fk_lazy=rotations_then_pose, rotation_columns=rotation_columns)
+    memo(out).update(positions=gp, fk_lazy=rotations_then_pose, rotation_columns=rotation_columns,
+                     ancestors=base["ancestors"])
     return out
 
 

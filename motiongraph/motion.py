@@ -189,6 +189,11 @@ class Motion:
         library made from this motion's own (finite, correctly shaped, in range) arrays, so
         the checks and copies of the public constructor are skipped: the arrays are taken
         over and made read-only."""
+        if rotations is None and "rotations" not in vars(self):       # rotations still to make: shared
+            make = memo(self).get("rotations_deferred")
+            if make is not None:
+                return self._derive_deferred(make, self.root_translation if root_translation is None
+                                             else root_translation, self.stretch if stretch is None else stretch)
         out = object.__new__(Motion)
         rotations = self.rotations if rotations is None else rotations
         root_translation = self.root_translation if root_translation is None else root_translation
@@ -200,16 +205,27 @@ class Motion:
             object.__setattr__(out, k, v)
         return out
 
-    def _derive_deferred(self, make_rotations, root_translation: np.ndarray) -> "Motion":
+    def _derive_deferred(self, make_rotations, root_translation: np.ndarray, stretch=None) -> "Motion":
         """Internal: :meth:`_derive` with the local rotations made by ``make_rotations()``
-        (the library's own (T, J, 4) array, as :meth:`_derive` takes) when first read."""
+        (a new (T, J, 4) array each call, as :meth:`_derive` takes) when first read."""
         out = object.__new__(Motion)
-        root_translation.setflags(write=False)
+        stretch = self.stretch if stretch is None else stretch
+        for a in (root_translation,) + (() if stretch is None else (stretch,)):
+            a.setflags(write=False)
         for k, v in (("skeleton", self.skeleton), ("root_translation", root_translation), ("fps", self.fps),
-                     ("units", self.units), ("name", self.name), ("stretch", self.stretch)):
+                     ("units", self.units), ("name", self.name), ("stretch", stretch)):
             object.__setattr__(out, k, v)
         memo(out)["rotations_deferred"] = make_rotations
         return out
+
+    def _rotations_copy(self) -> np.ndarray:
+        """Internal: a new, writable copy of the local rotations (T, J, 4) (made afresh where
+        they are still to make, without keeping them)."""
+        if "rotations" not in vars(self):
+            make = memo(self).get("rotations_deferred")
+            if make is not None:
+                return make()
+        return np.array(self.rotations)
 
     # -- slicing ---------------------------------------------------------------
     def __getitem__(self, frames) -> "Motion":

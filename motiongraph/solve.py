@@ -48,8 +48,8 @@ from . import quat
 from .constraints import Footplants, _run_frames, detect_footplants, edit_targets, plant_targets, runs
 from .errors import MotionGraphError
 from .ik import hinge_axis, reach_distance, two_bone
-from .kinematics import (GlobalPose, bone_offsets, fk_update, fk_update_deferred, local_from_world_root, root_world,
-                         translated_positions)
+from .kinematics import (GlobalPose, ancestors_transform, bone_offsets, fk_update, fk_update_deferred,
+                         local_root_position, translated_positions)
 from .memo import memo
 from .util import smoothstep
 
@@ -769,11 +769,13 @@ def lowered_root(motion, drop: np.ndarray, shift: np.ndarray | None = None) -> n
     if drop.max() <= 1e-6 and not moved:
         return motion.root_translation
     sk = motion.skeleton
-    rq, rp = root_world(sk, motion.rotations, motion.root_translation)
+    # the root's parent frame: an edit's motion knows it (its local rotations may be unmade)
+    q0, p0 = memo(motion).get("ancestors") or ancestors_transform(sk, motion.rotations[0])
+    rp = p0 + quat.mul_vec(q0, motion.root_translation)           # the root's world position
     rp = rp - drop[:, None] * np.array([0.0, 1.0, 0.0])
     if moved:
         rp = rp + shift
-    return local_from_world_root(sk, motion.rotations[0], rq, rp)[1]
+    return local_root_position((q0, p0), rp)
 
 
 def _soft_weight(lp, soften):
@@ -857,7 +859,15 @@ def solve_legs(motion, plan, lowered: np.ndarray, axes: dict | None = None, soft
     sk = motion.skeleton
     g = _pose_of(motion)
     axes = hinge_axes(motion, [lp.leg for lp in plan]) if axes is None else axes
-    rot = np.array(motion.rotations)
+    rot = motion._rotations_copy()
+    edges = []                # the solved frames' edges and their rotations before the IK
+    if edge > 0:
+        for lp in plan:
+            solved = lp.support | lowered
+            w = smoothstep(_edge_distance(solved) / float(edge))
+            f = np.flatnonzero(solved & (w < 1.0))
+            j = [lp.leg.hip, lp.leg.knee, lp.leg.ankle]
+            edges.append((f, j, w, rot[f[:, None], j]))
     jobs = []
     for lp in plan:
         idx = np.flatnonzero(lp.support | lowered)
@@ -872,23 +882,16 @@ def solve_legs(motion, plan, lowered: np.ndarray, axes: dict | None = None, soft
     if swivel > 0.5:
         for lp, (_, idx, _, ankle_world, _) in zip(plan, jobs):
             _smooth_swivel(rot, sk, lp.leg, idx, g, ankle_world, swivel, motion.stretch)
-    if edge > 0:
-        # the solved frames' edges ease back to the pose as it was: there the correction is
-        # nearly nothing, but the IK's knee (turned about the hinge, an average) can differ
-        # from the captured one (a straight leg bent a little backwards about the hinge is
-        # bent forwards instead, 5 cm at the knee), and snapped back on the first unsolved
-        # frame (640 m/s^2 at 120 fps on a held-out CMU-skeleton walk)
-        for lp in plan:
-            solved = lp.support | lowered
-            d = _edge_distance(solved)
-            w = smoothstep(d / float(edge))
-            f = np.flatnonzero(solved & (w < 1.0))
-            if not len(f):
-                continue
-            j = [lp.leg.hip, lp.leg.knee, lp.leg.ankle]
-            q0 = motion.rotations[f[:, None], j]
-            step = quat.log(quat.inv_mul(q0, rot[f[:, None], j]))
-            rot[f[:, None], j] = quat.mul(q0, quat.exp(w[f, None, None] * step))
+    # the solved frames' edges ease back to the pose as it was: there the correction is
+    # nearly nothing, but the IK's knee (turned about the hinge, an average) can differ
+    # from the captured one (a straight leg bent a little backwards about the hinge is
+    # bent forwards instead, 5 cm at the knee), and snapped back on the first unsolved
+    # frame (640 m/s^2 at 120 fps on a held-out CMU-skeleton walk)
+    for f, j, w, q0 in edges:
+        if not len(f):
+            continue
+        step = quat.log(quat.inv_mul(q0, rot[f[:, None], j]))
+        rot[f[:, None], j] = quat.mul(q0, quat.exp(w[f, None, None] * step))
     return rot
 
 

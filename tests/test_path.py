@@ -68,6 +68,11 @@ def test_an_edits_local_rotations_are_made_when_first_read(walk):
         assert np.array_equal(m.rotations, e.rotations)
         assert np.abs(mg.fk(m.skeleton, m.rotations, m.root_translation).positions - e.positions).max() < 1e-9
     assert "rotations" in vars(e)
+    lowered = apply_path(f, circle)
+    moved = lowered._derive(root_translation=lowered.root_translation - [0.0, 0.01, 0.0])
+    assert "rotations" not in vars(moved) and "rotations" not in vars(lowered)   # still to make, shared
+    assert np.array_equal(moved._rotations_copy(), e.rotations) and "rotations" not in vars(moved)
+    assert np.array_equal(moved.rotations, e.rotations)
 
 
 def test_arc_edit_keeps_heights_and_speed(walk):
