@@ -266,20 +266,23 @@ class Path:
         return m["table"]
 
     def _inverse_table(self):
-        """The arc-length table made strictly increasing (for :meth:`param_at_length`), and
-        the path's speed ``|dP/du|`` at either end (for the straight continuations)."""
+        """The arc-length table made strictly increasing (for :meth:`param_at_length`)."""
         m = memo(self)
         if "inverse" not in m:
             uu, table = self._table()
             keep = np.empty(len(table), dtype=bool)
             keep[0] = True
             np.greater(np.diff(table), 1e-12, out=keep[1:])
-            d = [float(np.hypot(*e)) for e in self._end_derivatives()]
-            if keep.all():
-                m["inverse"] = (uu, table, d[0], d[1])
-            else:
-                m["inverse"] = (uu[keep], table[keep], d[0], d[1])
+            m["inverse"] = (uu, table) if keep.all() else (uu[keep], table[keep])
         return m["inverse"]
+
+    def _end_speeds(self):
+        """The path's speed ``|dP/du|`` at either end (for the straight continuations; made
+        only when a parameter or length beyond an end asks)."""
+        m = memo(self)
+        if "end_speeds" not in m:
+            m["end_speeds"] = tuple(float(np.hypot(*e)) for e in self._end_derivatives())
+        return m["end_speeds"]
 
     @property
     def length(self) -> float:
@@ -289,11 +292,12 @@ class Path:
     def arclength(self, u) -> np.ndarray:
         """Distance along the path from ``domain[0]`` to ``u`` (linear beyond the ends)."""
         uu, s = self._table()
-        _, _, d0, d1 = self._inverse_table()
         u = np.asarray(u, dtype=float)
         out = np.interp(u, uu, s)
-        out = np.where(u < uu[0], (u - uu[0]) * d0, out)
-        out = np.where(u > uu[-1], s[-1] + (u - uu[-1]) * d1, out)
+        if u.size and (u.min() < uu[0] or u.max() > uu[-1]):
+            d0, d1 = self._end_speeds()
+            out = np.where(u < uu[0], (u - uu[0]) * d0, out)
+            out = np.where(u > uu[-1], s[-1] + (u - uu[-1]) * d1, out)
         return out
 
     def param_at_length(self, s) -> np.ndarray:
@@ -302,12 +306,12 @@ class Path:
         s = np.asarray(s, dtype=float)
         if table[-1] <= 0:
             return np.full_like(s, uu[0])
-        ut, st, d0, d1 = self._inverse_table()
+        ut, st = self._inverse_table()
         out = np.interp(s, st, ut)
         if (s < 0).any():
-            out = np.where(s < 0, uu[0] + s / max(d0, 1e-9), out)
+            out = np.where(s < 0, uu[0] + s / max(self._end_speeds()[0], 1e-9), out)
         if (s > st[-1]).any():
-            out = np.where(s > st[-1], uu[-1] + (s - st[-1]) / max(d1, 1e-9), out)
+            out = np.where(s > st[-1], uu[-1] + (s - st[-1]) / max(self._end_speeds()[1], 1e-9), out)
         return out
 
     def sample(self, step: float = 0.05) -> np.ndarray:
