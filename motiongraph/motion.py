@@ -123,6 +123,8 @@ class Motion:
                 object.__setattr__(self, "rotations", rot)
                 memo(self).pop("rotations_deferred", None)
                 return rot
+            if "rotations" in vars(self):     # made by another thread meanwhile
+                return vars(self)["rotations"]
         raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     def __getstate__(self):
