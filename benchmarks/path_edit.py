@@ -6,12 +6,18 @@ motion out, arc-length timing, world positions of every joint computed; also ont
 ready paths, whose tables earlier edits made. Compared in the same run against the baseline a naive
 implementation would use: the same edit followed by a full forward-kinematics pass.
 Each is timed in five windows after a warm-up, the best window reported (and the median,
-``median_*``). Prints a table and last a JSON line with ``edits_per_s`` (and
+``median_*``). With ``--load``, each is timed again with two busy processes competing for
+the 2 cores (``loaded_*``). Prints a table and last a JSON line with ``edits_per_s`` (and
 ``constrained_edits_per_s`` where the constraint solver is available).
+
+Usage: python benchmarks/path_edit.py [--load]
 """
 from __future__ import annotations
 
+import argparse
+import contextlib
 import json
+import subprocess
 import sys
 import time
 
@@ -70,7 +76,23 @@ class NewPaths:
         return self.path.with_control_points(self.control_points[i])
 
 
+@contextlib.contextmanager
+def busy(n: int):
+    """``n`` busy processes (pure-Python loops) running for the duration."""
+    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
+    try:
+        time.sleep(0.2 if n else 0.0)
+        yield
+    finally:
+        for p in procs:
+            p.kill()
+            p.wait()
+
+
 def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--load", action="store_true", help="also time everything with two busy processes")
+    a = ap.parse_args()
     m = clip_550()
     f = factor(m)
     cp = f.path.control_points
@@ -112,10 +134,20 @@ def main():
         rows.extend(r["rows"])
         result.update(r["json"])
         result["median_constrained_edits_per_s"] = round(medians[-1], 1)
+    loaded = {}
+    if a.load:
+        with busy(2):
+            loaded = {"edits_per_s": rate(ours), "baseline_edits_per_s": rate(baseline),
+                      "ready_path_edits_per_s": rate(ours_ready)}
+            if constrained_edit_benchmark is not None:
+                loaded["constrained_edits_per_s"] = constrained_edit_benchmark(f, targets, rate)["json"][
+                    "constrained_edits_per_s"]
+        result.update({f"loaded_{k}": round(v, 1) for k, v in loaded.items()})
     print(f"{m.num_frames}-frame clip, {m.skeleton.num_joints} joints; paper: 30 Hz unconstrained, 5-10 Hz constrained")
-    print(f"{'method':48s} {'edits/s':>10s} {'ms/edit':>9s}")
-    for name, r in rows:
-        print(f"{name:48s} {r:10.1f} {1000 / r:9.2f}")
+    print(f"{'method':48s} {'edits/s':>10s} {'ms/edit':>9s}" + (f" {'2 busy /s':>10s}" if loaded else ""))
+    keys = ["edits_per_s", "baseline_edits_per_s", "ready_path_edits_per_s", "constrained_edits_per_s"]
+    for (name, r), k in zip(rows, keys):
+        print(f"{name:48s} {r:10.1f} {1000 / r:9.2f}" + (f" {loaded[k]:10.1f}" if k in loaded else ""))
     print(json.dumps(result))
 
 
