@@ -298,7 +298,6 @@ def transformed_motion(f: Factored, T: EditTransform) -> Motion:
     gp[:, first:, 1] = base["height"]
     gp[:, first:, 2] = w.real
     gp.setflags(write=False)
-    # the root's local transform, from its new world one (position: gp's root row)
     # the root's local transform, from its new world one (position: gp's root row); the local
     # rotations, a copy of the clip's with the root's new, only when someone reads them
     lp = local_root_position(base["ancestors"], gp[:, first])
