@@ -23,7 +23,8 @@ library's frames. Here each window is instead put in a frame of its own once:
    then the same local minima as the
    exhaustive search: a candidate under the threshold is kept when no other
    under-threshold pair within ``separation`` frames in both clips is smaller
-   (:func:`_local_minima`, all clip pairs of a chunk at once). Any such smaller pair is
+   (:func:`_local_minima`, all clip pairs of a chunk at once, after the pairs a diagonal
+   neighbour beats are set aside by :func:`_beaten_on_diagonal`). Any such smaller pair is
    itself under the threshold, so the minima are the exhaustive search's wherever every
    under-threshold pair was a candidate and no near-tie is decided otherwise (recall,
    reported by :func:`recall`). The kept transitions' costs and alignments are the exact
