@@ -11,7 +11,8 @@ import numpy as np
 
 from . import quat
 
-__all__ = ["GlobalPose", "fk", "fk_update", "bone_offsets", "translated", "root_world", "local_from_world_root", "ancestors_transform"]
+__all__ = ["GlobalPose", "fk", "fk_update", "fk_update_deferred", "bone_offsets", "translated", "translated_positions",
+           "root_world", "local_from_world_root", "local_root_position", "ancestors_transform"]
 
 
 class GlobalPose(NamedTuple):
