@@ -467,7 +467,10 @@ class CandidateSearch:
         if cols and len(cols[0]):
             a, i, b, w, cost, al = cols
             o = np.lexsort((w, b, i, a))
-            out = _records(a[o], i[o], b[o], w[o], features[int(a[0])].k, cost[o], al[o])
+            k = features[int(a[0])].k
+            for lo in range(0, len(o), 1 << 16):     # in slices: the lists made on the way stay small
+                s = o[lo:lo + (1 << 16)]
+                out.extend(_records(a[s], i[s], b[s], w[s], k, cost[s], al[s]))
         self.stats_ = SearchStats(N, sum(p[1] for p in parts), sum(p[2] for p in parts), len(out), ix.components,
                                   ix.explained)
         return out

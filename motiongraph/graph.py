@@ -475,7 +475,9 @@ def _ticker(progress, total: int):
 
 def blas_parallel(fn, items, threads=None):
     """``[fn(x) for x in items]`` on ``threads`` Python threads (default: the usable CPUs),
-    each doing its own matrix products with BLAS held to one thread.
+    each doing its own matrix products with BLAS held to one thread, and OpenMP too (the
+    scikit-learn neighbour queries of :mod:`motiongraph.candidates`: two threads each
+    starting two OpenMP threads would be four on two cores).
 
     Many small products, as a transition search makes, spin OpenBLAS's own threads: under
     a competing load a 2-thread BLAS ran the shipped library's search 2x slower than 1
@@ -486,7 +488,7 @@ def blas_parallel(fn, items, threads=None):
     from threadpoolctl import threadpool_limits
     items = list(items)
     n = usable_cpus() if threads is None else max(1, int(threads))
-    with threadpool_limits(1, user_api="blas"):
+    with threadpool_limits(1):
         if n == 1 or len(items) < 2:
             return [fn(x) for x in items]
         from concurrent.futures import ThreadPoolExecutor
