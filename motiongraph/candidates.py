@@ -273,7 +273,7 @@ def _local_minima(R: np.ndarray, C: np.ndarray, D: np.ndarray, reach: int, decid
     def sorted_by(major, minor):
         stride = int(minor.max()) + reach + 1           # a row's reach never meets the next row
         key = major * stride + minor
-        order = np.argsort(key, kind="stable")
+        order = np.argsort(key)                         # the keys are distinct: any sort gives this order
         return key[order], order, stride
 
     def near(keys, T, centre_keys):
@@ -291,7 +291,7 @@ def _local_minima(R: np.ndarray, C: np.ndarray, D: np.ndarray, reach: int, decid
         T = _range_min_table(D[order], width)
         at = ro[idx]
         needles = (major[at] - major.min()) * stride + minor[at]
-        by = np.argsort(needles, kind="stable")
+        by = np.argsort(needles)
         least = np.empty(len(idx), dtype=bool)
         least[by] = v[idx[by]] <= near(keys, T, needles[by])
         idx = idx[least]
