@@ -166,7 +166,14 @@ class Motion:
         """World rotations (T, len(joints), 4) of some joints: from the cached pose, or made
         for those joints alone where the motion knows how (an edit's motion: a turn about Y
         of the captured ones, :func:`motiongraph.edit.transformed_motion`), not the whole pose."""
-        joints = np.atleast_1d(np.asarray(joints, dtype=np.int64))
+        try:
+            idx = np.atleast_1d(np.asarray(joints))
+        except (TypeError, ValueError):
+            idx = np.zeros(0, dtype=float)
+        J = self.skeleton.num_joints
+        if idx.ndim != 1 or idx.dtype.kind not in "iu" or (idx.size and (idx.min() < 0 or idx.max() >= J)):
+            raise MotionGraphError(f"joints: expected joint indices from 0 to {J - 1}, got {joints!r}")
+        joints = idx.astype(np.int64)
         cache = memo(self)
         columns = cache.get("rotation_columns")
         if "fk" in cache or columns is None:

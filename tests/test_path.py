@@ -49,6 +49,9 @@ def test_world_rotations_of_some_joints_equal_full_fk(walk):
     assert part.shape == (e.num_frames, 4, 4)
     assert np.abs(np.abs(quat.dot(part, ref[:, joints])) - 1).max() < 1e-12
     assert np.abs(np.abs(quat.dot(e.world_rotations(joints), e.fk().rotations[:, joints])) - 1).max() < 1e-12
+    for bad in ([sk.num_joints], [-1], [1.5], "hip", [[0, 1]]):
+        with pytest.raises(mg.MotionGraphError, match="joint indices"):
+            e.world_rotations(bad)
 
 
 def test_an_edits_local_rotations_are_made_when_first_read(walk):
