@@ -35,7 +35,7 @@ import numpy as np
 
 from . import quat
 from .errors import MotionGraphError
-from .kinematics import GlobalPose, ancestors_transform, local_from_world_root, local_root_position, root_world
+from .kinematics import ancestors_transform, local_from_world_root, local_root_position, root_world
 from .memo import memo
 from .motion import Motion
 from .path import _HOLD_SPEED, Fit, Path, _unwrap, fit_path, travel_parameter
@@ -309,25 +309,18 @@ def transformed_motion(f: Factored, T: EditTransform) -> Motion:
         rot[:, first] = lq
         return rot
 
-    out = m._derive_deferred(local_rotations, lp)
     a = T.angle[:, None]
 
-    def rotations_then_pose():  # world rotations only when someone asks for them
-        gq = quat.yaw_mul(a, g.rotations)
-        gq[:, :first] = g.rotations[:, :first]
-        gq.setflags(write=False)          # a cached pose, read-only like every other
-        return GlobalPose(gq, gp)
-
-    def rotation_columns(joints):  # some joints' world rotations, when only those are asked for
+    def rotation_columns(joints):  # world rotations, of the joints asked for only, when asked
         gq = quat.yaw_mul(a, g.rotations[:, joints])
         above = joints < first
         if above.any():
             gq[:, above] = g.rotations[:, joints[above]]
         return gq
 
-    memo(out).update(positions=gp, fk_lazy=rotations_then_pose, rotation_columns=rotation_columns,
-                     ancestors=base["ancestors"])
-    return out
+    every = np.arange(m.skeleton.num_joints)
+    return m._derive_deferred(local_rotations, lp)._know_pose(
+        gp, lambda: rotation_columns(every), rotation_columns, root_parent=base["ancestors"])
 
 
 def edit(motion: Motion, new_path: Path, *, timing: str = "arclength", offset: float = 0.0,

@@ -20,7 +20,7 @@ from scipy.spatial.transform import Rotation, RotationSpline, Slerp
 
 from . import quat
 from .errors import MotionGraphError
-from .kinematics import GlobalPose, fk
+from .kinematics import GlobalPose, ancestors_transform, fk
 from .memo import memo
 
 __all__ = ["Units", "Motion", "concatenate", "mirror_reference"]
@@ -161,6 +161,34 @@ class Motion:
                 a.setflags(write=False)
             cache["fk"] = g
         return cache["fk"]
+
+    def _know_pose(self, positions: np.ndarray, world_rotations=None, rotation_columns=None,
+                   root_parent=None) -> "Motion":
+        """Internal, on a motion the library has just made: what is known of its world pose
+        without forward kinematics. ``positions`` (T, J, 3) (made read-only);
+        ``world_rotations()`` making the whole (T, J, 4) rotations when :meth:`fk` is first
+        asked (None: FK then); ``rotation_columns(joints)`` making some joints' alone
+        (:meth:`world_rotations`); the root's parent frame ``(q, p)``
+        (:meth:`_root_parent_frame`). Returns the motion."""
+        positions.setflags(write=False)
+        cache = memo(self)
+        cache["positions"] = positions
+        if world_rotations is not None:
+            cache["fk_lazy"] = lambda: GlobalPose(world_rotations(), positions)
+        if rotation_columns is not None:
+            cache["rotation_columns"] = rotation_columns
+        if root_parent is not None:
+            cache["root_parent"] = root_parent
+        return self
+
+    def _root_parent_frame(self):
+        """Internal: the world rotation (4,) and position (3,) of the root's parent frame
+        (:func:`~motiongraph.kinematics.ancestors_transform`; known without the local
+        rotations where :meth:`_know_pose` was told it)."""
+        cache = memo(self)
+        if "root_parent" not in cache:
+            cache["root_parent"] = ancestors_transform(self.skeleton, self.rotations[0])
+        return cache["root_parent"]
 
     def world_rotations(self, joints) -> np.ndarray:
         """World rotations (T, len(joints), 4) of some joints: from the cached pose, or made

@@ -48,8 +48,7 @@ from . import quat
 from .constraints import Footplants, _run_frames, detect_footplants, edit_targets, plant_targets, runs
 from .errors import MotionGraphError
 from .ik import hinge_axis, reach_distance, two_bone
-from .kinematics import (GlobalPose, ancestors_transform, bone_offsets, fk_update, fk_update_deferred,
-                         local_root_position, translated_positions)
+from .kinematics import bone_offsets, fk_update, fk_update_deferred, local_root_position, translated_positions
 from .memo import memo
 from .util import smoothstep
 
@@ -768,9 +767,8 @@ def lowered_root(motion, drop: np.ndarray, shift: np.ndarray | None = None) -> n
     moved = shift is not None and np.abs(shift).max() > 1e-9
     if drop.max() <= 1e-6 and not moved:
         return motion.root_translation
-    sk = motion.skeleton
     # the root's parent frame: an edit's motion knows it (its local rotations may be unmade)
-    q0, p0 = memo(motion).get("ancestors") or ancestors_transform(sk, motion.rotations[0])
+    q0, p0 = motion._root_parent_frame()
     rp = p0 + quat.mul_vec(q0, motion.root_translation)           # the root's world position
     rp = rp - drop[:, None] * np.array([0.0, 1.0, 0.0])
     if moved:
@@ -860,17 +858,15 @@ def solve_legs(motion, plan, lowered: np.ndarray, axes: dict | None = None, soft
     g = _pose_of(motion)
     axes = hinge_axes(motion, [lp.leg for lp in plan]) if axes is None else axes
     rot = motion._rotations_copy()
-    edges = []                # the solved frames' edges and their rotations before the IK
-    if edge > 0:
-        for lp in plan:
-            solved = lp.support | lowered
+    jobs, edges = [], []      # edges: the solved frames' edges and their rotations before the IK
+    for lp in plan:
+        solved = lp.support | lowered
+        if edge > 0:
             w = smoothstep(_edge_distance(solved) / float(edge))
             f = np.flatnonzero(solved & (w < 1.0))
             j = [lp.leg.hip, lp.leg.knee, lp.leg.ankle]
             edges.append((f, j, w, rot[f[:, None], j]))
-    jobs = []
-    for lp in plan:
-        idx = np.flatnonzero(lp.support | lowered)
+        idx = np.flatnonzero(solved)
         w = _soft_weight(lp, soften)
         jobs.append((lp.leg, idx, lp.ankle_target[idx], quat.mul(lp.turn[idx], g.rotations[idx, lp.leg.ankle]),
                      None if w is None else w[idx]))
@@ -1039,10 +1035,8 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     # unmoved, the input itself (and its forward kinematics, often cached) is the pose to solve
     dropped = motion if root_tr is motion.root_translation else motion._derive(root_translation=root_tr)
     if dropped is not motion:        # the whole body moved by the drop and shift: no new FK
-        P = translated_positions(sk, motion.positions, delta)   # the rotations: motion's
-        P.setflags(write=False)
-        memo(dropped).update(positions=P, fk_lazy=lambda: GlobalPose(motion.fk().rotations, P),
-                             rotation_columns=motion.world_rotations)
+        dropped._know_pose(translated_positions(sk, motion.positions, delta),    # the rotations: motion's
+                           lambda: motion.fk().rotations, motion.world_rotations, motion._root_parent_frame())
     moved = (pd.drop > MOVE_EPS) | (np.abs(shift).max(axis=1) > 1e-9)
     if ls.stretch is not None:       # lengthened legs: their subtrees on those frames
         st = ls.stretch if motion.stretch is None else motion.stretch * ls.stretch
@@ -1062,7 +1056,7 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     solved = moved.copy()                                # the frames solve_legs touches
     for lp in plan:
         solved |= lp.support
-    out = _set_pose_deferred(dropped._derive(rotations=rot), *fk_update_deferred(
+    out = dropped._derive(rotations=rot)._know_pose(*fk_update_deferred(
         sk, rot, _pose_of(dropped), hips, solved, stretch=dropped.stretch)) if hips else dropped
     err = quat.length(out.positions[:, joints] - given)      # against the targets asked for
     finite = err[np.isfinite(err)]
@@ -1148,15 +1142,6 @@ class _Pose(NamedTuple):
 
 def _pose_of(motion) -> _Pose:
     return _Pose(_WorldRotations(motion), motion.positions)
-
-
-def _set_pose_deferred(motion, positions, world_rotations):
-    """``motion`` (made here, its cache empty) with its world ``positions`` known and its
-    world rotations made by ``world_rotations()`` when first asked for (most callers of a
-    solve read positions only: the whole rotations array is not copied for them)."""
-    positions.setflags(write=False)
-    memo(motion).update(positions=positions, fk_lazy=lambda: GlobalPose(world_rotations(), positions))
-    return motion
 
 
 def _reach_limit(sk, leg, P, reach, slack: float = REACH_SLACK):

@@ -177,6 +177,28 @@ def test_solved_pose_equals_fresh_fk():
     assert not e.fk().rotations.flags.writeable
 
 
+def test_solved_pose_equals_fresh_fk_with_a_turned_frame_above_the_root():
+    """The same with the static joint above the root moved and turned (a real walk's
+    skeleton given a 30 cm offset, a 29-degree yaw and an 11-degree tilt there; not a
+    capture): the lowered root
+    is found from the root's parent frame an edit passes on, which must be that frame."""
+    import dataclasses
+    m = load("dataset-2_walk_normal_003")
+    assert m.skeleton.root == 1
+    offsets = np.array(m.skeleton.offsets)
+    offsets[0] = [0.3, 0.0, 0.2]
+    rot = np.array(m.rotations)
+    tilt = quat.from_axis_angle(np.array([1.0, 0.0, 0.0]), np.array(0.2))   # a drop along Y is no drop along its Y
+    rot[:, 0] = quat.mul(quat.from_yaw(np.full(len(rot), 0.5)), tilt)
+    turned = mg.Motion(dataclasses.replace(m.skeleton, offsets=offsets), rot, m.root_translation, m.fps)
+    f = factor(turned)
+    e = edit_with_constraints(f, f.path.transformed(scale=1.5), timing="time").motion
+    assert np.abs(e.root_translation - apply_path(f, f.path.transformed(scale=1.5), timing="time")
+                  .root_translation).max() > 0.01                        # the pelvis moved
+    ref = mg.fk(e.skeleton, e.rotations, e.root_translation)
+    assert np.abs(e.positions - ref.positions).max() < 1e-9
+
+
 def test_lengthened_walk_in_time_mode():
     m = load("dataset-2_walk_normal_003")
     f = factor(m)
