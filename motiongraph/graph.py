@@ -306,24 +306,15 @@ def transitions_at(fa: Features, a: int, i, fb: Features, b: int, w) -> list:
     return _records(np.full(len(cost), int(a)), i, np.full(len(cost), int(b)), w, fa.k, cost, al)
 
 
-def transitions_among(features: list, a, i, b, w) -> list:
-    """:func:`transitions_at` for window pairs of many clip pairs at once: from clips
-    ``a[n]``'s windows ``i[n]`` to clips ``b[n]``'s windows ``w[n]``, in that order (the
-    same bits as one clip pair at a time)."""
-    a, i, b, w = (np.atleast_1d(np.asarray(x, dtype=np.int64)) for x in (a, i, b, w))
-    if len(a) == 0:
-        return []
-    cost, al = costs_among(features, a, i, b, w)
-    return _records(a, i, b, w, features[int(a[0])].k, cost, al)
-
-
 #: window pairs whose clouds are gathered at a time by :func:`costs_among` (the gathered
 #: clouds and their products stay in cache: 27% faster than 6,000 at once, the same bits)
 _COST_BATCH = 2048
 
 
 def costs_among(features: list, a, i, b, w):
-    """The exact costs (n,) and alignments (n, 3) of :func:`transitions_among`, as arrays."""
+    """The exact costs (n,) and alignments ``(theta, tx, tz)`` (n, 3) of window pairs of many
+    clip pairs at once, from clips ``a[n]``'s windows ``i[n]`` to clips ``b[n]``'s windows
+    ``w[n]`` (the same bits as :func:`transitions_at`, one clip pair at a time)."""
     a, i, b, w = (np.atleast_1d(np.asarray(x, dtype=np.int64)) for x in (a, i, b, w))
     cost, al = np.empty(len(a)), np.empty((len(a), 3))
     for lo in range(0, len(a), _COST_BATCH):
