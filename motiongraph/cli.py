@@ -584,7 +584,7 @@ def cmd_studio(args) -> int:
 
 def cmd_cache(args) -> int:
     import shutil
-    from .library import cache_dir
+    from .resources import cache_dir
     root = cache_dir()
     libs = sorted((root / "libraries").glob("*/library.json")) if (root / "libraries").is_dir() else []
     if args.action == "info":

@@ -28,7 +28,7 @@ from .errors import LibraryError, MotionGraphError
 from .graph import Transition, build_graph, find_transitions, prune, relative_threshold, window_features
 from .memo import memo
 from .motion import Motion, Units
-from .resources import shipped_library_dir, shipped_manifest
+from .resources import cache_dir, shipped_library_dir, shipped_manifest
 from .skeleton import Skeleton
 from .util import MAX_TEXT_BYTES, atomic_write_bytes, atomic_write_text, make_folder, read_regular
 
@@ -705,25 +705,6 @@ def load_or_build(folder, sources=None, *, force: bool = False, scheduler=None, 
 
 
 # -- the persistent cache ---------------------------------------------------------------
-def cache_dir() -> Path:
-    """Where built libraries are cached: ``$MOTIONGRAPH_CACHE``, else the platform's
-    convention (``$XDG_CACHE_HOME`` or ``~/.cache`` on Linux, ``~/Library/Caches`` on macOS,
-    ``%LOCALAPPDATA%`` on Windows), in a ``motiongraph`` folder."""
-    import os
-    import sys
-    env = os.environ.get("MOTIONGRAPH_CACHE")
-    if env:
-        return Path(env).expanduser()
-    home = Path.home()
-    if sys.platform == "darwin":
-        base = home / "Library" / "Caches"
-    elif os.name == "nt":
-        base = Path(os.environ.get("LOCALAPPDATA") or home / "AppData" / "Local")
-    else:
-        base = Path(os.environ.get("XDG_CACHE_HOME") or home / ".cache")
-    return base / "motiongraph"
-
-
 def cached(sources=None, **options) -> tuple:
     """``(library, how)``: the library of ``sources`` and build ``options`` (as
     :func:`build`), from the persistent cache (:func:`cache_dir`) when a saved copy with the

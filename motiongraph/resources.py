@@ -1,13 +1,16 @@
-"""Where the shipped clip library lives, installed or in a source checkout."""
+"""Where things live on disk: the shipped clip library (installed or in a source checkout)
+and the cache of built libraries."""
 from __future__ import annotations
 
 import json
+import os
+import sys
 from importlib import resources
 from pathlib import Path
 
 from .errors import LibraryError
 
-__all__ = ["shipped_library_dir", "shipped_manifest", "shipped_clip"]
+__all__ = ["shipped_library_dir", "shipped_manifest", "shipped_clip", "cache_dir"]
 
 
 def shipped_library_dir() -> Path:
@@ -37,3 +40,20 @@ def shipped_clip(name: str) -> Path:
         if clip["file"] == name or Path(clip["file"]).stem == name:
             return root / clip["file"]
     raise LibraryError(f"no shipped clip called {name!r}")
+
+
+def cache_dir() -> Path:
+    """Where built libraries are cached: ``$MOTIONGRAPH_CACHE``, else the platform's
+    convention (``$XDG_CACHE_HOME`` or ``~/.cache`` on Linux, ``~/Library/Caches`` on macOS,
+    ``%LOCALAPPDATA%`` on Windows), in a ``motiongraph`` folder."""
+    env = os.environ.get("MOTIONGRAPH_CACHE")
+    if env:
+        return Path(env).expanduser()
+    home = Path.home()
+    if sys.platform == "darwin":
+        base = home / "Library" / "Caches"
+    elif os.name == "nt":
+        base = Path(os.environ.get("LOCALAPPDATA") or home / "AppData" / "Local")
+    else:
+        base = Path(os.environ.get("XDG_CACHE_HOME") or home / ".cache")
+    return base / "motiongraph"

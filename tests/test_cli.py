@@ -62,6 +62,20 @@ def test_the_package_and_help_load_no_numerics():
     assert r.returncode == 0, r.stderr
 
 
+def test_cache_info_loads_no_numerics(tmp_path):
+    # `cache info` only lists folders: it must not pay for numpy and scipy's imports
+    import os
+    import subprocess
+    import sys
+    code = ("import sys, motiongraph.cli\n"
+            "assert motiongraph.cli.main(['cache', 'info']) == 0\n"
+            "assert not {'numpy', 'scipy'} & set(sys.modules), sorted(m for m in sys.modules if m in ('numpy', 'scipy'))\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       env=dict(os.environ, MOTIONGRAPH_CACHE=str(tmp_path)))
+    assert r.returncode == 0, r.stderr
+    assert str(tmp_path) in r.stdout
+
+
 def _copy_clip(tmp_path, name="dataset-2_walk_normal_001"):
     import shutil
     dst = tmp_path / f"{name}.bvh"
