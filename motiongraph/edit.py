@@ -89,10 +89,10 @@ def frame_heading(path: Path, u: np.ndarray, fps: float) -> np.ndarray:
     are spread (:func:`continuous_heading`). A pure function of the path and ``u``, so the
     identity edit stays exact.
     """
-    h, speed, d = path.tangent(np.asarray(u, dtype=float))
+    h, speed, _, angle = path._tangent(np.asarray(u, dtype=float))
     slow = speed < _HOLD_SPEED
     if slow.any() and not slow.all() and len(h) > 4:
-        raw = _unwrap(np.arctan2(d[:, 0], d[:, 1]))       # the tangent itself, not held
+        raw = _unwrap(angle)       # the tangent itself, not held
         h = smooth_heading(raw, np.clip(speed / _HOLD_SPEED, 0.0, 1.0) ** 2, fps)
     return continuous_heading(h, fps)
 
@@ -103,8 +103,9 @@ def smooth_heading(h: np.ndarray, confidence: np.ndarray, fps: float, *,
     smooth everywhere: the minimiser of ``sum c (x - h)^2 + lam sum (second difference of
     x)^2`` with ``lam = (seconds fps)^4`` (a Whittaker smoother, a zero-phase low-pass of
     about ``seconds`` where confidence is 1; through frames of no confidence it is a cubic
-    spline across). One banded solve (``scipy.linalg.solveh_banded``)."""
-    from scipy.linalg import solveh_banded
+    spline across). One banded Cholesky solve (LAPACK ``dpbsv`` through ``scipy.linalg.lapack``,
+    the matrix in lower band form: about twice as fast as the upper form here)."""
+    from scipy.linalg.lapack import dpbsv
     h = np.asarray(h, dtype=float)
     c = np.asarray(confidence, dtype=float)
     if h.ndim != 1 or c.shape != h.shape:
@@ -117,19 +118,21 @@ def smooth_heading(h: np.ndarray, confidence: np.ndarray, fps: float, *,
         return h.copy()
     c = np.clip(c, 1e-6, 1.0)
     lam = (seconds * fps) ** 4
-    # D'D for the (T-2, T) second-difference matrix D, in symmetric band form
-    diag = np.zeros(T)
-    diag[:-2] += 1.0
-    diag[1:-1] += 4.0
-    diag[2:] += 1.0
-    off1 = np.zeros(T - 1)
-    off1[:-1] -= 2.0
-    off1[1:] -= 2.0
+    # lam D'D + diag(c) for the (T-2, T) second-difference matrix D, in lower band form:
+    # row 0 the diagonal, row 1 the first subdiagonal, row 2 the second
     ab = np.zeros((3, T))
-    ab[0, 2:] = lam
-    ab[1, 1:] = lam * off1
-    ab[2] = lam * diag + c
-    return solveh_banded(ab, c * h, check_finite=False)
+    diag = ab[0]
+    diag[:-2] += lam
+    diag[1:-1] += 4.0 * lam
+    diag[2:] += lam
+    diag += c
+    ab[1, :-2] -= 2.0 * lam
+    ab[1, 1:-1] -= 2.0 * lam
+    ab[2, :-2] = lam
+    _, x, info = dpbsv(ab, c * h, lower=1)
+    if info != 0:           # not positive definite: cannot happen for c > 0, finite lam
+        raise MotionGraphError(f"smooth_heading: the banded solve failed (LAPACK info {info})")
+    return x
 
 
 @dataclass(frozen=True, eq=False)

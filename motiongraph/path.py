@@ -222,27 +222,34 @@ class Path:
     def tangent(self, u):
         """``(heading, speed, derivative)`` at ``u`` from one evaluation: the heading as
         :meth:`heading`, ``|dP/du|`` (N,) and ``dP/du`` (N, 2), in the order of ``u``."""
+        return self._tangent(u)[:3]
+
+    def _tangent(self, u):
+        """:meth:`tangent` and the derivative's own heading ``atan2(dx, dz)`` (N,), wrapped
+        and not held (for callers that treat slow stretches themselves)."""
         u = np.atleast_1d(np.asarray(u, dtype=float))
         ordered = len(u) < 2 or not (u[1:] < u[:-1]).any()
         order = slice(None) if ordered else np.argsort(u, kind="stable")
         d0 = self.derivative(u[order])
-        d = d0
-        speed = np.hypot(d[:, 0], d[:, 1])
+        speed = np.hypot(d0[:, 0], d0[:, 1])
+        angle = np.arctan2(d0[:, 0], d0[:, 1])
         # u is about metres travelled, so |dP/du| is about 1 where the path advances
         good = speed > min(_HOLD_SPEED, 0.5 * float(speed.max()))
-        if not good.all():
+        if good.all():
+            h = _unwrap(angle)
+        else:
             if not good.any():
                 good = speed >= speed.max()
             idx = np.where(good, np.arange(len(u)), -1)
             idx = np.maximum.accumulate(idx)
             idx[idx < 0] = int(np.argmax(good))  # before the first good sample: the first good heading
-            d = d[idx]
-        h = _unwrap(np.arctan2(d[:, 0], d[:, 1]))
+            h = _unwrap(angle[idx])
         if ordered:
-            return h, speed, d0
-        out_h, out_s, out_d = np.empty_like(h), np.empty_like(speed), np.empty_like(d0)
-        out_h[order], out_s[order], out_d[order] = h, speed, d0
-        return out_h, out_s, out_d
+            return h, speed, d0, angle
+        out = tuple(np.empty_like(x) for x in (h, speed, d0, angle))
+        for o, x in zip(out, (h, speed, d0, angle)):
+            o[order] = x
+        return out
 
     def frame(self, u):
         """The moving frame ``P(u) R(u)``: rotations about Y (N, 4) and positions (N, 3) (y = 0)."""

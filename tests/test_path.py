@@ -126,6 +126,10 @@ def test_heading_follows_tangent_and_residual_is_kept(walk):
     d = np.gradient(p, axis=0)
     tangent = np.arctan2(d[:, 0], d[:, 1])
     assert np.abs(np.angle(np.exp(1j * (f.path.heading(u) - tangent))))[2:-2].max() < 1e-3
+    # in any order of u: the same heading, speed and derivative at each u
+    perm = np.random.default_rng(0).permutation(len(u))
+    for got, want in zip(f.path.tangent(u[perm]), f.path.tangent(u)):
+        assert np.array_equal(got, want[perm])
     # after an edit onto a circle the character faces the circle as it faced its own path
     circle = load_curve("circle:radius=4")
     e = apply_path(f, circle)
