@@ -209,10 +209,13 @@ def _turn_onto(ref_xz: np.ndarray, xz: np.ndarray) -> np.ndarray:
 
 def _range_min_table(v: np.ndarray, longest: int) -> np.ndarray:
     """Sparse table for range minima of ``v`` (n,): row ``j`` holds the minimum of each run
-    of ``2^j`` entries from there on (fewer at the end), for runs up to ``longest``."""
+    of ``2^j`` entries from there on (fewer at the end), for runs up to ``longest``; one
+    more column of inf at the end, which an empty range's look-ups land on."""
     levels = max(1, int(longest).bit_length())
-    T = np.empty((levels, len(v)))
-    T[0] = v
+    n = len(v)
+    T = np.empty((levels, n + 1))
+    T[0, :n] = v
+    T[0, n] = np.inf
     for j in range(1, levels):
         h = 1 << (j - 1)
         T[j] = T[j - 1]
@@ -220,18 +223,23 @@ def _range_min_table(v: np.ndarray, longest: int) -> np.ndarray:
     return T
 
 
-def _range_min(T: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+def _floor_log2(longest: int) -> np.ndarray:
+    """``floor(log2(s))`` for ``s = 0 .. longest`` (0 at 0): the sparse table's level of a
+    range of ``s`` entries."""
+    out = np.zeros(int(longest) + 1, dtype=np.int64)
+    out[1:] = np.log2(np.arange(1, int(longest) + 1)).astype(np.int64)
+    return out
+
+
+def _range_min(T: np.ndarray, lo: np.ndarray, hi: np.ndarray, log2: np.ndarray) -> np.ndarray:
     """Minimum of entries ``lo .. hi - 1`` of the table's values (inf where empty): two
-    overlapping runs of the largest power of two that fits."""
+    overlapping runs of the largest power of two that fits. ``log2``: :func:`_floor_log2`
+    up to the longest range asked (at most the table's ``longest``)."""
     span = hi - lo
-    j = np.zeros(len(span), dtype=np.int64)
-    nz = span > 0
-    j[nz] = np.floor(np.log2(span[nz])).astype(np.int64)
-    j = np.minimum(j, len(T) - 1)
-    last = len(T[0]) - 1
-    a = T[j, np.minimum(lo, last)]
-    b = T[j, np.clip(hi - (1 << j), 0, last)]
-    return np.where(nz, np.minimum(a, b), np.inf)
+    j = log2[span]
+    out = np.minimum(T[j, lo], T[j, hi - (1 << j)])     # lo <= n and hi - 1 >= -1: the inf column
+    out[span == 0] = np.inf
+    return out
 
 
 def _beaten_on_diagonal(R: np.ndarray, C: np.ndarray, D: np.ndarray) -> np.ndarray:
@@ -270,24 +278,28 @@ def _local_minima(R: np.ndarray, C: np.ndarray, D: np.ndarray, reach: int, decid
     R, C = np.asarray(R, dtype=np.int64), np.asarray(C, dtype=np.int64)
     width = 2 * reach + 1
 
-    def sorted_by(major, minor):
+    def sorted_by(major, minor, kind=None):
         stride = int(minor.max()) + reach + 1           # a row's reach never meets the next row
         key = major * stride + minor
-        order = np.argsort(key)                         # the keys are distinct: any sort gives this order
+        order = np.argsort(key, kind=kind)              # the keys are distinct: any sort gives this order
         return key[order], order, stride
+
+    log2 = _floor_log2(width)          # distinct keys: a range of 2 reach + 1 holds at most that many
 
     def near(keys, T, centre_keys):
         lo = np.searchsorted(keys, centre_keys - reach, side="left")
         hi = np.searchsorted(keys, centre_keys + reach, side="right")
-        return _range_min(T, lo, hi)
+        return _range_min(T, lo, hi, log2)
 
     rk, ro, rs = sorted_by(R, C)                       # work in row order: sorted needles search fast
     v = D[ro]
     Tr = _range_min_table(v, width)
     idx = np.arange(n) if decide is None else np.flatnonzero(np.asarray(decide, dtype=bool)[ro])
     idx = idx[v[idx] <= near(rk, Tr, rk[idx])]           # the least along its row
-    for major, minor in ((C - R, R), (C, R)):          # along its diagonal (where the costs run), its column
-        keys, order, stride = sorted_by(major - major.min(), minor)
+    # along its diagonal (where the costs run: points come ordered along diagonals, runs that
+    # a merge sort takes as they are, 40% faster than quicksort here), then its column
+    for major, minor, kind in ((C - R, R, "stable"), (C, R, None)):
+        keys, order, stride = sorted_by(major - major.min(), minor, kind)
         T = _range_min_table(D[order], width)
         at = ro[idx]
         needles = (major[at] - major.min()) * stride + minor[at]

@@ -147,6 +147,17 @@ def test_window_sums_add_k_neighbours(k):
     assert np.allclose(C._window_sums(terms, at, k), want, rtol=1e-13, atol=0)
 
 
+def test_range_minima_of_every_range_empty_ones_inf():
+    import motiongraph.candidates as C
+    v = np.random.default_rng(5).random(37)
+    for longest in (1, 2, 5, 31):
+        T, log2 = C._range_min_table(v, longest), C._floor_log2(longest)
+        lo = np.array([a for a in range(len(v) + 1) for b in range(a, min(a + longest, len(v)) + 1)])
+        hi = np.array([b for a in range(len(v) + 1) for b in range(a, min(a + longest, len(v)) + 1)])
+        want = np.array([v[a:b].min() if b > a else np.inf for a, b in zip(lo, hi)])
+        assert np.array_equal(C._range_min(T, lo, hi, log2), want), longest
+
+
 def test_sparse_local_minima_are_the_minimum_filters_minima():
     """The candidates' local minima (range minima over sorted points) are what a dense minimum
     filter picks on the same points, ties included, over several images spaced apart."""
