@@ -326,7 +326,9 @@ class CandidateSearch:
     n_components : PCA dimensions of the index.
     slack : radius of the query as a multiple of the threshold (>= 1).
     sample : windows the reference pose and the PCA are fitted on.
-    chunk : queries per radius-query batch (bounds memory).
+    chunk : queries per radius-query batch (bounds memory). Each chunk also measures a halo of
+        ``separation`` rows each side; 1024 against 256, measured on the 32x walking library
+        (2 threads): 115 s against 121 s for the search, 3.6 GB peak against 3.3.
     random_state : seed of the sample, so a build is reproducible.
 
     References
@@ -335,7 +337,7 @@ class CandidateSearch:
     distance); the index is this project's.
     """
 
-    def __init__(self, n_components: int = 24, slack: float = 1.1, sample: int = 20000, chunk: int = 256,
+    def __init__(self, n_components: int = 24, slack: float = 1.1, sample: int = 20000, chunk: int = 1024,
                  random_state: int = 0):
         if not (isinstance(n_components, int) and n_components >= 1):
             raise LibraryError(f"n_components must be a positive integer, got {n_components!r}")
@@ -389,14 +391,17 @@ class CandidateSearch:
                              components=int(d), explained=float(pca.explained_variance_ratio_.sum()))
         return self
 
-    def neighbour_share(self, probes: int = 8) -> float:
-        """Estimated share of all windows that a chunk of queries must be compared with
-        (the union of its neighbours): near 1 the search costs what the exhaustive one does."""
+    def neighbour_share(self, probes: int = 8, size: int = 256) -> float:
+        """Estimated share of all windows that ``size`` consecutive queries must be compared
+        with (the union of their neighbours), from ``probes`` runs of queries spread over the
+        index: near 1 the search costs what the exhaustive one does. (``size`` is fixed, not
+        the query chunk, so the share, and the choice made from it, do not depend on how the
+        search is batched.)"""
         ix = self._fitted()
-        starts = np.linspace(0, max(0, len(ix.Z) - self.chunk), num=min(probes, max(1, len(ix.Z) // self.chunk)))
+        starts = np.linspace(0, max(0, len(ix.Z) - size), num=min(probes, max(1, len(ix.Z) // size)))
         shares = []
         for lo in starts.astype(int):
-            nb = ix.nn.radius_neighbors(ix.Z[lo:lo + self.chunk], return_distance=False)
+            nb = ix.nn.radius_neighbors(ix.Z[lo:lo + size], return_distance=False)
             shares.append(len(np.unique(np.concatenate(nb))) / len(ix.Z) if len(nb) else 0.0)
         return float(np.mean(shares))
 

@@ -90,6 +90,9 @@ def test_auto_picks_the_exhaustive_search_for_small_libraries(real):
         choose_search(feats, thr, "fastest")
     with pytest.raises(LibraryError, match="slack"):
         CandidateSearch(slack=0.5)
+    # the share the automatic choice reads does not depend on how the search is batched
+    shares = {CandidateSearch(chunk=c).fit(feats, thr).neighbour_share() for c in (7, 256, 4096)}
+    assert len(shares) == 1 and 0.0 < shares.pop() <= 1.0
 
 
 @pytest.mark.parametrize("search", ["exhaustive", "candidates"])
