@@ -423,6 +423,7 @@ class CandidateSearch:
         if allowed is not None:
             pair_ok = np.array([[bool(allowed(a, b)) for b in range(len(features))] for a in range(len(features))])
         clip_of, win, last = ix.clip_of, ix.win, ix.last
+        not_first, not_last = win >= 1, win < last
 
         N = len(ix.Z)
 
@@ -439,26 +440,33 @@ class CandidateSearch:
             # only columns from qlo on are wanted: query those alone (half the query's work)
             nb = clone(ix.nn).fit(ix.Z[qlo:]).radius_neighbors(ix.Z[qlo:qhi], return_distance=False)
             sizes = np.fromiter((len(x) for x in nb), dtype=np.int64, count=len(nb))
-            r = np.repeat(np.arange(qlo, qhi), sizes)
+            r = np.repeat(np.arange(qlo, qhi), sizes)      # ascending: a row's values are repeated, not gathered
             c = np.concatenate(nb).astype(np.int64) + qlo if len(nb) else np.zeros(0, np.int64)
-            far = (clip_of[r] != clip_of[c]) | (np.abs(win[r] - win[c]) >= min_gap)
-            ok = np.ones(len(r), dtype=bool) if pair_ok is None else pair_ok[clip_of[r], clip_of[c]]
-            ok_t = np.ones(len(r), dtype=bool) if pair_ok is None else pair_ok[clip_of[c], clip_of[r]]
-            fwd = far & ok & (win[r] >= 1) & (win[c] < last[c])       # leave A after frame 0; B's next exists
-            bwd = far & ok_t & (win[c] >= 1) & (win[r] < last[r])     # the same pair the other way round
+            clip_r = np.repeat(clip_of[qlo:qhi], sizes)
+            clip_c = clip_of[c]
+            # windows of one clip are consecutive indices: their gap is |r - c|
+            far = (clip_r != clip_c) | (np.abs(r - c) >= min_gap)
+            ok = far if pair_ok is None else far & pair_ok[clip_r, clip_c]
+            ok_t = far if pair_ok is None else far & pair_ok[clip_c, clip_r]
+            fwd = ok & np.repeat(not_first[qlo:qhi], sizes) & not_last[c]   # leave A after frame 0; B's next exists
+            bwd = ok_t & not_first[c] & np.repeat(not_last[qlo:qhi], sizes)  # the same pair the other way round
             bwd &= c >= hi - separation                               # (c, r) rows from the later chunks on
             mine = (r >= lo) & (r < hi)
             own_fwd = mine & (c >= lo)              # decided here: this chunk's rows, columns from lo on
             own_bwd = mine & (c >= hi)              # and, transposed, later rows against its columns
             n_cand = int((fwd & own_fwd).sum() + (bwd & own_bwd).sum())
             use = fwd | bwd
-            r, c, fwd, bwd, own_fwd, own_bwd = r[use], c[use], fwd[use], bwd[use], own_fwd[use], own_bwd[use]
+            # the four flags travel as the bits of one byte through the selections and the reorder
+            flags = (fwd.view(np.uint8) | (bwd.view(np.uint8) << 1) | (own_fwd.view(np.uint8) << 2)
+                     | (own_bwd.view(np.uint8) << 3))
+            r, c, flags = r[use], c[use], flags[use]
             if not len(r):
                 if tick is not None:
                     tick()
                 return None, n_cand, 0
             order, D = _pair_distances(ix.frames, ix.sq, r, c)
-            r, c, fwd, bwd, own_fwd, own_bwd = (a[order] for a in (r, c, fwd, bwd, own_fwd, own_bwd))
+            r, c, flags = r[order], c[order], flags[order]
+            fwd, bwd, own_fwd, own_bwd = ((flags & (1 << b)) != 0 for b in range(4))
             under = D < threshold
             gap = separation + 1                         # clips spaced apart: no reach crosses one
             found, n_under = [], 0

@@ -51,6 +51,17 @@ def test_candidates_find_every_exhaustive_transition_with_the_same_costs(real):
     assert s.transitions == len(found) and s.explained_variance > 0.9
 
 
+def test_candidates_search_only_the_allowed_clip_pairs_one_way_round(real):
+    _, feats, thr, _ = real
+    pairs = [(a, b) for a in range(len(feats)) for b in range(len(feats)) if a <= b and (a + b) % 3]
+    want = find_transitions(feats, threshold=thr, separation=SEP, min_gap=GAP, pairs=pairs)
+    allowed = set(pairs)
+    got = CandidateSearch(chunk=64).transitions(feats, threshold=thr, separation=SEP, min_gap=GAP,
+                                                allowed=lambda a, b: (a, b) in allowed)   # both ways round
+    assert len(want) > 50 and {(t.a, t.b) for t in got} <= allowed
+    assert recall(got, want) >= 0.99 and len(_keys(got) - _keys(want)) <= 0.01 * len(want)
+
+
 def test_candidates_are_invariant_to_each_clips_heading_and_place(real):
     motions, _, thr, exhaustive = real
     turned = []
