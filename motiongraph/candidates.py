@@ -127,8 +127,11 @@ def _pair_distances(fr: _Frames, sq: np.ndarray, r: np.ndarray, c: np.ndarray):
     on one diagonal of one clip pair, at consecutive windows, share all but one frame pair:
     the pairs are sorted into such runs, each run's frame pairs multiplied once, and each
     pair's sums added from its run's products (about one frame's products a pair, where
-    whole windows cost ``k``; windows of two clips are ``k`` frames apart in the stack, so no
-    run crosses a clip's end). Centred as in :func:`~motiongraph.graph.clip_distances`.
+    whole windows cost ``k``). Pairs fewer than ``k`` windows apart on a diagonal share a run
+    too, the frame pairs between them multiplied as well: a step of ``s`` costs ``s - 1``
+    products where a new run costs ``k - 1``. Windows of two clips are ``k`` frames apart in
+    the stack, so no run crosses a clip's end. The sums are the same bits however the runs
+    fall (:func:`_window_sums`). Centred as in :func:`~motiongraph.graph.clip_distances`.
     """
     n = len(r)
     if n == 0:
@@ -139,11 +142,11 @@ def _pair_distances(fr: _Frames, sq: np.ndarray, r: np.ndarray, c: np.ndarray):
     F = len(fr.ground)
     order = np.argsort((fb - fa + F) * F + fa)     # by diagonal (frame offset), then along it
     fa_s, fb_s = fa[order], fb[order]
-    new = np.r_[True, (np.diff(fa_s) != 1) | (np.diff(fb_s - fa_s) != 0)]
+    new = np.r_[True, (np.diff(fa_s) >= k) | (np.diff(fb_s - fa_s) != 0)]
     run = np.cumsum(new) - 1                        # the run of each sorted pair
     starts = np.flatnonzero(new)
-    lengths = np.diff(np.r_[starts, n])
-    span = lengths + k - 1                          # frame pairs each run needs
+    lasts = np.r_[starts[1:], n] - 1
+    span = fa_s[lasts] - fa_s[starts] + k           # frame pairs each run needs
     den = np.empty(n)
     num = np.empty(n)
     yy = np.empty(n)
@@ -164,7 +167,7 @@ def _pair_distances(fr: _Frames, sq: np.ndarray, r: np.ndarray, c: np.ndarray):
         p0 = starts[lo]
         p1 = starts[hi] if hi < len(starts) else n
         pr = run[p0:p1]
-        at = base[pr - lo] + (np.arange(p0, p1) - starts[pr])     # each pair's first frame pair in the batch
+        at = base[pr - lo] + (fa_s[p0:p1] - fa_s[starts[pr]])     # each pair's first frame pair in the batch
         w = _window_sums(terms, at, k)
         den[p0:p1], num[p0:p1], yy[p0:p1] = w[:, 0], w[:, 1], w[:, 2]
         lo = hi
