@@ -32,6 +32,7 @@ categories), so no walk can reach a dead end.
 """
 from __future__ import annotations
 
+from functools import partial
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
@@ -292,9 +293,10 @@ def alignment(fa: Features, i: int, fb: Features, w: int):
 
 def _records(a, i, b, w, k, cost, al) -> list:
     al = np.asarray(al)
-    return list(map(Transition, np.asarray(a).tolist(), np.asarray(i).tolist(), np.asarray(b).tolist(),
-                    (np.asarray(w) + (k - 1)).tolist(), np.asarray(cost).tolist(), al[:, 0].tolist(),
-                    al[:, 1].tolist(), al[:, 2].tolist()))
+    make = partial(tuple.__new__, Transition)     # what Transition._make does, without a Python call each
+    return list(map(make, zip(np.asarray(a).tolist(), np.asarray(i).tolist(), np.asarray(b).tolist(),
+                              (np.asarray(w) + (k - 1)).tolist(), np.asarray(cost).tolist(), al[:, 0].tolist(),
+                              al[:, 1].tolist(), al[:, 2].tolist())))
 
 
 def transitions_at(fa: Features, a: int, i, fb: Features, b: int, w) -> list:
