@@ -51,7 +51,8 @@ __all__ = ["CandidateSearch", "SearchStats", "recall"]
 
 class SearchStats(NamedTuple):
     """What one search did: windows indexed, candidate pairs from the radius query,
-    candidates under the threshold, transitions kept, PCA dimensions and variance kept."""
+    candidates under the threshold, transitions kept, PCA dimensions and variance kept,
+    queries per chunk."""
 
     windows: int
     candidates: int
@@ -59,6 +60,7 @@ class SearchStats(NamedTuple):
     transitions: int
     components: int
     explained_variance: float
+    chunk: int
 
 
 class _Index(NamedTuple):
@@ -113,6 +115,11 @@ def _frames_of(features: list, present: list) -> _Frames:
     return _Frames((g - mg[:, None]).astype(np.complex64), (heights - mh[:, None]).astype(np.float32), mg, mh,
                    np.concatenate(first), np.concatenate(cents), int(k), int(features[present[0]].y.shape[1]))
 
+
+#: candidate pairs a query chunk holds on average when the chunk size is chosen
+#: (:meth:`CandidateSearch.query_chunk`): about 1024 queries on the 32x walking library
+#: (165,554 windows, each query meeting 26% of them), 0.2 GB of a search thread's arrays
+PAIRS_PER_CHUNK = 24_000_000
 
 #: frames gathered at a time by :func:`_pair_distances` (bounds its memory: about 1 KB a frame)
 _GATHER_FRAMES = 1 << 17
@@ -329,9 +336,12 @@ class CandidateSearch:
     n_components : PCA dimensions of the index.
     slack : radius of the query as a multiple of the threshold (>= 1).
     sample : windows the reference pose and the PCA are fitted on.
-    chunk : queries per radius-query batch (bounds memory). Each chunk also measures a halo of
-        ``separation`` rows each side; 1024 against 256, measured on the 32x walking library
-        (2 threads): 115 s against 121 s for the search, 3.6 GB peak against 3.3.
+    chunk : queries per radius-query batch, or None (default): as many as keep a chunk's
+        candidate pairs near :data:`PAIRS_PER_CHUNK` on average, from the index's
+        :meth:`neighbour_share`, between 64 and 1024. Each chunk also measures a halo of
+        ``separation`` rows each side, so larger chunks do less work: measured on the 32x
+        walking library (2 threads), 1024 against 256 took the search from 121 to 115 s
+        for 0.3 GB more; on a million windows 1024 would hold about ten times the pairs.
     random_state : seed of the sample, so a build is reproducible.
 
     References
@@ -340,16 +350,19 @@ class CandidateSearch:
     distance); the index is this project's.
     """
 
-    def __init__(self, n_components: int = 24, slack: float = 1.1, sample: int = 20000, chunk: int = 1024,
+    def __init__(self, n_components: int = 24, slack: float = 1.1, sample: int = 20000, chunk: int | None = None,
                  random_state: int = 0):
         if not (isinstance(n_components, int) and n_components >= 1):
             raise LibraryError(f"n_components must be a positive integer, got {n_components!r}")
         if not (np.isfinite(slack) and slack >= 1.0):
             raise LibraryError(f"slack must be a number >= 1, got {slack!r}")
+        if chunk is not None and not (isinstance(chunk, (int, np.integer)) and chunk >= 1):
+            raise LibraryError(f"chunk must be a positive integer or None, got {chunk!r}")
         self.n_components, self.slack, self.sample = n_components, float(slack), int(sample)
-        self.chunk, self.random_state = int(chunk), int(random_state)
+        self.chunk, self.random_state = None if chunk is None else int(chunk), int(random_state)
         self.stats_: SearchStats | None = None
         self.index_: _Index | None = None
+        self._shares: dict = {}
 
     # -- the index ---------------------------------------------------------------------
     def fit(self, features: list, threshold: float) -> "CandidateSearch":
@@ -392,6 +405,7 @@ class CandidateSearch:
                              frames=_frames_of(features, present), sq=sq, Z=Z,
                              nn=NearestNeighbors(radius=self.slack * threshold).fit(Z), threshold=float(threshold),
                              components=int(d), explained=float(pca.explained_variance_ratio_.sum()))
+        self._shares = {}
         return self
 
     def neighbour_share(self, probes: int = 8, size: int = 256) -> float:
@@ -401,12 +415,24 @@ class CandidateSearch:
         the query chunk, so the share, and the choice made from it, do not depend on how the
         search is batched.)"""
         ix = self._fitted()
-        starts = np.linspace(0, max(0, len(ix.Z) - size), num=min(probes, max(1, len(ix.Z) // size)))
-        shares = []
-        for lo in starts.astype(int):
-            nb = ix.nn.radius_neighbors(ix.Z[lo:lo + size], return_distance=False)
-            shares.append(len(np.unique(np.concatenate(nb))) / len(ix.Z) if len(nb) else 0.0)
-        return float(np.mean(shares))
+        if (probes, size) not in self._shares:      # the index is fixed once fitted: measured once
+            starts = np.linspace(0, max(0, len(ix.Z) - size), num=min(probes, max(1, len(ix.Z) // size)))
+            shares = []
+            for lo in starts.astype(int):
+                nb = ix.nn.radius_neighbors(ix.Z[lo:lo + size], return_distance=False)
+                shares.append(len(np.unique(np.concatenate(nb))) / len(ix.Z) if len(nb) else 0.0)
+            self._shares[(probes, size)] = float(np.mean(shares))
+        return self._shares[(probes, size)]
+
+    def query_chunk(self) -> int:
+        """Queries per chunk: ``chunk`` as given, else chosen from the index so that a
+        chunk's candidate pairs (its queries times the share of the windows from its own on
+        that each meets) average about :data:`PAIRS_PER_CHUNK`, between 64 and 1024."""
+        if self.chunk is not None:
+            return self.chunk
+        n = len(self._fitted().Z)
+        pairs_per_query = max(self.neighbour_share() * n / 2, 1.0)
+        return int(np.clip(PAIRS_PER_CHUNK // pairs_per_query, 64, 1024))
 
     def transitions(self, features: list | None = None, *, threshold: float | None = None, separation: int = 8,
                     min_gap: int = 30, allowed=None, threads: int | None = None, progress=None) -> list:
@@ -438,7 +464,7 @@ class CandidateSearch:
             # decides the minima of its rows against every column from lo on (r, c), and of
             # every later row against its columns (c, r), transposed; pairs with an earlier
             # column were decided by that column's chunk.
-            hi = min(lo + self.chunk, N)
+            hi = min(lo + size, N)
             qlo, qhi = max(0, lo - separation), min(N, hi + separation)
             # only columns from qlo on are wanted: query those alone (half the query's work)
             nb = clone(ix.nn).fit(ix.Z[qlo:]).radius_neighbors(ix.Z[qlo:qhi], return_distance=False)
@@ -486,7 +512,8 @@ class CandidateSearch:
                 tick()
             return [np.concatenate(x) for x in zip(*found)], n_cand, n_under
 
-        starts = range(0, N, self.chunk)
+        size = self.query_chunk()
+        starts = range(0, N, size)
         tick = _ticker(progress, len(starts))
         parts = blas_parallel(chunk, starts, threads)
         # each chunk's transitions as arrays: ordered by (a, i, b, j) in numpy, made records once
@@ -500,7 +527,7 @@ class CandidateSearch:
                 s = o[lo:lo + (1 << 16)]
                 out.extend(_records(a[s], i[s], b[s], w[s], k, cost[s], al[s]))
         self.stats_ = SearchStats(N, sum(p[1] for p in parts), sum(p[2] for p in parts), len(out), ix.components,
-                                  ix.explained)
+                                  ix.explained, size)
         return out
 
     def _fitted(self) -> "_Index":
