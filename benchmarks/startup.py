@@ -24,7 +24,7 @@ import tempfile
 import time
 
 DEMO = "wander:length=60,seed=7"
-SCIPY_USED = "import numpy, scipy.interpolate, scipy.linalg, scipy.spatial.transform"
+SCIPY_USED = "import numpy, scipy.interpolate, scipy.linalg, scipy.ndimage, scipy.spatial.transform"
 
 
 def _cli() -> list[str]:
