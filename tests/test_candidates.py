@@ -101,25 +101,28 @@ def test_auto_picks_the_exhaustive_search_for_small_libraries(real):
         choose_search(feats, thr, "fastest")
     with pytest.raises(LibraryError, match="slack"):
         CandidateSearch(slack=0.5)
-    with pytest.raises(LibraryError, match="chunk"):
-        CandidateSearch(chunk=0)
-    # the chunk chosen keeps a chunk's pairs near the budget, within 64..1024 queries
-    import motiongraph.candidates as C
-    cs = CandidateSearch().fit(feats, thr)
-    per_query = cs.neighbour_share() * len(cs.index_.Z) / 2
-    assert cs.query_chunk() == min(1024, max(64, int(C.PAIRS_PER_CHUNK // per_query)))
-    assert CandidateSearch(chunk=100).fit(feats, thr).query_chunk() == 100
-    try:
-        C.PAIRS_PER_CHUNK, budget = int(100.5 * per_query), C.PAIRS_PER_CHUNK
-        assert cs.query_chunk() == 100
-        found = cs.transitions(separation=SEP, min_gap=GAP)
-        assert cs.stats_.chunk == 100 and _keys(found) == _keys(CandidateSearch(chunk=4096).transitions(
-            feats, threshold=thr, separation=SEP, min_gap=GAP))
-    finally:
-        C.PAIRS_PER_CHUNK = budget
     # the share the automatic choice reads does not depend on how the search is batched
     shares = {CandidateSearch(chunk=c).fit(feats, thr).neighbour_share() for c in (7, 256, 4096)}
     assert len(shares) == 1 and 0.0 < shares.pop() <= 1.0
+
+
+def test_the_query_chunk_keeps_a_chunks_pairs_near_the_budget(real, monkeypatch):
+    import motiongraph.candidates as C
+    _, feats, thr, _ = real
+    with pytest.raises(LibraryError, match="chunk"):
+        CandidateSearch(chunk=0)
+    assert CandidateSearch(chunk=100).fit(feats, thr).query_chunk() == 100
+    cs = CandidateSearch().fit(feats, thr)
+    per_query = cs.neighbour_share() * len(cs.index_.Z) / 2        # pairs a query meets, on average
+    assert cs.query_chunk() == min(1024, max(64, int(C.PAIRS_PER_CHUNK // per_query)))
+    monkeypatch.setattr(C, "PAIRS_PER_CHUNK", int(100.5 * per_query))
+    assert cs.query_chunk() == 100
+    found = cs.transitions(separation=SEP, min_gap=GAP)
+    assert cs.stats_.chunk == 100
+    assert _keys(found) == _keys(CandidateSearch(chunk=4096).transitions(feats, threshold=thr, separation=SEP,
+                                                                        min_gap=GAP))
+    monkeypatch.setattr(C, "PAIRS_PER_CHUNK", 1)
+    assert cs.query_chunk() == 64
 
 
 @pytest.mark.parametrize("search", ["exhaustive", "candidates"])
