@@ -230,7 +230,8 @@ def _held_out_reference(library, t, feats):
     from .graph import distance_block
     k = library.window
     fa = feats[t.a]
-    one = type(fa)(fa.xz[t.i:t.i + 1], fa.y[t.i:t.i + 1], fa.centroid[t.i:t.i + 1], fa.sq[t.i:t.i + 1], fa.k)
+    at = slice(t.i, t.i + 1)
+    one = type(fa)(fa.xz[at], fa.y[at], fa.centroid[at], fa.sq[at], fa.k, fa.sq_ground[at])
     best = None
     for c, fc in enumerate(feats):
         if c in (t.a, t.b) or fc is None:

@@ -386,7 +386,7 @@ class CandidateSearch:
         N, P = len(clip_of), features[present[0]].y.shape[1]
         rng = np.random.default_rng(self.random_state)
         pick = np.sort(rng.choice(N, size=min(N, self.sample), replace=False))
-        xz, y, _ = _gather(features, clip_of[pick], win[pick])
+        xz, y, _, _ = _gather(features, clip_of[pick], win[pick])
         ref = xz[0]
         for _ in range(3):                      # generalised Procrustes: align, average, repeat
             ref = _rotate(xz, _turn_onto(ref, xz)).mean(axis=0)

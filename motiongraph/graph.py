@@ -50,14 +50,16 @@ __all__ = ["Features", "Slices", "Transition", "window_features", "distance_bloc
 
 class Features(NamedTuple):
     """Window point clouds of one clip: centred ground coordinates ``xz`` (n, P, 2), heights
-    ``y`` (n, P), centroids (n, 2) and squared norms (n,); window ``w`` covers frames
-    ``w .. w + k - 1``."""
+    ``y`` (n, P), centroids (n, 2), squared norms (n,), the ground coordinates' own squared
+    norms (n,) as the exact costs sum them (numpy's pairwise sum over each window's float64
+    values, :func:`_costs_and_alignments`); window ``w`` covers frames ``w .. w + k - 1``."""
 
     xz: np.ndarray
     y: np.ndarray
     centroid: np.ndarray
     sq: np.ndarray
     k: int
+    sq_ground: np.ndarray
 
 
 class Slices(NamedTuple):
@@ -100,7 +102,13 @@ def window_features(positions: np.ndarray, k: int, joints=None, dtype=np.float64
     xz = (w[:, :, [0, 2]] - c[:, None]).astype(dtype)
     y = np.ascontiguousarray(w[:, :, 1]).astype(dtype)
     sq = (np.einsum("npc,npc->n", xz, xz, dtype=np.float64) + np.einsum("np,np->n", y, y, dtype=np.float64))
-    return Features(xz, y, c, sq, int(k))
+    return Features(xz, y, c, sq, int(k), _ground_sq(np.asarray(xz, dtype=np.float64)))
+
+
+def _ground_sq(xz: np.ndarray) -> np.ndarray:
+    """Each window's ``sum(x^2 + z^2)`` (n,) from its float64 ground coordinates (n, P, 2),
+    summed as the exact costs sum them: the same bits for a window alone or among many."""
+    return np.sum((xz * xz).reshape(len(xz), -1), axis=-1)
 
 
 def distance_block(fa: Features, fb: Features) -> np.ndarray:
@@ -233,30 +241,29 @@ def align_point_clouds(p: np.ndarray, q: np.ndarray, w=None):
 
 def _gather(features: list, clips, windows):
     """Window clouds of many clips at once: ground coordinates (n, P, 2) and heights (n, P)
-    as float64, and centroids (n, 2), of windows ``windows[n]`` of clips ``clips[n]``."""
+    as float64, centroids (n, 2) and the ground coordinates' squared norms (n,), of windows
+    ``windows[n]`` of clips ``clips[n]``."""
     clips, windows = np.atleast_1d(clips), np.atleast_1d(windows)
     n = len(clips)
     f0 = features[int(clips[0])] if n else None
     P = 0 if f0 is None else f0.y.shape[1]
-    xz, y, cen = np.empty((n, P, 2)), np.empty((n, P)), np.empty((n, 2))
+    xz, y, cen, sqg = np.empty((n, P, 2)), np.empty((n, P)), np.empty((n, 2)), np.empty(n)
     order = np.argsort(clips, kind="stable")
     cuts = np.flatnonzero(np.diff(clips[order])) + 1
     for sel in np.split(order, cuts) if n else []:
         f, at = features[int(clips[sel[0]])], windows[sel]
-        xz[sel], y[sel], cen[sel] = f.xz[at], f.y[at], f.centroid[at]
-    return xz, y, cen
+        xz[sel], y[sel], cen[sel], sqg[sel] = f.xz[at], f.y[at], f.centroid[at], f.sq_ground[at]
+    return xz, y, cen, sqg
 
 
-def _costs_and_alignments(a, ya, ca, b, yb, cb):
+def _costs_and_alignments(a, ya, ca, sa, b, yb, cb, sb):
     """Kovar's RMS distances (n,) and the alignments ``(theta, tx, tz)`` (n, 3) of window
-    pairs from their gathered clouds (:func:`_gather`), with numpy's own pairwise sums
-    along each window, not BLAS: the same bits in any process, batch and number of BLAS
-    threads."""
-    n = len(a)
+    pairs from their gathered clouds (:func:`_gather`; ``sa``, ``sb`` the clouds' ground
+    squared norms, :func:`_ground_sq`), with numpy's own pairwise sums along each window, not
+    BLAS: the same bits in any process, batch and number of BLAS threads."""
     num = np.sum(a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0], axis=-1)
     den = np.sum(a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1], axis=-1)
-    sq = np.sum((a * a).reshape(n, -1), axis=-1) + np.sum((b * b).reshape(n, -1), axis=-1)
-    D = sq + np.sum((ya - yb) ** 2, axis=-1) - 2.0 * np.sqrt(num * num + den * den)
+    D = (sa + sb) + np.sum((ya - yb) ** 2, axis=-1) - 2.0 * np.sqrt(num * num + den * den)
     theta = np.arctan2(num, den)
     c, s = np.cos(theta), np.sin(theta)
     bx, bz = cb[:, 0], cb[:, 1]
@@ -266,7 +273,7 @@ def _costs_and_alignments(a, ya, ca, b, yb, cb):
 
 def _one_clip(f: Features, i):
     i = np.atleast_1d(i)
-    return f.xz[i].astype(np.float64), f.y[i].astype(np.float64), f.centroid[i]
+    return f.xz[i].astype(np.float64), f.y[i].astype(np.float64), f.centroid[i], f.sq_ground[i]
 
 
 def exact_distances(fa: Features, i, fb: Features, w) -> np.ndarray:

@@ -56,6 +56,27 @@ def test_distance_zero_to_itself_and_symmetric():
     assert np.allclose(distance_block(f, g), distance_block(g, f).T, atol=1e-6)
 
 
+def test_exact_costs_are_the_whole_windows_sums_bit_for_bit():
+    """The exact costs read each window's ground squared norm from its features: the same
+    bits as summing the gathered window itself, one pair at a time or many at once."""
+    from motiongraph.graph import costs_among, exact_distances
+    a, b = load_clip("dataset-2_walk_normal_003"), load_clip("dataset-2_walk-turn-left_normal_001")
+    fa, fb = (window_features(m.positions[:, m.skeleton.root:], 10) for m in (a, b))
+    rng = np.random.default_rng(4)
+    i, w = rng.integers(0, len(fa.sq), 300), rng.integers(0, len(fb.sq), 300)
+    xa, xb = fa.xz[i].astype(np.float64), fb.xz[w].astype(np.float64)
+    sq = np.sum((xa * xa).reshape(300, -1), axis=-1) + np.sum((xb * xb).reshape(300, -1), axis=-1)
+    num = np.sum(xa[..., 0] * xb[..., 1] - xa[..., 1] * xb[..., 0], axis=-1)
+    den = np.sum(xa[..., 0] * xb[..., 0] + xa[..., 1] * xb[..., 1], axis=-1)
+    D = sq + np.sum((fa.y[i] - fb.y[w]) ** 2, axis=-1) - 2.0 * np.sqrt(num * num + den * den)
+    want = np.sqrt(np.maximum(D, 0.0) / fa.y.shape[1])
+    assert np.array_equal(exact_distances(fa, i, fb, w), want)
+    one = np.array([exact_distances(fa, i[n:n + 1], fb, w[n:n + 1])[0] for n in range(0, 300, 37)])
+    assert np.array_equal(one, want[::37])
+    cost, _ = costs_among([fa, fb], np.zeros(300, int), i, np.ones(300, int), w)
+    assert np.array_equal(cost, want)
+
+
 def test_clip_distances_match_whole_window_products_on_real_clips():
     """The diagonal sums of few-frame products are the windows' distances: on two real clips
     (one moved far from the origin and turned, so a careless sum would cancel), at the
