@@ -133,15 +133,11 @@ def search_table(loaded: bool) -> dict:
     (threads over clip pairs, one BLAS thread each), the serial search with BLAS free, and
     the row loop; quiet or with two busy processes competing for the 2 cores. Also the
     whole build (features, threshold, search, pruned graph) in a warm process."""
-    from _timing import best_of
+    from _timing import best_of, busy
     from motiongraph.graph import find_transitions
     from motiongraph.library import from_clips
     clips, feats, thr = _search_inputs()
-    busy = []
-    if loaded:
-        busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
-        time.sleep(0.5)
-    try:
+    with busy(2 if loaded else 0):
         ours = find_transitions(feats, threshold=thr, separation=15, min_gap=30)
         same = serial_free_blas(feats, thr) == ours
         t = {"ours": best_of(lambda: find_transitions(feats, threshold=thr, separation=15, min_gap=30)),
@@ -151,10 +147,6 @@ def search_table(loaded: bool) -> dict:
             same = same and row_loop_search(feats, thr) == ours
             # one timed run (tens of seconds, so already warm within)
             t["row-vectorised numpy loop"] = best_of(lambda: row_loop_search(feats, thr), repeat=1, warmup=False)
-    finally:
-        for p in busy:
-            p.kill()
-            p.wait()
     return {"seconds": t, "same_result": same, "transitions": len(ours), "build_s": build_s}
 
 

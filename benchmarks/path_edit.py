@@ -15,9 +15,7 @@ Usage: python benchmarks/path_edit.py [--load]
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
-import subprocess
 import sys
 import time
 
@@ -26,6 +24,8 @@ import numpy as np
 import motiongraph as mg
 from motiongraph.edit import apply_path, factor
 from motiongraph.resources import shipped_clip
+
+from _timing import busy
 
 
 def clip_550():
@@ -74,19 +74,6 @@ class NewPaths:
 
     def __getitem__(self, i):
         return self.path.with_control_points(self.control_points[i])
-
-
-@contextlib.contextmanager
-def busy(n: int):
-    """``n`` busy processes (pure-Python loops) running for the duration."""
-    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
-    try:
-        time.sleep(0.2 if n else 0.0)
-        yield
-    finally:
-        for p in procs:
-            p.kill()
-            p.wait()
 
 
 def main():

@@ -13,7 +13,6 @@ Usage: python benchmarks/startup.py [--load]. JSON line last.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import os
 import shutil
@@ -22,6 +21,8 @@ import subprocess
 import sys
 import tempfile
 import time
+
+from _timing import busy
 
 DEMO = "wander:length=60,seed=7"
 SCIPY_USED = "import numpy, scipy.interpolate, scipy.linalg, scipy.ndimage, scipy.spatial.transform"
@@ -41,18 +42,6 @@ def timed(cmd, env, repeat=5) -> tuple[float, float]:
         subprocess.run(cmd, env=env, check=True, capture_output=True)
         got.append(time.perf_counter() - t)
     return min(got), statistics.median(got)
-
-
-@contextlib.contextmanager
-def busy(n: int):
-    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
-    try:
-        time.sleep(0.2 if n else 0.0)
-        yield
-    finally:
-        for p in procs:
-            p.kill()
-            p.wait()
 
 
 def first_synth(cli, env, out) -> float:

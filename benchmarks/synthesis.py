@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing as mp
 import sys
 import time
 
@@ -38,6 +37,8 @@ from motiongraph.library import build
 from motiongraph.path import trim_to_length
 from motiongraph.steer import Planner, RandomPlanner
 from motiongraph.synth import synthesize
+
+from _timing import busy
 
 SMOOTH = ["circle:radius=3", "circle:radius=4", "circle:radius=8", "sine:length=40,amplitude=2,wavelength=16",
           "figure8:radius=5", "spiral:r0=4,r1=10,turns=1.5", "wander:length=300,seed=1"]
@@ -58,32 +59,18 @@ def plan_row(spec, method, motion, curve, extra=None):
     return row
 
 
-def busy(stop):
-    x = 0
-    while not stop.is_set():
-        x += 1
-
-
 def timed_long(lib, load: int, repeat: int = 3):
     """The long wander synthesised ``repeat`` times (warm: the library and the planner's
     tables are built before), with ``load`` busy processes competing: the motion, its
     report, and the fastest and median of the wall-clock times (s), as the other benchmarks
     time (``_timing.best_of``)."""
-    stop = mp.Event()
-    procs = [mp.Process(target=busy, args=(stop,), daemon=True) for _ in range(load)]
-    for p in procs:
-        p.start()
     times = []
-    try:
+    with busy(load):
         curve = load_curve(LONG)
         for _ in range(repeat):
             t = time.perf_counter()
             m, rep = synthesize(lib, curve, seed=0)
             times.append(time.perf_counter() - t)
-    finally:
-        stop.set()
-        for p in procs:
-            p.join()
     return m, rep, min(times), float(np.median(times))
 
 
