@@ -86,7 +86,11 @@ def reach_distance(c, c0, a, b, *, soft: float | None = 0.99, soft_weight=None, 
         c = _soften_weighted(c, L, soft, np.asarray(soft_weight, dtype=float))
     elif soft is not None:
         c = _soften(c, c0, L, soft)
-    return np.clip(c, np.abs(a - b) + eps * L, L * (1.0 - eps))
+    # a leg captured straighter than the clamp keeps its own extension: clamped there, an
+    # unchanged target bent the knee about the hinge (a dance clip's kick at 120 fps: the
+    # knee 1.6 cm off its captured place on the frames the leg was straight)
+    top = np.maximum(L * (1.0 - eps), np.minimum(c0, L * (1.0 - 1e-9)))
+    return np.clip(c, np.abs(a - b) + eps * L, top)
 
 
 def two_bone(hip_rot, knee_rot, hip, knee, ankle, target, *, axis_local=None, eps: float = 1e-4,

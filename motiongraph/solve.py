@@ -21,7 +21,9 @@ rigid foot's length apart, :func:`rigid_foot_targets`):
    free gap shorter than a blend) the correction's jump is spread over a blend first
    (:func:`_smooth_switches`), and where the pelvis moved a free leg gets the IK's soft
    reach, so a leg held nearly straight does not snap to full extension;
-4. a free foot is kept as high as the input had it, up to a clearance above its plant
+4. a free foot well off the floor rides with the moved pelvis (a few centimetres of its
+   move at most), so a swinging leg keeps its captured shape (:func:`carry_free_feet`);
+   a free foot near the floor is kept as high as the input had it, up to a clearance above its plant
    level, so cleanup never makes a swinging foot scuff: the heights the IK will give
    (the ankle on its target, the toe turned with the foot) are known before it runs, so
    the lift goes into the ankle targets and one IK pass solves both;
@@ -32,8 +34,8 @@ rigid foot's length apart, :func:`rigid_foot_targets`):
 
 Constrained frames end exactly on their targets (up to the reach of the leg). Each step is
 a pure function, testable alone: :func:`rigid_foot_targets`, :func:`toe_roll` and :func:`leg_plans` (targets and easing), :func:`pelvis_drop`,
-:func:`pelvis_shift` and :func:`lowered_root` (the pelvis), :func:`leg_stretch` (bones), :func:`floor_lift` (the
-filter on free feet), :func:`solve_legs` (IK); :func:`solve` composes them. Optional spacetime refinement
+:func:`pelvis_shift` and :func:`lowered_root` (the pelvis), :func:`leg_stretch` (bones), :func:`carry_free_feet` and
+:func:`floor_lift` (the filters on free feet), :func:`solve_legs` (IK); :func:`solve` composes them. Optional spacetime refinement
 (:func:`refine`) smooths the displacement the constraints add, by Levenberg-Marquardt with
 a banded Jacobian.
 """
@@ -761,6 +763,46 @@ def leg_stretch(plan, sk, P, drop: np.ndarray, shift: np.ndarray, *, max_stretch
     return LegStretch(st, float(max(f.max() for f in factors.values())), np.flatnonzero(beyond))
 
 
+#: metres of a free foot's height (its lower end above its own floor level) where it starts
+#: to ride with the moved pelvis and where it rides with it fully, and the most of the
+#: pelvis's move it follows (:func:`carry_free_feet`)
+CARRY_LOW, CARRY_HIGH, CARRY_MAX = 0.1, 0.35, 0.025
+
+
+def carry_free_feet(plan, P, delta: np.ndarray, *, low: float = CARRY_LOW, high: float = CARRY_HIGH,
+                    most: float = CARRY_MAX) -> list:
+    """Step 2d, free feet ride with the pelvis: where the pelvis moved by ``delta`` (T, 3),
+    a free foot well off the floor moves with it (at most ``most`` metres of it), as a leg
+    without constraints does, so the leg keeps its captured shape; a foot near the floor
+    keeps its captured place (the drop would sink it, and the steps after keep it off the
+    floor). Each ankle target moves by ``(1 - weight) * s * delta`` (``delta`` scaled down to
+    ``most``), ``weight`` the correction's ease (0 off the plants), ``s`` a smoothstep of the
+    foot's height from ``low`` to ``high`` metres (the lower of heel and toe, each above its
+    own 2nd-percentile height in ``P`` (T, J, 3), the unmoved pose). Held in place, a free
+    leg straight in the capture was bent by a 1.7 cm drop and whipped through the bend as
+    the capture's knee snapped straight (a dance clip's kick at 120 fps: 234 -> 254 m/s^2,
+    a frame later). The cap keeps a deep crouch's feet where they were: carried and let go
+    again as they land, a 20 cm drop stopped a landing foot in mid-air (a run lengthened
+    by half at 120 fps: 1.19 -> 1.37x the capture's largest acceleration). The soft reach
+    (:func:`_soft_weight`) is due only where a foot does not follow: each plan's weight
+    becomes at least ``smoothstep(|delta| / SOFTEN_MOVE) * (1 - s)`` (a plan without weights
+    keeps none). Returns new plans. Pure."""
+    move = quat.length(delta)
+    if move.max() <= 1e-9:
+        return plan
+    scale = np.minimum(1.0, most / np.maximum(move, 1e-12))
+    moved = smoothstep(move / SOFTEN_MOVE)
+    out = []
+    for lp in plan:
+        foot = P[:, [lp.leg.ankle, lp.leg.toe], 1]
+        s = smoothstep(((foot - np.percentile(foot, 2, axis=0)).min(axis=1) - low) / (high - low))
+        w = 0.0 if lp.weight is None else lp.weight
+        carry = ((1.0 - w) * s * scale)[:, None] * delta
+        out.append(lp._replace(ankle_target=lp.ankle_target + carry,
+                               weight=None if lp.weight is None else np.maximum(lp.weight, moved * (1.0 - s))))
+    return out
+
+
 def lowered_root(motion, drop: np.ndarray, shift: np.ndarray | None = None) -> np.ndarray:
     """The root translation (T, 3) of ``motion`` with its world root lowered by ``drop``
     (T,) and moved on the ground by ``shift`` (T, 3)."""
@@ -867,6 +909,10 @@ def solve_legs(motion, plan, lowered: np.ndarray, axes: dict | None = None, soft
             j = [lp.leg.hip, lp.leg.knee, lp.leg.ankle]
             edges.append((f, j, w, rot[f[:, None], j]))
         idx = np.flatnonzero(solved)
+        # a foot already on its target, unturned (a free foot riding with the pelvis), keeps
+        # its leg as it is: the IK would re-bend a straight leg about the hinge
+        off = quat.length(lp.ankle_target[idx] - g.positions[idx, lp.leg.ankle])
+        idx = idx[(off > 1e-7) | (np.abs(lp.turn[idx, 3]) < 1.0 - 1e-12)]
         w = _soft_weight(lp, soften)
         jobs.append((lp.leg, idx, lp.ankle_target[idx], quat.mul(lp.turn[idx], g.rotations[idx, lp.leg.ankle]),
                      None if w is None else w[idx]))
@@ -903,7 +949,7 @@ def _edge_distance(mask: np.ndarray) -> np.ndarray:
 
 
 def floor_lift(plan, P, joints, targets, *, clearance: float, nblend: int, pose=None, soften=None) -> list:
-    """Step 2d, the filter on free feet (run before the IK, once the pelvis has moved):
+    """Step 2e, the filter on free feet (run before the IK, once the pelvis has moved):
     cleanup must not make a free foot scuff. Off its plants each heel and toe stays at least
     as high as in the input ``P`` (T, J, 3), up to ``clearance`` above the leg's plant level
     (the lowest of ``targets`` (T, F, 3) at ``joints``). Where the planned correction would put it lower, the ankle target is raised
@@ -1045,12 +1091,12 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
         dropped = _set_pose(dropped._derive(stretch=st), fk_update(
             sk, dropped.rotations, base, [lp.leg.knee for lp in plan], longer, stretch=st))
         moved |= longer
-    soften = smoothstep(quat.length(delta) / SOFTEN_MOVE)
-    if clearance is not None:                                                            # 2d. free feet
+    plan = carry_free_feet(plan, motion.positions, delta)                             # 2d. free feet
+    if clearance is not None:                                                            # 2e. off the floor
         plan = floor_lift(plan, motion.positions, joints, targets, clearance=clearance, nblend=nblend,
-                          pose=dropped.positions, soften=soften)
+                          pose=dropped.positions)
     axes = hinge_axes(motion, [lp.leg for lp in plan]) if hinge is None else hinge
-    rot = solve_legs(dropped, plan, moved, axes, soften=soften, edge=max(1, nblend // 2),   # 3. IK
+    rot = solve_legs(dropped, plan, moved, axes, edge=max(1, nblend // 2),                 # 3. IK
                      swivel=smooth * motion.fps)
     hips = [lp.leg.hip for lp in plan]                   # only the legs' subtrees change below
     solved = moved.copy()                                # the frames solve_legs touches

@@ -715,6 +715,102 @@ def test_step_ik_puts_ankles_on_targets_and_leaves_the_rest():
     assert np.array_equal(rot[:, untouched], m.rotations[:, untouched])
 
 
+def test_two_bone_gives_a_leg_straighter_than_its_clamp_back_unchanged():
+    # a captured leg within 1e-4 of its full length (a kick snapping straight), its target
+    # unchanged: the knee stays exactly where it was. Clamped to 1e-4 short of full length,
+    # the IK bent it about the hinge (here the knee moved up to 3 mm; 1.6 cm on a dance
+    # clip's straight-legged frames, where the hinge is not the leg's own axis)
+    from motiongraph.ik import reach_distance
+    N = 5
+    off = np.array([3e-5, 1e-4, 3e-4, 1e-3, 4e-3])               # the knee's distance from the line
+    hip = np.zeros((N, 3))
+    knee = np.stack([off, -np.full(N, 0.45), np.zeros(N)], axis=-1)
+    ankle = np.stack([np.zeros(N), -np.full(N, 0.9), np.zeros(N)], axis=-1)
+    a, b = np.linalg.norm(knee - hip, axis=1), np.linalg.norm(ankle - knee, axis=1)
+    c0 = np.linalg.norm(ankle - hip, axis=1)
+    assert (c0 > (a + b) * (1 - 1e-4)).all()                    # straighter than the old clamp
+    assert np.allclose(reach_distance(c0, c0, a, b, soft=None), c0, rtol=0, atol=1e-12)
+    rot = quat.identity((N,))
+    sol = two_bone(rot, rot, hip, knee, ankle, ankle, axis_local=np.array([0.0, 0.0, 1.0]), soft=None)
+    knee_new = hip + quat.mul_vec(sol.hip_rotation, knee - hip)
+    assert np.abs(knee_new - knee).max() < 1e-7
+    assert np.abs(sol.ankle_position - ankle).max() < 1e-9
+    # asked further than the leg reaches, it still stops at its length
+    far = reach_distance(np.full(N, 1.0), c0, a, b, soft=None)
+    assert (far < a + b).all() and (far >= c0 - 1e-12).all()
+
+
+def test_step_ik_leaves_a_leg_already_on_its_target_as_it_is():
+    # a leg whose ankle target is where its ankle is, unturned (a free foot riding with the
+    # pelvis, :func:`carry_free_feet`), keeps its rotations bit for bit even when its frames
+    # are solved for a lowered pelvis: solved, a straight leg was re-bent about the hinge
+    from motiongraph.solve import leg_plans, solve_legs
+    m, fp, targets = _step_case()
+    plan = leg_plans(m.positions, m.skeleton.legs, fp.joints, targets, nblend=8)
+    still = [lp._replace(ankle_target=m.positions[:, lp.leg.ankle], turn=quat.identity((m.num_frames,)))
+             for lp in plan]
+    every = np.ones(m.num_frames, bool)
+    assert np.array_equal(solve_legs(m, still, every), m.rotations)
+    moved = solve_legs(m, plan, every)                       # (the real plans do move the legs)
+    assert not np.array_equal(moved, m.rotations)
+
+
+def test_step_free_feet_ride_with_the_pelvis_off_the_floor():
+    from motiongraph.solve import CARRY_HIGH, CARRY_LOW, CARRY_MAX, SOFTEN_MOVE, carry_free_feet, leg_plans
+    m, fp, targets = _step_case()
+    T = m.num_frames
+    plan = leg_plans(m.positions, m.skeleton.legs, fp.joints, targets, nblend=8)
+    # a walk's feet stay below the carry's band: raise each leg's foot (heel and toe) on
+    # the way from 0 to 0.6 m over the clip, as in a kick or a climb
+    P = np.array(m.positions)
+    for lp in plan:
+        P[:, [lp.leg.ankle, lp.leg.toe], 1] += np.linspace(0.0, 0.6, T)[:, None]
+    drop = np.zeros((T, 3))
+    drop[:, 1] = -0.015 * np.sin(np.linspace(0.0, np.pi, T))         # a pelvis lowered up to 1.5 cm
+    out = carry_free_feet(plan, P, drop)
+    assert carry_free_feet(plan, P, np.zeros((T, 3))) is plan            # nothing moved, nothing to do
+    for lp, lq in zip(plan, out):
+        foot = P[:, [lp.leg.ankle, lp.leg.toe], 1]
+        h = (foot - np.percentile(foot, 2, axis=0)).min(axis=1)
+        move = lq.ankle_target - lp.ankle_target
+        high, low = (h >= CARRY_HIGH) & (lp.weight == 0), h <= CARRY_LOW
+        assert high.any() and low.any()
+        assert np.allclose(move[high], drop[high], atol=1e-12)          # high and free: with the pelvis
+        assert np.abs(move[low]).max() == 0.0                           # on or near the floor: in place
+        assert np.abs(move[lp.weight == 1]).max() == 0.0                # planted: in place
+        # the soft reach stays where a foot does not follow the pelvis, and only there
+        moved = np.abs(drop[:, 1]) >= SOFTEN_MOVE
+        assert (lq.weight[low & moved] == 1.0).all() and (lq.weight[high] == lp.weight[high]).all()
+        assert (lq.weight >= lp.weight).all()
+    # a deep crouch is followed a few centimetres at most
+    deep = carry_free_feet(plan, P, drop * 10)
+    assert max(np.abs(lq.ankle_target - lp.ankle_target).max() for lp, lq in zip(plan, deep)) <= CARRY_MAX + 1e-12
+    # plans without weights keep none
+    bare = carry_free_feet([lp._replace(weight=None) for lp in plan], P, drop)
+    assert all(lq.weight is None for lq in bare)
+
+
+def test_a_free_leg_straight_in_a_kick_keeps_its_shape_when_the_pelvis_drops(monkeypatch):
+    # the dance clip at 120 fps onto a circle (4 s of it): the pelvis is lowered 1.7 cm for the
+    # planted foot while the other leg kicks and snaps straight. Riding with the pelvis
+    # (carry_free_feet) it has no frame over 200 m/s^2 the capture does not; held in place
+    # the drop bent the straight leg and the knee whipped through the bend (a new 234 ->
+    # 254 m/s^2 frame, one later than the capture's)
+    import motiongraph.solve as solve_mod
+    m = mg.read_bvh(mg.resources.shipped_clip("dataset-1_dance-short_normal_001"))[1000:1200].resample(120)
+    f = factor(m)
+    p0 = metrics.pops(m)
+
+    def new_pops():
+        res = edit_with_constraints(f, load_curve("circle:radius=3"))
+        p1 = metrics.pops(res.motion)
+        return int(np.sum((p1.per_frame > 200) & ~(p0.per_frame > 200))), p1.max / p0.max
+    n, ratio = new_pops()
+    assert n == 0 and ratio < 1.0
+    monkeypatch.setattr(solve_mod, "carry_free_feet", lambda plan, *a, **k: plan)
+    assert new_pops()[0] > 0
+
+
 def test_step_ik_eases_from_the_input_pose_at_the_edges_of_its_frames():
     # where a leg's solved frames end its correction is nearly nothing, but the IK's knee
     # (about the hinge, an average) may differ from the captured one; with ``edge`` the
