@@ -791,13 +791,14 @@ def test_step_free_feet_ride_with_the_pelvis_off_the_floor():
 
 
 def test_a_free_leg_straight_in_a_kick_keeps_its_shape_when_the_pelvis_drops(monkeypatch):
-    # the dance clip at 120 fps onto a circle (4 s of it): the pelvis is lowered 1.7 cm for the
+    # the dance clip at 120 fps onto a circle (6.7 s of it): the pelvis is lowered 1.7 cm for the
     # planted foot while the other leg kicks and snaps straight. Riding with the pelvis
     # (carry_free_feet) it has no frame over 200 m/s^2 the capture does not; held in place
     # the drop bent the straight leg and the knee whipped through the bend (a new 234 ->
     # 254 m/s^2 frame, one later than the capture's)
     import motiongraph.solve as solve_mod
-    m = mg.read_bvh(mg.resources.shipped_clip("dataset-1_dance-short_normal_001"))[1000:1200].resample(120)
+    from motiongraph.resources import shipped_clip
+    m = mg.read_bvh(shipped_clip("dataset-1_dance-short_normal_001"))[1000:1200].resample(120)
     f = factor(m)
     p0 = metrics.pops(m)
 
