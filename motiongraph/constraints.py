@@ -392,11 +392,17 @@ def _slide_positions(p: np.ndarray, contacts: np.ndarray, sliding: np.ndarray, h
     return out
 
 
+#: metres: a heel's contact run resting further than this from its plant's shared heel
+#: position is held where it rests itself (:func:`plant_anchors`); the detector's ``settle``
+HEEL_APART = 0.015
+
+
 def plant_anchors(original, footplants: Footplants) -> Anchors:
-    """Compute once what :func:`edit_targets` needs from the original motion: each contact
-    run held where the joint is planted (:func:`planted_position`), each slide of a foot
-    on its captured trajectory (:func:`_slide_positions`), every sample with its plant's
-    instants."""
+    """Compute once what :func:`edit_targets` needs from the original motion: each plant's
+    contacts of a joint held where the joint is planted (:func:`planted_position`; a heel's
+    run resting more than :data:`HEEL_APART` from the rest of its plant where it rests
+    itself), each slide of a foot on its captured trajectory (:func:`_slide_positions`),
+    every sample with its plant's instants."""
     p = original.positions[:, footplants.joints]
     T = footplants.num_frames
     positions, frames, columns = [], [], []
@@ -417,9 +423,21 @@ def plant_anchors(original, footplants: Footplants) -> Anchors:
             key = np.stack([np.searchsorted(starts, fc, side="right") - 1, slide_starts[fc]], axis=1)
             _, group = np.unique(key, axis=0, return_inverse=True)
             group = group.reshape(-1)
+            run_of = np.cumsum(np.diff(footplants.contacts[:, f].astype(np.int8), prepend=0) == 1)[fc]
+            heel = footplants.roles[f] == "ankle"
             for g in range(group.max() + 1):
                 sel = fc[group == g]
                 held[sel, i] = planted_position(p[sel, f])
+                r = run_of[group == g]
+                if heel and r[0] != r[-1]:
+                    # a heel that comes down again within its plant somewhere else (a push-off's
+                    # second touch, 5 cm up and back at 120 fps) keeps that run's own place:
+                    # held where the first rested, the pelvis crouched 8 cm to reach it
+                    for k in np.unique(r):
+                        own = sel[r == k]
+                        pos = planted_position(p[own, f])
+                        if np.linalg.norm(pos - held[own[0], i]) > HEEL_APART:
+                            held[own, i] = pos
         slid = _slide_positions(p[:, cols], footplants.contacts[:, cols], footplants.sliding[:, cols], held)
         want = np.where(np.isfinite(held[..., :1]), held, slid)
         for i, f in enumerate(cols):

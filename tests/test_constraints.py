@@ -812,6 +812,31 @@ def test_a_free_leg_straight_in_a_kick_keeps_its_shape_when_the_pelvis_drops(mon
     assert new_pops()[0] > 0
 
 
+def test_a_heel_touching_down_again_is_held_where_it_rests_itself(monkeypatch):
+    # an active walk at 120 fps: at push-off the right heel comes down again for 0.12 s, 5 cm
+    # above and behind where it rested in the same plant. Held where the heel first rested
+    # the pelvis crouched 8 cm to reach it on every ordinary edit (a crouch warning on a
+    # straightened walk); held where that run rests, nothing crouches
+    import motiongraph.constraints as constraints_mod
+    from motiongraph.constraints import plant_anchors, runs
+    from motiongraph.resources import shipped_clip
+    m = mg.read_bvh(shipped_clip("dataset-2_walk_active_001")).resample(120)
+    f = factor(m)
+    fp = detect_footplants(m)
+    leg = m.skeleton.legs["right"]
+    col = int(np.flatnonzero(fp.joints == leg.ankle)[0])
+    a = plant_anchors(m, fp)
+    P = m.positions[:, leg.ankle]
+    for lo, hi in runs(fp.contacts[:, col]):          # every heel run rests near its own place
+        mine = (a.columns == col) & (a.frames >= lo) & (a.frames < hi)
+        assert np.linalg.norm(a.positions[mine] - P[a.frames[mine]], axis=1).max() < 0.03
+    res = edit_with_constraints(f, f.path.straightened(), footplants=fp)
+    assert not res.crouch and not res.reach
+    monkeypatch.setattr(constraints_mod, "HEEL_APART", np.inf)      # one place a plant
+    f = factor(m)                                                     # (anchors are cached per factoring)
+    assert edit_with_constraints(f, f.path.straightened(), footplants=fp).crouch
+
+
 def test_step_ik_eases_from_the_input_pose_at_the_edges_of_its_frames():
     # where a leg's solved frames end its correction is nearly nothing, but the IK's knee
     # (about the hinge, an average) may differ from the captured one; with ``edge`` the
