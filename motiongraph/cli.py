@@ -173,7 +173,7 @@ def cmd_edit(args) -> int:
     print(f"wrote {out}: {edited.num_frames} frames along a {new.length:.2f} m path ({args.timing} timing), "
           f"covering {100 * cov.covered:.0f}% of it" + (f", {cov.overshoot:.1f} m past its end" if cov.overshoot > 0.05
                                                           else "") + reach)
-    _warn(coverage_warnings(cov) + accel_warnings(m, edited))
+    _warn(coverage_warnings(cov) + accel_warnings(m, edited, refined=bool(args.refine) and solved is not None))
     return 0
 
 
@@ -188,9 +188,10 @@ OVERSHOOT_WARN = 0.5     # metres past the curve's end beyond which an edit is r
 ACCEL_WARN = 1.5         # times the clip's largest joint acceleration past which an edit is reported
 
 
-def accel_warnings(original, edited) -> list:
+def accel_warnings(original, edited, *, refined: bool = False) -> list:
     """A one-line warning naming the frames where the edit's joint acceleration passes
-    ``ACCEL_WARN`` times the clip's own largest (DESIGN "Measures per stage": pops)."""
+    ``ACCEL_WARN`` times the clip's own largest (DESIGN "Measures per stage": pops); it
+    suggests ``--refine`` unless the edit was ``refined`` already."""
     import numpy as np
     from . import metrics
     from .solve import _span
@@ -200,7 +201,7 @@ def accel_warnings(original, edited) -> list:
     frames = np.flatnonzero(p1.per_frame > ACCEL_WARN * p0.max)
     return [f"{_span(frames)} move a joint faster than {ACCEL_WARN:g}x the clip's largest acceleration (up to "
             f"{p1.max / p0.max:.1f}x: {p1.max:.0f} against {p0.max:.0f} m/s^2, at frame {p1.frame}); a gentler "
-            f"stretch or curve, or --refine, softens it"]
+            f"stretch or curve{'' if refined else ', or --refine,'} softens it"]
 
 
 def coverage_warnings(cov) -> list:

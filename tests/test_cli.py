@@ -282,6 +282,19 @@ def test_library_inputs_that_are_not_regular_files_or_lie_are_refused(tmp_path):
         load(tmp_path / "out")
 
 
+def test_the_acceleration_warning_suggests_refine_only_when_it_was_not_used():
+    from motiongraph.cli import accel_warnings
+    from motiongraph.edit import factor
+    from motiongraph.solve import edit_with_constraints
+    m = mg.read_bvh(shipped_clip("dataset-2_walk_masculine_001"))
+    f = factor(m)
+    edited = edit_with_constraints(f, f.path.transformed(scale=2.0), timing="time").motion
+    plain, refined = accel_warnings(m, edited), accel_warnings(m, edited, refined=True)
+    assert len(plain) == len(refined) == 1 and "faster than 1.5x" in refined[0]
+    assert "--refine" in plain[0] and "--refine" not in refined[0]
+    assert accel_warnings(m, m) == []
+
+
 def test_edit_warns_when_it_accelerates_joints_past_the_clips_own(tmp_path):
     """A time-mode stretch of half again (the feet must swing further in the same time)
     passes 1.5x the clip's largest acceleration and says on which frames; a circle does not."""
