@@ -14,8 +14,10 @@ Targets (issue "Edits that hold"): no new frame above 200 m/s^2; largest acceler
 most 1.5x the capture's (or, for a time-mode stretch, a reach or crouch warning naming the
 frames); drift no worse than the capture's.
 
-Usage: python benchmarks/edit_quality.py [--all | --dir FOLDER] [--refine] [--clips N]. JSON
-line last. ``--dir`` measures every BVH file under a folder of your own instead.
+Usage: python benchmarks/edit_quality.py [--all | --dir FOLDER] [--refine] [--clips N]
+[--rates R,R,...]. JSON line last. ``--dir`` measures every BVH file under a folder of your own
+instead; ``--rates`` resamples every clip to those frame rates instead of its own and 120 fps
+(``own`` names a clip's own).
 """
 from __future__ import annotations
 
@@ -68,9 +70,19 @@ def main():
     ap.add_argument("--all", action="store_true", help="every shipped clip (default: the motion-graph clips)")
     ap.add_argument("--refine", action="store_true", help="also with spacetime refinement (slow)")
     ap.add_argument("--clips", type=int, default=None, help="at most N clips")
+    ap.add_argument("--rates", default="own,120", help="frame rates to measure each clip at, comma-separated "
+                    "('own': its own; default own,120)")
     ap.add_argument("--dir", default=None, help="every BVH file under this folder instead of the shipped clips "
                     "(clips the solver was never tuned on)")
     a = ap.parse_args()
+    try:
+        rates = [None if r.strip() == "own" else float(r) for r in a.rates.split(",")]
+    except ValueError:
+        print(f"edit_quality: --rates: expected comma-separated frame rates or 'own', got {a.rates!r}", file=sys.stderr)
+        return 2
+    if not rates or any(r is not None and not (1.0 <= r <= 1000.0) for r in rates):
+        print(f"edit_quality: --rates: each rate must be 'own' or from 1 to 1000 fps, got {a.rates!r}", file=sys.stderr)
+        return 2
     if a.dir:
         root = Path(a.dir)
         entries = [{"file": str(p.relative_to(root))} for p in sorted(root.rglob("*.bvh"))]
@@ -88,7 +100,7 @@ def main():
         except MotionGraphError as e:
             print(f"edit_quality: skipped {c['file']}: {e}", file=sys.stderr)
             continue
-        for rate in sorted({m0.fps, 120.0}):
+        for rate in sorted({m0.fps if r is None else r for r in rates}):
             m = m0 if rate == m0.fps else m0.resample(rate)
             f = factor(m)
             for name in EDITS:
@@ -117,11 +129,11 @@ def main():
     plain = [r for r in rows if not r["refine"]]
     by = {}
     for r in plain:
-        by.setdefault((r["fps"] == 120.0, r["edit"]), []).append(r)
+        by.setdefault((r["fps"], r["edit"]), []).append(r)
     print("\nsummary (no refine): edits with new pops / edits, worst accel ratio, edits over 1.5x "
           "(of them unwarned), worst drift over capture")
-    for (hi, name), rs in sorted(by.items()):
-        print(f"  {'120 fps' if hi else 'own fps':8s} {name:11s} {sum(r['new_pops'] > 0 for r in rs):3d}/{len(rs):3d}  "
+    for (fps, name), rs in sorted(by.items()):
+        print(f"  {fps:5.1f} fps {name:11s} {sum(r['new_pops'] > 0 for r in rs):3d}/{len(rs):3d}  "
               f"{max(r['accel_ratio'] for r in rs):7.2f}  {sum(r['accel_ratio'] > 1.5 for r in rs):3d} "
               f"({sum(r['accel_ratio'] > 1.5 and not r['warned'] for r in rs):2d})  "
               f"{max(r['drift_cm'] - r['capture_drift_cm'] for r in rs):7.2f} cm")
