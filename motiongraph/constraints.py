@@ -423,21 +423,18 @@ def plant_anchors(original, footplants: Footplants) -> Anchors:
             key = np.stack([np.searchsorted(starts, fc, side="right") - 1, slide_starts[fc]], axis=1)
             _, group = np.unique(key, axis=0, return_inverse=True)
             group = group.reshape(-1)
-            run_of = np.cumsum(np.diff(footplants.contacts[:, f].astype(np.int8), prepend=0) == 1)[fc]
-            heel = footplants.roles[f] == "ankle"
             for g in range(group.max() + 1):
                 sel = fc[group == g]
                 held[sel, i] = planted_position(p[sel, f])
-                r = run_of[group == g]
-                if heel and r[0] != r[-1]:
-                    # a heel that comes down again within its plant somewhere else (a push-off's
-                    # second touch, 5 cm up and back at 120 fps) keeps that run's own place:
-                    # held where the first rested, the pelvis crouched 8 cm to reach it
-                    for k in np.unique(r):
-                        own = sel[r == k]
-                        pos = planted_position(p[own, f])
-                        if np.linalg.norm(pos - held[own[0], i]) > HEEL_APART:
-                            held[own, i] = pos
+            if footplants.roles[f] == "ankle":
+                # a heel that comes down again within its plant somewhere else (a push-off's
+                # second touch, 5 cm up and back at 120 fps) keeps that run's own place: held
+                # where the first rested, the pelvis crouched 8 cm to reach it
+                bounds = runs(footplants.contacts[:, f])
+                in_run, run_of = _run_frames(bounds)                  # in_run: fc, in order
+                own = _planted_positions(p[:, f], bounds, (in_run, run_of))[run_of]
+                apart = np.linalg.norm(own - held[fc, i], axis=1) > HEEL_APART
+                held[fc[apart], i] = own[apart]
         slid = _slide_positions(p[:, cols], footplants.contacts[:, cols], footplants.sliding[:, cols], held)
         want = np.where(np.isfinite(held[..., :1]), held, slid)
         for i, f in enumerate(cols):

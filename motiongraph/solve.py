@@ -784,7 +784,7 @@ def carry_free_feet(plan, P, delta: np.ndarray, *, low: float = CARRY_LOW, high:
     a frame later). The cap keeps a deep crouch's feet where they were: carried and let go
     again as they land, a 20 cm drop stopped a landing foot in mid-air (a run lengthened
     by half at 120 fps: 1.19 -> 1.37x the capture's largest acceleration). The soft reach
-    (:func:`_soft_weight`) is due only where a foot does not follow: each plan's weight
+    (the plan's ``weight``, :func:`solve_legs`) is due only where a foot does not follow: each plan's weight
     becomes at least ``smoothstep(|delta| / SOFTEN_MOVE) * (1 - s)`` (a plan without weights
     keeps none). Returns new plans. Pure."""
     move = quat.length(delta)
@@ -816,14 +816,6 @@ def lowered_root(motion, drop: np.ndarray, shift: np.ndarray | None = None) -> n
     if moved:
         rp = rp + shift
     return local_root_position((q0, p0), rp)
-
-
-def _soft_weight(lp, soften):
-    """The soft-reach weight (T,) the IK applies to a leg: its correction's ease, at least
-    ``soften`` (where the pelvis moved); None when the plan has no weights."""
-    if lp.weight is None or soften is None:
-        return lp.weight
-    return np.maximum(lp.weight, soften)
 
 
 def _smooth_swivel(rot, sk, leg, idx, g, ankle_world, sigma: float, stretch=None) -> None:
@@ -883,15 +875,15 @@ def _idx_runs(idx):
     return list(zip(edges[:-1].tolist(), edges[1:].tolist()))
 
 
-def solve_legs(motion, plan, lowered: np.ndarray, axes: dict | None = None, soften=None, edge: int = 0,
+def solve_legs(motion, plan, lowered: np.ndarray, axes: dict | None = None, edge: int = 0,
                swivel: float = 0.0) -> np.ndarray:
     """Step 3, IK: local rotations with each planned leg solved by analytic two-bone IK on
     every frame its correction reaches or the pelvis is lowered (``lowered`` (T,) bool),
     the ankle on its target with the foot turned by its turn. ``motion`` is the pose with
     the pelvis already lowered; ``axes`` the legs' hinge axes (:func:`hinge_axes`, found
-    from ``motion`` when None). ``soften`` (T,) in [0, 1]: the least soft-reach weight on
-    each frame (where the pelvis moved, so a free leg nearly straight in the capture eases
-    towards full extension instead of snapping there). ``edge`` frames: how far in from the
+    from ``motion`` when None); each plan's ``weight`` is how much of the IK's soft reach its
+    leg gets on each frame (:func:`carry_free_feet` raises it where the pelvis moved and the
+    foot does not follow). ``edge`` frames: how far in from the
     ends of each leg's solved frames the result eases from the input pose (0: not at all).
     ``swivel`` frames: the Gaussian each solved leg's swivel is low-passed with where the
     solve bends it more than captured (:func:`_smooth_swivel`; under half a frame: not at
@@ -913,7 +905,7 @@ def solve_legs(motion, plan, lowered: np.ndarray, axes: dict | None = None, soft
         # its leg as it is: the IK would re-bend a straight leg about the hinge
         off = quat.length(lp.ankle_target[idx] - g.positions[idx, lp.leg.ankle])
         idx = idx[(off > 1e-7) | (np.abs(lp.turn[idx, 3]) < 1.0 - 1e-12)]
-        w = _soft_weight(lp, soften)
+        w = lp.weight
         jobs.append((lp.leg, idx, lp.ankle_target[idx], quat.mul(lp.turn[idx], g.rotations[idx, lp.leg.ankle]),
                      None if w is None else w[idx]))
     if len({j[4] is None for j in jobs}) > 1:          # mixed soft weights: one batch each
@@ -948,7 +940,7 @@ def _edge_distance(mask: np.ndarray) -> np.ndarray:
     return np.where(mask, d, 0.0)
 
 
-def floor_lift(plan, P, joints, targets, *, clearance: float, nblend: int, pose=None, soften=None) -> list:
+def floor_lift(plan, P, joints, targets, *, clearance: float, nblend: int, pose=None) -> list:
     """Step 2e, the filter on free feet (run before the IK, once the pelvis has moved):
     cleanup must not make a free foot scuff. Off its plants each heel and toe stays at least
     as high as in the input ``P`` (T, J, 3), up to ``clearance`` above the leg's plant level
@@ -956,8 +948,8 @@ def floor_lift(plan, P, joints, targets, *, clearance: float, nblend: int, pose=
     by the deficit (dilated, smoothed and faded in from the plant's edge, so it cannot pop).
     The heights are those the IK will give: the ankle on the hip-target line at the distance
     the leg reaches (:func:`motiongraph.ik.reach_distance`, from ``pose`` (T, J, 3): the
-    positions the IK starts from, the pelvis moved and bones lengthened; ``P`` when None,
-    ``soften`` as in :func:`solve_legs`), the toe turned with the foot by the plan's turn, so
+    positions the IK starts from, the pelvis moved and bones lengthened; ``P`` when None;
+    the plans' soft-reach weights as in :func:`solve_legs`), the toe turned with the foot by the plan's turn, so
     one IK pass solves the eased and the lifted targets alike. Returns the plans with the
     lift in their targets (and the frames it reaches in their support); a plan with nothing
     to lift is returned as it was. Pure."""
@@ -973,7 +965,7 @@ def floor_lift(plan, P, joints, targets, *, clearance: float, nblend: int, pose=
         if not len(s):
             out.append(lp)
             continue
-        w = _soft_weight(lp, soften)
+        w = lp.weight
         d = lp.ankle_target[s] - Q[s, leg.hip]
         c = quat.length(d)
         got = reach_distance(c, quat.length(Q[s, leg.ankle] - Q[s, leg.hip]), quat.length(Q[s, leg.knee] - Q[s, leg.hip]),
