@@ -190,7 +190,9 @@ def detect_footplants(motion, *, height: float = 0.05, speed: float = 0.25, loos
         plant also ends once the toe is half that distance above its rest (a shuffling toe
         "planted" while it rose 1 cm at 0.2 m/s was held down, and the leg it then freed
         jerked at the next heel strike: an elderly turn at 120 fps, 1.8x the capture's largest
-        acceleration, now 1.4-1.55x).
+        acceleration, now 1.4-1.55x). A toe's plant keeps the frame after it where the toe
+        still rests and leaves more than this distance on the next one: at low frame rates
+        the central differences read that frame as moving (:func:`_extended`).
     min_slide : seconds, or None for no slides. A toe's contact frames that ``settle`` trims
         (and its contacts too short to keep) while it is within ``height / 2`` of the
         ground, in runs at least this long, become sliding contacts
@@ -226,6 +228,7 @@ def detect_footplants(motion, *, height: float = 0.05, speed: float = 0.25, loos
     touching = _clean_runs(c, min_len, int(round(max_gap * motion.fps)))
     c = _settled(touching, p, settle, rise=toe)
     c = _clean_runs(c, min_len, 0)
+    c = _extended(c, p, h, motion.fps, speed * loose, height * loose, settle, toe)
     if min_slide is None:
         return Footplants(joints, legs, roles, c, motion.fps)
     # a toe rising at push-off (4-8 cm up) is leaving the ground, not sliding on it: held on
@@ -264,6 +267,45 @@ def _settled(contacts: np.ndarray, p: np.ndarray, settle: float, rise=None) -> n
         _, first = np.unique(parent[order], return_index=True)
         best = stretches[order[first]]
         out[:, f] = _mask_of(best, T)
+    return out
+
+
+def _extended(contacts: np.ndarray, p: np.ndarray, h: np.ndarray, fps: float, speed: float, height: float,
+              settle: float, columns: np.ndarray) -> np.ndarray:
+    """The contact runs (T, F) of the ``columns`` (F,) marks (the toes) each grown by the
+    frame just after it where the joint still rests there and leaves only on the next
+    frame: that frame is under ``height`` (h (T, F), m), moved slower than ``speed`` (m/s)
+    from the run's last frame, lies within ``settle`` of where the run is planted and no
+    more than ``settle / 2`` above it, and the joint then moves more than ``settle`` in one
+    frame. A frame that would join two runs stays free.
+
+    The central differences the detector's speed uses blur a frame's speed with the next
+    one's, so where a frame rate does not resolve the lift-off, the last frame a toe rests
+    on reads as moving: at 24 fps a dash's toe rests 0.4 cm from its plant (0.15 m/s from
+    the plant's last frame, 0.41 m/s by central differences) before leaving 2.8 cm in a
+    frame, and a time-mode edit lengthening the dash by half carried it 4.7 cm off the
+    plant (footplant drift 4.8 cm, the capture's 0.5; now 0.04). At 120 fps a toe rises
+    over several frames and no run grows (holding one more of them added a 206 m/s^2 frame
+    to a dance clip's edit). Measured and not kept: growing heel runs too (a giant walk
+    lengthened by half at 30 fps, 1.52 -> 1.72x the capture's largest acceleration, the toe
+    holding the foot anyway) and growing runs by a landing frame before them (215 of 2,415
+    edits at four frame rates accelerated more, up to 1.88x: the toe stopped dead a frame
+    early)."""
+    T = len(contacts)
+    out = contacts.copy()
+    for f in np.flatnonzero(columns):
+        bounds = runs(contacts[:, f])
+        ok = bounds[:, 1] < T - 1
+        if not ok.any():
+            continue
+        rest = _planted_positions(p[:, f], bounds)[ok]
+        t = bounds[ok, 1]
+        step = np.linalg.norm(p[t, f] - p[t - 1, f], axis=-1) * fps
+        leave = np.linalg.norm(p[t + 1, f] - p[t, f], axis=-1)
+        d = p[t, f] - rest
+        keep = ((h[t, f] < height) & (step < speed) & (np.linalg.norm(d, axis=-1) <= settle)
+                & (d[:, 1] <= settle / 2.0) & (leave > settle) & ~contacts[t + 1, f])
+        out[t[keep], f] = True
     return out
 
 

@@ -49,7 +49,8 @@ def test_detection_finds_every_step(name):
     # swing is never in contact
     p = m.positions[:, fp.joints]
     h = p[..., 1] - np.percentile(p[..., 1], 2, axis=0)
-    v = np.linalg.norm(np.gradient(p, axis=0), axis=-1) * m.fps
+    step = np.linalg.norm(np.diff(p, axis=0), axis=-1) * m.fps
+    v = np.minimum(np.r_[step[:1], step], np.r_[step, step[-1:]])   # the slower side of each frame
     assert h[fp.contacts].max() < 0.08 + 1e-9
     # planted joints are slow (a filled gap of two frames may hold one faster frame)
     assert np.mean(v[fp.contacts] < 0.4 + 1e-9) > 0.98
@@ -1222,6 +1223,22 @@ def test_a_toe_that_rises_is_no_longer_planted():
                 assert y.max() - np.median(y) <= 0.0075 + 0.002
     r = edit_with_constraints(factor(m), factor(m).path.straightened())
     assert metrics.pops(r.motion).max < 1.5 * metrics.pops(m).max         # was 1.85x
+
+
+def test_a_toe_resting_on_the_frame_before_it_leaves_stays_planted_at_low_frame_rates():
+    """At 24 fps a dash's toe rests on the frame before it leaves (0.4 cm from its plant)
+    while central differences read it at 0.41 m/s; free, a time-mode edit lengthening the
+    dash by half carried it 4.7 cm off the plant (footplant drift 4.8 cm, the capture's 0.5)."""
+    m = load("dataset-1_dash_active_001").resample(24.0)
+    f = factor(m)
+    r = edit_with_constraints(f, f.path.transformed(scale=1.5), timing="time")
+    assert metrics.footplant_drift(r.motion).mean <= metrics.footplant_drift(m).mean + 0.25
+    # the frames the plants gained rest where the plants do, and only toes gained any
+    fp = detect_footplants(m)
+    central = np.linalg.norm(np.gradient(m.positions[:, fp.joints], axis=0), axis=-1) * m.fps
+    toe = np.array([r == "toe" for r in fp.roles])
+    assert np.any(fp.contacts[:, toe] & (central[:, toe] > 0.4))
+    assert not np.any(fp.contacts[:, ~toe] & (central[:, ~toe] > 0.4 + 1e-9))
 
 
 def _runs_of(mask):
