@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -36,8 +37,8 @@ from .motion import MAX_STRETCH, MIN_STRETCH, UNITS, Motion, Units
 from .skeleton import Skeleton
 from .util import atomic_write_text, read_regular
 
-__all__ = ["read", "write", "dumps", "loads", "detect_units", "BVHError", "MAX_FILE_BYTES", "MAX_FRAMES",
-           "MIN_FRAME_TIME", "MAX_FRAME_TIME", "MAX_VALUE"]
+__all__ = ["read", "write", "dumps", "loads", "detect_units", "standing_axis", "BVHError", "MAX_FILE_BYTES",
+           "MAX_FRAMES", "MIN_FRAME_TIME", "MAX_FRAME_TIME", "MAX_VALUE"]
 
 MAX_FILE_BYTES = 1 << 30          # 1 GiB of text: hours of capture at 120 fps
 MAX_FRAMES = 10_000_000           # a day at 120 fps
@@ -526,6 +527,47 @@ def dumps(motion: Motion, *, units: str | float | None = None) -> str:
     out.append(f"Frame Time: {1.0 / motion.fps:.8f}")
     out.extend(_fmt(values))
     return "\n".join(out) + "\n"
+
+
+class Standing(NamedTuple):
+    """The axis (0, 1, 2: X, Y, Z) a body stands along, its height along it and along Y (m)."""
+
+    axis: int
+    height: float
+    height_y: float
+
+
+def standing_axis(motion: Motion, *, samples: int = 500) -> Standing | None:
+    """Where a motion as read does not stand along +Y: the axis it does stand along, or
+    None where it stands along Y (or cannot tell).
+
+    The body (the trajectory joint and the joints below it: a static top joint such as
+    Bandai Namco's ``joint_Root`` stays behind on the floor) stands along the axis it is
+    tallest along (the median over frames of its extent, highest joint to lowest), where that is at least 1.5x its extent along Y and
+    its lowest joint stays on one level along it (a floor: the spread of that level under
+    a quarter of the height). A Z-up file read as Y-up stands along Z (a CMU walk: 1.34 m
+    along Z, 0.56 m along Y); a walk, a run or a turn read the right way round never
+    passes the test. A body lying down (a crawl on the spot) may; the answer is a hint to
+    check the file's up axis, never a correction. At most ``samples`` frames are looked at.
+    """
+    T = motion.num_frames
+    if T == 0:
+        return None
+    step = max(1, -(-T // max(1, int(samples))))
+    sk = motion.skeleton
+    body = np.zeros(len(sk.parents), dtype=bool)     # the trajectory joint and the joints below it
+    body[sk.root] = True
+    for j in range(sk.root + 1, len(sk.parents)):    # parents precede children
+        body[j] = sk.parents[j] >= 0 and body[sk.parents[j]]
+    p = (motion[::step].positions if step > 1 else motion.positions)[:, body]
+    ext = np.median(p.max(axis=1) - p.min(axis=1), axis=0)
+    axis = int(np.argmax(ext))
+    if axis == 1 or not ext[axis] > 1.5 * ext[1]:
+        return None
+    floor = p[..., axis].min(axis=1)
+    if not np.std(floor) < 0.25 * ext[axis]:
+        return None
+    return Standing(axis, float(ext[axis]), float(ext[1]))
 
 
 def write(motion: Motion, path, *, units: str | float | None = None) -> Path:

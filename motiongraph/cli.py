@@ -46,7 +46,26 @@ def _read(path, args=None):
         kw["units"] = args.in_units
     if args is not None and getattr(args, "up", None):
         kw["up"] = args.up
-    return bvh.read(path, **kw)
+    m = bvh.read(path, **kw)
+    _warn(up_warnings(m, path, kw.get("up", "y")))
+    return m
+
+
+def up_warnings(motion, path, up: str = "y") -> list[str]:
+    """A warning where the motion, read with ``up``, does not stand along Y
+    (:func:`motiongraph.bvh.standing_axis`): the file's up axis is likely another."""
+    from .bvh import standing_axis
+    s = standing_axis(motion)
+    if s is None:
+        return []
+    size = f"{s.height:.2f} m tall along it, {s.height_y:.2f} m along Y"
+    if up == "z":
+        along = {0: "X", 2: "Y"}[s.axis]   # read Z-up, the file's Y is the motion's Z
+        hint = "it may be Y-up: read it without --up z" if along == "Y" else "check its up axis"
+        return [f"{path}: read with --up z, the body stands along the file's {along} axis ({size}): {hint}"]
+    along = "XYZ"[s.axis]
+    hint = "if the file is Z-up, read it with --up z" if along == "Z" else "check the file's up axis"
+    return [f"{path}: the body stands along {along}, not Y ({size}): {hint}"]
 
 
 def _travelled(m) -> float:

@@ -255,8 +255,9 @@ def _key(entries, params) -> str:
     h = hashlib.sha256()
     # "builder" names what a build does beyond its parameters (3: joint-map retargeting; 4: the
     # search from few-frame products, whose minima may differ from 3's at near-ties; 5: toe plants
-    # trimmed where the toe rises; 6: toe plants keep a resting frame before an unresolved lift-off)
-    h.update(json.dumps({"format": FORMAT_VERSION, "builder": 6, "params": params}, sort_keys=True).encode())
+    # trimmed where the toe rises; 6: toe plants keep a resting frame before an unresolved lift-off;
+    # 7: clips that do not stand along Y left out)
+    h.update(json.dumps({"format": FORMAT_VERSION, "builder": 7, "params": params}, sort_keys=True).encode())
     for e in entries:
         h.update(json.dumps([Path(e["path"]).name, e["category"], e["style"], e.get("role", "graph"),
                              e.get("frames"), e.get("joint_map")], sort_keys=True).encode())
@@ -348,6 +349,12 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
             continue
         if m.stretch is not None:
             row.update(kept=False, why="its bones stretch (a constrained edit's output, not a capture)")
+            continue
+        standing = bvh.standing_axis(m)
+        if standing is not None:
+            row.update(kept=False, why=f"the body stands along {'XYZ'[standing.axis]}, not Y ({standing.height:.2f} m "
+                                       f"tall along it): a Z-up file? (a library reads Y-up files: "
+                                       f"'motiongraph convert FILE OUT --up z' writes one)")
             continue
         if e.get("frames"):
             a, b = e["frames"][0], e["frames"][1]

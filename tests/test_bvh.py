@@ -9,10 +9,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import motiongraph as mg
-from motiongraph import bvh
+from motiongraph import bvh, quat
 from motiongraph.errors import BVHError
 
-from conftest import all_clip_paths
+from conftest import all_clip_paths, load
 
 CLIPS = all_clip_paths()
 
@@ -59,6 +59,32 @@ def test_explicit_scale_and_z_up(walk):
     # Z-up reading maps file (x, y, z) to (x, z, -y): the file's Y becomes -Z
     assert np.allclose(z.positions[..., 2], -walk.positions[..., 1], atol=1e-6)
     assert np.allclose(z.positions[..., 1], walk.positions[..., 2], atol=1e-6)
+
+
+def _z_up(motion):
+    """The same capture as a Z-up file would hold it: the first joint turned (x, y, z) ->
+    (x, -z, y), the inverse of what reading with ``up="z"`` does."""
+    import dataclasses
+    q = quat.inv(bvh._Z_TO_Y)
+    rot = motion.rotations.copy()
+    rot[:, 0] = quat.mul(q, rot[:, 0])
+    return dataclasses.replace(motion, rotations=rot, root_translation=quat.mul_vec(q, motion.root_translation))
+
+
+def test_a_z_up_file_read_as_y_up_is_told_apart_by_the_axis_it_stands_along():
+    cmu = load("02_01")                                   # its first joint is its trajectory joint
+    text = bvh.dumps(_z_up(cmu))
+    assert np.allclose(bvh.loads(text, up="z").positions, cmu.positions, atol=1e-6)
+    s = bvh.standing_axis(bvh.loads(text))
+    assert s is not None and s.axis == 2 and 1.2 < s.height < 1.5 and s.height_y < 0.8
+    assert bvh.standing_axis(bvh.loads(text, up="z")) is None
+    # a Y-up file read as Z-up stands along its own Y, now the motion's Z
+    assert bvh.standing_axis(bvh.loads(bvh.dumps(cmu), up="z")).axis == 2
+    # captures read the right way round are never flagged: walks, turns, runs, a dance, a
+    # hop, and Bandai's clips, whose static top joint stays on the floor as the body walks off
+    for name in ("dataset-2_walk-turn-left_active_001", "dataset-2_walk-turn-left_normal_013",
+                 "dataset-1_dance-short_normal_001", "dataset-1_dash_active_001", "12_01", "131_03"):
+        assert bvh.standing_axis(load(name)) is None, name
 
 
 def test_crlf_tabs_and_mixed_orders_parse_identically(walk):

@@ -282,6 +282,27 @@ def test_library_inputs_that_are_not_regular_files_or_lie_are_refused(tmp_path):
         load(tmp_path / "out")
 
 
+def test_a_file_that_looks_z_up_is_warned_of_with_the_option_that_reads_it(tmp_path):
+    import dataclasses
+    from motiongraph import bvh, quat
+    m = mg.read_bvh(shipped_clip("02_01"))
+    q = quat.inv(bvh._Z_TO_Y)
+    rot = m.rotations.copy()
+    rot[:, 0] = quat.mul(q, rot[:, 0])
+    zup = tmp_path / "zup.bvh"
+    bvh.write(dataclasses.replace(m, rotations=rot, root_translation=quat.mul_vec(q, m.root_translation)), zup)
+    r = run("info", zup)
+    assert r.returncode == 0
+    warned = [line for line in r.stderr.splitlines() if "warning" in line]
+    assert len(warned) == 1 and "stands along Z" in warned[0] and "--up z" in warned[0], r.stderr
+    r = run("info", zup, "--up", "z")
+    assert r.returncode == 0 and "warning" not in r.stderr, r.stderr
+    r = run("info", shipped_clip("02_01"), "--up", "z")
+    assert r.returncode == 0 and "without --up z" in r.stderr, r.stderr
+    r = run("info", shipped_clip("02_01"))
+    assert r.returncode == 0 and "warning" not in r.stderr, r.stderr
+
+
 def test_the_acceleration_warning_suggests_refine_only_when_it_was_not_used():
     from motiongraph.cli import accel_warnings
     from motiongraph.edit import factor

@@ -259,6 +259,22 @@ def test_other_skeleton_is_retargeted_by_joint_map_or_dropped_and_said(tmp_path)
         build([shipped_clip("01_01")])          # a jump: classed other, not a walk or turn
 
 
+def test_a_clip_that_does_not_stand_along_y_is_left_out_of_a_library_and_said(tmp_path):
+    import dataclasses
+    import motiongraph as mg
+    from motiongraph import bvh, quat
+    m = mg.read_bvh(shipped_clip("12_01"))
+    q = quat.inv(bvh._Z_TO_Y)                      # as a Z-up file holds it
+    rot = m.rotations.copy()
+    rot[:, 0] = quat.mul(q, rot[:, 0])
+    f = tmp_path / "zup.bvh"
+    mg.write_bvh(dataclasses.replace(m, rotations=rot, root_translation=quat.mul_vec(q, m.root_translation)), f)
+    lib = build([shipped_clip("dataset-2_walk_normal_001"), f], categories=None)
+    assert [c.name for c in lib.clips] == ["dataset-2_walk_normal_001"]
+    (row,) = [r for r in lib.info()["clips_report"] if r["file"].endswith("zup.bvh")]
+    assert not row["kept"] and "stands along Z" in row["why"] and "--up z" in row["why"], row["why"]
+
+
 def test_mirrored_library_swaps_turns():
     lib = build([shipped_clip("dataset-2_walk-turn-left_normal_001"), shipped_clip("dataset-2_walk_normal_001")],
                 mirror=True)
