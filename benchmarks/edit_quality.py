@@ -6,7 +6,8 @@ time mode with the clip's own path lengthened by 1.2 and 1.5 (the character spee
 Each is the constrained edit (footplants kept); ``--refine`` adds the spacetime refinement
 (about a second an edit: the first 80 edits). Per edit: footplant drift (cm), foot skate (cm/s), frames above
 200 m/s^2 that the unedited clip does not have (``new_pops``), and the largest joint
-acceleration against the unedited clip's (``accel_ratio``), and whether the edit warned that
+acceleration against the unedited clip's (``accel_ratio``; both leave out the clip's own pose
+jumps, :func:`motiongraph.metrics.jumps`: CMU's T-pose first frames), and whether the edit warned that
 plants were out of reach, that the pelvis crouched deep or that the legs stretched to keep them
 (``warned``).
 
@@ -55,7 +56,9 @@ def over(motion, limit=200.0):
 
 
 def measure(motion, edited, seconds):
-    p0, p1 = metrics.pops(motion), metrics.pops(edited)
+    # a clip's own pose jumps (CMU's T-pose first frame, 9,000 m/s^2) are no measure of its motion
+    jumps = metrics.jumps(motion)
+    p0, p1 = metrics.smooth_pops(motion, jumps), metrics.smooth_pops(edited, jumps)
     new = int(np.sum(over(edited) & ~over(motion)))
     d0, d1 = metrics.footplant_drift(motion), metrics.footplant_drift(edited)
     return {"drift_cm": round(d1.mean, 3), "capture_drift_cm": round(d0.mean, 3),

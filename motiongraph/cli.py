@@ -97,6 +97,9 @@ def cmd_info(args) -> int:
             "joints": [sk.names[j] for j in np.flatnonzero(np.any(m.stretch != 1.0, axis=0))],
             "max": round(float(m.stretch.max() - 1.0), 4), "min": round(float(m.stretch.min() - 1.0), 4)},
     }
+    from . import metrics
+    per_frame = metrics.pops(m).per_frame
+    info["jumps"] = [{"frame": int(t), "accel_m_s2": round(float(per_frame[t]), 1)} for t in metrics.jumps(m)]
     if args.json:
         print(json.dumps(info, indent=1))
     else:
@@ -110,6 +113,11 @@ def cmd_info(args) -> int:
             st = info["stretch"]
             print(f"  bones stretched (a constrained edit's output): {', '.join(st['joints'])}, "
                   f"by up to {100 * st['max']:.1f}%")
+        if info["jumps"]:
+            shown = ", ".join(f"frame {j['frame']} ({j['accel_m_s2']:.0f} m/s^2)" for j in info["jumps"][:10])
+            more = f" and {len(info['jumps']) - 10} more" if len(info["jumps"]) > 10 else ""
+            print(f"  pose jumps (a T-pose frame or a capture glitch; an edit's acceleration warning leaves "
+                  f"them out): {shown}{more}")
     return 0
 
 
@@ -214,13 +222,16 @@ def accel_warnings(original, edited, *, refined: bool = False) -> list:
     import numpy as np
     from . import metrics
     from .solve import _span
-    p0, p1 = metrics.pops(original), metrics.pops(edited)
+    jumps = metrics.jumps(original)       # a T-pose first frame: no measure of the clip's motion
+    p0, p1 = metrics.smooth_pops(original, jumps), metrics.smooth_pops(edited, jumps)
     if p0.max <= 0 or p1.max <= ACCEL_WARN * p0.max:
         return []
     frames = np.flatnonzero(p1.per_frame > ACCEL_WARN * p0.max)
-    return [f"{_span(frames)} move a joint faster than {ACCEL_WARN:g}x the clip's largest acceleration (up to "
-            f"{p1.max / p0.max:.1f}x: {p1.max:.0f} against {p0.max:.0f} m/s^2, at frame {p1.frame}); a gentler "
-            f"stretch or curve{'' if refined else ', or --refine,'} softens it"]
+    where = f"frame {int(jumps[0])}" if len(jumps) == 1 else _span(jumps)
+    left_out = f" (the clip's own pose jumps, {where}, left out)" if len(jumps) else ""
+    return [f"{_span(frames)} move a joint faster than {ACCEL_WARN:g}x the clip's largest acceleration{left_out} "
+            f"(up to {p1.max / p0.max:.1f}x: {p1.max:.0f} against {p0.max:.0f} m/s^2, at frame {p1.frame}); a "
+            f"gentler stretch or curve{'' if refined else ', or --refine,'} softens it"]
 
 
 def coverage_warnings(cov) -> list:

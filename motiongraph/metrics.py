@@ -30,7 +30,8 @@ from scipy.ndimage import uniform_filter1d
 
 from .constraints import runs
 
-__all__ = ["Drift", "footplant_drift", "foot_skate", "skate_ratio", "pops", "Pops", "constraint_error",
+__all__ = ["Drift", "footplant_drift", "foot_skate", "skate_ratio", "pops", "Pops", "jumps", "smooth_pops",
+           "JUMP_STEP", "JUMP_FACTOR", "constraint_error",
            "PathFollowing", "path_following", "PlanQuality", "plan_quality", "turning_per_metre", "end_gap",
            "toe_joints", "summary"]
 
@@ -127,6 +128,35 @@ def pops(motion, *, frames=None) -> Pops:
     t = int(np.argmax(per_frame))
     j = int(np.argmax(acc[t - 1])) if 0 < t < len(p) - 1 else 0
     return Pops(float(per_frame[t]), t, j, per_frame)
+
+
+#: metres of second difference and times the clip's median frame: a frame whose largest
+#: joint acceleration passes both is a jump in the pose, not motion (CMU's files open on a
+#: T-pose frame: 8,600-9,750 m/s^2 at frame 1 at 120 fps, 0.6-0.7 m of second difference,
+#: where their largest elsewhere is 270-450 m/s^2, 2-3 cm)
+JUMP_STEP, JUMP_FACTOR = 0.07, 10.0
+
+
+def jumps(motion) -> np.ndarray:
+    """Frames (K,) where the pose jumps: the largest joint acceleration (:func:`pops`) is
+    above ``JUMP_STEP`` metres a frame squared (1,000 m/s^2 at 120 fps, 63 at 30) and
+    ``JUMP_FACTOR`` times the clip's median frame (a T-pose frame before the capture, a
+    dropped marker). Measures against a clip's own largest acceleration leave them out
+    (:func:`smooth_pops`)."""
+    per_frame = pops(motion).per_frame
+    if len(per_frame) < 3:
+        return np.zeros(0, dtype=int)
+    limit = max(JUMP_STEP * motion.fps ** 2, JUMP_FACTOR * float(np.median(per_frame[1:-1])))
+    return np.flatnonzero(per_frame > limit)
+
+
+def smooth_pops(motion, leave_out) -> Pops:
+    """:func:`pops` over every frame but ``leave_out`` (K,) (a clip's :func:`jumps`, which an
+    edit of it keeps): what an edit's accelerations are compared with."""
+    T = motion.num_frames
+    keep = np.ones(T, dtype=bool)
+    keep[np.asarray(leave_out, dtype=int)] = False
+    return pops(motion, frames=np.flatnonzero(keep))
 
 
 def constraint_error(motion, joints, targets) -> np.ndarray:

@@ -316,6 +316,29 @@ def test_the_acceleration_warning_suggests_refine_only_when_it_was_not_used():
     assert accel_warnings(m, m) == []
 
 
+def test_a_t_pose_first_frame_is_a_jump_that_acceleration_warnings_leave_out(capsys):
+    """CMU's takes open on a T-pose frame (9,050 m/s^2 at frame 1 of 02_01, its largest
+    elsewhere 269): measured against it, no edit of the take could ever warn."""
+    from motiongraph import metrics
+    from motiongraph.cli import accel_warnings
+    m = mg.read_bvh(shipped_clip("02_01"))
+    jumps = metrics.jumps(m)
+    assert jumps.tolist() == [1]
+    own = metrics.smooth_pops(m, jumps)
+    assert own.max < 0.05 * metrics.pops(m).max and own.per_frame[1] == 0.0
+    for clip in ("dataset-2_walk_normal_001", "dataset-1_dash_active_001", "131_03"):
+        assert len(metrics.jumps(mg.read_bvh(shipped_clip(clip)))) == 0, clip
+    # a 3 cm jolt of the whole body at frame 100: about 860 m/s^2, 3.2x the take's own
+    tr = m.root_translation.copy()
+    tr[100, 0] += 0.03
+    jolted = m.with_(root_translation=tr)
+    (w,) = accel_warnings(m, jolted)
+    assert "frames (99-101)" in w and "pose jumps, frame 1, left out" in w, w
+    assert accel_warnings(m, m) == []
+    assert main(["info", str(shipped_clip("02_01")), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["jumps"] == [{"frame": 1, "accel_m_s2": 9050.1}]
+
+
 def test_edit_warns_when_it_accelerates_joints_past_the_clips_own(tmp_path):
     """A time-mode stretch of half again (the feet must swing further in the same time)
     passes 1.5x the clip's largest acceleration and says on which frames; a circle does not."""
