@@ -47,6 +47,11 @@ def _read(path, args=None):
     if args is not None and getattr(args, "up", None):
         kw["up"] = args.up
     m = bvh.read(path, **kw)
+    legs = [getattr(args, f"{side}_leg", None) if args is not None else None for side in ("left", "right")]
+    if any(legs):
+        if not all(legs):
+            raise _UsageError("motiongraph: --left-leg and --right-leg go together")
+        m = m.with_(skeleton=m.skeleton.with_legs(*(tuple(n.strip() for n in leg.split(",")) for leg in legs)))
     _warn(up_warnings(m, path, kw.get("up", "y")))
     return m
 
@@ -138,6 +143,10 @@ def _add_read_options(p):
     p.add_argument("--in-units", choices=["m", "cm", "mm", "in", "cmu"], default=None,
                    help="unit of the input file (default: detected from the skeleton size)")
     p.add_argument("--up", choices=["y", "z"], default="y", help="up axis of the input file")
+    for side in ("left", "right"):
+        p.add_argument(f"--{side}-leg", metavar="HIP,KNEE,ANKLE,TOE", default=None,
+                       help=f"the {side} leg's joints by name, each the parent of the next (default: found "
+                            "from the joint names)")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -43,7 +43,13 @@ _SIDE_RULES = [
     (r"_l(?=$|[_\d.])", "_l", r"_r(?=$|[_\d.])", "_r"),
     (r"^L(?=[A-Z_])", "L", r"^R(?=[A-Z_])", "R"),
     (r"^l(?=[a-z_])", "l", r"^r(?=[a-z_])", "r"),
+    (r"^l(?=[A-Z])", "l", r"^r(?=[A-Z])", "r"),                  # DAZ: lFoot, rFoot
+    (r"(?<=\s)L(?=\s)", "L", r"(?<=\s)R(?=\s)", "R"),          # 3ds Max Biped: Bip01 L Foot
 ]
+
+# a foot's toe joint is its child named with one of these (Unreal's ball_l), or, below a
+# joint named "ankle", with "foot" (SMPL's L_Ankle -> L_Foot, left_ankle -> left_foot)
+_TOE_WORDS = ("toe", "ball")
 
 
 def _counterparts(name: str):
@@ -178,7 +184,15 @@ class Skeleton:
 
     @property
     def legs(self) -> dict:
-        """``{"left": Leg, "right": Leg}`` found from joint names, or the override."""
+        """``{"left": Leg, "right": Leg}`` found from joint names, or the override.
+
+        A leg's ankle is the first joint of its side named with "foot" or "ankle" that has a
+        toe child (named with "toe" or "ball", or, below an "ankle", "foot"); its knee and hip
+        are the ankle's parent and grandparent. Sides come from the names' left/right
+        markers (Left/Right, _L/_R, .L/.R, _l/_r, a leading L/R or l/r, Biped's " L "),
+        where the other side's joint exists: CMU, Bandai Namco, Mixamo, Blender, Xsens,
+        OptiTrack, Vicon, Unreal (foot_l/ball_l), DAZ (lFoot/lToe), 3ds Max Biped (Bip01 L
+        Foot/Toe0) and SMPL (L_Ankle/L_Foot) names."""
         if self.legs_override is not None:
             left, right = self.legs_override
             return {"left": Leg(*left), "right": Leg(*right)}
@@ -193,7 +207,8 @@ class Skeleton:
             key = "left" if s > 0 else "right"
             if key in found:
                 continue
-            toes = [c for c in self.children(j) if "toe" in self.names[c].lower()]
+            words = _TOE_WORDS + (("foot",) if "ankle" in low else ())
+            toes = [c for c in self.children(j) if any(w in self.names[c].lower() for w in words)]
             if not toes:
                 continue
             knee = int(self.parents[j])
@@ -202,15 +217,39 @@ class Skeleton:
                 continue
             found[key] = Leg(hip=hip, knee=knee, ankle=j, toe=toes[0])
         if set(found) != {"left", "right"}:
-            raise SkeletonError(f"could not find both feet from joint names ({_names(self.names)}); "
-                                "pass legs= explicitly")
+            toeless = [self.names[j] for j in range(self.num_joints)
+                       if any(w in self.names[j].lower() for w in ("foot", "ankle")) and not self.children(j)]
+            why = (f"; {', '.join(toeless[:4])} {'has' if len(toeless) == 1 else 'have'} no joint below (an End "
+                   f"Site is not a joint): the solver needs a toe joint on each foot") if toeless else ""
+            raise SkeletonError(f"could not find both feet from joint names ({_names(self.names)}){why}; name "
+                                f"them with --left-leg/--right-leg HIP,KNEE,ANKLE,TOE (Skeleton.with_legs)")
         return found
 
     def with_legs(self, left, right) -> "Skeleton":
-        """A copy with explicit legs, each ``(hip, knee, ankle, toe)`` as indices or names."""
+        """A copy with explicit legs, each ``(hip, knee, ankle, toe)`` as indices or names,
+        each joint the parent of the next. Raises :class:`SkeletonError` naming what is
+        wrong."""
         def idx(v):
-            return self.index(v) if isinstance(v, str) else int(v)
-        return replace(self, legs_override=(tuple(idx(v) for v in left), tuple(idx(v) for v in right)))
+            if isinstance(v, str):
+                return self.index(v)
+            j = int(v)
+            if not 0 <= j < self.num_joints:
+                raise SkeletonError(f"joint index {j} out of range for {self.num_joints} joints")
+            return j
+        legs = []
+        for side, leg in (("left", left), ("right", right)):
+            leg = tuple(leg)
+            if len(leg) != 4:
+                raise SkeletonError(f"{side} leg: expected 4 joints (hip, knee, ankle, toe), got {len(leg)}")
+            j = tuple(idx(v) for v in leg)
+            for (a, an), (b, bn) in zip(zip(j, ("hip", "knee", "ankle")), zip(j[1:], ("knee", "ankle", "toe"))):
+                if int(self.parents[b]) != a:
+                    raise SkeletonError(f"{side} leg: the {bn} {self.names[b]!r} is not a child of the {an} "
+                                        f"{self.names[a]!r}")
+            legs.append(j)
+        if set(legs[0]) & set(legs[1]):
+            raise SkeletonError("the left and right legs share joints")
+        return replace(self, legs_override=(legs[0], legs[1]))
 
     def leg_joints(self) -> np.ndarray:
         return np.array([j for leg in self.legs.values() for j in leg])

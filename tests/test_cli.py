@@ -303,6 +303,25 @@ def test_a_file_that_looks_z_up_is_warned_of_with_the_option_that_reads_it(tmp_p
     assert r.returncode == 0 and "warning" not in r.stderr, r.stderr
 
 
+def test_legs_the_names_do_not_give_are_named_on_the_command_line(tmp_path):
+    import dataclasses
+    m = mg.read_bvh(shipped_clip("02_01"))
+    odd = tmp_path / "odd.bvh"
+    mg.write_bvh(m.with_(skeleton=dataclasses.replace(
+        m.skeleton, names=tuple(n.replace("Toe", "Tip") for n in m.skeleton.names))), odd)
+    out = tmp_path / "out.bvh"
+    r = run("edit", odd, "--straighten", "--out", out)
+    assert r.returncode == 2 and "--left-leg" in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert not out.exists()
+    legs = ["--left-leg", "LeftUpLeg,LeftLeg,LeftFoot,LeftTipBase", "--right-leg", "RightUpLeg,RightLeg,RightFoot,RightTipBase"]
+    r = run("edit", odd, "--straighten", "--out", out, *legs)
+    assert r.returncode == 0 and out.is_file(), r.stderr
+    r = run("edit", odd, "--straighten", "--out", out, *legs[:2])
+    assert r.returncode == 2 and "go together" in r.stderr
+    r = run("edit", odd, "--straighten", "--out", out, "--left-leg", "LeftUpLeg,LeftFoot,LeftLeg,LeftTipBase", *legs[2:])
+    assert r.returncode == 2 and "not a child" in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
 def test_the_acceleration_warning_suggests_refine_only_when_it_was_not_used():
     from motiongraph.cli import accel_warnings
     from motiongraph.edit import factor

@@ -71,6 +71,56 @@ def test_leg_override(walk):
         walk.skeleton.index("NoSuchJoint")
 
 
+RIGS = {  # the CMU skeleton's leg joints under other tools' names
+    "unreal": ("thigh_l", "calf_l", "foot_l", "ball_l", "thigh_r", "calf_r", "foot_r", "ball_r"),
+    "biped": ("Bip01 L Thigh", "Bip01 L Calf", "Bip01 L Foot", "Bip01 L Toe0",
+              "Bip01 R Thigh", "Bip01 R Calf", "Bip01 R Foot", "Bip01 R Toe0"),
+    "daz": ("lThigh", "lShin", "lFoot", "lToe", "rThigh", "rShin", "rFoot", "rToe"),
+    "smpl": ("L_Hip", "L_Knee", "L_Ankle", "L_Foot", "R_Hip", "R_Knee", "R_Ankle", "R_Foot"),
+    "smpl-lower": ("left_hip", "left_knee", "left_ankle", "left_foot", "right_hip", "right_knee", "right_ankle",
+                   "right_foot"),
+}
+
+
+@pytest.mark.parametrize("rig", sorted(RIGS))
+def test_legs_are_found_under_other_tools_joint_names(cmu_walk, rig):
+    import dataclasses
+    sk = cmu_walk.skeleton
+    cmu = ("LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase", "RightUpLeg", "RightLeg", "RightFoot", "RightToeBase")
+    rename = dict(zip(cmu, RIGS[rig]))
+    other = dataclasses.replace(sk, names=tuple(rename.get(n, n) for n in sk.names))
+    for side in ("left", "right"):
+        assert other.legs[side] == sk.legs[side], (rig, side)
+    assert np.array_equal(other.mirror_map, sk.mirror_map)
+
+
+def test_explicit_legs_must_be_chains_and_a_toeless_foot_is_named(cmu_walk):
+    import dataclasses
+    sk = cmu_walk.skeleton
+    with pytest.raises(SkeletonError, match="the knee 'LeftFoot' is not a child of the hip 'LeftUpLeg'"):
+        sk.with_legs(("LeftUpLeg", "LeftFoot", "LeftLeg", "LeftToeBase"),
+                     ("RightUpLeg", "RightLeg", "RightFoot", "RightToeBase"))
+    with pytest.raises(SkeletonError, match="expected 4 joints"):
+        sk.with_legs(("LeftUpLeg", "LeftLeg", "LeftFoot"), ("RightUpLeg", "RightLeg", "RightFoot", "RightToeBase"))
+    with pytest.raises(SkeletonError, match="share joints"):
+        sk.with_legs(*[("LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase")] * 2)
+    odd = dataclasses.replace(sk, names=tuple(n.replace("Toe", "Tip") for n in sk.names))
+    with pytest.raises(SkeletonError, match="--left-leg"):
+        odd.legs
+    mine = odd.with_legs(("LeftUpLeg", "LeftLeg", "LeftFoot", "LeftTipBase"),
+                         ("RightUpLeg", "RightLeg", "RightFoot", "RightTipBase"))
+    assert mine.legs == sk.legs
+    # a foot ending in an End Site: the message says the toe joint is what is missing
+    from motiongraph.skeleton import Skeleton
+    keep = [j for j, n in enumerate(sk.names) if "Toe" not in n]
+    new = {o: k for k, o in enumerate(keep)}
+    toeless = Skeleton(names=tuple(sk.names[j] for j in keep),
+                       parents=np.array([new[sk.parents[j]] if sk.parents[j] >= 0 else -1 for j in keep]),
+                       offsets=sk.offsets[keep], channels=tuple(sk.channels[j] for j in keep), root=new[sk.root])
+    with pytest.raises(SkeletonError, match="LeftFoot, RightFoot have no joint below.*toe joint"):
+        toeless.legs
+
+
 def test_slicing_and_concatenation(walk):
     a, b = walk[:100], walk[100:]
     assert a.num_frames == 100 and b.num_frames == walk.num_frames - 100
