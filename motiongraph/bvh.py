@@ -13,6 +13,10 @@ size (metres, centimetres, inches, CMU's 0.056444 m, millimetres) unless ``scale
 per file unit) or ``units=`` is given, and recorded on the motion (``Motion.units``) so
 :func:`write` can write the file back as it was. ``up="z"`` converts a Z-up file.
 
+A foot that ends in an End Site, with no toe joint below it, is read with a toe joint of
+no channels there (``LeftFoot_ToeEnd``), so its plants can be found and kept; :func:`write`
+writes it back as the End Site.
+
 The trajectory joint (``Skeleton.root``) is the first joint, or, where the top joints are
 static (Bandai Namco's ``joint_Root``), the first joint below them whose channels move.
 Every problem with a file raises :class:`BVHError` naming the file and line.
@@ -294,6 +298,13 @@ def _loads(text, *, path, scale, units, up, name) -> Motion:
     skeleton = Skeleton(names=names, parents=np.array(parents), offsets=offsets,
                         channels=channels, end_sites=np.array(ends, dtype=float).reshape(-1, 3),
                         end_parents=np.array(end_parents, dtype=int), root=root)
+    promoted = _with_toe_ends(skeleton)
+    if promoted is not None:
+        added = promoted.num_joints - skeleton.num_joints
+        skeleton = promoted
+        rotations = np.concatenate([rotations, np.tile(quat.identity(), (n_frames, added, 1))], axis=1)
+        if stretch is not None:
+            stretch = np.concatenate([stretch, np.ones((n_frames, added))], axis=1)
     if scale is not None and units is not None:
         raise BVHError("give scale= or units=, not both", path=path)
     if units is not None:
@@ -480,6 +491,11 @@ def dumps(motion: Motion, *, units: str | float | None = None) -> str:
 
     def emit(j, depth):
         ind = "\t" * depth
+        if j != 0 and not channels[j] and not sk.children(j) and j not in ends_of and sk.names[j].endswith(TOE_END):
+            eo = sk.offsets[j] * inv                      # a foot's End Site read as its toe
+            out.extend([f"{ind}End Site", f"{ind}{{", f"{ind}\tOFFSET {eo[0]:.6f} {eo[1]:.6f} {eo[2]:.6f}",
+                        f"{ind}}}"])
+            return
         kw = "ROOT" if j == 0 else "JOINT"
         off = (motion.root_translation[0] if j == sk.root else sk.offsets[j]) * inv
         out.append(f"{ind}{kw} {sk.names[j]}")
@@ -527,6 +543,42 @@ def dumps(motion: Motion, *, units: str | float | None = None) -> str:
     out.append(f"Frame Time: {1.0 / motion.fps:.8f}")
     out.extend(_fmt(values))
     return "\n".join(out) + "\n"
+
+
+TOE_END = "_ToeEnd"   # the name given to a foot's End Site read as its toe joint
+
+
+def _with_toe_ends(sk: Skeleton) -> Skeleton | None:
+    """Where the legs cannot be found because the feet end in End Sites (no toe joint:
+    Perception Neuron's rigs, many older exports), the skeleton with each such foot's End
+    Site read as a toe joint with no channels, named the foot's name plus ``TOE_END``
+    (:func:`write` writes it back as the End Site it was); None where the legs are found
+    as they are, or cannot be found either way."""
+    from .errors import SkeletonError
+    try:
+        sk.legs
+        return None
+    except SkeletonError:
+        pass
+    feet = [j for j in range(sk.num_joints)
+            if any(w in sk.names[j].lower() for w in ("foot", "ankle")) and not sk.children(j)
+            and np.count_nonzero(sk.end_parents == j) == 1]
+    if not feet:
+        return None
+    ends = [int(np.flatnonzero(sk.end_parents == j)[0]) for j in feet]
+    keep = np.setdiff1d(np.arange(len(sk.end_parents)), ends)
+    names = tuple(sk.names) + tuple(sk.names[j] + TOE_END for j in feet)
+    if len(set(names)) != len(names):
+        return None
+    out = Skeleton(names=names, parents=np.r_[sk.parents, feet].astype(int),
+                   offsets=np.concatenate([sk.offsets, sk.end_sites[ends]]),
+                   channels=tuple(sk.channels) + ((),) * len(feet), end_sites=sk.end_sites[keep],
+                   end_parents=sk.end_parents[keep], root=sk.root)
+    try:
+        out.legs
+    except SkeletonError:
+        return None
+    return out
 
 
 class Standing(NamedTuple):

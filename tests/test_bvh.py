@@ -9,7 +9,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import motiongraph as mg
-from motiongraph import bvh, quat
+from motiongraph import bvh, metrics, quat
 from motiongraph.errors import BVHError
 
 from conftest import all_clip_paths, load
@@ -85,6 +85,39 @@ def test_a_z_up_file_read_as_y_up_is_told_apart_by_the_axis_it_stands_along():
     for name in ("dataset-2_walk-turn-left_active_001", "dataset-2_walk-turn-left_normal_013",
                  "dataset-1_dance-short_normal_001", "dataset-1_dash_active_001", "12_01", "131_03"):
         assert bvh.standing_axis(load(name)) is None, name
+
+
+def test_feet_that_end_in_end_sites_get_toe_joints_there_and_are_written_back_as_end_sites(tmp_path):
+    """A rig without toe joints (each foot ends in an End Site) is read with the End Site
+    as a toe joint of no channels, so plants are found and kept; written, the file is the
+    rig it was."""
+    from motiongraph.edit import factor
+    from motiongraph.skeleton import Skeleton
+    from motiongraph.solve import edit_with_constraints
+    m = load("02_01")
+    sk = m.skeleton
+    toes = [sk.legs[s].toe for s in ("left", "right")]
+    keep = [j for j in range(sk.num_joints) if j not in toes and sk.parents[j] not in toes]
+    new = {o: k for k, o in enumerate(keep)}
+    ends = [(new[int(sk.parents[t])], sk.offsets[t]) for t in toes]          # the toe bases as End Sites
+    other = [(new[int(p)], o) for p, o in zip(sk.end_parents, sk.end_sites) if int(p) in new]
+    toeless = Skeleton(names=tuple(sk.names[j] for j in keep),
+                       parents=np.array([new[int(sk.parents[j])] if sk.parents[j] >= 0 else -1 for j in keep]),
+                       offsets=sk.offsets[keep], channels=tuple(sk.channels[j] for j in keep), root=new[sk.root],
+                       end_sites=np.array([o for _, o in other + ends]),
+                       end_parents=np.array([p for p, _ in other + ends]))
+    text = bvh.dumps(m.with_(skeleton=toeless, rotations=m.rotations[:, keep]))
+    assert "ToeBase" not in text
+    r = bvh.loads(text)
+    legs = r.skeleton.legs
+    assert [r.skeleton.names[legs[s].toe] for s in ("left", "right")] == ["LeftFoot_ToeEnd", "RightFoot_ToeEnd"]
+    assert np.abs(r.positions[:, [legs["left"].toe, legs["right"].toe]] - m.positions[:, toes]).max() < 1e-9
+    assert bvh.dumps(r) == text                  # written back as End Sites, the same file
+    edited = edit_with_constraints(factor(r), factor(r).path.straightened()).motion
+    assert metrics.footplant_drift(edited).mean < 0.5 * metrics.footplant_drift(r).mean
+    assert bvh.dumps(edited).count("End Site") == text.count("End Site")
+    # a rig whose legs the names give anyway is left as it is
+    assert bvh.loads(bvh.dumps(m)).skeleton.names == sk.names
 
 
 def test_crlf_tabs_and_mixed_orders_parse_identically(walk):
