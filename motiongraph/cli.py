@@ -549,11 +549,22 @@ def cmd_demo(args) -> int:
     return 0
 
 
+def _warn_if_feet_unknown(m) -> None:
+    """A warning where the legs are not found: a picture without footplants."""
+    from .errors import SkeletonError
+    try:
+        m.skeleton.legs
+    except SkeletonError:
+        _warn(["the feet are not found from the joint names, so no footplants are drawn (name the legs "
+               "with --left-leg/--right-leg HIP,KNEE,ANKLE,TOE)"])
+
+
 def cmd_render(args) -> int:
     from . import viz
     from .curves import load_curve
     out = _out_path(args.out)
     m = _read(args.input, args)
+    _warn_if_feet_unknown(m)
     target = load_curve(args.path, svg_scale=args.svg_scale) if args.path else None
     suffix = out.suffix.lower()
     if suffix == ".png":
@@ -589,6 +600,7 @@ def cmd_view(args) -> int:
     from .curves import load_curve
     out = _out_path(args.out)
     m = _read(args.input, args)
+    _warn_if_feet_unknown(m)
     target = load_curve(args.path, svg_scale=args.svg_scale) if args.path else None
     viz.write_viewer(m, out, target=target)
     print(f"wrote {out}: open it in any browser (works offline)")

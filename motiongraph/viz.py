@@ -55,8 +55,7 @@ def _project(points, eye_yaw: float, eye_pitch: float = 0.35, distance: float = 
 def render_png(motion, out, *, target=None, footplants=None, frames: int = 8, size=(1200, 800), title=None) -> Path:
     """Top-down path (with ``target`` and footplants) above a strip of ``frames`` poses."""
     plt = _plt()
-    from .constraints import detect_footplants
-    fp = detect_footplants(motion) if footplants is None else footplants
+    fp = _plants(motion) if footplants is None else footplants
     P = motion.positions
     root = motion.skeleton.root
     dpi = 100
@@ -168,6 +167,17 @@ def render_gif(motion, out, *, target=None, fps: float = 15.0, size=(480, 360), 
         return atomic_write_bytes(out, tmp.read_bytes())
 
 
+def _plants(motion):
+    """The motion's detected footplants, or none where its feet are not found (a picture
+    of a rig whose legs the names do not give is still a picture)."""
+    from .constraints import Footplants, detect_footplants
+    from .errors import SkeletonError
+    try:
+        return detect_footplants(motion)
+    except SkeletonError:
+        return Footplants(np.zeros(0, dtype=int), (), (), np.zeros((motion.num_frames, 0), dtype=bool), motion.fps)
+
+
 def viewer_html(motion, *, target=None, footplants=None) -> str:
     """A self-contained HTML page (no network, everything inlined) playing the motion as a
     3D stick figure on a canvas: orbit camera, play/pause, time slider, ground path and
@@ -175,8 +185,7 @@ def viewer_html(motion, *, target=None, footplants=None) -> str:
     import base64
     import json as _json
     from importlib import resources
-    from .constraints import detect_footplants
-    fp = detect_footplants(motion) if footplants is None else footplants
+    fp = _plants(motion) if footplants is None else footplants
     P = np.asarray(motion.positions, dtype=np.float32)
     planted = [[int(j) for j in fp.joints[fp.contacts[t]]] for t in range(motion.num_frames)]
     marks = []

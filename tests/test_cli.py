@@ -320,6 +320,12 @@ def test_legs_the_names_do_not_give_are_named_on_the_command_line(tmp_path):
     assert r.returncode == 2 and "go together" in r.stderr
     r = run("edit", odd, "--straighten", "--out", out, "--left-leg", "LeftUpLeg,LeftFoot,LeftLeg,LeftTipBase", *legs[2:])
     assert r.returncode == 2 and "not a child" in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    # a picture needs no feet: drawn without footplants, with a warning; with the legs named, with them
+    page = tmp_path / "view.html"
+    r = run("view", odd, "--out", page)
+    assert r.returncode == 0 and "no footplants are drawn" in r.stderr and '"plants":0' in page.read_text(), r.stderr
+    r = run("view", odd, "--out", page, *legs)
+    assert r.returncode == 0 and "warning" not in r.stderr and '"plants":0' not in page.read_text(), r.stderr
 
 
 def test_the_acceleration_warning_suggests_refine_only_when_it_was_not_used():
