@@ -47,13 +47,21 @@ def _read(path, args=None):
     if args is not None and getattr(args, "up", None):
         kw["up"] = args.up
     m = bvh.read(path, **kw)
-    legs = [getattr(args, f"{side}_leg", None) if args is not None else None for side in ("left", "right")]
-    if any(legs):
-        if not all(legs):
-            raise _UsageError("motiongraph: --left-leg and --right-leg go together")
-        m = m.with_(skeleton=m.skeleton.with_legs(*(tuple(n.strip() for n in leg.split(",")) for leg in legs)))
+    legs = _legs_option(args)
+    if legs:
+        m = m.with_(skeleton=m.skeleton.with_legs(*legs))
     _warn(up_warnings(m, path, kw.get("up", "y")))
     return m
+
+
+def _legs_option(args, command: str = "") -> tuple | None:
+    """``(left, right)`` joint names from ``--left-leg``/``--right-leg``, or None."""
+    legs = [getattr(args, f"{side}_leg", None) if args is not None else None for side in ("left", "right")]
+    if not any(legs):
+        return None
+    if not all(legs):
+        raise _UsageError(f"motiongraph{' ' + command if command else ''}: --left-leg and --right-leg go together")
+    return tuple(tuple(n.strip() for n in leg.split(",")) for leg in legs)
 
 
 def up_warnings(motion, path, up: str = "y") -> list[str]:
@@ -388,11 +396,13 @@ def cmd_library_build(args) -> int:
     if args.scheduler and args.workers:
         raise _UsageError("motiongraph library build: give --scheduler or --workers, not both")
     _check_workers("library build", args.workers)
+    legs = _legs_option(args, "library build")
     show, done = _build_progress()
     try:
         lib, rebuilt = load_or_build(args.out, args.sources or None, force=args.force, fps=args.fps,
                                      mirror=args.mirror, categories=cats, scheduler=args.scheduler,
-                                     workers=args.workers, search=args.search, progress=show)
+                                     workers=args.workers, search=args.search, progress=show,
+                                     **({"legs": legs} if legs else {}))
     finally:
         done()
     info = lib.info()
@@ -725,6 +735,9 @@ def _register_graph_commands(sub):
     s.add_argument("--search", choices=["auto", "exhaustive", "candidates"], default="auto",
                    help="transition search: every window pair, or nearest neighbours of pose features "
                    "(scikit-learn); auto picks by the library's size and how alike its windows are")
+    for side in ("left", "right"):
+        s.add_argument(f"--{side}-leg", metavar="HIP,KNEE,ANKLE,TOE", default=None,
+                       help=f"every clip's {side} leg joints by name (default: found from the joint names)")
     s.set_defaults(func=cmd_library_build)
     s = lsub.add_parser("info", help="describe a saved library")
     s.add_argument("dir")

@@ -271,7 +271,7 @@ def _key(entries, params) -> str:
 # -- build -------------------------------------------------------------------------
 def build_params(*, fps: float = 30.0, mirror: bool = False, categories=DEFAULT_CATEGORIES, window: float = 1 / 3,
                  threshold: float | None = None, threshold_factor: float = 2.5, separation: float = 0.5,
-                 min_loop: float = 1.0) -> dict:
+                 min_loop: float = 1.0, legs=None) -> dict:
     """The build parameters as a library records them (and hashes them into its key);
     the same defaults as :func:`build`. Raises :class:`MotionGraphError` for a value out of
     its range (a NaN window or separation, a threshold that is not a positive distance)."""
@@ -287,6 +287,14 @@ def build_params(*, fps: float = 30.0, mirror: bool = False, categories=DEFAULT_
         if not (np.isfinite(v) and (v >= 0 if zero_ok else v > 0)):
             raise MotionGraphError(f"{name}: expected a finite value {'>= 0' if zero_ok else '> 0'}, got {v}")
     extra = {"mirror_reference": True} if mirror else {}   # mirrors made through a reference pose
+    if legs is not None:            # the legs by name (left, right), where the names do not give them
+        try:
+            left, right = ([str(n) for n in leg] for leg in legs)
+        except (TypeError, ValueError):
+            raise MotionGraphError(f"legs: expected (left, right) lists of joint names, got {legs!r}") from None
+        if len(left) != 4 or len(right) != 4:
+            raise MotionGraphError("legs: each leg names 4 joints (hip, knee, ankle, toe)")
+        extra["legs"] = [left, right]
     return {**extra, "fps": float(fps), "mirror": bool(mirror), "categories": sorted(categories) if categories else None,
             "window_s": float(window), "threshold": threshold, "threshold_factor": float(threshold_factor),
             "separation_s": float(separation), "min_loop_s": float(min_loop)}
@@ -304,7 +312,7 @@ def _clip_footplants(motion, clip_path=None) -> Footplants:
 def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=DEFAULT_CATEGORIES,
           window: float = 1 / 3, threshold: float | None = None, threshold_factor: float = 2.5,
           separation: float = 0.5, min_loop: float = 1.0, entries=None, scheduler: str | None = None,
-          workers: int | None = None, search: str = "auto", progress=None) -> Library:
+          workers: int | None = None, search: str = "auto", progress=None, legs=None) -> Library:
     """Build a library and find its transitions.
 
     Parameters
@@ -327,10 +335,13 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
         small enough to pay (see :func:`choose_search`). Recorded in the library's params.
     progress : optional ``progress(stage, done, total, frames)``: stage ``"reading"`` (clips)
         or ``"searching"`` (clip pairs, or query chunks of the candidate search).
+    legs : optional ``(left, right)``, each the names of hip, knee, ankle and toe, for clips
+        whose joint names do not give the legs (:meth:`Skeleton.with_legs`); a clip without
+        those joints is left out, saying why.
     """
     entries = collect_sources(sources, categories=categories) if entries is None else entries
     params = build_params(fps=fps, mirror=mirror, categories=categories, window=window, threshold=threshold,
-                          threshold_factor=threshold_factor, separation=separation, min_loop=min_loop)
+                          threshold_factor=threshold_factor, separation=separation, min_loop=min_loop, legs=legs)
     key = _key(entries, params)
     from .classify import category_from_name, classify, retarget, skeleton_difference
     clips, report, foreign = [], [], []
@@ -350,6 +361,12 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
         if m.stretch is not None:
             row.update(kept=False, why="its bones stretch (a constrained edit's output, not a capture)")
             continue
+        if legs is not None:
+            try:
+                m = m.with_(skeleton=m.skeleton.with_legs(*params["legs"]))
+            except MotionGraphError as err:
+                row.update(kept=False, why=f"legs: {str(err)[:120]}")
+                continue
         standing = bvh.standing_axis(m)
         if standing is not None:
             row.update(kept=False, why=f"the body stands along {'XYZ'[standing.axis]}, not Y ({standing.height:.2f} m "

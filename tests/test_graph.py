@@ -275,6 +275,25 @@ def test_a_clip_that_does_not_stand_along_y_is_left_out_of_a_library_and_said(tm
     assert not row["kept"] and "stands along Z" in row["why"] and "--up z" in row["why"], row["why"]
 
 
+def test_a_library_of_clips_whose_names_do_not_give_the_legs_is_built_with_them_named(tmp_path):
+    import dataclasses
+    import motiongraph as mg
+    from motiongraph.errors import SkeletonError
+    m = mg.read_bvh(shipped_clip("12_01"))
+    odd = dataclasses.replace(m.skeleton, names=tuple(n.replace("Toe", "Tip") for n in m.skeleton.names))
+    f = tmp_path / "odd.bvh"
+    mg.write_bvh(m.with_(skeleton=odd), f)
+    with pytest.raises(SkeletonError, match="--left-leg"):
+        build([f], categories=None)
+    legs = (("LeftUpLeg", "LeftLeg", "LeftFoot", "LeftTipBase"), ("RightUpLeg", "RightLeg", "RightFoot", "RightTipBase"))
+    lib = build([f, shipped_clip("dataset-2_walk_normal_001")], categories=None, legs=legs)
+    assert [c.name for c in lib.clips] == ["odd"]          # the Bandai clip has no such joints
+    (row,) = [r for r in lib.info()["clips_report"] if r["file"].endswith("dataset-2_walk_normal_001.bvh")]
+    assert not row["kept"] and row["why"].startswith("legs: no joint named"), row["why"]
+    assert lib.params["legs"] == [list(legs[0]), list(legs[1])]
+    assert lib.clips[0].motion.skeleton.legs == m.skeleton.legs
+
+
 def test_mirrored_library_swaps_turns():
     lib = build([shipped_clip("dataset-2_walk-turn-left_normal_001"), shipped_clip("dataset-2_walk_normal_001")],
                 mirror=True)
