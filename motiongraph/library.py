@@ -24,7 +24,7 @@ import numpy as np
 
 from . import bvh
 from .constraints import Footplants, footplants_for
-from .errors import LibraryError, MotionGraphError
+from .errors import LibraryError, MotionGraphError, SkeletonError
 from .graph import Transition, build_graph, find_transitions, prune, relative_threshold, window_features
 from .memo import memo
 from .motion import Motion, Units
@@ -367,6 +367,12 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
             except MotionGraphError as err:
                 row.update(kept=False, why=f"legs: {str(err)[:120]}")
                 continue
+        try:
+            m.skeleton.legs
+        except SkeletonError:
+            row.update(kept=False, why="feet not found from the joint names (name the legs with "
+                                       "--left-leg/--right-leg HIP,KNEE,ANKLE,TOE)")
+            continue
         standing = bvh.standing_axis(m)
         if standing is not None:
             row.update(kept=False, why=f"the body stands along {'XYZ'[standing.axis]}, not Y ({standing.height:.2f} m "

@@ -278,13 +278,17 @@ def test_a_clip_that_does_not_stand_along_y_is_left_out_of_a_library_and_said(tm
 def test_a_library_of_clips_whose_names_do_not_give_the_legs_is_built_with_them_named(tmp_path):
     import dataclasses
     import motiongraph as mg
-    from motiongraph.errors import SkeletonError
     m = mg.read_bvh(shipped_clip("12_01"))
     odd = dataclasses.replace(m.skeleton, names=tuple(n.replace("Toe", "Tip") for n in m.skeleton.names))
     f = tmp_path / "odd.bvh"
     mg.write_bvh(m.with_(skeleton=odd), f)
-    with pytest.raises(SkeletonError, match="--left-leg"):
+    with pytest.raises(LibraryError, match="feet not found from the joint names .*--left-leg"):
         build([f], categories=None)
+    # one such clip in a folder is left out, saying why, not the whole build refused
+    lib = build([f, shipped_clip("dataset-2_walk_normal_001")], categories=None)
+    assert [c.name for c in lib.clips] == ["dataset-2_walk_normal_001"]
+    (row,) = [r for r in lib.info()["clips_report"] if r["file"].endswith("odd.bvh")]
+    assert not row["kept"] and "--left-leg" in row["why"]
     legs = (("LeftUpLeg", "LeftLeg", "LeftFoot", "LeftTipBase"), ("RightUpLeg", "RightLeg", "RightFoot", "RightTipBase"))
     lib = build([f, shipped_clip("dataset-2_walk_normal_001")], categories=None, legs=legs)
     assert [c.name for c in lib.clips] == ["odd"]          # the Bandai clip has no such joints
