@@ -36,7 +36,8 @@ from typing import NamedTuple
 import numpy as np
 
 from . import quat
-from .errors import BVHError, MotionGraphError
+from .errors import BVHError, MotionGraphError, SkeletonError
+from .kinematics import subtree
 from .motion import MAX_STRETCH, MIN_STRETCH, UNITS, Motion, Units
 from .skeleton import Skeleton
 from .util import atomic_write_text, read_regular
@@ -554,7 +555,6 @@ def _with_toe_ends(sk: Skeleton) -> Skeleton | None:
     Site read as a toe joint with no channels, named the foot's name plus ``TOE_END``
     (:func:`write` writes it back as the End Site it was); None where the legs are found
     as they are, or cannot be found either way."""
-    from .errors import SkeletonError
     try:
         sk.legs
         return None
@@ -606,11 +606,7 @@ def standing_axis(motion: Motion, *, samples: int = 500) -> Standing | None:
     if T == 0:
         return None
     step = max(1, -(-T // max(1, int(samples))))
-    sk = motion.skeleton
-    body = np.zeros(len(sk.parents), dtype=bool)     # the trajectory joint and the joints below it
-    body[sk.root] = True
-    for j in range(sk.root + 1, len(sk.parents)):    # parents precede children
-        body[j] = sk.parents[j] >= 0 and body[sk.parents[j]]
+    body = subtree(motion.skeleton, [motion.skeleton.root])   # the trajectory joint and the joints below it
     p = (motion[::step].positions if step > 1 else motion.positions)[:, body]
     ext = np.median(p.max(axis=1) - p.min(axis=1), axis=0)
     axis = int(np.argmax(ext))
