@@ -48,6 +48,7 @@ from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
 from . import quat
 from .constraints import Footplants, _run_frames, detect_footplants, edit_targets, plant_targets, runs
+from .displacement import FINEST, fit_displacement_map
 from .errors import MotionGraphError
 from .ik import hinge_axis, reach_distance, two_bone
 from .kinematics import bone_offsets, fk_update, fk_update_deferred, local_root_position, translated_positions
@@ -472,6 +473,38 @@ def smooth_plans(plan, P, sigma: float) -> list:
         a = P[:, lp.leg.ankle]
         out.append(lp._replace(ankle_target=a + gaussian_filter1d(lp.ankle_target - a, sigma, axis=0,
                                                                     mode="nearest", truncate=3.0)))
+    return out
+
+
+#: metres: how close the legs' B-spline displacement maps (:func:`fit_plans`) keep to each
+#: planted frame's correction, and (times :data:`MAP_EASE_FACTOR`) to the eased frames'.
+#: Measured (``benchmarks/edit_quality.py --all --rates own,24,60,120``, 2,415 edits), the
+#: map against the eased correction as it was: edits over 1.5x the capture's largest
+#: acceleration 5 -> 3, the worst 1.587 -> 1.557, no new pop, the same drift (within 0.5 mm
+#: of before on all but 20 edits, 11 of them better); the acceleration ratio better by more
+#: than 0.05 on 18 edits, worse on 2 (0.03: 44 and 32), all at 24-60 fps, where the 12.5 ms
+#: Gaussian after it is narrower than a frame. 0.5 mm on every frame cost 297 edits half a
+#: millimetre of drift; 0.1 mm on plants with 2 mm eased made 26 edits' ratios worse by 0.05
+MAP_TOLERANCE = 0.0002
+MAP_EASE_FACTOR = 5.0
+
+
+def fit_plans(plan, P, tolerance: float, coarsest: int, *, ease_factor: float = MAP_EASE_FACTOR) -> list:
+    """Step 1b, the displacement map fitted (Lee and Shin 1999): each leg's ankle correction
+    (its target minus where the ankle is, ``P`` (T, J, 3)) replaced by a coarse-to-fine cubic
+    B-spline fit (:func:`motiongraph.displacement.fit_displacement_map`), the coarsest knots
+    ``coarsest`` frames apart, each finer level halving the spacing until the map is within
+    ``tolerance`` metres of the correction on planted frames and ``ease_factor`` times that on
+    the eased ones (the ease is no constraint, only a way into it: there the map may smooth
+    the ease's corners). Outside each plan's support the correction stays none. Pure."""
+    out = []
+    for lp in plan:
+        a = P[:, lp.leg.ankle]
+        fit = fit_displacement_map(lp.ankle_target - a, tolerance=np.where(lp.active, tolerance, ease_factor * tolerance),
+                                   coarsest=max(FINEST, coarsest))
+        # exactly none outside the support: a leg solved for a micrometre there would be
+        # re-bent about its hinge (solve_legs leaves a foot already on its target alone)
+        out.append(lp._replace(ankle_target=a + np.where(lp.support[:, None], fit.values, 0.0)))
     return out
 
 
@@ -996,7 +1029,8 @@ def floor_lift(plan, P, joints, targets, *, clearance: float, nblend: int, pose=
 def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: float = 0.97,
           tolerance: float = 0.005, clearance: float | None = 0.03, max_crouch: float = 0.2,
           max_shift: float = 0.1, max_stretch: float = 0.03, crouch_notice: float = 0.1,
-          hinge: dict | None = None, smooth: float = SMOOTH_S, reach_slack: float = REACH_SLACK) -> SolveResult:
+          hinge: dict | None = None, smooth: float = SMOOTH_S, reach_slack: float = REACH_SLACK,
+          map_tolerance: float | None = MAP_TOLERANCE) -> SolveResult:
     """Re-establish position targets of heel/toe joints (per-frame IK on eased targets).
 
     On constrained frames each foot's offset from where it is (the ankle's displacement,
@@ -1036,6 +1070,9 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     smooth : seconds; the Gaussian the ankle corrections are low-passed with
         (:func:`smooth_plans`; 0: plants met exactly, the capture's jitter fought frame by
         frame).
+    map_tolerance : metres; the ankle corrections are fitted as coarse-to-fine B-spline
+        displacement maps within this of each planted frame's correction (:func:`fit_plans`,
+        Lee and Shin 1999; :data:`MAP_TOLERANCE`), before the low-pass; None: not fitted.
     """
     joints = np.asarray(joints, dtype=int)
     targets = np.asarray(targets, dtype=float)
@@ -1044,9 +1081,12 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
                          ("max_stretch", max_stretch, STRETCH_LIMIT), ("blend", blend, np.inf),
                          ("tolerance", tolerance, np.inf), ("crouch_notice", crouch_notice, np.inf),
                          ("reach", reach, 1.0), ("clearance", 0.0 if clearance is None else clearance, np.inf),
-                         ("smooth", smooth, 1.0), ("reach_slack", reach_slack, 1.0)):
+                         ("smooth", smooth, 1.0), ("reach_slack", reach_slack, 1.0),
+                         ("map_tolerance", 1.0 if map_tolerance is None else map_tolerance, 1.0)):
         if not (np.isfinite(v) and 0.0 <= v <= top):
             raise MotionGraphError(f"{name}: expected a finite value from 0 to {top:g}, got {v}")
+    if map_tolerance is not None and map_tolerance <= 0.0:
+        raise MotionGraphError(f"map_tolerance: expected metres above 0 (None: no B-spline map), got {map_tolerance}")
     if np.isinf(targets).any():
         raise MotionGraphError("targets: infinite values (NaN marks a free joint; a target is a position in metres)")
     if targets.shape != (T, len(joints), 3):
@@ -1060,7 +1100,9 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     given = targets
     targets = rigid_foot_targets(motion.positions, legs, joints, targets)                  # 0. a rigid foot
     plan = leg_plans(motion.positions, legs, joints, targets, nblend)                      # 1. targets, easing
-    plan = smooth_plans(plan, motion.positions, smooth * motion.fps)                      # 1b. smooth map
+    if map_tolerance is not None:                                                        # 1b. B-spline map
+        plan = fit_plans(plan, motion.positions, map_tolerance, nblend)
+    plan = smooth_plans(plan, motion.positions, smooth * motion.fps)                      # 1c. low-passed
     pd = pelvis_drop(plan, sk, motion.positions, reach=reach, tolerance=tolerance,        # 2. pelvis
                      max_crouch=max_crouch, nblend=nblend, slack=reach_slack)
     shift = pelvis_shift(plan, sk, motion.positions, pd.drop, reach=reach, max_shift=max_shift, nblend=nblend,

@@ -436,15 +436,17 @@ def _worse_without(monkeypatch, clip, edit, name, value, kept, worse):
     """``clip`` at 120 fps under ``edit`` (:func:`_edit_120`) stays under ``kept`` times the
     capture's largest acceleration with its plants held, and passes ``worse`` times it with
     ``motiongraph.solve.<name>`` set to ``value`` (the feature replaced). The displacement
-    map is left unsmoothed (``smooth=0``) and the last 5 mm of reach left to the knee (a
-    cleanup's ``tolerance``), so the step is judged on its own: the smoothing
-    (:func:`motiongraph.solve.smooth_plans`) and an edit's 2 mm tolerance (the pelvis
-    lowered for more) hide some of what these steps fix."""
+    map is neither fitted as a B-spline map (``map_tolerance=None``) nor smoothed
+    (``smooth=0``), and the last 5 mm of reach are left to the knee (a cleanup's
+    ``tolerance``), so the step is judged on its own: the map (:func:`motiongraph.solve.fit_plans`),
+    the smoothing (:func:`motiongraph.solve.smooth_plans`) and an edit's 2 mm tolerance (the
+    pelvis lowered for more) hide some of what these steps fix."""
     import motiongraph.solve as solve_mod
-    cap, new, res, _ = _edit_120(clip, edit, smooth=0.0, tolerance=0.005)
+    alone = dict(smooth=0.0, tolerance=0.005, map_tolerance=None)
+    cap, new, res, _ = _edit_120(clip, edit, **alone)
     assert new < kept * cap and res.max_error < 0.005
     monkeypatch.setattr(solve_mod, name, value)
-    assert _edit_120(clip, edit, smooth=0.0, tolerance=0.005)[1] > worse * cap
+    assert _edit_120(clip, edit, **alone)[1] > worse * cap
 
 
 def test_the_pelvis_drops_before_a_knee_is_swept_into_its_last_millimetres(monkeypatch):

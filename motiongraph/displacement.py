@@ -1,0 +1,129 @@
+"""Smooth displacement maps: coarse-to-fine B-spline fits (Lee and Shin 1999, section 4).
+
+A constraint solver knows, frame by frame, how far each end effector must move (its
+displacement from the captured pose). Applied frame by frame, that correction carries
+every high-frequency wiggle of the capture's own jitter back into the limb, and snaps
+where a constraint switches. Lee and Shin instead represent the displacement as a
+hierarchy of uniform cubic B-splines: the coarsest level (knots ``coarsest`` frames
+apart) is fitted by least squares to the per-frame displacement, each finer level (knot
+spacing halved) to what the levels above leave, until every frame is within
+``tolerance`` of the data; the map is the sum of the levels. Where the data are smooth a
+coarse level already meets the tolerance and the finer ones add nothing; only where
+they change fast (a plant's edge) do finer knots take part. What even the finest knots
+(two frames apart) cannot follow, a step, is met by the residual's excess over the
+tolerance, frame by frame, so the map is always within tolerance of the data.
+
+Shapes: ``values`` (T, ...) per frame (metres for positions, radians for rotation
+vectors); the fit is over the frame index, batched over every trailing axis (one
+least-squares solve per level for all of them, :func:`scipy.interpolate.make_lsq_spline`).
+
+References
+----------
+J. Lee and S. Y. Shin, "A hierarchical approach to interactive motion editing for
+human-like figures", SIGGRAPH 1999.
+S. Lee, G. Wolberg and S. Y. Shin, "Scattered data interpolation with multilevel
+B-splines", IEEE TVCG 3(3), 1997.
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from scipy.interpolate import make_lsq_spline
+
+from .errors import MotionGraphError
+
+__all__ = ["DisplacementMap", "fit_displacement_map"]
+
+#: cubic B-splines
+DEGREE = 3
+#: the finest knot spacing, in frames: a cubic spline with a knot on every frame has more
+#: coefficients than frames (no least-squares fit), and would reproduce any data, jitter
+#: included (a per-frame fix again)
+FINEST = 2
+
+
+class DisplacementMap(NamedTuple):
+    """A fitted displacement map (:func:`fit_displacement_map`): its values (T, ...) on
+    every frame, the knot spacing of each level fitted (frames, coarsest first), and the
+    largest per-frame residual norm left against the data (the data's units)."""
+
+    values: np.ndarray
+    spacings: tuple
+    residual: float
+
+
+def _knots(T: int, spacing: int) -> np.ndarray:
+    """A clamped uniform knot vector over frames 0..T-1 with interior knots ``spacing``
+    frames apart (the last span stretched to end on the last frame)."""
+    interior = np.arange(spacing, T - 1 - spacing / 2.0, spacing, dtype=float)
+    end = float(T - 1)
+    return np.r_[np.zeros(DEGREE + 1), interior, np.full(DEGREE + 1, end)]
+
+
+def _residual_norm(r: np.ndarray) -> np.ndarray:
+    return np.sqrt(np.sum(r.reshape(len(r), -1) ** 2, axis=1))
+
+
+def fit_displacement_map(values, *, tolerance: float, coarsest: int, finest: int = FINEST) -> DisplacementMap:
+    """A hierarchical B-spline fit of per-frame displacements (Lee and Shin 1999).
+
+    Parameters
+    ----------
+    values : (T, ...) array, the displacement wanted on every frame (finite).
+    tolerance : the largest per-frame residual (Euclidean norm over the trailing axes, in
+        the values' units) the fit may leave, one for all frames or (T,) one a frame; levels
+        are added until every frame is within it.
+    coarsest : knot spacing in frames of the first level (at least ``finest``); each next
+        level halves it, down to ``finest`` frames.
+    finest : the smallest knot spacing (at least 2: with a knot on every frame a cubic
+        spline has more coefficients than there are frames).
+
+    Returns
+    -------
+    DisplacementMap
+        ``values`` the map on every frame, ``spacings`` the levels fitted (a last 1: frames
+        the finest knots could not follow within tolerance, a step, took the residual's excess
+        over the tolerance as it is), ``residual`` the largest residual norm left (within
+        ``tolerance``). Data within tolerance of zero give a zero map with no level; fewer
+        than five frames, the data themselves. Pure.
+    """
+    v = np.asarray(values, dtype=float)
+    if v.ndim < 1 or len(v) == 0:
+        raise MotionGraphError(f"values: expected (T, ...) with T >= 1, got shape {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise MotionGraphError("values: expected finite displacements, got NaN or inf")
+    try:
+        tol = np.broadcast_to(np.asarray(tolerance, dtype=float), (len(v),))
+    except (TypeError, ValueError):
+        tol = None
+    if tol is None or not (np.all(np.isfinite(tol)) and np.all(tol > 0)):
+        raise MotionGraphError(f"tolerance: expected positive finite values (one, or one a frame), got {tolerance}")
+    if int(finest) < FINEST or int(coarsest) < int(finest):
+        raise MotionGraphError(f"coarsest, finest: expected coarsest >= finest >= {FINEST}, got {coarsest}, {finest}")
+    T = len(v)
+    out = np.zeros_like(v)
+    r = v.copy()
+    err = _residual_norm(r)
+    spacings = []
+    if T <= DEGREE + 1:               # too few frames for a spline: the data themselves
+        return DisplacementMap(v.copy(), (), 0.0)
+    x = np.arange(T, dtype=float)
+    spacing = int(coarsest)
+    while np.any(err > tol):
+        h = max(int(finest), spacing)
+        level = make_lsq_spline(x, r, _knots(T, h), k=DEGREE, axis=0, method="norm-eq")(x)
+        out += level
+        r -= level
+        err = _residual_norm(r)
+        spacings.append(h)
+        if h <= finest:
+            break
+        spacing = max(int(finest), h // 2)
+    if np.any(err > tol):         # what the finest knots cannot follow: only its excess
+        excess = r * np.maximum(0.0, 1.0 - tol / np.maximum(err, 1e-300)).reshape((-1,) + (1,) * (v.ndim - 1))
+        out += excess
+        r -= excess
+        err = _residual_norm(r)
+        spacings.append(1)
+    return DisplacementMap(out, tuple(spacings), float(err.max()))

@@ -1,0 +1,118 @@
+"""Coarse-to-fine B-spline displacement maps (Lee and Shin 1999) and the solver step using them."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from motiongraph import metrics
+from motiongraph.displacement import fit_displacement_map
+from motiongraph.errors import MotionGraphError
+
+from conftest import load
+
+
+def _ankle_corrections(name: str, scale: float = 1.5):
+    """A real clip's per-leg ankle corrections (T, 3) under a time stretch, as the solver
+    eases them (before any map), with each leg's planted frames."""
+    from motiongraph.constraints import detect_footplants, edit_targets, plant_anchors
+    from motiongraph.edit import apply_path, edit_transform, factor
+    from motiongraph.solve import leg_plans, rigid_foot_targets
+    m = load(name)
+    f = factor(m)
+    path = f.path.transformed(scale=scale)
+    fp = detect_footplants(m)
+    tg = edit_targets(m, fp, edit_transform(f, path, timing="time"), anchors=plant_anchors(m, fp))
+    edited = apply_path(f, path, timing="time")
+    P = edited.positions
+    tg = rigid_foot_targets(P, edited.skeleton.legs, fp.joints, tg)
+    plan = leg_plans(P, edited.skeleton.legs, fp.joints, tg, int(round(0.25 * m.fps)))
+    return [(lp.ankle_target - P[:, lp.leg.ankle], lp.active) for lp in plan]
+
+
+def test_the_map_is_within_its_tolerance_on_every_frame_of_a_real_correction():
+    for d, active in _ankle_corrections("dataset-2_walk_normal_003"):
+        tol = np.where(active, 2e-4, 1e-3)
+        fit = fit_displacement_map(d, tolerance=tol, coarsest=8)
+        err = np.linalg.norm(fit.values - d, axis=1)
+        assert np.all(err <= tol + 1e-12) and fit.residual <= 1e-3 + 1e-12
+        assert fit.spacings[0] == 8 and list(fit.spacings) == sorted(fit.spacings, reverse=True)
+        assert fit.values.shape == d.shape
+
+
+def test_smooth_data_need_only_the_coarsest_level():
+    t = np.arange(600.0)
+    d = np.stack([0.1 * np.sin(t / 80.0), 0.05 * np.cos(t / 60.0)], axis=1)
+    fit = fit_displacement_map(d, tolerance=1e-4, coarsest=16)
+    assert fit.spacings == (16,)
+    assert np.abs(fit.values - d).max() <= 1e-4
+
+
+def test_jitter_under_the_tolerance_is_left_out_of_the_map():
+    """The point of the map: a correction that fights the capture's frame-to-frame jitter
+    (a fixed target minus a jittering ankle) becomes smooth, the jitter kept in the limb.
+    An identity map would keep every wiggle."""
+    rng = np.random.default_rng(0)
+    t = np.arange(400.0)
+    smooth = 0.08 * np.sin(t / 40.0)
+    d = (smooth + rng.normal(0.0, 1e-4, t.shape))[:, None]
+    fit = fit_displacement_map(d, tolerance=5e-4, coarsest=16)
+    acc_data = np.abs(np.diff(d[:, 0], 2)).max()
+    acc_map = np.abs(np.diff(fit.values[:, 0], 2)).max()
+    assert acc_map < 0.1 * acc_data
+    assert np.abs(fit.values[:, 0] - smooth).max() < 3e-4      # the map follows the signal, not the noise
+
+
+def test_what_the_finest_knots_cannot_follow_is_met_by_its_excess():
+    d = np.zeros((90, 3))
+    d[45:, 0] = 0.1                                            # a step no spline follows within 1 mm
+    fit = fit_displacement_map(d, tolerance=1e-3, coarsest=8)
+    assert fit.spacings[-1] == 1 and fit.residual <= 1e-3 + 1e-12
+    assert np.linalg.norm(fit.values - d, axis=1).max() <= 1e-3 + 1e-12
+
+
+def test_a_short_or_zero_correction():
+    assert fit_displacement_map(np.zeros((50, 3)), tolerance=1e-3, coarsest=8).spacings == ()
+    short = np.arange(12.0).reshape(4, 3)
+    assert np.array_equal(fit_displacement_map(short, tolerance=1e-3, coarsest=8).values, short)
+
+
+@pytest.mark.parametrize("kwargs, words", [
+    (dict(values=np.full((10, 3), np.nan), tolerance=1e-3, coarsest=4), "finite"),
+    (dict(values=np.zeros((10, 3)), tolerance=0.0, coarsest=4), "tolerance"),
+    (dict(values=np.zeros((10, 3)), tolerance=np.inf, coarsest=4), "tolerance"),
+    (dict(values=np.zeros((10, 3)), tolerance=1e-3, coarsest=1), "coarsest"),
+    (dict(values=np.zeros((10, 3)), tolerance=1e-3, coarsest=8, finest=1), "finest"),
+    (dict(values=np.zeros((0, 3)), tolerance=1e-3, coarsest=4), "T >= 1"),
+    (dict(values=np.zeros((10, 3)), tolerance=np.ones(4), coarsest=4), "tolerance"),
+])
+def test_bad_arguments_are_refused(kwargs, words):
+    with pytest.raises(MotionGraphError, match=words):
+        fit_displacement_map(**kwargs)
+
+
+def _giant_x15(**options):
+    from motiongraph.edit import factor
+    from motiongraph.solve import edit_with_constraints
+    m = load("dataset-1_walk_giant_001")
+    f = factor(m)
+    res = edit_with_constraints(f, f.path.transformed(scale=1.5), timing="time", **options)
+    return metrics.pops(res.motion).max / metrics.pops(m).max, res
+
+
+def test_the_solver_fits_its_displacement_maps_and_the_knee_is_calmer_for_it(monkeypatch):
+    """A giant walk at 30 fps lengthened by half in time: with the legs' corrections fitted
+    as B-spline maps its largest acceleration is 1.44x the capture's, plants within a
+    millimetre; with the corrections as eased frame by frame, 1.52x (measured)."""
+    import motiongraph.solve as solve_mod
+    ratio, res = _giant_x15()
+    assert ratio < 1.47 and res.max_error < 0.001
+    assert _giant_x15(map_tolerance=None)[0] > 1.5
+    monkeypatch.setattr(solve_mod, "fit_plans", lambda plan, *a, **k: plan)     # the step a no-op
+    assert _giant_x15()[0] > 1.5
+
+
+def test_map_tolerance_is_validated():
+    with pytest.raises(MotionGraphError, match="map_tolerance"):
+        _giant_x15(map_tolerance=0.0)
+    with pytest.raises(MotionGraphError, match="map_tolerance"):
+        _giant_x15(map_tolerance=float("nan"))
