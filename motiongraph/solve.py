@@ -477,30 +477,33 @@ def smooth_plans(plan, P, sigma: float) -> list:
 
 
 #: metres: how close the legs' B-spline displacement maps (:func:`fit_plans`) keep to each
-#: planted frame's correction, and (times :data:`MAP_EASE_FACTOR`) to the eased frames'.
-#: Measured (``benchmarks/edit_quality.py --all --rates own,24,60,120``, 2,415 edits), the
-#: map against the eased correction as it was: edits over 1.5x the capture's largest
-#: acceleration 5 -> 3, the worst 1.587 -> 1.557, no new pop, the same drift (within 0.5 mm
-#: of before on all but 20 edits, 11 of them better); the acceleration ratio better by more
-#: than 0.05 on 18 edits, worse on 2 (0.03: 44 and 32), all at 24-60 fps, where the 12.5 ms
-#: Gaussian after it is narrower than a frame. 0.5 mm on every frame cost 297 edits half a
-#: millimetre of drift; 0.1 mm on plants with 2 mm eased made 26 edits' ratios worse by 0.05
-MAP_TOLERANCE = 0.0002
-MAP_EASE_FACTOR = 5.0
+#: planted frame's correction ...
+MAP_TOLERANCE = 0.00005
+#: ... and to each eased frame's (the ease is no constraint: there the map may round its
+#: corners). Measured (``benchmarks/edit_quality.py --all --rates own,24,60,120``, 2,415
+#: edits), the map against the eased correction used as it was: edits over 1.5x the
+#: capture's largest acceleration 5 -> 3, the worst 1.587 -> 1.561, no new pop, drift worse
+#: than the capture's by more than 1 cm 11 -> 9 (within 0.2 mm of before on all but 25
+#: edits, 13 of them better); the acceleration ratio better by more than 0.05 on 15 edits,
+#: worse on 2 (by 0.03: 45 and 32), all at 24-60 fps, where the 12.5 ms Gaussian after it is
+#: narrower than a frame; at 120 fps none changes by 0.01. 0.2 mm on plants let 402 edits
+#: drift 0.2 mm more; 0.5 mm on every frame, 297 edits half a millimetre; 0.1 mm on plants
+#: with 2 mm eased made 26 edits' ratios worse by 0.05
+MAP_EASE_TOLERANCE = 0.001
 
 
-def fit_plans(plan, P, tolerance: float, coarsest: int, *, ease_factor: float = MAP_EASE_FACTOR) -> list:
+def fit_plans(plan, P, tolerance: float, coarsest: int, *, ease_tolerance: float = MAP_EASE_TOLERANCE) -> list:
     """Step 1b, the displacement map fitted (Lee and Shin 1999): each leg's ankle correction
     (its target minus where the ankle is, ``P`` (T, J, 3)) replaced by a coarse-to-fine cubic
     B-spline fit (:func:`motiongraph.displacement.fit_displacement_map`), the coarsest knots
     ``coarsest`` frames apart, each finer level halving the spacing until the map is within
-    ``tolerance`` metres of the correction on planted frames and ``ease_factor`` times that on
-    the eased ones (the ease is no constraint, only a way into it: there the map may smooth
-    the ease's corners). Outside each plan's support the correction stays none. Pure."""
+    ``tolerance`` metres of the correction on planted frames and ``ease_tolerance`` (or
+    ``tolerance`` if larger) on the eased ones (the ease is no constraint, only a way into
+    it: there the map may round the ease's corners). Outside each plan's support the correction stays none. Pure."""
     out = []
     for lp in plan:
         a = P[:, lp.leg.ankle]
-        fit = fit_displacement_map(lp.ankle_target - a, tolerance=np.where(lp.active, tolerance, ease_factor * tolerance),
+        fit = fit_displacement_map(lp.ankle_target - a, tolerance=np.where(lp.active, tolerance, max(tolerance, ease_tolerance)),
                                    coarsest=max(FINEST, coarsest))
         # exactly none outside the support: a leg solved for a micrometre there would be
         # re-bent about its hinge (solve_legs leaves a foot already on its target alone)
@@ -1071,8 +1074,9 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
         (:func:`smooth_plans`; 0: plants met exactly, the capture's jitter fought frame by
         frame).
     map_tolerance : metres; the ankle corrections are fitted as coarse-to-fine B-spline
-        displacement maps within this of each planted frame's correction (:func:`fit_plans`,
-        Lee and Shin 1999; :data:`MAP_TOLERANCE`), before the low-pass; None: not fitted.
+        displacement maps within this of each planted frame's correction, and within
+        :data:`MAP_EASE_TOLERANCE` of the eased frames' (:func:`fit_plans`, Lee and Shin 1999;
+        :data:`MAP_TOLERANCE`), before the low-pass; None: not fitted.
     """
     joints = np.asarray(joints, dtype=int)
     targets = np.asarray(targets, dtype=float)

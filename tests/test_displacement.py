@@ -102,11 +102,14 @@ def _giant_x15(**options):
 def test_the_solver_fits_its_displacement_maps_and_the_knee_is_calmer_for_it(monkeypatch):
     """A giant walk at 30 fps lengthened by half in time: with the legs' corrections fitted
     as B-spline maps its largest acceleration is 1.44x the capture's, plants within a
-    millimetre; with the corrections as eased frame by frame, 1.52x (measured)."""
+    millimetre; with the corrections as eased, frame by frame, 1.52x (measured)."""
     import motiongraph.solve as solve_mod
     ratio, res = _giant_x15()
     assert ratio < 1.47 and res.max_error < 0.001
-    assert _giant_x15(map_tolerance=None)[0] > 1.5
+    plain, unfitted = _giant_x15(map_tolerance=None)
+    assert plain > 1.5
+    # the plants held as before (0.015 against 0.011 cm)
+    assert metrics.footplant_drift(res.motion).mean < metrics.footplant_drift(unfitted.motion).mean + 0.01
     monkeypatch.setattr(solve_mod, "fit_plans", lambda plan, *a, **k: plan)     # the step a no-op
     assert _giant_x15()[0] > 1.5
 
