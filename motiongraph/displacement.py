@@ -15,7 +15,9 @@ tolerance, frame by frame, so the map is always within tolerance of the data.
 
 Shapes: ``values`` (T, ...) per frame (metres for positions, radians for rotation
 vectors); the fit is over the frame index, batched over every trailing axis (one
-least-squares solve per level for all of them, :func:`scipy.interpolate.make_lsq_spline`).
+least-squares solve per level for all of them: scipy's B-spline design matrix,
+:meth:`scipy.interpolate.BSpline.design_matrix`, and a banded Cholesky solve of its normal
+equations, remembered per clip length and spacing).
 
 References
 ----------
@@ -29,7 +31,8 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from scipy.interpolate import make_lsq_spline
+from scipy.interpolate import BSpline
+from scipy.linalg import cho_solve_banded, cholesky_banded
 
 from .errors import MotionGraphError
 
@@ -61,8 +64,42 @@ def _knots(T: int, spacing: int) -> np.ndarray:
     return np.r_[np.zeros(DEGREE + 1), interior, np.full(DEGREE + 1, end)]
 
 
+_BASIS_MEMO: dict = {}
+_BASIS_MEMO_SIZE = 64
+
+
+def _basis(T: int, spacing: int):
+    """The least-squares fit of data on frames 0..T-1 by the cubic B-splines of
+    :func:`_knots`: the design matrix (T, n) (sparse) and the banded Cholesky factor of its
+    normal equations, remembered per ``(T, spacing)`` (every edit of one clip, and every
+    leg, fits the same frames). The uniform basis on every frame is well conditioned, so the
+    normal equations lose nothing here (scipy's ``make_lsq_spline(method="norm-eq")``
+    solves the same system)."""
+    key = (int(T), int(spacing))
+    hit = _BASIS_MEMO.get(key)
+    if hit is None:
+        B = BSpline.design_matrix(np.arange(T, dtype=float), _knots(T, spacing), DEGREE).tocsr()
+        A = (B.T @ B).tocsr()                        # banded: DEGREE diagonals each side
+        n = A.shape[0]
+        band = np.zeros((DEGREE + 1, n))
+        for d in range(min(DEGREE + 1, n)):          # lower band form: row d, the d-th subdiagonal
+            band[d, :n - d] = A.diagonal(-d)
+        hit = (B, B.T.tocsr(), cholesky_banded(band, lower=True))
+        if len(_BASIS_MEMO) >= _BASIS_MEMO_SIZE:
+            _BASIS_MEMO.pop(next(iter(_BASIS_MEMO)))
+        _BASIS_MEMO[key] = hit
+    return hit
+
+
+def _fit_level(r: np.ndarray, spacing: int) -> np.ndarray:
+    """The least-squares cubic B-spline (knots ``spacing`` frames apart) to ``r`` (T, D), on every frame."""
+    B, Bt, chol = _basis(len(r), spacing)
+    return B @ cho_solve_banded((chol, True), Bt @ r, check_finite=False)
+
+
 def _residual_norm(r: np.ndarray) -> np.ndarray:
-    return np.sqrt(np.sum(r.reshape(len(r), -1) ** 2, axis=1))
+    r = r.reshape(len(r), -1)
+    return np.sqrt(np.einsum("td,td->t", r, r))
 
 
 def fit_displacement_map(values, *, tolerance: float, coarsest: int, finest: int = FINEST) -> DisplacementMap:
@@ -108,11 +145,13 @@ def fit_displacement_map(values, *, tolerance: float, coarsest: int, finest: int
     spacings = []
     if T <= DEGREE + 1:               # too few frames for a spline: the data themselves
         return DisplacementMap(v.copy(), (), 0.0)
-    x = np.arange(T, dtype=float)
     spacing = int(coarsest)
+    shape = v.shape
+    r = r.reshape(T, -1)
+    out = out.reshape(T, -1)
     while np.any(err > tol):
         h = max(int(finest), spacing)
-        level = make_lsq_spline(x, r, _knots(T, h), k=DEGREE, axis=0, method="norm-eq")(x)
+        level = _fit_level(r, h)
         out += level
         r -= level
         err = _residual_norm(r)
@@ -121,9 +160,9 @@ def fit_displacement_map(values, *, tolerance: float, coarsest: int, finest: int
             break
         spacing = max(int(finest), h // 2)
     if np.any(err > tol):         # what the finest knots cannot follow: only its excess
-        excess = r * np.maximum(0.0, 1.0 - tol / np.maximum(err, 1e-300)).reshape((-1,) + (1,) * (v.ndim - 1))
+        excess = r * np.maximum(0.0, 1.0 - tol / np.maximum(err, 1e-300))[:, None]
         out += excess
         r -= excess
         err = _residual_norm(r)
         spacings.append(1)
-    return DisplacementMap(out, tuple(spacings), float(err.max()))
+    return DisplacementMap(out.reshape(shape), tuple(spacings), float(err.max()))
