@@ -1331,7 +1331,17 @@ def _levenberg_marquardt(residuals, row_frame: np.ndarray, frames: int, per_fram
     return x
 
 
-def refine(result: SolveResult, *, joints, targets, smooth: float = 0.3, excess: float = 3.0,
+#: the weight of ``refine``'s penalty on accelerations above what a joint had (per m/frame^2
+#: at 30 fps). Measured (``benchmarks/edit_quality.py --all --refine``, 80 edits; 99th
+#: percentile at or below per-frame IK's / largest acceleration lower / drift no worse than
+#: the capture's of 70): 1 -> 74 / 59 / 64, 1.5 -> 79 / 63 / 65, 2 -> 79 / 63 / 64 (slowest
+#: edit 28 s), 3 -> 77 / 61 / 63, 6 -> 66 / 39 / 66; on the held-out Xia clips (30 edits)
+#: 1.5 and 2 keep the 99th percentile at or below per-frame IK's on all 30 (3: 28) and drift
+#: at most 0.14-0.18 cm (3: 0.45)
+REFINE_EXCESS = 1.5
+
+
+def refine(result: SolveResult, *, joints, targets, smooth: float = 0.3, excess: float = REFINE_EXCESS,
            iterations: int = 30, tol: float = 1e-2, reference=None) -> SolveResult:
     """Optional spacetime refinement of a solved motion.
 
@@ -1345,7 +1355,7 @@ def refine(result: SolveResult, *, joints, targets, smooth: float = 0.3, excess:
     lower of the unconstrained edit's and the per-frame IK's on that frame): the displacement
     term alone pulls the legs back towards the raw edit's accelerations, which on a foot the
     IK has planted is the skate's, and raised the 99th-percentile acceleration above
-    per-frame IK's on 19 of 80 shipped edits (4 with it, each by under 0.5%). Solved by Levenberg-Marquardt
+    per-frame IK's on 19 of 80 shipped edits (1 with it, by under 0.5%; :data:`REFINE_EXCESS`). Solved by Levenberg-Marquardt
     (:func:`_levenberg_marquardt`): a
     residual touches the leg joints of at most three frames, so the Jacobian is banded, found
     by finite differences over interleaved column groups, and each step is one sparse banded
