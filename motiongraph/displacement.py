@@ -32,7 +32,8 @@ from typing import NamedTuple
 
 import numpy as np
 from scipy.interpolate import BSpline
-from scipy.linalg import cho_solve_banded, cholesky_banded
+from scipy.linalg import cholesky_banded
+from scipy.linalg.lapack import dpbtrs
 
 from .errors import MotionGraphError
 
@@ -94,7 +95,10 @@ def _basis(T: int, spacing: int):
 def _fit_level(r: np.ndarray, spacing: int) -> np.ndarray:
     """The least-squares cubic B-spline (knots ``spacing`` frames apart) to ``r`` (T, D), on every frame."""
     B, Bt, chol = _basis(len(r), spacing)
-    return B @ cho_solve_banded((chol, True), Bt @ r, check_finite=False)
+    c, info = dpbtrs(chol, Bt @ r, lower=1)        # LAPACK's banded Cholesky solve, the factor's lower form
+    if info != 0:
+        raise MotionGraphError(f"displacement map: the banded solve failed (LAPACK info {info})")
+    return B @ c
 
 
 def _residual_norm(r: np.ndarray) -> np.ndarray:
