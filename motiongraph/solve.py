@@ -27,13 +27,19 @@ rigid foot's length apart, :func:`rigid_foot_targets`):
    level, so cleanup never makes a swinging foot scuff: the heights the IK will give
    (the ankle on its target, the toe turned with the foot) are known before it runs, so
    the lift goes into the ankle targets and one IK pass solves both;
-5. the ankle corrections are low-passed (a 12.5 ms Gaussian, :func:`smooth_plans`), and
+5. the ankle corrections are fitted as coarse-to-fine cubic B-spline displacement maps
+   (Lee and Shin 1999: knots a blend apart, then each finer level halving the spacing down
+   to two frames, until within 0.05 mm of every planted frame's correction and 1 mm of the
+   eased ones, :func:`fit_plans`, :mod:`motiongraph.displacement`), then low-passed (a 12.5 ms
+   Gaussian, :func:`smooth_plans`: two-frame knots cannot take out the capture's
+   frame-to-frame jitter at 120 fps), and
    above 40 fps so is the solved knee's swivel about the hip-ankle line where the solve
    bends the leg more than captured (:func:`_smooth_swivel`), so neither the capture's
    frame-to-frame jitter nor its one-frame knee glitches come back amplified.
 
 Constrained frames end exactly on their targets (up to the reach of the leg). Each step is
-a pure function, testable alone: :func:`rigid_foot_targets`, :func:`toe_roll` and :func:`leg_plans` (targets and easing), :func:`pelvis_drop`,
+a pure function, testable alone: :func:`rigid_foot_targets`, :func:`toe_roll` and :func:`leg_plans` (targets and easing),
+:func:`fit_plans` and :func:`smooth_plans` (the displacement maps), :func:`pelvis_drop`,
 :func:`pelvis_shift` and :func:`lowered_root` (the pelvis), :func:`leg_stretch` (bones), :func:`carry_free_feet` and
 :func:`floor_lift` (the filters on free feet), :func:`solve_legs` (IK); :func:`solve` composes them. Optional spacetime refinement
 (:func:`refine`) smooths the displacement the constraints add, by Levenberg-Marquardt with
