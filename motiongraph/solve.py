@@ -496,16 +496,31 @@ MAP_TOLERANCE = 0.00005
 #: drift 0.2 mm more; 0.5 mm on every frame, 297 edits half a millimetre; 0.1 mm on plants
 #: with 2 mm eased made 26 edits' ratios worse by 0.05
 MAP_EASE_TOLERANCE = 0.001
+#: radians: how close the maps of the foot's turn keep to each planted frame's turn (0.02 mm
+#: at the toe of a 20 cm foot) and to each eased frame's (1 mm there). Measured (2,415
+#: edits, as above) against the turn eased as it was: the acceleration ratio better by more
+#: than 0.01 on 105 edits (by 0.05: 7, a turn x1.2 at 120 fps 1.03 -> 0.96x), worse on 73
+#: (by 0.05: 2, an elderly walk at 120 fps 1.17 -> 1.23x), the same over-1.5x count and
+#: drift (within 0.5 mm on all but 9 edits); held-out Xia clips (90 edits): better on 7 (by up
+#: to 0.09), worse on 4 (by at most 0.02)
+MAP_TURN_TOLERANCE = 0.0001
+MAP_TURN_EASE_TOLERANCE = 0.005
 
 
-def fit_plans(plan, P, tolerance: float, coarsest: int, *, ease_tolerance: float = MAP_EASE_TOLERANCE) -> list:
+def fit_plans(plan, P, tolerance: float, coarsest: int, *, ease_tolerance: float = MAP_EASE_TOLERANCE,
+              turn_tolerance: float | None = MAP_TURN_TOLERANCE,
+              turn_ease_tolerance: float = MAP_TURN_EASE_TOLERANCE) -> list:
     """Step 1b, the displacement map fitted (Lee and Shin 1999): each leg's ankle correction
     (its target minus where the ankle is, ``P`` (T, J, 3)) replaced by a coarse-to-fine cubic
     B-spline fit (:func:`motiongraph.displacement.fit_displacement_map`), the coarsest knots
     ``coarsest`` frames apart, each finer level halving the spacing until the map is within
     ``tolerance`` metres of the correction on planted frames and ``ease_tolerance`` (or
     ``tolerance`` if larger) on the eased ones (the ease is no constraint, only a way into
-    it: there the map may round the ease's corners). Outside each plan's support the correction stays none. Pure."""
+    it: there the map may round the ease's corners). The foot's turn (its rotation vector) is
+    fitted the same way, within ``turn_tolerance`` radians on planted frames and
+    ``turn_ease_tolerance`` on the eased ones (``turn_tolerance`` None: the turn as eased).
+    Outside each plan's support the correction
+    stays none, and an unturned foot unturned. Pure."""
     out = []
     for lp in plan:
         a = P[:, lp.leg.ankle]
@@ -513,7 +528,14 @@ def fit_plans(plan, P, tolerance: float, coarsest: int, *, ease_tolerance: float
                                    coarsest=max(FINEST, coarsest))
         # exactly none outside the support: a leg solved for a micrometre there would be
         # re-bent about its hinge (solve_legs leaves a foot already on its target alone)
-        out.append(lp._replace(ankle_target=a + np.where(lp.support[:, None], fit.values, 0.0)))
+        turn = lp.turn
+        tv = quat.log(lp.turn)                   # the foot's turn as rotation vectors (T, 3)
+        if turn_tolerance is not None and np.any(tv):
+            ft = fit_displacement_map(tv, tolerance=np.where(lp.active, turn_tolerance, turn_ease_tolerance),
+                                      coarsest=max(FINEST, coarsest))
+            # an unturned foot stays unturned (solve_legs leaves such a foot on its target alone)
+            turn = quat.exp(np.where((lp.support & np.any(tv != 0.0, axis=1))[:, None], ft.values, 0.0))
+        out.append(lp._replace(ankle_target=a + np.where(lp.support[:, None], fit.values, 0.0), turn=turn))
     return out
 
 

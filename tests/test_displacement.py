@@ -119,3 +119,26 @@ def test_map_tolerance_is_validated():
         _giant_x15(map_tolerance=0.0)
     with pytest.raises(MotionGraphError, match="map_tolerance"):
         _giant_x15(map_tolerance=float("nan"))
+
+
+def test_the_foot_s_turn_is_fitted_as_a_map_too(monkeypatch):
+    """A left turn at 120 fps lengthened by a fifth in time: with the foot's turn (the
+    rotation that lays a flat foot on its heel and toe targets) fitted as a B-spline map as
+    well, the largest acceleration is 0.90x the capture's; with the turn as eased, 0.97x
+    (measured). The plants are held alike."""
+    import motiongraph as mg
+    import motiongraph.solve as solve_mod
+    from motiongraph.edit import factor
+    from motiongraph.resources import shipped_clip
+    m = mg.read_bvh(shipped_clip("dataset-2_walk-turn-left_normal_001")).resample(120)
+    f = factor(m)
+    cap = metrics.pops(m).max
+
+    def edit():
+        return solve_mod.edit_with_constraints(f, f.path.transformed(scale=1.2), timing="time")
+    fitted = edit()
+    monkeypatch.setitem(solve_mod.fit_plans.__kwdefaults__, "turn_tolerance", None)
+    eased = edit()
+    assert metrics.pops(fitted.motion).max < 0.92 * cap < metrics.pops(eased.motion).max - 0.03 * cap
+    assert fitted.max_error < 0.002
+    assert abs(metrics.footplant_drift(fitted.motion).mean - metrics.footplant_drift(eased.motion).mean) < 0.01
