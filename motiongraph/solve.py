@@ -518,8 +518,8 @@ def fit_plans(plan, P, tolerance: float, coarsest: int, *, ease_tolerance: float
     ``tolerance`` if larger) on the eased ones (the ease is no constraint, only a way into
     it: there the map may round the ease's corners). The foot's turn (its rotation vector) is
     fitted the same way, within ``turn_tolerance`` radians on planted frames and
-    ``turn_ease_tolerance`` on the eased ones (``turn_tolerance`` None: the turn as eased).
-    Outside each plan's support the correction
+    ``turn_ease_tolerance`` (or ``turn_tolerance`` if larger) on the eased ones
+    (``turn_tolerance`` None: the turn as eased). Outside each plan's support the correction
     stays none, and an unturned foot unturned. Pure."""
     out = []
     for lp in plan:
@@ -528,14 +528,16 @@ def fit_plans(plan, P, tolerance: float, coarsest: int, *, ease_tolerance: float
                                    coarsest=max(FINEST, coarsest))
         # exactly none outside the support: a leg solved for a micrometre there would be
         # re-bent about its hinge (solve_legs leaves a foot already on its target alone)
+        target = a + np.where(lp.support[:, None], fit.values, 0.0)
         turn = lp.turn
         tv = quat.log(lp.turn)                   # the foot's turn as rotation vectors (T, 3)
         if turn_tolerance is not None and np.any(tv):
-            ft = fit_displacement_map(tv, tolerance=np.where(lp.active, turn_tolerance, turn_ease_tolerance),
+            ft = fit_displacement_map(tv, tolerance=np.where(lp.active, turn_tolerance,
+                                                             max(turn_tolerance, turn_ease_tolerance)),
                                       coarsest=max(FINEST, coarsest))
-            # an unturned foot stays unturned (solve_legs leaves such a foot on its target alone)
+            # and an unturned foot stays unturned, for the same reason
             turn = quat.exp(np.where((lp.support & np.any(tv != 0.0, axis=1))[:, None], ft.values, 0.0))
-        out.append(lp._replace(ankle_target=a + np.where(lp.support[:, None], fit.values, 0.0), turn=turn))
+        out.append(lp._replace(ankle_target=target, turn=turn))
     return out
 
 
@@ -1104,7 +1106,8 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     map_tolerance : metres; the ankle corrections are fitted as coarse-to-fine B-spline
         displacement maps within this of each planted frame's correction, and within
         :data:`MAP_EASE_TOLERANCE` of the eased frames' (:func:`fit_plans`, Lee and Shin 1999;
-        :data:`MAP_TOLERANCE`), before the low-pass; None: not fitted.
+        :data:`MAP_TOLERANCE`), the foot's turn likewise (:data:`MAP_TURN_TOLERANCE`), before
+        the low-pass; None: neither is fitted.
     """
     joints = np.asarray(joints, dtype=int)
     targets = np.asarray(targets, dtype=float)
