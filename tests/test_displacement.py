@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from motiongraph import metrics
 from motiongraph.displacement import fit_displacement_map
@@ -142,3 +144,17 @@ def test_the_foot_s_turn_is_fitted_as_a_map_too(monkeypatch):
     assert metrics.pops(fitted.motion).max < 0.92 * cap < metrics.pops(eased.motion).max - 0.03 * cap
     assert fitted.max_error < 0.002
     assert abs(metrics.footplant_drift(fitted.motion).mean - metrics.footplant_drift(eased.motion).mean) < 0.01
+
+
+@settings(max_examples=60, deadline=None)
+@given(T=st.integers(min_value=1, max_value=300), D=st.integers(min_value=1, max_value=4),
+       scale=st.floats(min_value=1e-6, max_value=10.0), tol=st.floats(min_value=1e-7, max_value=1.0),
+       coarsest=st.integers(min_value=2, max_value=400), seed=st.integers(min_value=0, max_value=2**16))
+def test_any_data_are_met_within_tolerance(T, D, scale, tol, coarsest, seed):
+    """Whatever the data (noise, steps, any length and spacing), the map is finite, has the
+    data's shape and is within tolerance on every frame."""
+    rng = np.random.default_rng(seed)
+    d = scale * np.cumsum(rng.normal(size=(T, D)), axis=0) * (rng.random((T, 1)) < 0.7)
+    fit = fit_displacement_map(d, tolerance=tol, coarsest=coarsest)
+    assert fit.values.shape == d.shape and np.all(np.isfinite(fit.values))
+    assert np.linalg.norm(fit.values - d, axis=1).max() <= tol * (1 + 1e-9) + 1e-12
