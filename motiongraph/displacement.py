@@ -86,8 +86,11 @@ def _basis(T: int, spacing: int):
         for d in range(min(DEGREE + 1, n)):          # lower band form: row d, the d-th subdiagonal
             band[d, :n - d] = A.diagonal(-d)
         hit = (B, B.T.tocsr(), cholesky_banded(band, lower=True))
-        if len(_BASIS_MEMO) >= _BASIS_MEMO_SIZE:
-            _BASIS_MEMO.pop(next(iter(_BASIS_MEMO)))
+        if len(_BASIS_MEMO) >= _BASIS_MEMO_SIZE:     # the oldest goes (another thread may have taken it)
+            try:
+                _BASIS_MEMO.pop(next(iter(_BASIS_MEMO)), None)
+            except (RuntimeError, StopIteration):
+                pass
         _BASIS_MEMO[key] = hit
     return hit
 
