@@ -66,7 +66,11 @@ def _knots(T: int, spacing: int) -> np.ndarray:
 
 
 _BASIS_MEMO: dict = {}
-_BASIS_MEMO_SIZE = 64
+#: at most this many (clip length, spacing) bases are remembered ...
+_BASIS_MEMO_SIZE = 32
+#: ... each of at most this many frames (about 100 bytes a frame: a long synthesised walk is
+#: cleaned once, and its basis would only hold memory)
+_BASIS_MEMO_FRAMES = 20000
 
 
 def _basis(T: int, spacing: int):
@@ -86,6 +90,8 @@ def _basis(T: int, spacing: int):
         for d in range(min(DEGREE + 1, n)):          # lower band form: row d, the d-th subdiagonal
             band[d, :n - d] = A.diagonal(-d)
         hit = (B, B.T.tocsr(), cholesky_banded(band, lower=True))
+        if T > _BASIS_MEMO_FRAMES:
+            return hit
         if len(_BASIS_MEMO) >= _BASIS_MEMO_SIZE:     # the oldest goes (another thread may have taken it)
             try:
                 _BASIS_MEMO.pop(next(iter(_BASIS_MEMO)), None)
