@@ -394,7 +394,13 @@ class Anchors(NamedTuple):
     instants: dict         # instant name -> (N,) frame of the sample's plant's instant
 
 
-def _slide_positions(p: np.ndarray, contacts: np.ndarray, sliding: np.ndarray, held: np.ndarray) -> np.ndarray:
+#: seconds: a slide's free stretch (no joint of its foot held) that goes on from none of its
+#: own plants gets targets when at least this long (:func:`_slide_positions`)
+ORPHAN_SLIDE_S = 0.15
+
+
+def _slide_positions(p: np.ndarray, contacts: np.ndarray, sliding: np.ndarray, held: np.ndarray,
+                     min_free: int | None = None) -> np.ndarray:
     """The original positions (T, C, 3) of one foot's sliding joints (``C`` columns: its
     heel and toe): each joint's captured positions ``p`` (T, C, 3) over its slide runs
     (``sliding`` (T, C)), offset to meet its own held positions ``held`` (T, C, 3; finite
@@ -402,7 +408,16 @@ def _slide_positions(p: np.ndarray, contacts: np.ndarray, sliding: np.ndarray, h
     blended across it with a smoothstep (one end: its offset throughout; neither: none).
     The slide keeps its captured shape and its target does not jump where it meets a
     plant. Kept only on the frames no joint of the foot is held (a slide beside a held heel
-    is the heel's plant's to place) that go on from the joint's own plant; NaN elsewhere."""
+    is the heel's plant's to place) that go on from the joint's own plant, or, where they do
+    not, in a free stretch at least ``min_free`` frames long (None: never); NaN elsewhere.
+
+    A dancer spinning on one foot pivots its toe within a few centimetres for a second and a
+    half with no plant of the toe's own beside it (the heel held before, its next plant
+    after); left free, that toe swung 59 cm with the edit's turning transform (the dance
+    clip's arc-length edits drifted 1.0-1.2 cm more than its capture at 24, 60 and 120 fps;
+    now 0.4-0.65, and none at 30 fps). A stretch
+    shorter than a slide (``ORPHAN_SLIDE_S``; every stretch, down to a frame: a standing CMU
+    take at 120 fps gained a frame above 200 m/s^2 in three edits) stays free."""
     T, C = contacts.shape
     out = np.full((T, C, 3), np.nan)
     free = ~contacts.any(axis=1)
@@ -427,7 +442,8 @@ def _slide_positions(p: np.ndarray, contacts: np.ndarray, sliding: np.ndarray, h
         mask = np.zeros(T, dtype=bool)
         mask[frames] = free[frames]
         for s_, e_ in runs(mask):
-            if not ((s_ > 0 and contacts[s_ - 1, c]) or (e_ < T and contacts[e_, c])):
+            own = (s_ > 0 and contacts[s_ - 1, c]) or (e_ < T and contacts[e_, c])
+            if not (own or (min_free is not None and e_ - s_ >= min_free)):
                 mask[s_:e_] = False
         keep = mask[frames]
         out[frames[keep], c] = p[frames[keep], c] + d[keep]
@@ -477,7 +493,8 @@ def plant_anchors(original, footplants: Footplants) -> Anchors:
                 own = _planted_positions(p[:, f], bounds, (in_run, run_of))[run_of]
                 apart = np.linalg.norm(own - held[fc, i], axis=1) > HEEL_APART
                 held[fc[apart], i] = own[apart]
-        slid = _slide_positions(p[:, cols], footplants.contacts[:, cols], footplants.sliding[:, cols], held)
+        slid = _slide_positions(p[:, cols], footplants.contacts[:, cols], footplants.sliding[:, cols], held,
+                                min_free=max(1, int(round(ORPHAN_SLIDE_S * footplants.fps))))
         want = np.where(np.isfinite(held[..., :1]), held, slid)
         for i, f in enumerate(cols):
             sel = np.flatnonzero(np.isfinite(want[:, i, 0]))

@@ -1563,3 +1563,27 @@ def test_a_normal_walk_lengthened_by_half_stays_within_one_and_a_half_times_its_
     _, got5, _, _ = _edit_120("dataset-2_walk-turn-left_elderly_001", "x1.5", tolerance=0.005)
     assert got / cap <= 1.5 and got5 / cap > 1.5
     assert not res.reach and res.max_error < 0.01
+
+
+def test_a_toe_pivoting_with_no_plant_beside_it_keeps_its_place(monkeypatch):
+    """The dance clip spins on its right foot: the toe pivots within 9 cm for 1.4 s (frames
+    812-852 at 30 fps) between a heel plant and the next, with no plant of the toe's own
+    beside it. Edited onto a circle it stays within its captured travel and the clip drifts
+    no more than its capture; left free (the rule off), the edit's turning transform swung
+    it 59 cm (measured)."""
+    import motiongraph as mg
+    import motiongraph.constraints as constraints_mod
+    from motiongraph.resources import shipped_clip
+
+    def travel(rule_on):
+        m = mg.read_bvh(shipped_clip("dataset-1_dance-short_normal_001"))    # fresh: its anchors are remembered
+        if not rule_on:
+            monkeypatch.setattr(constraints_mod, "ORPHAN_SLIDE_S", 1e9)
+        r = edit_with_constraints(factor(m), load_curve("circle:radius=3"))
+        toe = m.skeleton.legs["right"].toe
+        span = lambda P: float(np.ptp(P[812:853, toe][:, [0, 2]], axis=0).max())   # noqa: E731
+        return span(m.positions), span(r.motion.positions), r, m
+    cap, kept, r, m = travel(True)
+    assert kept <= 1.1 * cap
+    assert metrics.footplant_drift(r.motion).mean <= metrics.footplant_drift(m).mean
+    assert travel(False)[1] > 3 * cap
