@@ -438,7 +438,9 @@ def _slide_positions(p: np.ndarray, contacts: np.ndarray, sliding: np.ndarray, h
         d = (1.0 - w) * dl[run_of] + w * dr[run_of]
         # targets on the slide's free frames that go on from one of its own plants: where a
         # held heel parts a slide from the toe's plants, or it has none, the toe is wherever
-        # the foot's other constraints put it, and a target there would jump from it
+        # the foot's other constraints put it, and a target on a brief stretch there would
+        # jump from it; a stretch of at least ``min_free`` frames (a pivot) is kept, the
+        # solver easing into it
         mask = np.zeros(T, dtype=bool)
         mask[frames] = free[frames]
         for s_, e_ in runs(mask):
