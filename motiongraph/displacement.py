@@ -135,7 +135,7 @@ def fit_displacement_map(values, *, tolerance: float, coarsest: int, finest: int
         ``values`` the map on every frame, ``spacings`` the levels fitted (a last 1: frames
         the finest knots could not follow within tolerance, a step, took the residual's excess
         over the tolerance as it is), ``residual`` the largest residual norm left (within
-        ``tolerance``). Data within tolerance of zero give a zero map with no level; fewer
+        ``tolerance``, up to the rounding of the data's magnitude). Data within tolerance of zero give a zero map with no level; fewer
         than five frames, the data themselves. Pure.
     """
     v = np.asarray(values, dtype=float)
@@ -173,9 +173,11 @@ def fit_displacement_map(values, *, tolerance: float, coarsest: int, finest: int
             break
         spacing = max(int(finest), h // 2)
     if np.any(err > tol):         # what the finest knots cannot follow: only its excess
-        excess = r * np.maximum(0.0, 1.0 - tol / np.maximum(err, 1e-300))[:, None]
+        # left a hair inside the tolerance, so rounding cannot put the residual over it
+        excess = r * np.maximum(0.0, 1.0 - tol * (1.0 - 1e-9) / np.maximum(err, 1e-300))[:, None]
         out += excess
         r -= excess
         err = _residual_norm(r)
         spacings.append(1)
-    return DisplacementMap(out.reshape(shape), tuple(spacings), float(err.max()))
+    out = out.reshape(shape)
+    return DisplacementMap(out, tuple(spacings), float(_residual_norm(v - out).max()))

@@ -157,4 +157,5 @@ def test_any_data_are_met_within_tolerance(T, D, scale, tol, coarsest, seed):
     d = scale * np.cumsum(rng.normal(size=(T, D)), axis=0) * (rng.random((T, 1)) < 0.7)
     fit = fit_displacement_map(d, tolerance=tol, coarsest=coarsest)
     assert fit.values.shape == d.shape and np.all(np.isfinite(fit.values))
-    assert np.linalg.norm(fit.values - d, axis=1).max() <= tol * (1 + 1e-9) + 1e-12
+    slack = 1e-12 * max(1.0, float(np.abs(d).max()))            # rounding at the data's magnitude
+    assert np.linalg.norm(fit.values - d, axis=1).max() <= tol + slack and fit.residual <= tol + slack
