@@ -36,6 +36,7 @@ from scipy.linalg import cholesky_banded
 from scipy.linalg.lapack import dpbtrs
 
 from .errors import MotionGraphError
+from .util import remembered
 
 __all__ = ["DisplacementMap", "fit_displacement_map"]
 
@@ -80,25 +81,19 @@ def _basis(T: int, spacing: int):
     leg, fits the same frames). The uniform basis on every frame is well conditioned, so the
     normal equations lose nothing here (scipy's ``make_lsq_spline(method="norm-eq")``
     solves the same system)."""
-    key = (int(T), int(spacing))
-    hit = _BASIS_MEMO.get(key)
-    if hit is None:
+    T, spacing = int(T), int(spacing)
+
+    def make():
         B = BSpline.design_matrix(np.arange(T, dtype=float), _knots(T, spacing), DEGREE).tocsr()
         A = (B.T @ B).tocsr()                        # banded: DEGREE diagonals each side
         n = A.shape[0]
         band = np.zeros((DEGREE + 1, n))
         for d in range(min(DEGREE + 1, n)):          # lower band form: row d, the d-th subdiagonal
             band[d, :n - d] = A.diagonal(-d)
-        hit = (B, B.T.tocsr(), cholesky_banded(band, lower=True))
-        if T > _BASIS_MEMO_FRAMES:
-            return hit
-        if len(_BASIS_MEMO) >= _BASIS_MEMO_SIZE:     # the oldest goes (another thread may have taken it)
-            try:
-                _BASIS_MEMO.pop(next(iter(_BASIS_MEMO)), None)
-            except (RuntimeError, StopIteration):
-                pass
-        _BASIS_MEMO[key] = hit
-    return hit
+        return B, B.T.tocsr(), cholesky_banded(band, lower=True)
+    if T > _BASIS_MEMO_FRAMES:
+        return make()
+    return remembered(_BASIS_MEMO, (T, spacing), make, _BASIS_MEMO_SIZE)
 
 
 def _fit_level(r: np.ndarray, spacing: int) -> np.ndarray:
@@ -135,8 +130,8 @@ def fit_displacement_map(values, *, tolerance: float, coarsest: int, finest: int
         ``values`` the map on every frame, ``spacings`` the levels fitted (a last 1: frames
         the finest knots could not follow within tolerance, a step, took the residual's excess
         over the tolerance as it is), ``residual`` the largest residual norm left (within
-        ``tolerance``, up to the rounding of the data's magnitude). Data within tolerance of zero give a zero map with no level; fewer
-        than five frames, the data themselves. Pure.
+        ``tolerance``, up to the rounding of the data's magnitude). Data within tolerance of
+        zero give a zero map with no level; fewer than five frames, the data themselves. Pure.
     """
     v = np.asarray(values, dtype=float)
     if v.ndim < 1 or len(v) == 0:
@@ -152,32 +147,26 @@ def fit_displacement_map(values, *, tolerance: float, coarsest: int, finest: int
     if int(finest) < FINEST or int(coarsest) < int(finest):
         raise MotionGraphError(f"coarsest, finest: expected coarsest >= finest >= {FINEST}, got {coarsest}, {finest}")
     T = len(v)
-    out = np.zeros_like(v)
-    r = v.copy()
-    err = _residual_norm(r)
-    spacings = []
     if T <= DEGREE + 1:               # too few frames for a spline: the data themselves
         return DisplacementMap(v.copy(), (), 0.0)
-    spacing = int(coarsest)
-    shape = v.shape
-    r = r.reshape(T, -1)
-    out = out.reshape(T, -1)
+    finest, spacing = int(finest), int(coarsest)
+    r = v.reshape(T, -1).copy()       # what the levels so far leave, (T, D)
+    out = np.zeros_like(r)
+    err = _residual_norm(r)
+    spacings = []
     while np.any(err > tol):
-        h = max(int(finest), spacing)
-        level = _fit_level(r, h)
+        level = _fit_level(r, spacing)
         out += level
         r -= level
         err = _residual_norm(r)
-        spacings.append(h)
-        if h <= finest:
+        spacings.append(spacing)
+        if spacing <= finest:
             break
-        spacing = max(int(finest), h // 2)
+        spacing = max(finest, spacing // 2)
     if np.any(err > tol):         # what the finest knots cannot follow: only its excess
         # left a hair inside the tolerance, so rounding cannot put the residual over it
         excess = r * np.maximum(0.0, 1.0 - tol * (1.0 - 1e-9) / np.maximum(err, 1e-300))[:, None]
         out += excess
-        r -= excess
-        err = _residual_norm(r)
         spacings.append(1)
-    out = out.reshape(shape)
+    out = out.reshape(v.shape)
     return DisplacementMap(out, tuple(spacings), float(_residual_norm(v - out).max()))

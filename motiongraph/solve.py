@@ -59,7 +59,7 @@ from .errors import MotionGraphError
 from .ik import hinge_axis, reach_distance, two_bone
 from .kinematics import bone_offsets, fk_update, fk_update_deferred, local_root_position, translated_positions
 from .memo import memo
-from .util import smoothstep
+from .util import remembered, smoothstep
 
 __all__ = ["SolveResult", "Reach", "Crouch", "Stretch", "solve", "cleanup", "edit_with_constraints", "ease_weights", "refine"]
 
@@ -176,16 +176,13 @@ def ease_weights(active: np.ndarray, blend: int):
 
 def _remembered(table: dict, key, make):
     """``table[key]``, made by ``make()`` (a tuple of arrays, then made read-only) the first
-    time; at most :data:`_EASE_MEMO_SIZE` entries, the oldest dropped first."""
-    hit = table.get(key)
-    if hit is None:
+    time; at most :data:`_EASE_MEMO_SIZE` entries (:func:`motiongraph.util.remembered`)."""
+    def frozen():
         hit = make()
         for a in hit:
             a.setflags(write=False)
-        if len(table) >= _EASE_MEMO_SIZE:
-            table.pop(next(iter(table)))
-        table[key] = hit
-    return hit
+        return hit
+    return remembered(table, key, frozen, _EASE_MEMO_SIZE)
 
 
 def _ease_weights(active: np.ndarray, blend: int):

@@ -1,11 +1,12 @@
-"""Small shared helpers: atomic file writes, bounded reads of regular files."""
+"""Small shared helpers: atomic file writes, bounded reads of regular files, a bounded memo."""
 from __future__ import annotations
 
 import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["atomic_write_text", "atomic_write_bytes", "make_folder", "smoothstep", "read_regular", "MAX_TEXT_BYTES"]
+__all__ = ["atomic_write_text", "atomic_write_bytes", "make_folder", "smoothstep", "read_regular", "MAX_TEXT_BYTES",
+           "remembered"]
 
 #: the most a JSON or CSV input (a curve, a manifest, footplant annotations) may hold
 MAX_TEXT_BYTES = 64 << 20
@@ -82,3 +83,18 @@ def smoothstep(x):
     import numpy as np
     x = np.clip(x, 0.0, 1.0)
     return x * x * (3.0 - 2.0 * x)
+
+
+def remembered(table: dict, key, make, size: int):
+    """``table[key]``, made by ``make()`` the first time and kept; at most ``size`` entries,
+    the oldest dropped first (another thread may have dropped it already: that is fine)."""
+    hit = table.get(key)
+    if hit is None:
+        hit = make()
+        if len(table) >= size:
+            try:
+                table.pop(next(iter(table)), None)
+            except (RuntimeError, StopIteration):
+                pass
+        table[key] = hit
+    return hit
