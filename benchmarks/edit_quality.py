@@ -4,7 +4,9 @@
 Edits: onto a circle of radius 3, onto a 90-degree arc of radius 4, ``--straighten``, and
 time mode with the clip's own path lengthened by 1.2 and 1.5 (the character speeds up).
 Each is the constrained edit (footplants kept); ``--refine`` adds the spacetime refinement
-(about a second an edit: the first 80 edits). Per edit: footplant drift (cm), foot skate (cm/s), frames above
+(about a second an edit: the first 80 edits). Per edit: footplant drift (cm; also measured on
+the capture's own plant frames, ``same_plants_cm``, where a plant found in the edit can start
+a frame earlier than the capture's and take in the toe's approach), foot skate (cm/s), frames above
 200 m/s^2 that the unedited clip does not have (``new_pops``), and the largest joint
 acceleration against the unedited clip's (``accel_ratio``; both leave out the clip's own pose
 jumps, :func:`motiongraph.metrics.jumps`: CMU's T-pose first frames), and whether the edit warned that
@@ -61,7 +63,9 @@ def measure(motion, edited, seconds):
     p0, p1 = metrics.smooth_pops(motion, jumps), metrics.smooth_pops(edited, jumps)
     new = int(np.sum(over(edited) & ~over(motion)))
     d0, d1 = metrics.footplant_drift(motion), metrics.footplant_drift(edited)
-    return {"drift_cm": round(d1.mean, 3), "capture_drift_cm": round(d0.mean, 3),
+    # the same measure on the capture's own plant frames: like with like (see footplant_drift)
+    same = metrics.footplant_drift(edited, plants=d0.plants)
+    return {"drift_cm": round(d1.mean, 3), "capture_drift_cm": round(d0.mean, 3), "same_plants_cm": round(same.mean, 3),
             "skate_cm_s": round(metrics.foot_skate(edited), 2), "new_pops": new,
             "max_accel": round(p1.max, 1), "p99_accel": round(float(np.percentile(p1.per_frame, 99)), 2),
             "capture_max_accel": round(p0.max, 1),
@@ -124,7 +128,7 @@ def main():
                     rr = refine(res, joints=fp.joints, targets=tg, reference=apply_path(f, path, timing=timing))
                     rows.append({"clip": c["file"], "fps": rate, "edit": name, "refine": True,
                                  **measure(m, rr.motion, time.perf_counter() - t), "warned": r["warned"]})
-    cols = ["fps", "edit", "refine", "drift_cm", "capture_drift_cm", "skate_cm_s", "new_pops", "max_accel", "p99_accel",
+    cols = ["fps", "edit", "refine", "drift_cm", "capture_drift_cm", "same_plants_cm", "skate_cm_s", "new_pops", "max_accel", "p99_accel",
             "capture_max_accel", "accel_ratio", "warned", "time_s"]
     print(f"{'clip':52s} " + " ".join(f"{c[:10]:>10s}" for c in cols))
     for r in rows:
@@ -134,12 +138,18 @@ def main():
     for r in plain:
         by.setdefault((r["fps"], r["edit"]), []).append(r)
     print("\nsummary (no refine): edits with new pops / edits, worst accel ratio, edits over 1.5x "
-          "(of them unwarned), worst drift over capture")
+          "(of them unwarned), worst drift over capture (found in the edit; on the capture's plant frames)")
     for (fps, name), rs in sorted(by.items()):
         print(f"  {fps:5.1f} fps {name:11s} {sum(r['new_pops'] > 0 for r in rs):3d}/{len(rs):3d}  "
               f"{max(r['accel_ratio'] for r in rs):7.2f}  {sum(r['accel_ratio'] > 1.5 for r in rs):3d} "
               f"({sum(r['accel_ratio'] > 1.5 and not r['warned'] for r in rs):2d})  "
-              f"{max(r['drift_cm'] - r['capture_drift_cm'] for r in rs):7.2f} cm")
+              f"{max(r['drift_cm'] - r['capture_drift_cm'] for r in rs):7.2f} cm "
+              f"({max(r['same_plants_cm'] - r['capture_drift_cm'] for r in rs):5.2f} cm)")
+    worse = [r for r in plain if r["drift_cm"] > r["capture_drift_cm"]]
+    print(f"drift worse than the capture's: {len(worse)} of {len(plain)} edits with plants found in the edit, "
+          f"{sum(r['same_plants_cm'] > r['capture_drift_cm'] for r in plain)} on the capture's own plant frames "
+          f"(by more than 1 cm: {sum(r['drift_cm'] - r['capture_drift_cm'] > 1.0 for r in plain)}, "
+          f"{sum(r['same_plants_cm'] - r['capture_drift_cm'] > 1.0 for r in plain)})")
     refined = [r for r in rows if r["refine"]]
     if refined:
         pairs = [(p, q) for p, q in zip(rows, rows[1:]) if not p["refine"] and q["refine"]]
@@ -165,6 +175,10 @@ def main():
         "edits_accel_over_1_5x": sum(r["accel_ratio"] > 1.5 for r in plain),
         "edits_accel_over_1_5x_unwarned": sum(r["accel_ratio"] > 1.5 and not r["warned"] for r in plain),
         "edits_drift_worse_than_capture_by_1cm": sum(r["drift_cm"] - r["capture_drift_cm"] > 1.0 for r in plain),
+        "edits_drift_worse_than_capture": sum(r["drift_cm"] > r["capture_drift_cm"] for r in plain),
+        "edits_drift_worse_on_capture_plants": sum(r["same_plants_cm"] > r["capture_drift_cm"] for r in plain),
+        "edits_drift_worse_on_capture_plants_by_1cm": sum(r["same_plants_cm"] - r["capture_drift_cm"] > 1.0
+                                                          for r in plain),
         "worst_accel_ratio": max(r["accel_ratio"] for r in plain),
         "median_ms_per_edit": round(1000 * float(np.median([r["time_s"] for r in plain])), 1),
     }))

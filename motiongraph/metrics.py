@@ -29,6 +29,7 @@ import numpy as np
 from scipy.ndimage import uniform_filter1d
 
 from .constraints import runs
+from .errors import MotionGraphError
 
 __all__ = ["Drift", "footplant_drift", "foot_skate", "skate_ratio", "pops", "Pops", "jumps", "smooth_pops",
            "JUMP_STEP", "JUMP_FACTOR", "constraint_error",
@@ -55,25 +56,40 @@ class Drift(NamedTuple):
 
 
 def footplant_drift(motion, *, joints=None, height: float = 0.03, min_duration: float = 0.25,
-                    middle: float = 0.6) -> Drift:
-    """Footplant drift in cm (see the module docstring)."""
+                    middle: float = 0.6, plants=None) -> Drift:
+    """Footplant drift in cm (see the module docstring).
+
+    ``plants``: measure these runs ``(joint, start, stop)`` instead of finding them in
+    ``motion``, e.g. another motion's ``Drift.plants``. A path edit judged on its input's
+    plants is measured frame for frame like with like; found in the edit itself, a run's
+    ends move with the toe's height against the 3 cm threshold, and a toe landing half a
+    millimetre lower joins its approach to the plant (a captured walk at 120 fps: one
+    plant 0.06 -> 8.8 cm, the walk's mean 0.20 -> 0.60, with the toe where the capture's
+    was to the millimetre)."""
     joints = toe_joints(motion.skeleton) if joints is None else list(joints)
     p = motion.positions[:, joints]
     h = p[..., 1] - _ground_level(p[..., 1])
     min_len = int(np.ceil(min_duration * motion.fps))
+    if plants is None:
+        found = [(f, j, a, b) for f, j in enumerate(joints) for a, b in runs(h[:, f] < height) if b - a >= min_len]
+    else:
+        col = {int(j): f for f, j in enumerate(joints)}
+        T = motion.num_frames
+        found = []
+        for j, a, b in plants:
+            if int(j) not in col or not (0 <= int(a) < int(b) <= T):
+                raise MotionGraphError(f"plant {(j, a, b)} is not a run of one of joints {joints} within {T} frames")
+            found.append((col[int(j)], int(j), int(a), int(b)))
     values, plants = [], []
-    for f, j in enumerate(joints):
-        for a, b in runs(h[:, f] < height):
-            if b - a < min_len:
-                continue
-            n = b - a
-            cut = int(round(n * (1 - middle) / 2))
-            seg = p[a + cut:b - cut, f][:, [0, 2]]
-            if len(seg) == 0:
-                continue
-            med = np.median(seg, axis=0)
-            values.append(100.0 * np.linalg.norm(seg - med, axis=1).max())
-            plants.append((int(j), int(a), int(b)))
+    for f, j, a, b in found:
+        n = b - a
+        cut = int(round(n * (1 - middle) / 2))
+        seg = p[a + cut:b - cut, f][:, [0, 2]]
+        if len(seg) == 0:
+            continue
+        med = np.median(seg, axis=0)
+        values.append(100.0 * np.linalg.norm(seg - med, axis=1).max())
+        plants.append((int(j), int(a), int(b)))
     v = np.array(values)
     if len(v) == 0:
         return Drift(v, float("nan"), float("nan"), plants)

@@ -17,6 +17,7 @@ from motiongraph.ik import two_bone
 from motiongraph.solve import cleanup, edit_with_constraints, refine, solve
 
 from conftest import load
+from motiongraph.resources import shipped_clip
 
 WALKS = ["dataset-2_walk_normal_003", "dataset-2_walk_feminine_001", "dataset-1_walk_normal_001",
          "dataset-2_walk_active_001"]
@@ -321,6 +322,27 @@ def test_captured_walks_drift_as_documented():
     for name in WALKS:
         d = metrics.footplant_drift(load(name))
         assert 0.1 < d.mean < 1.2
+
+
+def test_drift_on_given_plants_measures_those_frames():
+    walk = load(WALKS[0])
+    d = metrics.footplant_drift(walk)
+    again = metrics.footplant_drift(walk, plants=d.plants)
+    np.testing.assert_array_equal(again.values, d.values)
+    assert again.plants == d.plants
+    # a captured walk at 120 fps, straightened: its last right toe plant, found in the edit,
+    # starts 17 frames before the capture's (the toe lands half a millimetre lower, under the
+    # 3 cm threshold) and takes in the approach; on the capture's own frames it is held
+    m = mg.read_bvh(shipped_clip("bandai-namco/dataset-2_walk_normal_012.bvh")).resample(120.0)
+    f = factor(m)
+    edited = edit_with_constraints(f, f.path.straightened()).motion
+    d0 = metrics.footplant_drift(m)
+    assert metrics.footplant_drift(edited).mean > d0.mean + 0.3
+    assert metrics.footplant_drift(edited, plants=d0.plants).mean <= d0.mean
+    toe = d0.plants[0][0]
+    for bad in ([(toe, 5, 5)], [(toe, -1, 10)], [(toe, 0, m.num_frames + 1)], [(0, 0, 10)]):
+        with pytest.raises(MotionGraphError, match="not a run"):
+            metrics.footplant_drift(m, plants=bad)
 
 
 def test_two_bone_bends_one_way_when_the_leg_is_nearly_straight():
