@@ -228,6 +228,8 @@ def load_curve(spec_or_file, *, spacing: float = 0.5, svg_scale: float | None = 
         except CurveError as e:
             raise CurveError(f"{f}: {e}") from None
     if ":" not in text:
+        if f.exists():      # a folder, a pipe, a device: read_regular's words for it
+            read_regular(f, MAX_TEXT_BYTES, "curve file", CurveError)
         raise CurveError(f"{text}: no such curve file, and not a curve spec like circle:radius=4")
     kind, params = _parse_spec(text)
     # bound the size before generating a point (a radius of 1e9 would ask for terabytes)

@@ -234,6 +234,15 @@ def test_bad_curve_specs(spec):
         load_curve(spec)
 
 
+def test_a_curve_path_that_is_a_folder_or_device_says_so(tmp_path):
+    (tmp_path / "drawn").mkdir()
+    for what in (tmp_path / "drawn", "/dev/null"):
+        with pytest.raises(CurveError, match="not a regular file"):
+            load_curve(what)
+    with pytest.raises(CurveError, match="no such curve file"):
+        load_curve(tmp_path / "missing")
+
+
 def test_csv_curve(tmp_path):
     f = tmp_path / "c.csv"
     f.write_text("x,z\n0,0\n0,5\n5,5\n")
