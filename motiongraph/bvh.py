@@ -40,7 +40,7 @@ from .errors import BVHError, MotionGraphError, SkeletonError
 from .kinematics import subtree
 from .motion import MAX_STRETCH, MIN_STRETCH, UNITS, Motion, Units
 from .skeleton import Skeleton
-from .util import atomic_write_text, read_regular
+from .util import atomic_write_chunks, read_regular
 
 __all__ = ["read", "write", "dumps", "loads", "detect_units", "standing_axis", "BVHError", "MAX_FILE_BYTES",
            "MAX_FRAMES", "MIN_FRAME_TIME", "MAX_FRAME_TIME", "MAX_VALUE"]
@@ -461,11 +461,34 @@ def _fmt(a: np.ndarray) -> list[str]:
     return [fmt % tuple(row) for row in a.tolist()]
 
 
+#: frames formatted at a time when a motion is written (a few MB of text each)
+WRITE_ROWS = 2048
+
+
 def dumps(motion: Motion, *, units: str | float | None = None) -> str:
     """BVH text of a motion, in its original units and channel layout by default.
 
     ``units`` may name a unit (``"m"``, ``"cm"``, ...) or give metres per unit.
     """
+    return "".join(_text_pieces(motion, units))
+
+
+def _text_pieces(motion: Motion, units):
+    """The BVH text of :func:`dumps` in pieces: the header, then :data:`WRITE_ROWS` frames
+    at a time. Everything that can fail is checked before the first piece is returned."""
+    header, values = _layout(motion, units)
+    rows = max(1, int(WRITE_ROWS))
+
+    def pieces():
+        yield header
+        for start in range(0, len(values), rows):
+            yield "\n".join(_fmt(values[start:start + rows])) + "\n"
+    return pieces()
+
+
+def _layout(motion: Motion, units) -> tuple[str, np.ndarray]:
+    """The header text (through ``Frame Time``, with its newline) and the channel values
+    (T, C) in file units."""
     if units is None:
         scale = motion.units.scale
     elif isinstance(units, str):
@@ -542,8 +565,7 @@ def dumps(motion: Motion, *, units: str | float | None = None) -> str:
     out.append("MOTION")
     out.append(f"Frames: {T}")
     out.append(f"Frame Time: {1.0 / motion.fps:.8f}")
-    out.extend(_fmt(values))
-    return "\n".join(out) + "\n"
+    return "\n".join(out) + "\n", values
 
 
 TOE_END = "_ToeEnd"   # the name given to a foot's End Site read as its toe joint
@@ -621,6 +643,7 @@ def standing_axis(motion: Motion, *, samples: int = 500) -> Standing | None:
 def write(motion: Motion, path, *, units: str | float | None = None) -> Path:
     """Write a motion as standard BVH (readable by Blender and three.js's BVHLoader).
 
-    The file is written to a temporary name and renamed, so a failure leaves nothing.
+    The file is written to a temporary name and renamed, so a failure leaves nothing, and
+    its frames are formatted :data:`WRITE_ROWS` at a time, so the text is never held whole.
     """
-    return atomic_write_text(path, dumps(motion, units=units))
+    return atomic_write_chunks(path, (piece.encode("utf-8") for piece in _text_pieces(motion, units)))

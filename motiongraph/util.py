@@ -36,6 +36,13 @@ def read_regular(path, limit: int, what: str = "file", error=None) -> bytes:
 def atomic_write_bytes(path, data: bytes) -> Path:
     """Write ``data`` to ``path`` through a temporary file in the same folder and a rename,
     so readers never see a half-written file and a failure leaves nothing behind."""
+    return atomic_write_chunks(path, (data,))
+
+
+def atomic_write_chunks(path, chunks) -> Path:
+    """As :func:`atomic_write_bytes`, the bytes given piece by piece (an iterable of
+    ``bytes``), so a large file is never held whole in memory; an error while the pieces
+    are made leaves nothing behind either."""
     from .errors import MotionGraphError
     path = Path(path)
     if path.is_symlink():              # write where the link points, keep the link
@@ -50,7 +57,8 @@ def atomic_write_bytes(path, data: bytes) -> Path:
         os.umask(umask)
         os.fchmod(fd, 0o666 & ~umask)  # as a plain open() would, not mkstemp's 0600
         with os.fdopen(fd, "wb") as f:
-            f.write(data)
+            for piece in chunks:
+                f.write(piece)
         os.replace(tmp, path)
     except BaseException:
         try:

@@ -292,3 +292,22 @@ def test_writing_refuses_units_that_are_not_a_positive_length(units):
     m = mg.read_bvh(shipped_clip("dataset-2_walk_normal_001"))[:5]
     with pytest.raises(BVHError, match="units"):
         bvh.dumps(m, units=units)
+
+
+def test_a_file_written_a_few_frames_at_a_time_is_its_text_and_a_failure_leaves_nothing(walk, tmp_path, monkeypatch):
+    monkeypatch.setattr(bvh, "WRITE_ROWS", 9)          # 280 frames: 32 pieces, the last one short
+    out = mg.write_bvh(walk, tmp_path / "w.bvh")
+    assert out.read_text() == bvh.dumps(walk)
+    assert mg.read_bvh(out).num_frames == walk.num_frames
+    made = []
+    real = bvh._fmt
+
+    def fail_later(a):
+        made.append(len(a))
+        if len(made) == 3:
+            raise OSError(28, "No space left on device")
+        return real(a)
+    monkeypatch.setattr(bvh, "_fmt", fail_later)
+    with pytest.raises(OSError):
+        mg.write_bvh(walk, tmp_path / "x.bvh")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["w.bvh"]     # no file, no temporary
