@@ -59,6 +59,9 @@ __all__ = ["GaitFamily", "Rendered", "family_from_clips", "WALKING_CATEGORIES"]
 
 WALKING_CATEGORIES = ("walk", "turn-left", "turn-right")
 
+#: frames whose poses :meth:`GaitFamily.render` blends at a time (about 25 MB of temporaries)
+RENDER_ROWS = 1024
+
 
 def _rot2(theta, v):
     """2D vectors (..., 2) as (x, z) rotated by ``theta`` about +Y (heading + theta)."""
@@ -308,6 +311,17 @@ class GaitFamily:
         """Seconds of each slot (step) of these cycles and weights."""
         return self._slots(np.asarray(cycles, int), np.asarray(weights, float), first)[3]
 
+    def _blend_poses(self, idx, p0, fr, w) -> np.ndarray:
+        """Rotations (n, J, 4) of n frames, each the weighted blend of its entries' poses
+        (``idx``, ``p0``, ``fr``, ``w`` (n, 2K): cycle, frame, fraction to the next frame,
+        weight), every quaternion kept in the first entry's hemisphere."""
+        qa = self.rotations[idx, p0]                                       # (n, 2K, J, 4)
+        qb = self.rotations[idx, p0 + 1]
+        qb = np.where(np.sum(qa * qb, axis=-1, keepdims=True) < 0, -qb, qb)
+        q = (1 - fr)[..., None, None] * qa + fr[..., None, None] * qb
+        q = np.where(np.sum(q * q[:, :1], axis=-1, keepdims=True) < 0, -q, q)
+        return quat.normalize(np.sum(w[..., None, None] * q, axis=1))
+
     def render(self, cycles: np.ndarray, weights: np.ndarray, *, start=(0.0, 0.0), heading: float = 0.0,
                name: str = "gait") -> Rendered:
         """The motion of a sequence of slots, one step each, alternating first and second
@@ -335,12 +349,12 @@ class GaitFamily:
         # poses at each entry's phase, blended across entries
         p0, fr = self._pos(uu)                                             # (nf, 2K)
         height = np.sum(w * ((1 - fr) * self.height[idx, p0] + fr * self.height[idx, p0 + 1]), axis=1)
-        qa = self.rotations[idx, p0]                                       # (nf, 2K, J, 4)
-        qb = self.rotations[idx, p0 + 1]
-        qb = np.where(np.sum(qa * qb, axis=-1, keepdims=True) < 0, -qb, qb)
-        q = (1 - fr)[..., None, None] * qa + fr[..., None, None] * qb
-        q = np.where(np.sum(q * q[:, :1], axis=-1, keepdims=True) < 0, -q, q)
-        rot = quat.normalize(np.sum(w[..., None, None] * q, axis=1))
+        # a few (rows, 2K, J, 4) temporaries a block of frames at a time (per frame, so the
+        # same numbers as all at once): whole, a 3 km walk held 1.2 GB of them at once
+        rot = np.empty((nf,) + self.rotations.shape[2:])
+        for a in range(0, nf, RENDER_ROWS):
+            s = slice(a, a + RENDER_ROWS)
+            rot[s] = self._blend_poses(idx[s], p0[s], fr[s], w[s])
         sk = self.skeleton
         root_q = quat.yaw_mul(psi, rot[:, sk.root])
         root_p = np.stack([ground[:, 0], height, ground[:, 1]], axis=-1)

@@ -50,6 +50,18 @@ def test_errors_are_one_line_exit_2(tmp_path):
     assert list(tmp_path.iterdir()) == [bad]
 
 
+def test_running_out_of_memory_is_one_line_exit_2(monkeypatch, capsys, tmp_path):
+    from motiongraph import bvh
+
+    def exhausted(*a, **k):
+        raise MemoryError
+    monkeypatch.setattr(bvh, "read", exhausted)
+    assert main(["convert", str(shipped_clip("02_01")), str(tmp_path / "o.bvh")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("motiongraph: error: out of memory") and len(err.strip().splitlines()) == 1
+    assert not list(tmp_path.iterdir())
+
+
 def test_the_package_and_help_load_no_numerics():
     # names resolve on first use: `import motiongraph` and `--help` start without numpy/scipy
     import subprocess

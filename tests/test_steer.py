@@ -96,6 +96,17 @@ def test_render_refuses_bad_slots(family):
         family.render(np.array([[0, 1]]), np.array([[0.7, 0.7]]))
 
 
+def test_render_blends_a_block_of_frames_at_a_time_to_the_same_bits(family, monkeypatch):
+    from motiongraph import gait
+    p = Planner().plan(family, load_curve("circle:radius=4"))
+    whole = family.render(p.cycles, p.weights, start=p.start, heading=p.heading)
+    monkeypatch.setattr(gait, "RENDER_ROWS", 7)
+    blocks = family.render(p.cycles, p.weights, start=p.start, heading=p.heading)
+    assert whole.motion.num_frames > 7 * 20
+    assert np.array_equal(blocks.motion.rotations, whole.motion.rotations)
+    assert np.array_equal(blocks.motion.root_translation, whole.motion.root_translation)
+
+
 # -- the planner, judged on the raw walk ---------------------------------------------------
 def raw_walk(family, curve, planner):
     p = planner.plan(family, curve)
