@@ -53,6 +53,12 @@ def new_path(name, f):
     return f.path.transformed(scale=scale), "time"
 
 
+def _nanmax(values) -> float:
+    """The largest of ``values``, leaving out NaN (a clip with no toe plant has no drift)."""
+    v = np.array(list(values), dtype=float)
+    return float(np.nanmax(v)) if np.isfinite(v).any() else float("nan")
+
+
 def over(motion, limit=200.0):
     return metrics.pops(motion).per_frame > limit
 
@@ -143,8 +149,8 @@ def main():
         print(f"  {fps:5.1f} fps {name:11s} {sum(r['new_pops'] > 0 for r in rs):3d}/{len(rs):3d}  "
               f"{max(r['accel_ratio'] for r in rs):7.2f}  {sum(r['accel_ratio'] > 1.5 for r in rs):3d} "
               f"({sum(r['accel_ratio'] > 1.5 and not r['warned'] for r in rs):2d})  "
-              f"{max(r['drift_cm'] - r['capture_drift_cm'] for r in rs):7.2f} cm "
-              f"({max(r['same_plants_cm'] - r['capture_drift_cm'] for r in rs):5.2f} cm)")
+              f"{_nanmax(r['drift_cm'] - r['capture_drift_cm'] for r in rs):7.2f} cm "
+              f"({_nanmax(r['same_plants_cm'] - r['capture_drift_cm'] for r in rs):5.2f} cm)")
     worse = [r for r in plain if r["drift_cm"] > r["capture_drift_cm"]]
     print(f"drift worse than the capture's: {len(worse)} of {len(plain)} edits with plants found in the edit, "
           f"{sum(r['same_plants_cm'] > r['capture_drift_cm'] for r in plain)} on the capture's own plant frames "
