@@ -325,19 +325,30 @@ def test_captured_walks_drift_as_documented():
 
 
 def test_drift_on_given_plants_measures_those_frames():
+    from types import SimpleNamespace
     walk = load(WALKS[0])
     d = metrics.footplant_drift(walk)
     again = metrics.footplant_drift(walk, plants=d.plants)
     np.testing.assert_array_equal(again.values, d.values)
     assert again.plants == d.plants
-    # a captured walk at 120 fps, straightened: its last right toe plant, found in the edit,
-    # starts 17 frames before the capture's (the toe lands half a millimetre lower, under the
-    # 3 cm threshold) and takes in the approach; on the capture's own frames it is held
+    # the toes dragged along the floor between the plants: found in the motion, the runs
+    # merge and drift metres; on the given runs nothing changes
+    p = walk.positions.copy()
+    for toe in {j for j, _, _ in d.plants}:
+        free = np.ones(walk.num_frames, bool)
+        for j, a, b in d.plants:
+            if j == toe:
+                free[a:b] = False
+        p[free, toe, 1] = np.percentile(p[:, toe, 1], 1)       # on the floor, moving on
+    dragged = SimpleNamespace(positions=p, skeleton=walk.skeleton, fps=walk.fps, num_frames=walk.num_frames)
+    assert metrics.footplant_drift(dragged).mean > 10 * d.mean
+    np.testing.assert_allclose(metrics.footplant_drift(dragged, plants=d.plants).values, d.values)
+    # a captured walk at 120 fps, straightened: on the capture's own plant frames the edit
+    # holds its plants at least as well as the capture
     m = mg.read_bvh(shipped_clip("bandai-namco/dataset-2_walk_normal_012.bvh")).resample(120.0)
     f = factor(m)
     edited = edit_with_constraints(f, f.path.straightened()).motion
     d0 = metrics.footplant_drift(m)
-    assert metrics.footplant_drift(edited).mean > d0.mean + 0.3
     assert metrics.footplant_drift(edited, plants=d0.plants).mean <= d0.mean
     toe = d0.plants[0][0]
     for bad in ([(toe, 5, 5)], [(toe, -1, 10)], [(toe, 0, m.num_frames + 1)], [(0, 0, 10)]):
