@@ -847,8 +847,8 @@ def main(argv=None) -> int:
         print(f"motiongraph: error:{name} {e.strerror or e}", file=sys.stderr)
         return 2
     except MemoryError:
-        print("motiongraph: error: out of memory (about 9 KB a frame of the result: a shorter curve, a lower "
-              "frame rate or fewer clips needs less)", file=sys.stderr)
+        print("motiongraph: error: out of memory (a shorter curve, a lower frame rate or fewer clips needs less)",
+              file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("motiongraph: interrupted", file=sys.stderr)

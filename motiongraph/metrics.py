@@ -80,7 +80,7 @@ def footplant_drift(motion, *, joints=None, height: float = 0.03, min_duration: 
             if int(j) not in col or not (0 <= int(a) < int(b) <= T):
                 raise MotionGraphError(f"plant {(j, a, b)} is not a run of one of joints {joints} within {T} frames")
             found.append((col[int(j)], int(j), int(a), int(b)))
-    values, plants = [], []
+    values, kept = [], []
     for f, j, a, b in found:
         n = b - a
         cut = int(round(n * (1 - middle) / 2))
@@ -89,11 +89,11 @@ def footplant_drift(motion, *, joints=None, height: float = 0.03, min_duration: 
             continue
         med = np.median(seg, axis=0)
         values.append(100.0 * np.linalg.norm(seg - med, axis=1).max())
-        plants.append((int(j), int(a), int(b)))
+        kept.append((int(j), int(a), int(b)))
     v = np.array(values)
     if len(v) == 0:
-        return Drift(v, float("nan"), float("nan"), plants)
-    return Drift(v, float(v.mean()), float(np.percentile(v, 95)), plants)
+        return Drift(v, float("nan"), float("nan"), kept)
+    return Drift(v, float(v.mean()), float(np.percentile(v, 95)), kept)
 
 
 def _toe_h_v(motion, joints):
