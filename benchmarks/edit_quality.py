@@ -166,7 +166,8 @@ def main():
               f"{sum(q['max_accel'] < p['max_accel'] for p, q in pairs)}, 99th-percentile acceleration at or "
               f"below per-frame IK's on {sum(q['p99_accel'] <= p['p99_accel'] for p, q in pairs)}, drift at most "
               f"1 cm on {sum(q['drift_cm'] <= 1.0 for q in planted)} of the {len(planted)} with toe plants "
-              f"(no worse than the capture's on {sum(q['drift_cm'] <= q['capture_drift_cm'] for q in planted)}), "
+              f"(no worse than the capture's on {sum(q['drift_cm'] <= q['capture_drift_cm'] for q in planted)}; "
+              f"on the capture's own plant frames {sum(q['same_plants_cm'] <= q['capture_drift_cm'] for q in planted)}), "
               f"median {np.median([q['time_s'] for _, q in pairs]):.2f} s, "
               f"slowest {max(q['time_s'] for _, q in pairs):.2f} s")
     print(json.dumps({
@@ -175,6 +176,9 @@ def main():
         "refined_max_drift_cm": max((r["drift_cm"] for r in refined if np.isfinite(r["drift_cm"])), default=None),
         "refined_drift_at_most_1cm": sum(r["drift_cm"] <= 1.0 for r in refined),
         "refined_with_toe_plants": sum(bool(np.isfinite(r["drift_cm"])) for r in refined),
+        "refined_no_worse_than_capture": sum(r["drift_cm"] <= r["capture_drift_cm"] for r in refined),
+        "refined_no_worse_than_capture_on_its_plants": sum(r["same_plants_cm"] <= r["capture_drift_cm"]
+                                                           for r in refined),
         "refined_p99_not_above_ik": sum(q["p99_accel"] <= p["p99_accel"]
                                         for p, q in zip(rows, rows[1:]) if not p["refine"] and q["refine"]),
         "edits_with_new_pops": sum(r["new_pops"] > 0 for r in plain),
