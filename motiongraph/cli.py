@@ -424,7 +424,12 @@ def cmd_library_build(args) -> int:
 
 def cmd_library_info(args) -> int:
     from .library import load
-    info = load(args.dir).info()
+    lib = load(args.dir)
+    info = lib.info()
+    if args.graph:
+        out = lib.write_graph(_out_path(args.graph))
+        print(f"wrote {out}: {info['nodes']} clip segments ({info['nodes_kept']} kept), {info['transitions']} "
+              f"transitions ({info['transitions_kept']} kept)", file=sys.stderr)
     if args.json:
         print(json.dumps(info, indent=1, default=str))
     else:
@@ -742,6 +747,9 @@ def _register_graph_commands(sub):
     s = lsub.add_parser("info", help="describe a saved library")
     s.add_argument("dir")
     s.add_argument("--json", action="store_true")
+    s.add_argument("--graph", metavar="OUT.graphml", default=None,
+                   help="also write the motion graph as GraphML (Gephi, yEd, Cytoscape, networkx): every clip "
+                   "segment and transition, marked kept where synthesis walks")
     s.set_defaults(func=cmd_library_info)
 
     s = sub.add_parser("cache", help="the cache of built libraries: info, or clear it")

@@ -30,7 +30,7 @@ from .memo import memo
 from .motion import Motion, Units
 from .resources import cache_dir, shipped_library_dir, shipped_manifest
 from .skeleton import Skeleton
-from .util import MAX_TEXT_BYTES, atomic_write_bytes, atomic_write_text, make_folder, read_regular
+from .util import MAX_TEXT_BYTES, atomic_write_bytes, atomic_write_chunks, atomic_write_text, make_folder, read_regular
 
 __all__ = ["Clip", "Library", "build", "build_params", "from_clips", "save", "load", "load_or_build", "collect_sources",
            "cache_dir", "cached", "save_family", "load_family", "DEFAULT_CATEGORIES", "FORMAT_VERSION"]
@@ -115,6 +115,40 @@ class Library:
     @property
     def styles(self) -> list:
         return sorted({c.style for c in self.clips})
+
+    def graph_for_export(self):
+        """The whole motion graph (every clip, before pruning) with plain attributes, for
+        tools outside Python: nodes ``"INDEX:CLIP:START-STOP"`` (frames ``START <= f < STOP``) with
+        ``clip`` (its name), ``clip_index``, ``start``, ``stop``, ``seconds``, ``category``,
+        ``style`` and ``kept`` (in the pruned graph synthesis walks, its largest strongly
+        connected component); edges with ``kind`` (``continue`` or ``transition``),
+        ``cost_m`` (the transition's point-cloud distance, metres RMS; 0 to continue),
+        ``blend_frames``, ``from_frame``/``to_frame`` (a transition's frames in its clips,
+        -1 to continue) and ``kept``. A new ``networkx.DiGraph``; the library is unchanged."""
+        import networkx as nx
+        self.graph()                                     # makes the full graph too
+        full = memo(self)[("full", None)]
+        kept = self.graph()
+        name = {n: f"{n[0]}:{self.clips[n[0]].name}:{n[1]}-{n[2]}" for n in full.nodes}   # unique however named
+        out = nx.DiGraph(library_key=self.key, fps=float(self.fps), window_frames=int(self.window))
+        for n, d in full.nodes(data=True):
+            c = self.clips[n[0]]
+            out.add_node(name[n], clip=c.name, clip_index=int(n[0]), start=int(n[1]), stop=int(n[2]),
+                         seconds=round((n[2] - n[1]) / self.fps, 6), category=str(c.category),
+                         style=str(c.style), kept=bool(n in kept))
+        for u, v, d in full.edges(data=True):
+            t = d.get("transition")
+            out.add_edge(name[u], name[v], kind=str(d["kind"]), cost_m=float(d["cost"]),
+                         blend_frames=int(d["blend"]), from_frame=-1 if t is None else int(t.i),
+                         to_frame=-1 if t is None else int(t.j), kept=bool(kept.has_edge(u, v)))
+        return out
+
+    def write_graph(self, path) -> Path:
+        """Write :meth:`graph_for_export` as GraphML (Gephi, yEd, Cytoscape and
+        ``networkx.read_graphml`` open it), atomically; the path written."""
+        import networkx as nx
+        lines = nx.generate_graphml(self.graph_for_export())
+        return atomic_write_chunks(path, ((line + "\n").encode("utf-8") for line in lines))
 
     def info(self) -> dict:
         G = self.graph()

@@ -51,6 +51,8 @@ def atomic_write_chunks(path, chunks) -> Path:
         # a rename would put a plain file in place of a device, pipe or socket (/dev/null)
         raise MotionGraphError(f"cannot write {path}: not a regular file (a device, pipe, socket or folder)")
     folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():          # else mkstemp's error names the temporary file
+        raise MotionGraphError(f"cannot write {path}: folder {folder} does not exist")
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
     try:
         umask = os.umask(0)

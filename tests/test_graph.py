@@ -399,3 +399,31 @@ def test_row_blocks_find_the_same_transitions_as_whole_clip_pairs(small_library,
     assert G.relative_threshold(feats, min_gap=30) == thr
     assert G.find_transitions(feats, threshold=thr, separation=8, min_gap=30) == whole
     assert len(whole) > 50
+
+
+def test_the_motion_graph_exports_as_graphml_with_the_pruned_part_marked(small_library, tmp_path):
+    from motiongraph.cli import main
+    out = small_library.write_graph(tmp_path / "g.graphml")
+    G = nx.read_graphml(out)
+    info = small_library.info()
+    kept = small_library.graph()
+    assert G.number_of_nodes() == info["nodes"]
+    assert sum(d["kept"] for _, d in G.nodes(data=True)) == kept.number_of_nodes()
+    trans = [(u, v, d) for u, v, d in G.edges(data=True) if d["kind"] == "transition"]
+    assert sum(d["kept"] for *_, d in trans) == info["transitions_kept"]
+    # every node is its clip's frames, and the kept ones are the pruned graph's, frame for frame
+    assert sum(d["stop"] - d["start"] for _, d in G.nodes(data=True)) == sum(c.num_frames for c in small_library.clips)
+    assert sum(d["stop"] - d["start"] for _, d in G.nodes(data=True) if d["kept"]) == info["frames_kept"]
+    # a transition edge leaves its clip at from_frame and enters the next at to_frame + 1, at its cost
+    by_pair = {(t.a, t.i, t.b, t.j): t.cost for t in small_library.transitions}
+    for u, v, d in trans[:50]:
+        a, b = G.nodes[u], G.nodes[v]
+        assert a["stop"] == d["from_frame"] and b["start"] == d["to_frame"] + 1
+        assert d["cost_m"] == pytest.approx(by_pair[(a["clip_index"], d["from_frame"], b["clip_index"], d["to_frame"])])
+    # the kept part is strongly connected, as the graph synthesis walks must be
+    sub = G.subgraph([n for n, d in G.nodes(data=True) if d["kept"]])
+    assert nx.is_strongly_connected(sub)
+    folder = save(small_library, tmp_path / "lib")
+    assert main(["library", "info", str(folder), "--graph", str(tmp_path / "cli.graphml")]) == 0
+    assert nx.read_graphml(tmp_path / "cli.graphml").number_of_nodes() == info["nodes"]
+    assert main(["library", "info", str(folder), "--graph", str(tmp_path / "no" / "g.graphml")]) == 2
