@@ -84,13 +84,19 @@ class Library:
         key = ("graph", tuple(sorted(categories)) if categories else None, tuple(sorted(styles)) if styles else None)
         derived = memo(self)
         if key not in derived:
-            if ("full", None) not in derived:
-                derived[("full", None)] = build_graph(
-                    [c.num_frames for c in self.clips], self.transitions, self.window,
-                    categories=[c.category for c in self.clips], styles=[c.style for c in self.clips])
-            derived[key] = prune(derived[("full", None)], set(categories) if categories else None,
+            derived[key] = prune(self.full_graph(), set(categories) if categories else None,
                                  set(styles) if styles else None)
         return derived[key]
+
+    def full_graph(self):
+        """The whole motion graph, every clip, before pruning (:func:`motiongraph.graph.build_graph`);
+        cached."""
+        derived = memo(self)
+        if ("full", None) not in derived:
+            derived[("full", None)] = build_graph(
+                [c.num_frames for c in self.clips], self.transitions, self.window,
+                categories=[c.category for c in self.clips], styles=[c.style for c in self.clips])
+        return derived[("full", None)]
 
     def family(self, style: str | None = None, categories=None):
         """The gait family (:mod:`motiongraph.gait`) of this library's walking clips of one
@@ -126,12 +132,10 @@ class Library:
         ``blend_frames``, ``from_frame``/``to_frame`` (a transition's frames in its clips,
         -1 to continue) and ``kept``. A new ``networkx.DiGraph``; the library is unchanged."""
         import networkx as nx
-        self.graph()                                     # makes the full graph too
-        full = memo(self)[("full", None)]
-        kept = self.graph()
+        full, kept = self.full_graph(), self.graph()
         name = {n: f"{n[0]}:{self.clips[n[0]].name}:{n[1]}-{n[2]}" for n in full.nodes}   # unique however named
         out = nx.DiGraph(library_key=self.key, fps=float(self.fps), window_frames=int(self.window))
-        for n, d in full.nodes(data=True):
+        for n in full.nodes:
             c = self.clips[n[0]]
             out.add_node(name[n], clip=c.name, clip_index=int(n[0]), start=int(n[1]), stop=int(n[2]),
                          seconds=round((n[2] - n[1]) / self.fps, 6), category=str(c.category),
@@ -151,8 +155,7 @@ class Library:
         return atomic_write_chunks(path, ((line + "\n").encode("utf-8") for line in lines))
 
     def info(self) -> dict:
-        G = self.graph()
-        full = memo(self)[("full", None)]
+        G, full = self.graph(), self.full_graph()
         by_style = {s: sum(n[2] - n[1] for n in self.graph(styles=[s]).nodes) for s in self.styles}
         kept_frames = sum(n[2] - n[1] for n in G.nodes)
         loops = sum(1 for t in self.transitions if t.a == t.b and t.j < t.i)

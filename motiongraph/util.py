@@ -5,8 +5,8 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["atomic_write_text", "atomic_write_bytes", "make_folder", "smoothstep", "read_regular", "MAX_TEXT_BYTES",
-           "remembered"]
+__all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_write_chunks", "make_folder", "smoothstep", "read_regular",
+           "MAX_TEXT_BYTES", "remembered"]
 
 #: the most a JSON or CSV input (a curve, a manifest, footplant annotations) may hold
 MAX_TEXT_BYTES = 64 << 20

@@ -311,3 +311,10 @@ def test_a_file_written_a_few_frames_at_a_time_is_its_text_and_a_failure_leaves_
     with pytest.raises(OSError):
         mg.write_bvh(walk, tmp_path / "x.bvh")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["w.bvh"]     # no file, no temporary
+
+
+def test_writing_into_a_missing_folder_names_the_folder(walk, tmp_path):
+    from motiongraph.errors import MotionGraphError
+    with pytest.raises(MotionGraphError, match=f"folder {re.escape(str(tmp_path / 'no'))} does not exist"):
+        mg.write_bvh(walk, tmp_path / "no" / "w.bvh")
+    assert list(tmp_path.iterdir()) == []
