@@ -43,7 +43,10 @@ a pure function, testable alone: :func:`rigid_foot_targets`, :func:`toe_roll` an
 :func:`pelvis_shift` and :func:`lowered_root` (the pelvis), :func:`leg_stretch` (bones), :func:`carry_free_feet` and
 :func:`floor_lift` (the filters on free feet), :func:`solve_legs` (IK); :func:`solve` composes them. Optional spacetime refinement
 (:func:`refine`) smooths the displacement the constraints add, by Levenberg-Marquardt with
-a banded Jacobian.
+a banded Jacobian. A path edit (:func:`edit_with_constraints`) runs it on its own, on short
+windows, wherever the per-frame solve makes a knee, ankle or toe faster than :data:`CALM`
+times the capture's largest acceleration (:func:`calm_peaks`: a nearly straight knee
+whipped as a toe lets go to catch up a stride the edit lengthened).
 """
 from __future__ import annotations
 
@@ -145,7 +148,9 @@ class SolveResult(NamedTuple):
     """The solved motion, the largest constraint error (m), the per-(frame, joint) errors,
     where plants were out of reach (:class:`Reach`; empty when none were), where the
     pelvis crouched to keep them (:class:`Crouch`; empty when it never went deep), and
-    where bones were stretched to reach them (:class:`Stretch`; empty when none was)."""
+    where bones were stretched to reach them (:class:`Stretch`; empty when none was), and the
+    frames whose leg accelerations had them refined locally (``calmed``, :func:`calm_peaks`;
+    empty when none did)."""
 
     motion: object
     max_error: float
@@ -153,6 +158,7 @@ class SolveResult(NamedTuple):
     reach: Reach = Reach(np.zeros(0, dtype=int), 0.0, 0.0, 0.0)
     crouch: Crouch = Crouch(np.zeros(0, dtype=int), 0.0, 0.0)
     stretch: Stretch = Stretch(np.zeros(0, dtype=int), 0.0, 0.0)
+    calmed: np.ndarray = np.zeros(0, dtype=int)
 
 
 _EASE_MEMO: dict = {}
@@ -1266,6 +1272,23 @@ def _reach_limit(sk, leg, P, reach, slack: float = REACH_SLACK):
     return np.minimum(np.maximum(reach * (a + b), own + slack * (a + b)), (a + b) * FULL_REACH)
 
 
+#: times the capture's largest joint acceleration past which a path edit's leg joints are
+#: refined locally (:func:`calm_peaks`): x1.5 time stretches of walks with long strides
+#: (a giant walk at 60 and 120 fps, a masculine walk at 30) reached 1.53-1.56x, the knee
+#: whipped as a nearly straight leg let its toe go to catch up the longer stride
+CALM = 1.4
+#: seconds a refined window reaches beyond the frames that pass :data:`CALM` on each side
+CALM_PAD = 0.25
+#: :func:`refine`'s weight on the plants (per metre of error) in a window. The refinement
+#: lets a toe start a few millimetres early in the frame it is let go (largest plant error
+#: over the edits it calms: 3-7 mm, 10.5 mm on a held-out strut); 10 holds them within 5 mm
+#: but leaves a held-out walk's x1.5 stretch at 1.76x (1.10x with 3)
+CALM_HOLD = 3.0
+#: frames at each inner end of a refined window held exactly as solved, so it joins the
+#: rest of the motion with the solved positions and velocities
+CALM_EDGE = 2
+
+
 def cleanup(motion, footplants: Footplants | None = None, **options) -> SolveResult:
     """Footskate cleanup: every detected (or given) plant held at its mean position."""
     fp = detect_footplants(motion) if footplants is None else footplants
@@ -1274,11 +1297,16 @@ def cleanup(motion, footplants: Footplants | None = None, **options) -> SolveRes
 
 def edit_with_constraints(factored, new_path, *, timing: str = "arclength", offset: float = 0.0,
                           instant: str = "middle", footplants: Footplants | None = None,
-                          legs=None, **options) -> SolveResult:
+                          legs=None, calm: float | None = CALM, **options) -> SolveResult:
     """A path edit with footplants kept: each plant of the original is moved by the edit
     transform of one instant (``begin``/``middle``/``end``) and re-established by :func:`solve`
     (with ``reach_slack`` :data:`EDIT_REACH_SLACK` and ``tolerance`` :data:`EDIT_TOLERANCE`
-    unless ``options`` give them: the pelvis, not the knee, takes a lengthened stride)."""
+    unless ``options`` give them: the pelvis, not the knee, takes a lengthened stride).
+
+    ``calm``: where the solved legs accelerate faster than ``calm`` times the capture's largest
+    joint acceleration (its pose jumps left out, :func:`motiongraph.metrics.jumps`), and
+    faster than the unconstrained edit there, those frames are refined locally
+    (:func:`calm_peaks`; the result's ``calmed`` names them); None: never."""
     from .constraints import plant_anchors
     from .edit import edit_transform, transformed_motion
     cache = memo(factored)
@@ -1302,37 +1330,63 @@ def edit_with_constraints(factored, new_path, *, timing: str = "arclength", offs
         cache[hkey] = hinge_axes(factored.motion, use.values())
     options.setdefault("reach_slack", EDIT_REACH_SLACK)   # beyond the captured extension: a longer stride
     options.setdefault("tolerance", EDIT_TOLERANCE)
-    return solve(edited, joints=fp.joints, targets=targets, legs=use, hinge=cache[hkey], **options)
+    out = solve(edited, joints=fp.joints, targets=targets, legs=use, hinge=cache[hkey], **options)
+    if calm is None:
+        return out
+    if not (np.isfinite(calm) and calm >= 1.0):
+        raise MotionGraphError(f"calm: expected a multiple of the capture's largest acceleration of at least 1 "
+                               f"(None: never refine), got {calm}")
+    if "largest_accel" not in cache:
+        from .metrics import jumps, smooth_pops
+        jumped = jumps(factored.motion)
+        cache["largest_accel"] = (smooth_pops(factored.motion, jumped).max, jumped)
+    largest, jumped = cache["largest_accel"]
+    if largest <= 0 or out.motion is edited or edited.num_frames != factored.motion.num_frames:
+        return out
+    calmed, where = calm_peaks(out, joints=fp.joints, targets=targets, reference=edited,
+                               limit=calm * largest, skip=jumped)
+    return calmed._replace(calmed=where.frames) if len(where.frames) else calmed
+
+
+#: residual values the Levenberg-Marquardt Jacobian evaluates at once (its perturbed offsets
+#: batched: a 61-frame window's 54 evaluations in one call, not 54 calls of Python overhead)
+JACOBIAN_BATCH = 2_000_000
 
 
 def _levenberg_marquardt(residuals, row_frame: np.ndarray, frames: int, per_frame: int, *,
                          iterations: int = 30, reach: int = 1, step: float = 1e-6,
                          damping: float = 1e-3, tol: float = 1e-5) -> np.ndarray:
-    """Minimise ``|residuals(x)|^2`` over ``x`` (frames * per_frame,), starting at 0, where
+    """Minimise ``|residuals(x)|^2`` over ``x`` (frames * per_frame,), starting at 0
+    (``residuals`` takes a batch (B, n) of offsets too, giving (B, R)), where
     residual row ``i`` depends only on the variables of frames ``row_frame[i] - reach`` to
     ``row_frame[i] + reach``. The Jacobian then comes from ``(2 reach + 1) per_frame``
     evaluations (columns ``2 reach + 1`` frames apart never share a row, so they are
     perturbed together), and each step is one sparse solve of the damped normal equations
     (banded). Stops after ``iterations`` Jacobians or when a step lowers the cost by less
     than a ``tol`` share."""
-    from scipy.sparse import csr_matrix, diags
-    from scipy.sparse.linalg import spsolve
+    from scipy.sparse import csr_matrix
+    from scipy.linalg import solveh_banded
     n = frames * per_frame
     span = 2 * reach + 1
     x = np.zeros(n)
     r = residuals(x)
     cost = float(r @ r)
     lam = damping
+    groups = [(f0, v, np.arange(f0, frames, span) * per_frame + v)
+              for f0 in range(span) for v in range(per_frame)]
+    groups = [g for g in groups if len(g[2])]
+    # the perturbed evaluations run as batches of at most JACOBIAN_BATCH residual values
+    batch = max(1, min(len(groups), JACOBIAN_BATCH // max(len(r), 1)))
     for _ in range(iterations):
         rows, cols, vals = [], [], []
-        for f0 in range(span):
-            for v in range(per_frame):
-                idx = np.arange(f0, frames, span) * per_frame + v
-                if not len(idx):
-                    continue
-                xp = x.copy()
-                xp[idx] += step
-                d = (residuals(xp) - r) / step
+        for b0 in range(0, len(groups), batch):
+            chunk = groups[b0:b0 + batch]
+            xp = np.repeat(x[None], len(chunk), axis=0)
+            for k, (_f0, _v, idx) in enumerate(chunk):
+                xp[k, idx] += step
+            D = (residuals(xp) - r) / step
+            for k, (f0, v, _idx) in enumerate(chunk):
+                d = D[k]
                 nz = np.flatnonzero(d)
                 cf = f0 + span * np.round((row_frame[nz] - f0) / span).astype(int)   # the column's frame
                 ok = (cf >= 0) & (cf < frames) & (np.abs(cf - row_frame[nz]) <= reach)
@@ -1340,12 +1394,22 @@ def _levenberg_marquardt(residuals, row_frame: np.ndarray, frames: int, per_fram
                 cols.append(cf[ok] * per_frame + v)
                 vals.append(d[nz[ok]])
         Jm = csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(len(r), n))
-        A = (Jm.T @ Jm).tocsc()
+        A = (Jm.T @ Jm).tocoo()
         g = Jm.T @ r
-        scale = np.maximum(A.diagonal(), 1e-9)
+        # the normal equations are banded: a residual joins the variables of 2 reach + 1
+        # frames, so A joins those of 4 reach + 1 (a symmetric banded solve, LAPACK's pbsv)
+        u = (2 * reach + 1) * per_frame - 1
+        band = np.zeros((u + 1, n))
+        up = A.row <= A.col
+        if np.any(A.col[up] - A.row[up] > u):          # cannot happen: the Jacobian keeps to reach
+            raise MotionGraphError("refine: the normal equations are not banded as the residuals declare")
+        np.add.at(band, (u + A.row[up] - A.col[up], A.col[up]), A.data[up])
+        diag = band[u].copy()
+        scale = np.maximum(diag, 1e-9)
         improved, rel = False, 0.0
         for _try in range(8):
-            dx = spsolve(A + diags(lam * scale), -g)
+            band[u] = diag + lam * scale
+            dx = solveh_banded(band, -g, check_finite=False)
             r_new = residuals(x + dx)
             c_new = float(r_new @ r_new)
             if c_new < cost:
@@ -1370,7 +1434,7 @@ REFINE_EXCESS = 1.5
 
 
 def refine(result: SolveResult, *, joints, targets, smooth: float = 0.3, excess: float = REFINE_EXCESS,
-           iterations: int = 30, tol: float = 1e-2, reference=None) -> SolveResult:
+           iterations: int = 30, tol: float = 1e-2, reference=None, keep=None, hold: float = 3.0) -> SolveResult:
     """Optional spacetime refinement of a solved motion.
 
     Minimises, over small rotation-vector offsets of hip, knee and ankle on all frames,
@@ -1389,8 +1453,11 @@ def refine(result: SolveResult, *, joints, targets, smooth: float = 0.3, excess:
     by finite differences over interleaved column groups, and each step is one sparse banded
     solve. It trades a little constraint accuracy for smoother legs where per-frame IK leaves
     a kink.
+
+    ``keep`` (T,) bool: frames left exactly as solved (their offsets held at zero), e.g. a
+    window's edges where it joins the rest of a motion (:func:`calm_peaks`).
     """
-    for name, v in (("smooth", smooth), ("excess", excess), ("tol", tol)):
+    for name, v in (("smooth", smooth), ("excess", excess), ("tol", tol), ("hold", hold)):
         if not (np.isfinite(v) and v >= 0):
             raise MotionGraphError(f"refine: {name} must be a finite value >= 0, got {v}")
     if int(iterations) != iterations or iterations < 0:
@@ -1407,11 +1474,20 @@ def refine(result: SolveResult, *, joints, targets, smooth: float = 0.3, excess:
     base = m.rotations
     w = np.sqrt(smooth) * (m.fps / 30.0) ** 2
     stay = 0.02                                        # per radian of offset
-    hold = 3.0                                         # per metre of constraint error
+    if keep is None:
+        free_frames = np.ones((T, 1, 1))
+    else:
+        keep = np.asarray(keep, dtype=bool)
+        if keep.shape != (T,):
+            raise MotionGraphError(f"refine: keep: expected ({T},) frames, got {keep.shape}")
+        free_frames = (~keep).astype(float)[:, None, None]
+
+    def offsets(x):
+        return x.reshape(x.shape[:-1] + (T, J, 3)) * free_frames
 
     def pose(x):
         rot = np.array(base)
-        rot[:, leg_joints] = quat.mul(base[:, leg_joints], quat.exp(x.reshape(T, J, 3)))
+        rot[:, leg_joints] = quat.mul(base[:, leg_joints], quat.exp(offsets(x)))
         return m.with_(rotations=rot)
 
     # Only the legs move: their pelvis frames are computed once, and each evaluation runs
@@ -1423,10 +1499,14 @@ def refine(result: SolveResult, *, joints, targets, smooth: float = 0.3, excess:
     need = sorted(set(int(j) for j in joints) | set(watch))
 
     def leg_positions(x):
-        """Positions (T, len(need), 3) of the constrained and watched joints for offsets x."""
+        """Positions (..., T, len(need), 3) of the constrained and watched joints for
+        offsets x (..., n): one set of offsets, or a batch (the Jacobian's columns)."""
         if not chains_ok:
-            return pose(x).positions[:, need]
-        L = quat.mul(base[:, leg_joints], quat.exp(x.reshape(T, J, 3)))
+            if x.ndim == 1:
+                return pose(x).positions[:, need]
+            return np.stack([pose(xi).positions[:, need] for xi in x])
+        L = quat.mul(base[:, leg_joints], quat.exp(offsets(x)))
+        shape = L.shape[:-2] + (3,)
         out = {}
         for leg in legs:
             par = sk.parents[leg.hip]
@@ -1434,10 +1514,10 @@ def refine(result: SolveResult, *, joints, targets, smooth: float = 0.3, excess:
             rot, pos = prot, ppos
             for j in (leg.hip, leg.knee, leg.ankle):
                 pos = pos + quat.mul_vec(rot, bone_offsets(sk, j, m.stretch))
-                rot = quat.mul(rot, L[:, col[j]])
-                out[j] = pos
+                rot = quat.mul(rot, L[..., col[j], :])
+                out[j] = np.broadcast_to(pos, shape)      # the hip: the same for every offset
             out[leg.toe] = pos + quat.mul_vec(rot, bone_offsets(sk, leg.toe, m.stretch))
-        return np.stack([out[j] for j in need], axis=1)
+        return np.stack([out[j] for j in need], axis=-2)
 
     at = {j: n for n, j in enumerate(need)}
     ci = [at[int(j)] for j in joints]
@@ -1448,18 +1528,23 @@ def refine(result: SolveResult, *, joints, targets, smooth: float = 0.3, excess:
     q0 = None
 
     def residuals(x):
+        """The residual vector (..., R) of offsets x (..., n)."""
         p = leg_positions(x)
-        e = hold * (p[:, ci] - np.where(has[..., None], targets, 0.0)) * has[..., None]
-        q = p[:, wi] - q0
-        acc = w * (q[2:] - 2 * q[1:-1] + q[:-2])        # m/frame^2 at 30 fps, whatever the rate
+        e = hold * (p[..., ci, :] - aim) * has[..., None]
+        q = p[..., wi, :] - q0
+        d2 = q[..., 2:, :, :] - 2 * q[..., 1:-1, :, :] + q[..., :-2, :, :]
+        acc = w * d2                                    # m/frame^2 at 30 fps, whatever the rate
         # a displacement growing linearly costs no acceleration: a small pull towards the
         # per-frame IK pose keeps unconstrained stretches (and the clip's ends) where they were
         # and a free foot may not sink below its per-frame IK height (no dragged swings)
-        sink = lift * np.maximum(h_ik - p[:, fi, 1], 0.0) * free
-        a = quat.length(p[2:, wi] - 2 * p[1:-1, wi] + p[:-2, wi])
+        sink = lift * np.maximum(h_ik - p[..., fi, 1], 0.0) * free
+        pw = p[..., wi, :]
+        a = quat.length(pw[..., 2:, :, :] - 2 * pw[..., 1:-1, :, :] + pw[..., :-2, :, :])
         over = w_excess * soft_k * np.logaddexp(0.0, (a - a_ref) / soft_k)
-        return np.r_[e.ravel(), acc.ravel(), stay * x, sink.ravel(), over.ravel()]
+        lead = x.shape[:-1]
+        return np.concatenate([v.reshape(lead + (-1,)) for v in (e, acc, stay * x, sink, over)], axis=-1)
 
+    aim = np.where(has[..., None], targets, 0.0)
     q0 = (reference if reference is not None else m).positions[:, watch]
     # the acceleration (m/frame^2) each watched joint may keep on each frame: the lower of
     # the unconstrained edit's and the per-frame IK's, so refinement only takes peaks down
@@ -1486,6 +1571,90 @@ def refine(result: SolveResult, *, joints, targets, smooth: float = 0.3, excess:
     err = quat.length(out.positions[:, joints] - targets)
     finite = err[np.isfinite(err)]
     return SolveResult(out, float(finite.max()) if finite.size else 0.0, err)
+
+
+def _leg_accelerations(motion, joints) -> np.ndarray:
+    """(T, K) acceleration (m/s^2, second differences) of ``joints``, 0 on the end frames."""
+    p = motion.positions[:, joints]
+    out = np.zeros(p.shape[:2])
+    if len(p) >= 3:
+        out[1:-1] = np.linalg.norm(p[2:] - 2 * p[1:-1] + p[:-2], axis=-1) * motion.fps ** 2
+    return out
+
+
+class CalmWindows(NamedTuple):
+    """Frame windows ``(start, stop)`` a solve was refined on (:func:`calm_peaks`) and the
+    frames (K,) in them whose leg accelerations called for it."""
+
+    windows: tuple
+    frames: np.ndarray
+
+
+def calm_peaks(result: SolveResult, *, joints, targets, reference, limit: float,
+               pad: float = CALM_PAD, skip=None) -> tuple:
+    """``result`` with its legs refined (:func:`refine`) on short windows around the frames
+    where a knee, ankle or toe accelerates faster than ``limit`` (m/s^2) and faster than in
+    ``reference`` (the unconstrained edit, (T, ...) Motion) on that frame: what per-frame IK
+    added there, not the motion's own; frames ``skip`` (K,) and their neighbours are never
+    refined for (a clip's own pose jumps, :func:`motiongraph.metrics.jumps`, which an edit
+    keeps: CMU's T-pose first frame). Each window reaches ``pad`` seconds beyond those
+    frames (overlapping windows merge); its :data:`CALM_EDGE` frames at each inner end stay
+    as solved, so every other frame is ``result``'s exactly. A window is kept only where its
+    fastest knee, ankle or toe is slower than before.
+
+    Returns ``(SolveResult, CalmWindows)``; the result keeps ``result``'s reach, crouch and
+    stretch reports, its errors measured again against ``targets`` (T, F, 3)."""
+    if not (np.isfinite(limit) and limit > 0):
+        raise MotionGraphError(f"calm_peaks: limit must be a positive acceleration in m/s^2, got {limit}")
+    m = result.motion
+    T = m.num_frames
+    watch = [j for leg in m.skeleton.legs.values() for j in (leg.knee, leg.ankle, leg.toe)]
+    none = CalmWindows((), np.zeros(0, dtype=int))
+    if not watch or T < 3:
+        return result, none
+    a = _leg_accelerations(m, watch)
+    fast = np.any(a > limit, axis=1)
+    if skip is not None and len(skip):                  # the clip's own pose jumps and their neighbours
+        fast[np.clip(np.add.outer(np.asarray(skip, dtype=int), [-1, 0, 1]).ravel(), 0, T - 1)] = False
+    if not fast.any():
+        return result, none
+    a0 = _leg_accelerations(reference, watch)
+    hot = np.flatnonzero(fast & np.any((a > limit) & (a > a0), axis=1))
+    if not len(hot):
+        return result, none
+    n = max(int(round(pad * m.fps)), CALM_EDGE + 2)
+    windows = []
+    for f in hot:
+        a_, b_ = max(0, int(f) - n), min(T, int(f) + n + 1)
+        if windows and a_ <= windows[-1][1]:
+            windows[-1] = (windows[-1][0], b_)
+        else:
+            windows.append((a_, b_))
+    targets = np.asarray(targets, dtype=float)
+    rot = m._rotations_copy()
+    kept = []
+    for a_, b_ in windows:
+        keep = np.zeros(b_ - a_, dtype=bool)
+        if a_ > 0:
+            keep[:CALM_EDGE] = True
+        if b_ < T:
+            keep[-CALM_EDGE:] = True
+        piece = SolveResult(m[a_:b_], 0.0, result.errors[a_:b_])
+        done = refine(piece, joints=joints, targets=targets[a_:b_], reference=reference[a_:b_], keep=keep,
+                      hold=CALM_HOLD)
+        # kept only where it lowers the window's fastest leg joint (the refinement's penalty is
+        # soft: a held-out walk x1.5 at 24 fps, its knee calmed, had its toe 2% faster)
+        if _leg_accelerations(done.motion, watch)[1:-1].max() < a[a_ + 1:b_ - 1].max():
+            rot[a_:b_] = done.motion.rotations
+            kept.append((a_, b_))
+    if not kept:
+        return result, none
+    hot = hot[np.any([(hot >= a_) & (hot < b_) for a_, b_ in kept], axis=0)]
+    out = m._derive(rotations=rot)
+    err = quat.length(out.positions[:, np.asarray(joints, dtype=int)] - targets)
+    finite = err[np.isfinite(err)]
+    return (result._replace(motion=out, max_error=float(finite.max()) if finite.size else 0.0, errors=err),
+            CalmWindows(tuple(kept), hot))
 
 
 def constrained_edit_benchmark(factored, targets, rate):

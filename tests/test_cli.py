@@ -377,14 +377,19 @@ def test_a_t_pose_first_frame_is_a_jump_that_acceleration_warnings_leave_out(cap
 
 
 def test_edit_warns_when_it_accelerates_joints_past_the_clips_own(tmp_path):
-    """A time-mode stretch of half again (the feet must swing further in the same time)
-    passes 1.5x the clip's largest acceleration and says on which frames; a circle does not."""
+    """A time-mode stretch to twice the path (the feet must swing twice as far in the same
+    time) passes 1.5x the clip's largest acceleration even with the legs refined locally, and
+    says on which frames; half again is calmed under it (and says where the legs were
+    refined); a circle is neither."""
     from motiongraph.edit import factor
     src = Path(shipped_clip("dataset-2_walk_masculine_001"))
     m = mg.read_bvh(src)
-    long = tmp_path / "long.json"
-    long.write_text(json.dumps(factor(m).path.transformed(scale=1.5).to_json()))
-    r = run("edit", src, "--path", long, "--timing", "time", "--out", tmp_path / "a.bvh")
+    for scale, name in ((1.5, "long"), (2.0, "longer")):
+        (tmp_path / f"{name}.json").write_text(json.dumps(factor(m).path.transformed(scale=scale).to_json()))
+    r = run("edit", src, "--path", tmp_path / "long.json", "--timing", "time", "--out", tmp_path / "a.bvh")
+    assert r.returncode == 0 and "largest acceleration" not in r.stderr, r.stderr
+    assert "legs refined around" in r.stdout and "frames (" in r.stdout.split("legs refined around")[1], r.stdout
+    r = run("edit", src, "--path", tmp_path / "longer.json", "--timing", "time", "--out", tmp_path / "a.bvh")
     assert r.returncode == 0 and "faster than 1.5x the clip's largest acceleration" in r.stderr
     assert "frames (" in r.stderr.split("faster than")[0].splitlines()[-1]
     r = run("edit", src, "--path", "circle:radius=3", "--out", tmp_path / "b.bvh")

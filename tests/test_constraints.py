@@ -14,7 +14,7 @@ from motiongraph.curves import load_curve
 from motiongraph.edit import apply_path, edit_transform, factor
 from motiongraph.errors import MotionGraphError
 from motiongraph.ik import two_bone
-from motiongraph.solve import cleanup, edit_with_constraints, refine, solve
+from motiongraph.solve import CALM, calm_peaks, cleanup, edit_with_constraints, refine, solve
 
 from conftest import load
 from motiongraph.resources import shipped_clip
@@ -240,7 +240,7 @@ def test_refine_smooths_the_legs_and_holds_the_plants(clip, fps):
     f = factor(m)
     longer = f.path.transformed(scale=1.5)          # time mode x1.5: the hardest stretch
     fp = detect_footplants(m)
-    r = edit_with_constraints(f, longer, timing="time", footplants=fp)
+    r = edit_with_constraints(f, longer, timing="time", footplants=fp, calm=None)    # per-frame IK alone
     targets = edit_targets(m, fp, edit_transform(f, longer, timing="time"))
     r2 = refine(r, joints=fp.joints, targets=targets, reference=apply_path(f, longer, timing="time"))
     if fps == 30.0:   # at 120 fps per-frame IK is already as smooth (README: --refine)
@@ -270,6 +270,87 @@ def test_refine_takes_accelerations_down_not_back_to_the_raw_edit():
     assert _p99_accel(kept.motion) <= _p99_accel(r.motion) < _p99_accel(plain.motion)
     assert metrics.pops(kept.motion).max < metrics.pops(r.motion).max
     assert kept.max_error < 0.01 and metrics.footplant_drift(kept.motion).mean <= 0.1
+
+
+def test_refine_leaves_the_frames_it_is_told_to_keep_exactly_as_solved():
+    m = load("dataset-2_walk_normal_001")[:120]
+    f = factor(m)
+    longer = f.path.transformed(scale=1.5)
+    fp = detect_footplants(m)
+    r = edit_with_constraints(f, longer, timing="time", footplants=fp, calm=None)
+    targets = edit_targets(m, fp, edit_transform(f, longer, timing="time"))
+    keep = np.zeros(m.num_frames, dtype=bool)
+    keep[:30] = keep[-30:] = True
+    out = refine(r, joints=fp.joints, targets=targets, reference=apply_path(f, longer, timing="time"), keep=keep)
+    same = np.all(out.motion.rotations == r.motion.rotations, axis=(1, 2))
+    assert same[keep].all() and not same[~keep].all()         # kept exactly; the rest refined
+    with pytest.raises(MotionGraphError, match="keep"):
+        refine(r, joints=fp.joints, targets=targets, keep=keep[:-1])
+
+
+def _giant_60_x15(**options):
+    m = load("dataset-1_walk_giant_001").resample(60)
+    f = factor(m)
+    res = edit_with_constraints(f, f.path.transformed(scale=1.5), timing="time", **options)
+    return m, res, metrics.pops(res.motion).max / metrics.pops(m).max
+
+
+def test_an_edit_refines_its_legs_locally_where_per_frame_ik_whips_them(monkeypatch):
+    """A giant walk at 60 fps lengthened by half in time: per-frame IK whips its nearly
+    straight knees as each toe lets go to catch up the longer stride (1.56x the capture's
+    largest acceleration, measured); refined on short windows around those frames
+    (:func:`motiongraph.solve.calm_peaks`) the edit is at 1.38x, the plants held as well as
+    the capture holds them (a toe lets go up to 6 mm early, on its last planted frame;
+    per-frame IK: 2 mm), every frame outside the windows the per-frame solve's exactly.
+    An edit that needs none (a circle) is untouched."""
+    import motiongraph.solve as solve_mod
+    m, ik, ik_ratio = _giant_60_x15(calm=None)
+    _, res, ratio = _giant_60_x15()
+    assert ik_ratio > 1.5 and ratio < 1.45 and len(ik.calmed) == 0 and len(res.calmed) > 0
+    capture = metrics.footplant_drift(m)
+    assert metrics.footplant_drift(res.motion, plants=capture.plants).mean <= capture.mean
+    assert res.max_error < 0.01 and not res.reach
+    changed = np.flatnonzero(np.any(res.motion.rotations != ik.motion.rotations, axis=(1, 2)))
+    n = int(round(solve_mod.CALM_PAD * m.fps))
+    near = np.abs(changed[:, None] - res.calmed[None, :]).min(axis=1)
+    assert len(changed) and near.max() <= n                      # only around the frames that called for it
+    legs = [j for leg in m.skeleton.legs.values() for j in (leg.hip, leg.knee, leg.ankle)]
+    others = np.setdiff1d(np.arange(m.skeleton.num_joints), legs)
+    assert np.array_equal(res.motion.rotations[:, others], ik.motion.rotations[:, others])
+    f = factor(m)
+    circle = load_curve("circle:radius=3")
+    a, b = edit_with_constraints(f, circle), edit_with_constraints(f, circle, calm=None)
+    assert len(a.calmed) == 0 and np.array_equal(a.motion.rotations, b.motion.rotations)
+    # the step a no-op: the whip stays
+    monkeypatch.setattr(solve_mod, "calm_peaks", lambda result, **k: (result, solve_mod.CalmWindows((), np.zeros(0, int))))
+    assert _giant_60_x15()[2] > 1.5
+
+
+def test_a_local_refinement_that_speeds_the_legs_up_is_not_kept(monkeypatch):
+    """calm_peaks keeps a window's refinement only where the window's fastest leg joint
+    got slower: a refinement that jolts a knee leaves the per-frame solve as it was."""
+    import motiongraph.solve as solve_mod
+    m, ik, _ = _giant_60_x15(calm=None)
+
+    def jolting(piece, **k):
+        rot = np.array(piece.motion.rotations)
+        knee = m.skeleton.legs["left"].knee
+        rot[len(rot) // 2, knee] = quat.mul(rot[len(rot) // 2, knee], quat.exp(np.array([0.3, 0.0, 0.0])))
+        return piece._replace(motion=piece.motion.with_(rotations=rot))
+    monkeypatch.setattr(solve_mod, "refine", jolting)
+    _, res, ratio = _giant_60_x15()
+    assert len(res.calmed) == 0 and np.array_equal(res.motion.rotations, ik.motion.rotations) and ratio > 1.5
+
+
+def test_calm_and_its_limit_are_validated():
+    m = load("dataset-2_walk_normal_001")[:60]
+    f = factor(m)
+    for bad in (0.5, float("nan"), float("inf")):
+        with pytest.raises(MotionGraphError, match="calm"):
+            edit_with_constraints(f, f.path.transformed(scale=1.2), timing="time", calm=bad)
+    r = edit_with_constraints(f, f.path.transformed(scale=1.2), timing="time", calm=None)
+    with pytest.raises(MotionGraphError, match="limit"):
+        calm_peaks(r, joints=[], targets=np.zeros((60, 0, 3)), reference=m, limit=0.0)
 
 
 class _Case:
@@ -437,14 +518,14 @@ def test_soft_extension_keeps_a_120_fps_edit_free_of_knee_snaps():
     f = factor(m)
     # judged with a cleanup's 5 mm tolerance (an edit's 2 mm lowers the pelvis for part of
     # what the soft zone eases)
-    soft = solve_mod.edit_with_constraints(f, load_curve("circle:radius=3"), tolerance=0.005)
+    soft = solve_mod.edit_with_constraints(f, load_curve("circle:radius=3"), tolerance=0.005, calm=None)
     cap = metrics.pops(m).max
     assert metrics.pops(soft.motion).max < 2.0 * cap and soft.max_error < 0.01
     original, full = solve_mod.two_bone, solve_mod.FULL_REACH
     try:   # a hard IK, and the pelvis lowered only at the leg's very end
         solve_mod.two_bone = lambda *a, **k: two_bone(*a, **{**k, "soft": None})
         solve_mod.FULL_REACH = 1.0 - 1e-4
-        hard = solve_mod.edit_with_constraints(factor(m), load_curve("circle:radius=3"), tolerance=0.005)
+        hard = solve_mod.edit_with_constraints(factor(m), load_curve("circle:radius=3"), tolerance=0.005, calm=None)
     finally:
         solve_mod.two_bone, solve_mod.FULL_REACH = original, full
     assert metrics.pops(hard.motion).max > 3.0 * cap          # what the soft zone removes
@@ -461,6 +542,7 @@ def _edit_120(clip, edit, **options):
     f = factor(m)
     path, timing = ((f.path.transformed(scale=float(edit[1:])), "time") if edit.startswith("x")
                     else (load_curve(edit), "arclength"))
+    options.setdefault("calm", None)        # the per-frame solve judged on its own, not locally refined
     res = edit_with_constraints(f, path, timing=timing, **options)
     return metrics.pops(m).max, metrics.pops(res.motion).max, res, m
 
@@ -937,8 +1019,9 @@ def test_the_pelvis_moves_sideways_only_where_lowering_it_is_not_enough():
     # strides 2.2 times as long: past the crouch limit (the feet rolling over their toes keep
     # strides twice as long within it)
     far = f.path.transformed(scale=2.2)
-    down_only = edit_with_constraints(f, far, timing="time", footplants=fp, max_shift=0.0, max_stretch=0.0)
-    sideways = edit_with_constraints(f, far, timing="time", footplants=fp, max_stretch=0.0)
+    down_only = edit_with_constraints(f, far, timing="time", footplants=fp, max_shift=0.0, max_stretch=0.0,
+                                      calm=None)
+    sideways = edit_with_constraints(f, far, timing="time", footplants=fp, max_stretch=0.0, calm=None)
     assert down_only.reach and down_only.max_error > 0.02
     assert sideways.max_error < 0.95 * down_only.max_error         # plants missed by less
     p, q = metrics.pops(sideways.motion), metrics.pops(down_only.motion)    # and no rougher
@@ -957,9 +1040,9 @@ def test_bones_stretch_only_as_the_last_resort_bounded_smooth_and_reported(tmp_p
     far = f.path.transformed(scale=1.5)
     # the pelvis held to 5 cm and never moved sideways: the plants are out of reach
     rigid = edit_with_constraints(f, far, timing="time", footplants=fp, max_crouch=0.05, max_shift=0.0,
-                                  max_stretch=0.0)
+                                  max_stretch=0.0, calm=None)
     longer = edit_with_constraints(f, far, timing="time", footplants=fp, max_crouch=0.05, max_shift=0.0,
-                                   max_stretch=0.1)
+                                   max_stretch=0.1, calm=None)
     assert rigid.reach and not rigid.stretch and rigid.motion.stretch is None
     assert rigid.max_error > 0.02
     assert longer.stretch and longer.max_error < 0.1 * rigid.max_error        # reached by lengthening
@@ -1596,6 +1679,9 @@ def test_a_normal_walk_lengthened_by_half_stays_within_one_and_a_half_times_its_
     _, got5, _, _ = _edit_120("dataset-2_walk-turn-left_elderly_001", "x1.5", tolerance=0.005)
     assert got / cap <= 1.5 and got5 / cap > 1.5
     assert not res.reach and res.max_error < 0.01
+    # the whole edit, its fast frames refined locally (:func:`motiongraph.solve.calm_peaks`): lower still
+    _, calmed, whole, _ = _edit_120("dataset-2_walk-turn-left_elderly_001", "x1.5", calm=CALM)
+    assert len(whole.calmed) and calmed < got and not whole.reach and whole.max_error < 0.01
 
 
 def test_a_toe_pivoting_with_no_plant_beside_it_keeps_its_place(monkeypatch):

@@ -97,6 +97,7 @@ def _giant_x15(**options):
     from motiongraph.solve import edit_with_constraints
     m = load("dataset-1_walk_giant_001")
     f = factor(m)
+    options.setdefault("calm", None)        # the per-frame solve judged on its own, not locally refined
     res = edit_with_constraints(f, f.path.transformed(scale=1.5), timing="time", **options)
     return metrics.pops(res.motion).max / metrics.pops(m).max, res
 
