@@ -60,7 +60,8 @@ from .constraints import Footplants, _run_frames, detect_footplants, edit_target
 from .displacement import FINEST, fit_displacement_map
 from .errors import MotionGraphError
 from .ik import hinge_axis, reach_distance, two_bone
-from .kinematics import bone_offsets, fk_update, fk_update_deferred, local_root_position, translated_positions
+from .kinematics import (bone_offsets, fk_update, fk_update_deferred, local_root_position, subtree,
+                         translated_positions)
 from .memo import memo
 from .util import remembered, smoothstep
 
@@ -1600,7 +1601,7 @@ def calm_peaks(result: SolveResult, *, joints, targets, reference, limit: float,
     keeps: CMU's T-pose first frame). Each window reaches ``pad`` seconds beyond those
     frames (overlapping windows merge); its :data:`CALM_EDGE` frames at each inner end stay
     as solved, so every other frame is ``result``'s exactly. A window is kept only where its
-    fastest knee, ankle or toe is slower than before.
+    fastest joint from the knees down is slower than before.
 
     Returns ``(SolveResult, CalmWindows)``; the result keeps ``result``'s reach, crouch and
     stretch reports, its errors measured again against ``targets`` (T, F, 3)."""
@@ -1631,6 +1632,7 @@ def calm_peaks(result: SolveResult, *, joints, targets, reference, limit: float,
         else:
             windows.append((a_, b_))
     targets = np.asarray(targets, dtype=float)
+    below = subtree(m.skeleton, [leg.knee for leg in m.skeleton.legs.values()])   # what a leg's refinement moves
     rot = m._rotations_copy()
     kept = []
     for a_, b_ in windows:
@@ -1644,7 +1646,7 @@ def calm_peaks(result: SolveResult, *, joints, targets, reference, limit: float,
                       hold=CALM_HOLD)
         # kept only where it lowers the window's fastest leg joint (the refinement's penalty is
         # soft: a held-out walk x1.5 at 24 fps, its knee calmed, had its toe 2% faster)
-        if _leg_accelerations(done.motion, watch)[1:-1].max() < a[a_ + 1:b_ - 1].max():
+        if _leg_accelerations(done.motion, below)[1:-1].max() < _leg_accelerations(m[a_:b_], below)[1:-1].max():
             rot[a_:b_] = done.motion.rotations
             kept.append((a_, b_))
     if not kept:
