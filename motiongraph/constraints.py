@@ -173,6 +173,19 @@ def _clean_runs(mask: np.ndarray, min_len: int, max_gap: int) -> np.ndarray:
     return out
 
 
+#: a short toe plant (under ``LAND_SHORT`` seconds: a run's) takes in the frame before it
+#: where the toe has landed already, within ``LAND_NEAR`` metres of where it rests, having
+#: come from more than ``LAND_ARRIVE`` away in one frame (:func:`_landed`). At low rates
+#: that frame reads as moving (central differences blur it with the fast frame before), and
+#: left free a time stretch carried it off the plant: a run lengthened by half at 24 fps
+#: drifted 2.66 cm, its capture 0.24 (now 0.03). Long plants (walks) lose no share of
+#: their middle to it, and holding it there only stopped the toe dead a frame early (a
+#: masculine walk x1.5 at 30 fps 1.31 -> 1.51x the capture's largest acceleration).
+LAND_NEAR = 0.004
+LAND_ARRIVE = 0.015
+LAND_SHORT = 0.3
+
+
 def detect_footplants(motion, *, height: float = 0.05, speed: float = 0.25, loose: float = 1.6,
                       min_duration: float = 0.1, max_gap: float = 0.07, settle: float = 0.015,
                       min_slide: float | None = 0.15) -> Footplants:
@@ -192,7 +205,9 @@ def detect_footplants(motion, *, height: float = 0.05, speed: float = 0.25, loos
         jerked at the next heel strike: an elderly turn at 120 fps, 1.8x the capture's largest
         acceleration, now 1.4-1.55x). A toe's plant keeps the frame after it where the toe
         still rests and leaves more than this distance on the next one: at low frame rates
-        the central differences read that frame as moving (:func:`_extended`).
+        the central differences read that frame as moving (:func:`_extended`); a short toe
+        plant (a run's) likewise keeps the frame before it where the toe has landed already
+        (:func:`_landed`).
     min_slide : seconds, or None for no slides. A toe's contact frames that ``settle`` trims
         (and its contacts too short to keep) while it is within ``height / 2`` of the
         ground, in runs at least this long, become sliding contacts
@@ -229,6 +244,8 @@ def detect_footplants(motion, *, height: float = 0.05, speed: float = 0.25, loos
     c = _settled(touching, p, settle, rise=toe)
     c = _clean_runs(c, min_len, 0)
     c = _extended(c, p, h, motion.fps, speed * loose, height * loose, settle, toe)
+    if LAND_NEAR:
+        c = _landed(c, p, h, motion.fps, speed * loose, height * loose, LAND_NEAR, toe)
     if min_slide is None:
         return Footplants(joints, legs, roles, c, motion.fps)
     # a toe rising at push-off (4-8 cm up) is leaving the ground, not sliding on it: held on
@@ -288,9 +305,9 @@ def _extended(contacts: np.ndarray, p: np.ndarray, h: np.ndarray, fps: float, sp
     over several frames and no run grows (holding one more of them added a 206 m/s^2 frame
     to a dance clip's edit). Measured and not kept: growing heel runs too (a giant walk
     lengthened by half at 30 fps, 1.52 -> 1.72x the capture's largest acceleration, the toe
-    holding the foot anyway) and growing runs by a landing frame before them (215 of 2,415
-    edits at four frame rates accelerated more, up to 1.88x: the toe stopped dead a frame
-    early)."""
+    holding the foot anyway) and growing every run by a landing frame before it (215 of
+    2,415 edits at four frame rates accelerated more, up to 1.88x: the toe stopped dead a
+    frame early); short runs only are grown so (:func:`_landed`)."""
     T = len(contacts)
     out = contacts.copy()
     for f in np.flatnonzero(columns):
@@ -305,6 +322,33 @@ def _extended(contacts: np.ndarray, p: np.ndarray, h: np.ndarray, fps: float, sp
         d = p[t, f] - rest
         keep = ((h[t, f] < height) & (step < speed) & (np.linalg.norm(d, axis=-1) <= settle)
                 & (d[:, 1] <= settle / 2.0) & (leave > settle) & ~contacts[t + 1, f])
+        out[t[keep], f] = True
+    return out
+
+
+def _landed(contacts: np.ndarray, p: np.ndarray, h: np.ndarray, fps: float, speed: float, height: float,
+            near: float, columns: np.ndarray) -> np.ndarray:
+    """The contact runs (T, F) of the ``columns`` (F,) marks shorter than :data:`LAND_SHORT`
+    each grown by the frame just before it where the joint has landed already: under
+    ``height``, within ``near`` metres of where the run is planted (and no higher than that
+    above it), moving slower than ``speed`` (m/s) into the run's first frame, having arrived
+    from more than :data:`LAND_ARRIVE` away in one frame. A frame that would join two runs
+    stays free."""
+    T = len(contacts)
+    out = contacts.copy()
+    for f in np.flatnonzero(columns):
+        bounds = runs(contacts[:, f])
+        ok = bounds[:, 0] > 1
+        if not ok.any():
+            continue
+        rest = _planted_positions(p[:, f], bounds)[ok]
+        t = bounds[ok, 0] - 1
+        step = np.linalg.norm(p[t + 1, f] - p[t, f], axis=-1) * fps
+        arrive = np.linalg.norm(p[t, f] - p[t - 1, f], axis=-1)
+        d = p[t, f] - rest
+        short = (bounds[ok, 1] - bounds[ok, 0]) < LAND_SHORT * fps
+        keep = ((h[t, f] < height) & (step < speed) & (np.linalg.norm(d, axis=-1) <= near)
+                & (d[:, 1] <= near) & (arrive > LAND_ARRIVE) & ~contacts[t - 1, f] & short)
         out[t[keep], f] = True
     return out
 

@@ -293,8 +293,8 @@ def _key(entries, params) -> str:
     # "builder" names what a build does beyond its parameters (3: joint-map retargeting; 4: the
     # search from few-frame products, whose minima may differ from 3's at near-ties; 5: toe plants
     # trimmed where the toe rises; 6: toe plants keep a resting frame before an unresolved lift-off;
-    # 7: clips that do not stand along Y left out)
-    h.update(json.dumps({"format": FORMAT_VERSION, "builder": 7, "params": params}, sort_keys=True).encode())
+    # 7: clips that do not stand along Y left out; 8: short toe plants keep the frame they landed on)
+    h.update(json.dumps({"format": FORMAT_VERSION, "builder": 8, "params": params}, sort_keys=True).encode())
     for e in entries:
         h.update(json.dumps([Path(e["path"]).name, e["category"], e["style"], e.get("role", "graph"),
                              e.get("frames"), e.get("joint_map")], sort_keys=True).encode())

@@ -342,6 +342,35 @@ def test_a_local_refinement_that_speeds_the_legs_up_is_not_kept(monkeypatch):
     assert len(res.calmed) == 0 and np.array_equal(res.motion.rotations, ik.motion.rotations) and ratio > 1.5
 
 
+def test_a_short_toe_plant_keeps_the_frame_it_has_landed_on(monkeypatch):
+    """A run at 24 fps lengthened by half in time: its toe plants last 6 frames, and the
+    frame before each, where the toe has landed already (within 4 mm of where it rests),
+    reads as moving; left free, the stretch carried it 3 cm off and the edit drifted 2.66 cm
+    against the capture's 0.24 (measured). Kept in the plant: no worse than the capture.
+    A walk's long plants are not grown."""
+    import motiongraph.constraints as constraints_mod
+    from motiongraph.constraints import LAND_NEAR
+
+    def edit(name, fps):
+        m = load(name).resample(fps)
+        f = factor(m)
+        res = edit_with_constraints(f, f.path.transformed(scale=1.5), timing="time")
+        return m, detect_footplants(m), metrics.footplant_drift(res.motion).mean
+    m, fp, drift = edit("dataset-2_run_normal_002", 24)
+    capture = metrics.footplant_drift(m).mean
+    assert drift <= capture
+    _, walk_fp, _ = edit("dataset-2_walk_normal_001", 24)
+    monkeypatch.setattr(constraints_mod, "LAND_NEAR", 0.0)      # the step a no-op
+    _, fp0, drift0 = edit("dataset-2_run_normal_002", 24)
+    assert drift0 > capture + 1.0
+    grown = fp.contacts & ~fp0.contacts
+    assert grown.any() and not (fp0.contacts & ~fp.contacts).any()
+    starts = np.flatnonzero(np.any(grown[:-1] & fp.contacts[1:] & ~fp0.contacts[:-1], axis=1))
+    assert len(starts) == np.count_nonzero(grown)                 # each one frame, just before a plant
+    assert np.array_equal(edit("dataset-2_walk_normal_001", 24)[1].contacts, walk_fp.contacts)
+    assert LAND_NEAR > 0
+
+
 def test_calm_and_its_limit_are_validated():
     m = load("dataset-2_walk_normal_001")[:60]
     f = factor(m)
