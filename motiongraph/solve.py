@@ -1376,6 +1376,8 @@ def _levenberg_marquardt(residuals, row_frame: np.ndarray, frames: int, per_fram
     groups = [(f0, v, np.arange(f0, frames, span) * per_frame + v)
               for f0 in range(span) for v in range(per_frame)]
     groups = [g for g in groups if len(g[2])]
+    g_f0 = np.array([g[0] for g in groups], dtype=int)
+    g_v = np.array([g[1] for g in groups], dtype=int)
     # the perturbed evaluations run as batches of at most JACOBIAN_BATCH residual values
     batch = max(1, min(len(groups), JACOBIAN_BATCH // max(len(r), 1)))
     for _ in range(iterations):
@@ -1386,14 +1388,13 @@ def _levenberg_marquardt(residuals, row_frame: np.ndarray, frames: int, per_fram
             for k, (_f0, _v, idx) in enumerate(chunk):
                 xp[k, idx] += step
             D = (residuals(xp) - r) / step
-            for k, (f0, v, _idx) in enumerate(chunk):
-                d = D[k]
-                nz = np.flatnonzero(d)
-                cf = f0 + span * np.round((row_frame[nz] - f0) / span).astype(int)   # the column's frame
-                ok = (cf >= 0) & (cf < frames) & (np.abs(cf - row_frame[nz]) <= reach)
-                rows.append(nz[ok])
-                cols.append(cf[ok] * per_frame + v)
-                vals.append(d[nz[ok]])
+            k, nz = np.nonzero(D)                          # (perturbed group, residual row)
+            f0 = g_f0[b0:b0 + batch][k]
+            cf = f0 + span * np.round((row_frame[nz] - f0) / span).astype(int)   # the column's frame
+            ok = (cf >= 0) & (cf < frames) & (np.abs(cf - row_frame[nz]) <= reach)
+            rows.append(nz[ok])
+            cols.append(cf[ok] * per_frame + g_v[b0:b0 + batch][k[ok]])
+            vals.append(D[k[ok], nz[ok]])
         Jm = csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(len(r), n))
         A = (Jm.T @ Jm).tocoo()
         g = Jm.T @ r
