@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -203,6 +204,8 @@ def cmd_edit(args) -> int:
     out = _out_path(args.out)
     if (args.path is None) == (not args.straighten):
         raise _UsageError("motiongraph edit: give --path CURVE or --straighten")
+    if args.calm != 0 and not (math.isfinite(args.calm) and args.calm >= 1.0):
+        raise _UsageError(f"motiongraph edit: --calm: expected 0 (never) or a factor of at least 1, got {args.calm:g}")
     m = _read(args.input, args)
     f = factor(m, knots=args.knots)
     new = f.path.straightened() if args.straighten else load_curve(args.path, svg_scale=args.svg_scale)
@@ -275,7 +278,8 @@ def _edit_with_constraints(f, new, args):
     from .solve import edit_with_constraints, refine
     fp = footplants_for(f.motion, args.input)
     r = edit_with_constraints(f, new, timing=args.timing, offset=args.offset, instant=args.plant_time, footplants=fp,
-                              max_crouch=args.max_crouch, max_stretch=args.max_stretch)
+                              max_crouch=args.max_crouch, max_stretch=args.max_stretch,
+                              calm=None if args.calm == 0 else args.calm)
     if r.stretch:
         print(f"motiongraph: warning: {r.stretch.describe()} (the pelvis is at its --max-crouch; "
               "--max-stretch caps the stretch)", file=sys.stderr)
@@ -342,6 +346,9 @@ def _register_path_commands(sub):
                    help="the instant of each footplant whose path transform moves it")
     s.add_argument("--refine", action="store_true",
                    help="spacetime refinement after the per-frame solve (smoother legs, slower)")
+    s.add_argument("--calm", type=float, default=1.4, metavar="FACTOR",
+                   help="refine the legs locally where the per-frame solve makes a knee, ankle or toe faster "
+                   "than FACTOR times the clip's largest acceleration (default 1.4; 0 never)")
     _add_read_options(s)
     s.set_defaults(func=cmd_edit)
 

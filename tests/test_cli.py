@@ -389,6 +389,13 @@ def test_edit_warns_when_it_accelerates_joints_past_the_clips_own(tmp_path):
     r = run("edit", src, "--path", tmp_path / "long.json", "--timing", "time", "--out", tmp_path / "a.bvh")
     assert r.returncode == 0 and "largest acceleration" not in r.stderr, r.stderr
     assert "legs refined around" in r.stdout and "frames (" in r.stdout.split("legs refined around")[1], r.stdout
+    r = run("edit", src, "--path", tmp_path / "long.json", "--timing", "time", "--calm", "0", "--out", tmp_path / "a.bvh")
+    assert r.returncode == 0 and "faster than 1.5x the clip's largest acceleration" in r.stderr     # per-frame IK alone
+    assert "legs refined" not in r.stdout
+    for bad in ("0.5", "nan", "inf"):
+        r = run("edit", src, "--path", tmp_path / "long.json", "--calm", bad, "--out", tmp_path / "c.bvh")
+        assert r.returncode == 2 and "--calm" in r.stderr and "Traceback" not in r.stderr, r.stderr
+        assert not (tmp_path / "c.bvh").exists()
     r = run("edit", src, "--path", tmp_path / "longer.json", "--timing", "time", "--out", tmp_path / "a.bvh")
     assert r.returncode == 0 and "faster than 1.5x the clip's largest acceleration" in r.stderr
     assert "frames (" in r.stderr.split("faster than")[0].splitlines()[-1]
