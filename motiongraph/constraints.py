@@ -334,7 +334,6 @@ def _landed(contacts: np.ndarray, p: np.ndarray, h: np.ndarray, fps: float, spee
     above it), moving slower than ``speed`` (m/s) into the run's first frame, having arrived
     from more than :data:`LAND_ARRIVE` away in one frame. A frame that would join two runs
     stays free."""
-    T = len(contacts)
     out = contacts.copy()
     for f in np.flatnonzero(columns):
         bounds = runs(contacts[:, f])

@@ -1331,12 +1331,12 @@ def edit_with_constraints(factored, new_path, *, timing: str = "arclength", offs
         cache[hkey] = hinge_axes(factored.motion, use.values())
     options.setdefault("reach_slack", EDIT_REACH_SLACK)   # beyond the captured extension: a longer stride
     options.setdefault("tolerance", EDIT_TOLERANCE)
+    if calm is not None and not (np.isfinite(calm) and calm >= 1.0):
+        raise MotionGraphError(f"calm: expected a multiple of the capture's largest acceleration of at least 1 "
+                               f"(None: never refine), got {calm}")
     out = solve(edited, joints=fp.joints, targets=targets, legs=use, hinge=cache[hkey], **options)
     if calm is None:
         return out
-    if not (np.isfinite(calm) and calm >= 1.0):
-        raise MotionGraphError(f"calm: expected a multiple of the capture's largest acceleration of at least 1 "
-                               f"(None: never refine), got {calm}")
     if "largest_accel" not in cache:
         from .metrics import jumps, smooth_pops
         jumped = jumps(factored.motion)
@@ -1362,8 +1362,8 @@ def _levenberg_marquardt(residuals, row_frame: np.ndarray, frames: int, per_fram
     residual row ``i`` depends only on the variables of frames ``row_frame[i] - reach`` to
     ``row_frame[i] + reach``. The Jacobian then comes from ``(2 reach + 1) per_frame``
     evaluations (columns ``2 reach + 1`` frames apart never share a row, so they are
-    perturbed together), and each step is one sparse solve of the damped normal equations
-    (banded). Stops after ``iterations`` Jacobians or when a step lowers the cost by less
+    perturbed together, and evaluated as batches), and each step is one banded Cholesky solve
+    of the damped normal equations (:func:`scipy.linalg.solveh_banded`). Stops after ``iterations`` Jacobians or when a step lowers the cost by less
     than a ``tol`` share."""
     from scipy.sparse import csr_matrix
     from scipy.linalg import solveh_banded
@@ -1452,12 +1452,13 @@ def refine(result: SolveResult, *, joints, targets, smooth: float = 0.3, excess:
     per-frame IK's on 19 of 80 shipped edits (1 with it, by under 0.5%; :data:`REFINE_EXCESS`). Solved by Levenberg-Marquardt
     (:func:`_levenberg_marquardt`): a
     residual touches the leg joints of at most three frames, so the Jacobian is banded, found
-    by finite differences over interleaved column groups, and each step is one sparse banded
+    by finite differences over interleaved column groups, and each step is one banded
     solve. It trades a little constraint accuracy for smoother legs where per-frame IK leaves
     a kink.
 
-    ``keep`` (T,) bool: frames left exactly as solved (their offsets held at zero), e.g. a
-    window's edges where it joins the rest of a motion (:func:`calm_peaks`).
+    ``hold``: the weight on the constraint error (per metre). ``keep`` (T,) bool: frames left
+    exactly as solved (their offsets held at zero), e.g. a window's edges where it joins the
+    rest of a motion (:func:`calm_peaks`).
     """
     for name, v in (("smooth", smooth), ("excess", excess), ("tol", tol), ("hold", hold)):
         if not (np.isfinite(v) and v >= 0):
