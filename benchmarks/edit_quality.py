@@ -37,7 +37,8 @@ from motiongraph.curves import load_curve
 from motiongraph.errors import MotionGraphError
 from motiongraph.edit import factor
 from motiongraph.resources import shipped_library_dir, shipped_manifest
-from motiongraph.solve import edit_with_constraints, refine
+from motiongraph.solve import edit_with_constraints
+from motiongraph.spacetime import refine
 
 EDITS = ("circle r3", "arc 90", "straighten", "time x1.2", "time x1.5")
 

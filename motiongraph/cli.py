@@ -275,7 +275,8 @@ def _edit_with_constraints(f, new, args):
         return apply_path(f, new, timing=args.timing, offset=args.offset), None
     from .constraints import edit_targets, footplants_for
     from .edit import edit_transform
-    from .solve import edit_with_constraints, refine
+    from .solve import edit_with_constraints
+    from .spacetime import refine
     fp = footplants_for(f.motion, args.input)
     r = edit_with_constraints(f, new, timing=args.timing, offset=args.offset, instant=args.plant_time, footplants=fp,
                               max_crouch=args.max_crouch, max_stretch=args.max_stretch,

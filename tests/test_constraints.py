@@ -14,7 +14,8 @@ from motiongraph.curves import load_curve
 from motiongraph.edit import apply_path, edit_transform, factor
 from motiongraph.errors import MotionGraphError
 from motiongraph.ik import two_bone
-from motiongraph.solve import CALM, calm_peaks, cleanup, edit_with_constraints, refine, solve
+from motiongraph.solve import cleanup, edit_with_constraints, solve
+from motiongraph.spacetime import CALM, calm_peaks, refine
 
 from conftest import load
 from motiongraph.resources import shipped_clip
@@ -299,11 +300,12 @@ def test_an_edit_refines_its_legs_locally_where_per_frame_ik_whips_them(monkeypa
     """A giant walk at 60 fps lengthened by half in time: per-frame IK whips its nearly
     straight knees as each toe lets go to catch up the longer stride (1.56x the capture's
     largest acceleration, measured); refined on short windows around those frames
-    (:func:`motiongraph.solve.calm_peaks`) the edit is at 1.38x, the plants held as well as
+    (:func:`motiongraph.spacetime.calm_peaks`) the edit is at 1.38x, the plants held as well as
     the capture holds them (a toe lets go up to 6 mm early, on its last planted frame;
     per-frame IK: 2 mm), every frame outside the windows the per-frame solve's exactly.
     An edit that needs none (a circle) is untouched."""
     import motiongraph.solve as solve_mod
+    import motiongraph.spacetime as spacetime
     m, ik, ik_ratio = _giant_60_x15(calm=None)
     _, res, ratio = _giant_60_x15()
     assert ik_ratio > 1.5 and ratio < 1.45 and len(ik.calmed) == 0 and len(res.calmed) > 0
@@ -311,7 +313,7 @@ def test_an_edit_refines_its_legs_locally_where_per_frame_ik_whips_them(monkeypa
     assert metrics.footplant_drift(res.motion, plants=capture.plants).mean <= capture.mean
     assert res.max_error < 0.01 and not res.reach
     changed = np.flatnonzero(np.any(res.motion.rotations != ik.motion.rotations, axis=(1, 2)))
-    n = int(round(solve_mod.CALM_PAD * m.fps))
+    n = int(round(spacetime.CALM_PAD * m.fps))
     near = np.abs(changed[:, None] - res.calmed[None, :]).min(axis=1)
     assert len(changed) and near.max() <= n                      # only around the frames that called for it
     legs = [j for leg in m.skeleton.legs.values() for j in (leg.hip, leg.knee, leg.ankle)]
@@ -322,14 +324,14 @@ def test_an_edit_refines_its_legs_locally_where_per_frame_ik_whips_them(monkeypa
     a, b = edit_with_constraints(f, circle), edit_with_constraints(f, circle, calm=None)
     assert len(a.calmed) == 0 and np.array_equal(a.motion.rotations, b.motion.rotations)
     # the step a no-op: the whip stays
-    monkeypatch.setattr(solve_mod, "calm_peaks", lambda result, **k: (result, solve_mod.CalmWindows((), np.zeros(0, int))))
+    monkeypatch.setattr(solve_mod, "calm_peaks", lambda result, **k: (result, spacetime.CalmWindows((), np.zeros(0, int))))
     assert _giant_60_x15()[2] > 1.5
 
 
 def test_a_local_refinement_that_speeds_the_legs_up_is_not_kept(monkeypatch):
     """calm_peaks keeps a window's refinement only where the window's fastest leg joint
     got slower: a refinement that jolts a knee leaves the per-frame solve as it was."""
-    import motiongraph.solve as solve_mod
+    import motiongraph.spacetime as spacetime
     m, ik, _ = _giant_60_x15(calm=None)
 
     def jolting(piece, **k):
@@ -337,7 +339,7 @@ def test_a_local_refinement_that_speeds_the_legs_up_is_not_kept(monkeypatch):
         knee = m.skeleton.legs["left"].knee
         rot[len(rot) // 2, knee] = quat.mul(rot[len(rot) // 2, knee], quat.exp(np.array([0.3, 0.0, 0.0])))
         return piece._replace(motion=piece.motion.with_(rotations=rot))
-    monkeypatch.setattr(solve_mod, "refine", jolting)
+    monkeypatch.setattr(spacetime, "refine", jolting)
     _, res, ratio = _giant_60_x15()
     assert len(res.calmed) == 0 and np.array_equal(res.motion.rotations, ik.motion.rotations) and ratio > 1.5
 
@@ -1708,7 +1710,7 @@ def test_a_normal_walk_lengthened_by_half_stays_within_one_and_a_half_times_its_
     _, got5, _, _ = _edit_120("dataset-2_walk-turn-left_elderly_001", "x1.5", tolerance=0.005)
     assert got / cap <= 1.5 and got5 / cap > 1.5
     assert not res.reach and res.max_error < 0.01
-    # the whole edit, its fast frames refined locally (:func:`motiongraph.solve.calm_peaks`): lower still
+    # the whole edit, its fast frames refined locally (:func:`motiongraph.spacetime.calm_peaks`): lower still
     _, calmed, whole, _ = _edit_120("dataset-2_walk-turn-left_elderly_001", "x1.5", calm=CALM)
     assert len(whole.calmed) and calmed < got and not whole.reach and whole.max_error < 0.01
 
