@@ -300,6 +300,11 @@ def calm_peaks(result: SolveResult, *, joints, targets, reference, limit: float,
         raise MotionGraphError(f"calm_peaks: limit must be a positive acceleration in m/s^2, got {limit}")
     m = result.motion
     T = m.num_frames
+    if reference.num_frames != T:
+        raise MotionGraphError(f"calm_peaks: reference: expected {T} frames like the result, got {reference.num_frames}")
+    targets = np.asarray(targets, dtype=float)
+    if targets.shape != (T, len(joints), 3):
+        raise MotionGraphError(f"calm_peaks: targets: expected ({T}, {len(joints)}, 3), got {targets.shape}")
     watch = [j for leg in m.skeleton.legs.values() for j in (leg.knee, leg.ankle, leg.toe)]
     none = CalmWindows((), np.zeros(0, dtype=int))
     if not watch or T < 3:
@@ -322,7 +327,6 @@ def calm_peaks(result: SolveResult, *, joints, targets, reference, limit: float,
             windows[-1] = (windows[-1][0], b_)
         else:
             windows.append((a_, b_))
-    targets = np.asarray(targets, dtype=float)
     below = subtree(m.skeleton, [leg.knee for leg in m.skeleton.legs.values()])   # what a leg's refinement moves
     rot = m._rotations_copy()
     kept = []

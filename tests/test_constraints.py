@@ -382,6 +382,10 @@ def test_calm_and_its_limit_are_validated():
     r = edit_with_constraints(f, f.path.transformed(scale=1.2), timing="time", calm=None)
     with pytest.raises(MotionGraphError, match="limit"):
         calm_peaks(r, joints=[], targets=np.zeros((60, 0, 3)), reference=m, limit=0.0)
+    with pytest.raises(MotionGraphError, match="reference: expected 60 frames"):
+        calm_peaks(r, joints=[], targets=np.zeros((60, 0, 3)), reference=m[:50], limit=10.0)
+    with pytest.raises(MotionGraphError, match="targets: expected"):
+        calm_peaks(r, joints=[1, 2], targets=np.zeros((60, 1, 3)), reference=m, limit=10.0)
 
 
 class _Case:
