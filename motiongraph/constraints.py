@@ -188,7 +188,7 @@ LAND_SHORT = 0.3
 
 def detect_footplants(motion, *, height: float = 0.05, speed: float = 0.25, loose: float = 1.6,
                       min_duration: float = 0.1, max_gap: float = 0.07, settle: float = 0.015,
-                      min_slide: float | None = 0.15) -> Footplants:
+                      min_slide: float | None = 0.1) -> Footplants:
     """Find heel and toe contacts of both feet.
 
     Parameters
@@ -215,10 +215,12 @@ def detect_footplants(motion, *, height: float = 0.05, speed: float = 0.25, loos
         of letting them go (a dance clip's pivoting toes: footplant drift 5.3 cm edited
         onto a circle, the capture's 3.7, now 3.9; an active turn's toe still low after its
         plant, lengthened by half in time mode: 2.5 cm, the capture's 1.0, now 1.0, where
-        0.2 s left its 5 frames at 30 fps free). Shorter runs are a toe's landing and
-        take-off, fast at 120 fps (every run, down to one frame: 44 edits over 1.5x the
-        capture's largest acceleration), left to the solver's easing. Toes only: a heel's
-        slide beside its planted toe asked for a foot no rigid foot makes.
+        0.2 s left its 5 frames at 30 fps free; an active walk x1.5 at 60 fps, its toe
+        rising slowly from its plant at push-off, 7 frames low and free: on its capture's
+        plant frames 2.24 cm, the capture's 1.15, 1.42 with 0.1 s). Shorter runs are a toe's
+        landing and take-off, fast at 120 fps (every run, down to one frame: 44 edits over
+        1.5x the capture's largest acceleration), left to the solver's easing. Toes only: a
+        heel's slide beside its planted toe asked for a foot no rigid foot makes.
     """
     if min_slide is not None and not (isinstance(min_slide, (int, float, np.integer, np.floating))
                                       and not isinstance(min_slide, bool) and 0.0 <= min_slide < np.inf):

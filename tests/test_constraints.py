@@ -1423,9 +1423,10 @@ def test_sliding_toe_contacts_are_found_beside_plants_not_on_them():
     P = m.positions[:, fp.joints]
     h = P[..., 1] - np.percentile(P[..., 1], 2, axis=0)
     assert np.all(h[fp.sliding] < 0.025 + 1e-9)
+    shortest = detect_footplants.__kwdefaults__["min_slide"]
     for k in range(len(fp.joints)):
         for a, b in runs(fp.sliding[:, k]):
-            assert b - a >= round(0.15 * m.fps)
+            assert b - a >= round(shortest * m.fps)
     assert fp.sliding.sum() > 0.05 * fp.contacts.sum()
     assert not detect_footplants(m, min_slide=None).sliding.any()
     # a plant spans its slides: every slide frame lies inside one of its leg's plants
@@ -1438,6 +1439,25 @@ def test_sliding_toe_contacts_are_found_beside_plants_not_on_them():
     for bad in (-0.1, float("nan"), float("inf"), "long", True):
         with pytest.raises(MotionGraphError, match="min_slide"):
             detect_footplants(m, min_slide=bad)
+
+
+def test_a_toe_rising_slowly_at_push_off_slides_with_its_plant():
+    """An active walk at 60 fps lengthened by half in time: after each plant its toe rises
+    slowly (0.2 m/s) for 7 frames within 2.5 cm of the floor. Left free (slides from 0.15 s),
+    the stretched path carried it on and its capture's plant frames drifted 2.24 cm, the
+    capture 1.15 (measured); kept as a slide (from 0.1 s), 1.42."""
+    m = load("dataset-2_walk_active_001").resample(60)
+    f = factor(m)
+    capture = metrics.footplant_drift(m)
+
+    def drift(**detect):
+        fp = detect_footplants(m, **detect)
+        res = edit_with_constraints(f, f.path.transformed(scale=1.5), timing="time", footplants=fp)
+        return metrics.footplant_drift(res.motion, plants=capture.plants).mean, fp
+    now, fp = drift()
+    before, fp_long = drift(min_slide=0.15)
+    assert now < 1.5 < 2.0 < before and capture.mean < now
+    assert fp.sliding.sum() > fp_long.sliding.sum() and np.array_equal(fp.contacts, fp_long.contacts)
 
 
 def test_a_dance_edited_onto_a_circle_keeps_its_toes_sliding_as_captured():
