@@ -29,7 +29,7 @@ CALM = 1.4
 CALM_PAD = 0.25
 #: :func:`refine`'s weight on the plants (per metre of error) in a window. The refinement
 #: lets a toe start a few millimetres early in the frame it is let go (largest plant error
-#: over the edits it calms: 3-7 mm, 10.5 mm on a held-out strut); 10 holds them within 5 mm
+#: over the edits it calms: 3-9 mm, 10.5 mm on a held-out strut); 10 holds them within 5 mm
 #: but leaves a held-out walk's x1.5 stretch at 1.76x (1.10x with 3)
 CALM_HOLD = 3.0
 #: frames at each inner end of a refined window held exactly as solved, so it joins the
