@@ -1329,7 +1329,7 @@ def edit_with_constraints(factored, new_path, *, timing: str = "arclength", offs
         jumped = jumps(factored.motion)
         cache["largest_accel"] = (smooth_pops(factored.motion, jumped).max, jumped)
     largest, jumped = cache["largest_accel"]
-    if largest <= 0 or out.motion is edited or edited.num_frames != factored.motion.num_frames:
+    if largest <= 0 or out.motion is edited:           # nothing was solved: nothing to calm
         return out
     calmed, where = calm_peaks(out, joints=fp.joints, targets=targets, reference=edited,
                                limit=calm * largest, skip=jumped)

@@ -341,7 +341,7 @@ def calm_peaks(result: SolveResult, *, joints, targets, reference, limit: float,
                       hold=CALM_HOLD)
         # kept only where it lowers the window's fastest leg joint (the refinement's penalty is
         # soft: a held-out walk x1.5 at 24 fps, its knee calmed, had its toe 2% faster)
-        if _leg_accelerations(done.motion, below)[1:-1].max() < _leg_accelerations(m[a_:b_], below)[1:-1].max():
+        if _leg_accelerations(done.motion, below)[1:-1].max() < _leg_accelerations(piece.motion, below)[1:-1].max():
             rot[a_:b_] = done.motion.rotations
             kept.append((a_, b_))
     if not kept:

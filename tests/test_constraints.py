@@ -328,6 +328,35 @@ def test_an_edit_refines_its_legs_locally_where_per_frame_ik_whips_them(monkeypa
     assert _giant_60_x15()[2] > 1.5
 
 
+def test_a_clips_own_pose_jump_calls_for_no_local_refinement():
+    """CMU's takes open on a T-pose frame (a pose jump of thousands of m/s^2, which any edit
+    keeps): it is no fast frame of the solve's making, so a circle edit of one is left as
+    per-frame IK solved it."""
+    m = load("02_01")
+    assert len(metrics.jumps(m)) > 0
+    f = factor(m)
+    circle = load_curve("circle:radius=3")
+    a, b = edit_with_constraints(f, circle), edit_with_constraints(f, circle, calm=None)
+    assert len(a.calmed) == 0 and np.array_equal(a.motion.rotations, b.motion.rotations)
+
+
+def test_only_what_the_solve_made_faster_is_refined():
+    """calm_peaks refines frames whose legs the solve made faster than the unconstrained edit:
+    against the solved motion itself as the reference nothing is, however low the limit;
+    against the unconstrained edit the same limit finds frames."""
+    m, ik, _ = _giant_60_x15(calm=None)
+    f = factor(m)
+    fp = detect_footplants(m)
+    longer = f.path.transformed(scale=1.5)
+    targets = edit_targets(m, fp, edit_transform(f, longer, timing="time"))
+    low = 0.5 * metrics.pops(m).max
+    same, where = calm_peaks(ik, joints=fp.joints, targets=targets, reference=ik.motion, limit=low)
+    assert where.windows == () and same is ik
+    _, where = calm_peaks(ik, joints=fp.joints, targets=targets, reference=apply_path(f, longer, timing="time"),
+                          limit=low)
+    assert len(where.windows) > 0
+
+
 def test_a_local_refinement_that_speeds_the_legs_up_is_not_kept(monkeypatch):
     """calm_peaks keeps a window's refinement only where the window's fastest leg joint
     got slower: a refinement that jolts a knee leaves the per-frame solve as it was."""
