@@ -44,7 +44,8 @@ from .errors import MotionGraphError
 from .util import MAX_TEXT_BYTES, atomic_write_text, read_regular, smoothstep
 
 __all__ = ["Footplants", "Plant", "Anchors", "plant_anchors", "detect_footplants", "plant_targets", "planted_position", "edit_targets", "add_absolute",
-           "save_footplants", "load_footplants", "footplants_for", "INSTANTS", "runs"]
+           "save_footplants", "load_footplants", "footplants_for", "INSTANTS", "runs",
+           "drop_short_plants", "MIN_PLANT"]
 
 INSTANTS = ("begin", "middle", "end")
 _ROLES = ("ankle", "toe")
@@ -173,6 +174,26 @@ def _clean_runs(mask: np.ndarray, min_len: int, max_gap: int) -> np.ndarray:
     return out
 
 
+
+#: seconds: the shortest plant :func:`detect_footplants` keeps (its ``min_duration``)
+MIN_PLANT = 0.1
+
+
+def drop_short_plants(contacts: np.ndarray, fps: float, *, min_duration: float = MIN_PLANT) -> np.ndarray:
+    """Contacts (T, F) with every run shorter than ``min_duration`` seconds dropped (at least
+    two frames), as :func:`detect_footplants` drops them. For contacts put together from
+    pieces rather than detected: a gait walk takes each frame's contacts from the cycle that
+    dominates its blend, and where dominance passes to a cycle whose toe leaves a frame later
+    (a blended seam likewise), a toe already lifting (1-10 cm on from its plant, rising) is
+    marked planted again for one or two frames. Held there, it is pulled back and down for
+    a frame with the leg at full stretch (a 90-degree corner: 3.5 cm off its target). Pure."""
+    c = np.asarray(contacts, dtype=bool)
+    if c.ndim != 2:
+        raise MotionGraphError(f"contacts: expected (T, F), got shape {c.shape}")
+    if not (np.isfinite(fps) and fps > 0 and np.isfinite(min_duration) and min_duration >= 0):
+        raise MotionGraphError(f"fps, min_duration: expected fps > 0 and min_duration >= 0, got {fps}, {min_duration}")
+    return _clean_runs(c, max(2, int(round(min_duration * fps))), 0)
+
 #: a short toe plant (under ``LAND_SHORT`` seconds: a run's) takes in the frame before it
 #: where the toe has landed already, within ``LAND_NEAR`` metres of where it rests, having
 #: come from more than ``LAND_ARRIVE`` away in one frame (:func:`_landed`). At low rates
@@ -187,7 +208,7 @@ LAND_SHORT = 0.3
 
 
 def detect_footplants(motion, *, height: float = 0.05, speed: float = 0.25, loose: float = 1.6,
-                      min_duration: float = 0.1, max_gap: float = 0.07, settle: float = 0.015,
+                      min_duration: float = MIN_PLANT, max_gap: float = 0.07, settle: float = 0.015,
                       min_slide: float | None = 0.1) -> Footplants:
     """Find heel and toe contacts of both feet.
 

@@ -8,7 +8,7 @@ import pytest
 
 import motiongraph as mg
 from motiongraph import bvh, metrics, quat
-from motiongraph.constraints import (detect_footplants, edit_targets, footplants_for, load_footplants,
+from motiongraph.constraints import (detect_footplants, drop_short_plants, edit_targets, footplants_for, load_footplants,
                                      plant_targets, runs, save_footplants)
 from motiongraph.curves import load_curve
 from motiongraph.edit import apply_path, edit_transform, factor
@@ -64,6 +64,24 @@ def test_detection_finds_every_step(name):
             if 0 < a and b < len(c):
                 peak = a + int(np.argmax(h[a:b, f]))
                 assert not c[peak]
+
+
+def test_short_plants_are_dropped_as_detection_drops_them(walk):
+    c = np.zeros((40, 2), dtype=bool)
+    c[5:6, 0] = c[10:12, 0] = c[20:23, 0] = True        # 1, 2 and 3 frames
+    c[30:40, 1] = True                                   # a long one, to the end
+    out = drop_short_plants(c, 30.0)                     # 0.1 s: 3 frames
+    assert out[20:23, 0].all() and not out[:20, 0].any() and out[:, 1].tolist() == c[:, 1].tolist()
+    assert drop_short_plants(c, 120.0)[:, 0].sum() == 0  # 12 frames there
+    assert c[5, 0]                                       # pure
+    # a detected clip's contacts are left as they are
+    fp = detect_footplants(walk)
+    assert np.array_equal(drop_short_plants(fp.contacts, walk.fps), fp.contacts)
+    for bad in (np.zeros(5, bool), ):
+        with pytest.raises(MotionGraphError, match="expected .T, F."):
+            drop_short_plants(bad, 30.0)
+    with pytest.raises(MotionGraphError, match="fps"):
+        drop_short_plants(c, float("nan"))
 
 
 def test_annotation_file_round_trip_and_override(walk, tmp_path):

@@ -241,3 +241,17 @@ def test_a_jittered_hand_drawn_curve_is_covered_to_its_end(library, tmp_path):
     assert r["planner"] == "gait" and r["end_gap_m"] < 0.3
     _, old = synthesize(library, curve, planner_options={"overrun": 1.0})
     assert old["end_gap_m"] > 1.0
+
+
+def test_plants_of_a_frame_or_two_where_pieces_meet_are_not_held(library, tmp_path):
+    """Where a gait walk's blend passes to a cycle whose toe leaves a frame later, its
+    contacts mark a lifting toe planted for a frame or two (14 such on a 300 m wander).
+    Held, the toe was pulled 3.5 cm back at a 90-degree corner with the leg at full stretch,
+    and a figure-eight's plants drifted 0.78 cm at p95; dropped as the detector drops them,
+    3.3 mm and 0.05 cm."""
+    corners = tmp_path / "corners.csv"
+    corners.write_text("x,z\n0,0\n5,0\n5,5\n10,5\n10,0\n15,0\n15,5\n")
+    _, report = synthesize(library, load_curve(str(corners)), seed=0, planner="gait")
+    assert report["constraint_error_mm"] < 10.0, report["constraint_error_mm"]
+    motion, report = synthesize(library, load_curve("figure8:radius=5"), seed=0, planner="gait")
+    assert metrics.footplant_drift(motion).p95 < 0.3
