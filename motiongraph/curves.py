@@ -186,7 +186,8 @@ def curve_points(spec_or_file) -> np.ndarray:
 
 
 def load_curve(spec_or_file, *, spacing: float = 0.5, svg_scale: float | None = None) -> Path:
-    """A :class:`~motiongraph.path.Path` from a curve file (JSON, CSV, or SVG as
+    """A :class:`~motiongraph.path.Path` from a curve file (JSON ``{"points": [[x, z], ...]}``
+    or the bare list, a path written by ``motiongraph path``, CSV of ``x,z`` rows, or SVG as
     ``drawing.svg`` / ``drawing.svg#ID``, :mod:`motiongraph.svg`) or a built-in spec.
 
     Raises :class:`CurveError` for an unreadable or malformed file, no points, one point,
@@ -214,8 +215,11 @@ def load_curve(spec_or_file, *, spacing: float = 0.5, svg_scale: float | None = 
             raise CurveError(f"{f}: not JSON ({e.msg} at line {e.lineno})") from None
         except RecursionError:
             raise CurveError(f"{f}: JSON nested too deeply to be a curve") from None
+        if isinstance(data, list):          # a bare list of [x, z] points
+            data = {"points": data}
         if not isinstance(data, dict):
-            raise CurveError(f"{f}: expected a JSON object with \"points\"")
+            raise CurveError(f"{f}: expected a JSON object with \"points\" (or a list of [x, z] points), "
+                             f"got {type(data).__name__}")
         if "control_points" in data and "domain" in data:
             try:
                 return Path.from_json(data)

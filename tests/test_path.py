@@ -180,6 +180,9 @@ def test_path_edits_and_json_round_trip(walk, tmp_path):
     f.write_text(json.dumps(path.to_json()))
     again = load_curve(f)
     assert np.allclose(again.control_points, path.control_points)
+    bare = tmp_path / "bare.json"                 # a bare list of points, as {"points": ...}
+    bare.write_text("[[0, 0], [0, 3], [2, 5]]")
+    assert load_curve(bare).length == pytest.approx(Path.from_polyline([[0, 0], [0, 3], [2, 5]], spacing=0.5).length)
     line = Path.line((1.0, 2.0), 0.3, 5.0, n_intervals=3)
     u = np.linspace(0, 5, 11)
     assert np.allclose(line.point(u), np.array([1.0, 2.0]) + np.outer(u, [np.sin(0.3), np.cos(0.3)]))
@@ -215,6 +218,8 @@ def test_circle_turns_left():
     ('{"points": [[1, 1], [1, 1], [1, 1]]}', ".json", "all equal"),
     ('{"points": [[0, 0], [1, "a"]]}', ".json", "must be numbers"),
     ('{"pts": [[0, 0], [1, 1]]}', ".json", 'no "points"'),
+    ('[[1, 2]]', ".json", "only one point"),
+    ('"a string"', ".json", "got str"),
     ("not json", ".json", "not JSON"),
     ("x,z\n0,0\n1,abc\n", ".csv", "expected x,z"),
     ("x,z\n", ".csv", "no points"),
