@@ -11,6 +11,7 @@ import pytest
 
 from motiongraph import bvh, metrics
 from motiongraph.curves import load_curve
+from motiongraph.errors import MotionGraphError
 from motiongraph.library import build
 from motiongraph.memo import memo
 from motiongraph.synth import synthesize
@@ -255,3 +256,18 @@ def test_plants_of_a_frame_or_two_where_pieces_meet_are_not_held(library, tmp_pa
     assert report["constraint_error_mm"] < 10.0, report["constraint_error_mm"]
     motion, report = synthesize(library, load_curve("figure8:radius=5"), seed=0, planner="gait")
     assert metrics.footplant_drift(motion).p95 < 0.3
+
+
+def test_a_walk_out_and_back_is_followed_out_and_back(library, tmp_path):
+    """The path-following measure matches each frame to the curve in order: the return
+    half of a walk out and back along one line was matched to the way out it retraces
+    (coverage 68%, "fallback" 5.7 m)."""
+    there_and_back = tmp_path / "back.json"
+    there_and_back.write_text("[[0, 0], [0, 5], [0, 0.5]]")
+    curve = load_curve(str(there_and_back))
+    motion, report = synthesize(library, curve, seed=0)
+    f = metrics.path_following(motion, curve)
+    assert f.coverage > 0.95 and f.mean < 0.05, f
+    assert report["path_deviation_m"]["coverage"] == pytest.approx(f.coverage, abs=1e-4)
+    with pytest.raises(MotionGraphError, match="back"):
+        metrics.path_following(motion, curve, back=float("nan"))
