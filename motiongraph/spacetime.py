@@ -124,7 +124,8 @@ REFINE_EXCESS = 1.5
 
 
 def refine(result: SolveResult, *, joints, targets, smooth: float = 0.3, excess: float = REFINE_EXCESS,
-           iterations: int = 30, tol: float = 1e-2, reference=None, keep=None, hold: float = 3.0) -> SolveResult:
+           iterations: int = 30, tol: float = 1e-2, reference=None, keep=None, hold: float = 3.0,
+           no_worse: bool = True) -> SolveResult:
     """Optional spacetime refinement of a solved motion.
 
     Minimises, over small rotation-vector offsets of hip, knee and ankle on all frames,
@@ -137,7 +138,7 @@ def refine(result: SolveResult, *, joints, targets, smooth: float = 0.3, excess:
     lower of the unconstrained edit's and the per-frame IK's on that frame): the displacement
     term alone pulls the legs back towards the raw edit's accelerations, which on a foot the
     IK has planted is the skate's, and raised the 99th-percentile acceleration above
-    per-frame IK's on 19 of 80 shipped edits (1 with it, by under 0.5%; :data:`REFINE_EXCESS`). Solved by Levenberg-Marquardt
+    per-frame IK's on 19 of 80 shipped edits (1 with it, by under 0.5%, which ``no_worse`` mends; :data:`REFINE_EXCESS`). Solved by Levenberg-Marquardt
     (:func:`_levenberg_marquardt`): a
     residual touches the leg joints of at most three frames, so the Jacobian is banded, found
     by finite differences over interleaved column groups, and each step is one banded
@@ -146,7 +147,10 @@ def refine(result: SolveResult, *, joints, targets, smooth: float = 0.3, excess:
 
     ``hold``: the weight on the constraint error (per metre). ``keep`` (T,) bool: frames left
     exactly as solved (their offsets held at zero), e.g. a window's edges where it joins the
-    rest of a motion (:func:`calm_peaks`).
+    rest of a motion (:func:`calm_peaks`). ``no_worse``: where the refined motion's 99th
+    percentile of each frame's largest joint acceleration is above the solved one's, it is
+    solved again with the excess weight doubled, up to :data:`NO_WORSE_TRIES` times, and the
+    try with the lowest kept.
     """
     for name, v in (("smooth", smooth), ("excess", excess), ("tol", tol), ("hold", hold)):
         if not (np.isfinite(v) and v >= 0):
@@ -258,11 +262,41 @@ def refine(result: SolveResult, *, joints, targets, smooth: float = 0.3, excess:
                       np.repeat(np.arange(T), J * 3), np.repeat(np.arange(T), len(feet)),
                       np.repeat(np.arange(1, T - 1), nW)]
     x = _levenberg_marquardt(residuals, row_frame, T, J * 3, iterations=iterations, tol=tol)
-    from .solve import SolveResult        # solve imports this module
     out = pose(x)
+    if no_worse:
+        # the 99th percentile of the frames' largest joint acceleration no higher than the
+        # per-frame solve's: else solved again with the excess weighing twice as much (from
+        # the start: continued from where it got to, the solve stays near its first answer),
+        # and the lowest of the tries kept
+        ceiling = _p99_accel(m)
+        best = (_p99_accel(out), out)
+        for _ in range(NO_WORSE_TRIES):
+            if best[0] <= ceiling or w_excess <= 0.0:
+                break
+            w_excess *= 2.0
+            again = pose(_levenberg_marquardt(residuals, row_frame, T, J * 3, iterations=iterations, tol=tol))
+            best = min(best, (_p99_accel(again), again), key=lambda b: b[0])
+        out = best[1]
+    from .solve import SolveResult        # solve imports this module
     err = quat.length(out.positions[:, joints] - targets)
     finite = err[np.isfinite(err)]
     return SolveResult(out, float(finite.max()) if finite.size else 0.0, err)
+
+
+#: how many times :func:`refine` doubles its excess weight where its result's 99th-percentile
+#: acceleration is above the per-frame solve's (a backwards walk straightened at 30 fps:
+#: 35.66 against 35.57 m/s^2 at 1.5)
+NO_WORSE_TRIES = 2
+
+
+def _p99_accel(motion) -> float:
+    """The 99th percentile (m/s^2) of each frame's largest joint acceleration
+    (:func:`motiongraph.metrics.pops`'s ``per_frame``)."""
+    p = motion.positions
+    if len(p) < 3:
+        return 0.0
+    a = np.linalg.norm(p[2:] - 2 * p[1:-1] + p[:-2], axis=-1).max(axis=1) * motion.fps ** 2
+    return float(np.percentile(np.r_[0.0, a, 0.0], 99))
 
 
 def _leg_accelerations(motion, joints) -> np.ndarray:
@@ -338,7 +372,7 @@ def calm_peaks(result: SolveResult, *, joints, targets, reference, limit: float,
             keep[-CALM_EDGE:] = True
         piece = result._replace(motion=m[a_:b_], max_error=0.0, errors=result.errors[a_:b_])
         done = refine(piece, joints=joints, targets=targets[a_:b_], reference=reference[a_:b_], keep=keep,
-                      hold=CALM_HOLD)
+                      hold=CALM_HOLD, no_worse=False)
         # kept only where it lowers the window's fastest leg joint (the refinement's penalty is
         # soft: a held-out walk x1.5 at 24 fps, its knee calmed, had its toe 2% faster)
         if _leg_accelerations(done.motion, below)[1:-1].max() < _leg_accelerations(piece.motion, below)[1:-1].max():

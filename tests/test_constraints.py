@@ -9,7 +9,7 @@ import pytest
 import motiongraph as mg
 from motiongraph import bvh, metrics, quat
 from motiongraph.constraints import (detect_footplants, drop_short_plants, edit_targets, footplants_for, load_footplants,
-                                     plant_targets, runs, save_footplants)
+                                     plant_anchors, plant_targets, runs, save_footplants)
 from motiongraph.curves import load_curve
 from motiongraph.edit import apply_path, edit_transform, factor
 from motiongraph.errors import MotionGraphError
@@ -288,6 +288,27 @@ def test_refine_takes_accelerations_down_not_back_to_the_raw_edit():
     plain = refine(r, joints=fp.joints, targets=targets, reference=ref, excess=0.0)
     assert _p99_accel(kept.motion) <= _p99_accel(r.motion) < _p99_accel(plain.motion)
     assert metrics.pops(kept.motion).max < metrics.pops(r.motion).max
+    assert kept.max_error < 0.01 and metrics.footplant_drift(kept.motion).mean <= 0.1
+
+
+def test_refine_tries_again_where_its_99th_percentile_is_above_per_frame_ik():
+    """A backwards walk straightened at 30 fps: refined once, the 99th percentile of its
+    frames' largest acceleration is 35.66 m/s^2 against per-frame IK's 35.57; solved again
+    with the excess weighing twice as much, 34.94."""
+    from motiongraph.edit import apply_path
+    m = load("dataset-1_walk-back_active_001")
+    f = factor(m)
+    straight = f.path.straightened()
+    fp = detect_footplants(m)
+    r = edit_with_constraints(f, straight, footplants=fp)
+    targets = edit_targets(m, fp, edit_transform(f, straight), anchors=plant_anchors(m, fp))
+    ref = apply_path(f, straight)
+
+    def p99(motion):
+        return float(np.percentile(metrics.pops(motion).per_frame, 99))
+    once = refine(r, joints=fp.joints, targets=targets, reference=ref, no_worse=False)
+    kept = refine(r, joints=fp.joints, targets=targets, reference=ref)
+    assert p99(once.motion) > p99(r.motion) >= p99(kept.motion)
     assert kept.max_error < 0.01 and metrics.footplant_drift(kept.motion).mean <= 0.1
 
 
