@@ -219,7 +219,9 @@ def cmd_edit(args) -> int:
             reach += f", legs stretched up to {100 * solved.stretch.amount:.1f}%"
         if len(solved.calmed):
             from .solve import _span
-            reach += f"; legs refined around {_span(solved.calmed)} where the per-frame solve sped them up"
+            c = solved.calmed
+            reach += (f"; legs refined around {f'frame {int(c[0])}' if len(c) == 1 else _span(c)} "
+                      "where the per-frame solve sped them up")
     print(f"wrote {out}: {edited.num_frames} frames along a {new.length:.2f} m path ({args.timing} timing), "
           f"covering {100 * cov.covered:.0f}% of it" + (f", {cov.overshoot:.1f} m past its end" if cov.overshoot > 0.05
                                                           else "") + reach)
