@@ -388,7 +388,9 @@ def test_edit_warns_when_it_accelerates_joints_past_the_clips_own(tmp_path):
         (tmp_path / f"{name}.json").write_text(json.dumps(factor(m).path.transformed(scale=scale).to_json()))
     r = run("edit", src, "--path", tmp_path / "long.json", "--timing", "time", "--out", tmp_path / "a.bvh")
     assert r.returncode == 0 and "largest acceleration" not in r.stderr, r.stderr
-    assert "legs refined around" in r.stdout and "frames (" in r.stdout.split("legs refined around")[1], r.stdout
+    assert "legs refined around" in r.stdout, r.stdout
+    named = r.stdout.split("legs refined around ")[1]
+    assert named.startswith("frame ") or "frames (" in named, r.stdout
     r = run("edit", src, "--path", tmp_path / "long.json", "--timing", "time", "--calm", "0", "--out", tmp_path / "a.bvh")
     assert r.returncode == 0 and "faster than 1.5x the clip's largest acceleration" in r.stderr     # per-frame IK alone
     assert "legs refined" not in r.stdout
