@@ -19,6 +19,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .errors import SkeletonError
+from .memo import memo
 
 __all__ = ["Skeleton", "Leg", "mirror_name"]
 
@@ -192,7 +193,15 @@ class Skeleton:
         markers (Left/Right, _L/_R, .L/.R, _l/_r, a leading L/R or l/r, Biped's " L "),
         where the other side's joint exists: CMU, Bandai Namco, Mixamo, Blender, Xsens,
         OptiTrack, Vicon, Unreal (foot_l/ball_l), DAZ (lFoot/lToe), 3ds Max Biped (Bip01 L
-        Foot/Toe0) and SMPL (L_Ankle/L_Foot) names."""
+        Foot/Toe0) and SMPL (L_Ankle/L_Foot) names. Found once per skeleton (a new dict
+        each call)."""
+        cache = memo(self)                # beside the value, not in it
+        found = cache.get("legs")
+        if found is None:
+            found = cache["legs"] = self._find_legs()
+        return dict(found)
+
+    def _find_legs(self) -> dict:
         if self.legs_override is not None:
             left, right = self.legs_override
             return {"left": Leg(*left), "right": Leg(*right)}
