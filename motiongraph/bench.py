@@ -33,7 +33,7 @@ import numpy as np
 
 from . import metrics, quat
 from .blend import Piece, Placement, apply_2d, assemble
-from .constraints import Footplants
+from .constraints import Footplants, drop_short_plants
 from .errors import LibraryError, MotionGraphError
 from .graph import Transition, alignment, window_features
 from .kinematics import local_from_world_root, root_world
@@ -190,14 +190,14 @@ def _inertialize(library, t, half_life: float = 0.1):
 def _ours(library, t):
     m, c, seam = _blend(library, t)
     fp0 = library.clips[0].footplants
-    fp = Footplants(fp0.joints, fp0.legs, fp0.roles, c, library.fps)
+    fp = Footplants(fp0.joints, fp0.legs, fp0.roles, drop_short_plants(c, library.fps), library.fps)
     return cleanup(m, fp).motion, c, seam
 
 
 def _inertialize_clean(library, t):
     m, c, seam = _inertialize(library, t)
     fp0 = library.clips[0].footplants
-    fp = Footplants(fp0.joints, fp0.legs, fp0.roles, c, library.fps)
+    fp = Footplants(fp0.joints, fp0.legs, fp0.roles, drop_short_plants(c, library.fps), library.fps)
     return cleanup(m, fp).motion, c, seam
 
 
