@@ -38,7 +38,7 @@ from scipy.linalg.lapack import dpbtrs
 from .errors import MotionGraphError
 from .util import remembered
 
-__all__ = ["DisplacementMap", "fit_displacement_map"]
+__all__ = ["DisplacementMap", "fit_displacement_map", "fit_displacement_maps"]
 
 #: cubic B-splines
 DEGREE = 3
@@ -133,40 +133,66 @@ def fit_displacement_map(values, *, tolerance: float, coarsest: int, finest: int
         ``tolerance``, up to the rounding of the data's magnitude). Data within tolerance of
         zero give a zero map with no level; fewer than five frames, the data themselves. Pure.
     """
-    v = np.asarray(values, dtype=float)
-    if v.ndim < 1 or len(v) == 0:
-        raise MotionGraphError(f"values: expected (T, ...) with T >= 1, got shape {v.shape}")
-    if not np.all(np.isfinite(v)):
-        raise MotionGraphError("values: expected finite displacements, got NaN or inf")
-    try:
-        tol = np.broadcast_to(np.asarray(tolerance, dtype=float), (len(v),))
-    except (TypeError, ValueError):
-        tol = None
-    if tol is None or not (np.all(np.isfinite(tol)) and np.all(tol > 0)):
-        raise MotionGraphError(f"tolerance: expected positive finite values (one, or one a frame), got {tolerance}")
+    return fit_displacement_maps([values], tolerances=[tolerance], coarsest=coarsest, finest=finest)[0]
+
+
+def fit_displacement_maps(values, *, tolerances, coarsest: int, finest: int = FINEST) -> list:
+    """Several displacement maps of the same frames fitted at once: the maps
+    :func:`fit_displacement_map` gives each of ``values`` (a sequence of (T, ...) arrays, one
+    T) with its own tolerance in ``tolerances``, bit for bit, with one least-squares solve a
+    level for all of them (each map stops at its own level; the solver's two legs' ankle
+    corrections and foot turns are four). Returns a list of :class:`DisplacementMap`."""
+    vs = [np.asarray(v, dtype=float) for v in values]
+    if not vs or len(tolerances) != len(vs):
+        raise MotionGraphError(f"values, tolerances: expected one tolerance a map, got {len(vs)} maps and "
+                               f"{len(tolerances)} tolerances")
+    tols = []
+    for v, tolerance in zip(vs, tolerances):
+        if v.ndim < 1 or len(v) == 0:
+            raise MotionGraphError(f"values: expected (T, ...) with T >= 1, got shape {v.shape}")
+        if len(v) != len(vs[0]):
+            raise MotionGraphError(f"values: expected maps of one length, got {len(vs[0])} and {len(v)} frames")
+        if not np.all(np.isfinite(v)):
+            raise MotionGraphError("values: expected finite displacements, got NaN or inf")
+        try:
+            tol = np.broadcast_to(np.asarray(tolerance, dtype=float), (len(v),))
+        except (TypeError, ValueError):
+            tol = None
+        if tol is None or not (np.all(np.isfinite(tol)) and np.all(tol > 0)):
+            raise MotionGraphError(f"tolerance: expected positive finite values (one, or one a frame), got {tolerance}")
+        tols.append(tol)
     if int(finest) < FINEST or int(coarsest) < int(finest):
         raise MotionGraphError(f"coarsest, finest: expected coarsest >= finest >= {FINEST}, got {coarsest}, {finest}")
-    T = len(v)
+    T = len(vs[0])
     if T <= DEGREE + 1:               # too few frames for a spline: the data themselves
-        return DisplacementMap(v.copy(), (), 0.0)
+        return [DisplacementMap(v.copy(), (), 0.0) for v in vs]
     finest, spacing = int(finest), int(coarsest)
-    r = v.reshape(T, -1).copy()       # what the levels so far leave, (T, D)
+    edges = np.cumsum([0] + [v[0].size for v in vs])
+    cols = [slice(a, b) for a, b in zip(edges[:-1], edges[1:])]
+    r = np.concatenate([v.reshape(T, -1) for v in vs], axis=1)    # what the levels so far leave, (T, D)
     out = np.zeros_like(r)
-    err = _residual_norm(r)
-    spacings = []
-    while np.any(err > tol):
-        level = _fit_level(r, spacing)
-        out += level
-        r -= level
-        err = _residual_norm(r)
-        spacings.append(spacing)
+    err = [_residual_norm(r[:, c]) for c in cols]
+    spacings = [[] for _ in vs]
+    going = [k for k in range(len(vs)) if np.any(err[k] > tols[k])]
+    while going:
+        at = np.concatenate([np.arange(cols[k].start, cols[k].stop) for k in going])
+        level = _fit_level(r[:, at], spacing)
+        out[:, at] += level
+        r[:, at] -= level
+        for k in going:
+            err[k] = _residual_norm(r[:, cols[k]])
+            spacings[k].append(spacing)
         if spacing <= finest:
             break
         spacing = max(finest, spacing // 2)
-    if np.any(err > tol):         # what the finest knots cannot follow: only its excess
-        # left a hair inside the tolerance, so rounding cannot put the residual over it
-        excess = r * np.maximum(0.0, 1.0 - tol * (1.0 - 1e-9) / np.maximum(err, 1e-300))[:, None]
-        out += excess
-        spacings.append(1)
-    out = out.reshape(v.shape)
-    return DisplacementMap(out, tuple(spacings), float(_residual_norm(v - out).max()))
+        going = [k for k in going if np.any(err[k] > tols[k])]
+    maps = []
+    for k, v in enumerate(vs):
+        o = out[:, cols[k]]
+        if np.any(err[k] > tols[k]):    # what the finest knots cannot follow: only its excess
+            # left a hair inside the tolerance, so rounding cannot put the residual over it
+            o = o + r[:, cols[k]] * np.maximum(0.0, 1.0 - tols[k] * (1.0 - 1e-9) / np.maximum(err[k], 1e-300))[:, None]
+            spacings[k].append(1)
+        o = o.reshape(v.shape)
+        maps.append(DisplacementMap(o, tuple(spacings[k]), float(_residual_norm(v - o).max())))
+    return maps

@@ -58,7 +58,7 @@ from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
 from . import quat
 from .constraints import Footplants, _run_frames, detect_footplants, edit_targets, plant_targets, runs
-from .displacement import FINEST, fit_displacement_map
+from .displacement import FINEST, fit_displacement_maps
 from .errors import MotionGraphError
 from .ik import hinge_axis, reach_distance, two_bone
 from .kinematics import (bone_offsets, fk_update, fk_update_deferred, local_root_position,
@@ -527,23 +527,33 @@ def fit_plans(plan, P, tolerance: float, coarsest: int, *, ease_tolerance: float
     ``turn_ease_tolerance`` (or ``turn_tolerance`` if larger) on the eased ones
     (``turn_tolerance`` None: the turn as eased). Outside each plan's support the correction
     stays none, and an unturned foot unturned. Pure."""
-    out = []
+    if not plan:
+        return []
+    # every leg's ankle correction and foot turn fitted at once (one solve a level for all)
+    values, tols, turned = [], [], []
     for lp in plan:
-        a = P[:, lp.leg.ankle]
-        fit = fit_displacement_map(lp.ankle_target - a, tolerance=np.where(lp.active, tolerance, max(tolerance, ease_tolerance)),
-                                   coarsest=max(FINEST, coarsest))
-        # exactly none outside the support: a leg solved for a micrometre there would be
-        # re-bent about its hinge (solve_legs leaves a foot already on its target alone)
-        target = a + np.where(lp.support[:, None], fit.values, 0.0)
-        turn = lp.turn
+        values.append(lp.ankle_target - P[:, lp.leg.ankle])
+        tols.append(np.where(lp.active, tolerance, max(tolerance, ease_tolerance)))
         tv = quat.log(lp.turn)                   # the foot's turn as rotation vectors (T, 3)
         if turn_tolerance is not None and np.any(tv):
-            ft = fit_displacement_map(tv, tolerance=np.where(lp.active, turn_tolerance,
-                                                             max(turn_tolerance, turn_ease_tolerance)),
-                                      coarsest=max(FINEST, coarsest))
+            turned.append((len(values), tv))
+            values.append(tv)
+            tols.append(np.where(lp.active, turn_tolerance, max(turn_tolerance, turn_ease_tolerance)))
+        else:
+            turned.append(None)
+    fits = fit_displacement_maps(values, tolerances=tols, coarsest=max(FINEST, coarsest))
+    out, k = [], 0
+    for lp, t in zip(plan, turned):
+        # exactly none outside the support: a leg solved for a micrometre there would be
+        # re-bent about its hinge (solve_legs leaves a foot already on its target alone)
+        target = P[:, lp.leg.ankle] + np.where(lp.support[:, None], fits[k].values, 0.0)
+        turn = lp.turn
+        if t is not None:
+            at, tv = t
             # and an unturned foot stays unturned, for the same reason
-            turn = quat.exp(np.where((lp.support & np.any(tv != 0.0, axis=1))[:, None], ft.values, 0.0))
+            turn = quat.exp(np.where((lp.support & np.any(tv != 0.0, axis=1))[:, None], fits[at].values, 0.0))
         out.append(lp._replace(ankle_target=target, turn=turn))
+        k += 1 if t is None else 2
     return out
 
 

@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from motiongraph import metrics
-from motiongraph.displacement import fit_displacement_map
+from motiongraph.displacement import fit_displacement_map, fit_displacement_maps
 from motiongraph.errors import MotionGraphError
 
 from conftest import load
@@ -29,6 +29,27 @@ def _ankle_corrections(name: str, scale: float = 1.5):
     tg = rigid_foot_targets(P, edited.skeleton.legs, fp.joints, tg)
     plan = leg_plans(P, edited.skeleton.legs, fp.joints, tg, int(round(0.25 * m.fps)))
     return [(lp.ankle_target - P[:, lp.leg.ankle], lp.active) for lp in plan]
+
+
+def test_maps_fitted_together_are_each_fitted_alone_bit_for_bit():
+    """Both legs' corrections of a real stretch, and a step that needs the finest level and
+    its excess, fitted at once: each map, its levels and residual as fitted alone, though
+    they stop at different levels."""
+    (left, planted), (right, _) = _ankle_corrections("dataset-2_walk_normal_003")[:2]
+    step = np.zeros((len(left), 2))
+    step[60:] = 0.05
+    values = [left, right, step]
+    tols = [np.where(planted, 2e-4, 1e-3), 0.02, 1e-4]           # to the finest and beyond, 4 frames, beyond
+    together = fit_displacement_maps(values, tolerances=tols, coarsest=16)
+    alone = [fit_displacement_map(v, tolerance=t, coarsest=16) for v, t in zip(values, tols)]
+    assert len({m.spacings for m in alone}) > 1          # they stop at different levels
+    for a, b in zip(together, alone):
+        assert a.spacings == b.spacings and a.residual == b.residual
+        assert np.array_equal(a.values, b.values)
+    with pytest.raises(MotionGraphError, match="one tolerance a map"):
+        fit_displacement_maps(values, tolerances=tols[:1], coarsest=16)
+    with pytest.raises(MotionGraphError, match="one length"):
+        fit_displacement_maps([step, step[:50]], tolerances=[1e-3, 1e-3], coarsest=16)
 
 
 def test_the_map_is_within_its_tolerance_on_every_frame_of_a_real_correction():
