@@ -971,7 +971,7 @@ def solve_legs(motion, plan, lowered: np.ndarray, axes: dict | None = None, edge
     solve bends it more than captured (:func:`_smooth_swivel`; under half a frame: not at
     all). Returns a new array."""
     sk = motion.skeleton
-    g = _pose_of(motion)
+    g = _pose_of(motion, [j for lp in plan for j in (sk.parents[lp.leg.hip], lp.leg.hip, lp.leg.knee, lp.leg.ankle)])
     axes = hinge_axes(motion, [lp.leg for lp in plan]) if axes is None else axes
     rot = motion._rotations_copy()
     jobs, edges = [], []      # edges: the solved frames' edges and their rotations before the IK
@@ -1248,8 +1248,12 @@ class _WorldRotations:
     (:meth:`Motion.world_rotations`: of an edit's motion without turning the whole pose);
     ``np.array(G)`` is the whole (T, J, 4) array."""
 
-    def __init__(self, motion):
+    def __init__(self, motion, joints=()):
         self._motion, self._columns = motion, {}
+        joints = sorted({int(j) for j in joints if j >= 0})
+        if joints:                      # those known to be read, made in one call
+            cols = motion.world_rotations(joints)
+            self._columns = {j: cols[:, n] for n, j in enumerate(joints)}
 
     def __getitem__(self, key):
         frames, joint = key
@@ -1271,8 +1275,9 @@ class _Pose(NamedTuple):
     positions: np.ndarray
 
 
-def _pose_of(motion) -> _Pose:
-    return _Pose(_WorldRotations(motion), motion.positions)
+def _pose_of(motion, joints=()) -> _Pose:
+    """The solver's view of ``motion``'s pose, the world rotations of ``joints`` made at once."""
+    return _Pose(_WorldRotations(motion, joints), motion.positions)
 
 
 def _reach_limit(sk, leg, P, reach, slack: float = REACH_SLACK):
