@@ -8,7 +8,9 @@ measured with :func:`motiongraph.metrics.plan_quality`, for four planners:
 - ``random``: the same family, a random option every step;
 - ``straight``: the same family offered only straight walking (a straight walk, bent onto
   the curve by the path edit);
-- ``graph``: the motion-graph planner (Kovar et al. 2002 transitions, as before).
+- ``graph``: the motion-graph planner (Kovar et al. 2002 transitions, as before);
+- ``graph random``: the same graph, start and blending, a random transition (or playing on)
+  at every step: what the graph planner's search must beat.
 
 Targets (issue "Steering"): turn agreement >= 90% of clear turns; residual bend <=
 max(4 deg/m, 0.35 x the target's turning) on smooth curves, <= 0.5 x on zig-zags; local
@@ -25,6 +27,7 @@ Usage: python benchmarks/synthesis.py [--quick] [--load]. JSON line last.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 import time
@@ -57,6 +60,20 @@ def plan_row(spec, method, motion, curve, extra=None):
            "dev_cm": round(100 * q.deviation_mean, 1), "end_gap_m": round(q.end_gap, 2)}
     row.update(extra or {})
     return row
+
+
+@contextlib.contextmanager
+def random_transitions():
+    """Synthesis with the motion-graph planner's search replaced by random transitions
+    through the same graph (:func:`motiongraph.planner.random_plan`): the same start,
+    placement and blending. The baseline the graph planner's plan must beat."""
+    from motiongraph import planner as P
+    plan = P.plan
+    P.plan = P.random_plan
+    try:
+        yield
+    finally:
+        P.plan = plan
 
 
 def timed_long(lib, load: int, repeat: int = 3):
@@ -105,6 +122,9 @@ def main():
         plan_rows.append(plan_row(spec, "graph", graw, curve, {
             "pieces": gp["pieces"], "seconds_per_piece": gp["seconds_per_piece"],
             "blend_share": gp["transition_blend_frame_share"]}))
+        with random_transitions():
+            rraw, _ = synthesize(lib, curve, seed=0, raw=True, clean=False, planner="graph")
+        plan_rows.append(plan_row(spec, "graph random", rraw, curve))
         f = metrics.path_following(m, curve)
         d = metrics.footplant_drift(m)
         final_rows.append({"curve": spec, "seconds": round(m.duration, 1), "time_s": round(dt, 2),
@@ -150,7 +170,11 @@ def main():
     summary = {
         "curves": len(ours),
         "ours_min_agree": of("ours", "agree", min), "random_min_agree": of("random", "agree", min),
-        "graph_min_agree": of("graph", "agree", min),
+        "graph_min_agree": of("graph", "agree", min), "graph_random_min_agree": of("graph random", "agree", min),
+        "graph_mean_agree": of("graph", "agree", lambda v: round(float(np.mean(v)), 3)),
+        "graph_random_mean_agree": of("graph random", "agree", lambda v: round(float(np.mean(v)), 3)),
+        "graph_mean_shape_cm": of("graph", "shape_cm", lambda v: round(float(np.mean(v)), 1)),
+        "graph_random_mean_shape_cm": of("graph random", "shape_cm", lambda v: round(float(np.mean(v)), 1)),
         "ours_worst_bend_over_limit_smooth": max(r["bend"] / r["bend_limit"] for r in smooth) if smooth else None,
         "ours_worst_bend_over_target_zigzag": max(r["bend"] / r["target_turn"] for r in corner) if corner else None,
         "straight_mean_bend_over_target": round(float(np.mean([r["bend"] / r["target_turn"] for r in plan_rows

@@ -25,7 +25,7 @@ from .errors import MotionGraphError
 from .memo import memo
 from .path import fit_path, walk_overrun
 
-__all__ = ["Plan", "plan"]
+__all__ = ["Plan", "plan", "random_plan"]
 
 
 class Plan(NamedTuple):
@@ -221,6 +221,21 @@ def plan(library, target, *, categories=None, horizon: float = 3.0, window: floa
                        overrun=walk_overrun(overrun, target.length))
 
 
+def random_plan(library, target, *, categories=None, styles=None, seed: int = 0, window: float = 1.5,
+                dwell: float = 0.3, max_frames: int | None = None, overrun: float | None = None, **_ignored) -> Plan:
+    """Random transitions through the pruned graph: the baseline :func:`plan` must beat.
+
+    The same start, window, dwell and placement as :func:`plan`, but at every step one of
+    the transitions leaving within the window, or playing on for a second (where the clip's
+    run allows), is taken at random (uniformly, ``seed``); the walk stops at the target's
+    length plus ``overrun`` likewise. Options of :func:`plan` that steer the search are
+    accepted and ignored, so the two can be swapped."""
+    search = _RandomSearch(library, target, categories=categories, styles=styles, horizon=3.0, window=window,
+                           dwell=dwell, transition_penalty=0.5, seed=seed, end_facing=None, facing_weight=0.0)
+    return search.walk(pull=1.0, start_facing=None, max_frames=max_frames,
+                       overrun=walk_overrun(overrun, target.length))
+
+
 class _Search:
     """The planner's state: the pruned graph's clips as padded arrays, the target, and the
     branch-and-bound search over them (see :func:`plan`)."""
@@ -233,6 +248,7 @@ class _Search:
         self.clips, out_lists = _prepare(library, categories, styles)
         self.tgt = _Target(target)
         rng = np.random.default_rng(seed)
+        self._seed = seed
         self.H = H = int(round(horizon * fps))
         self.Wn = int(round(window * fps))
         self.dw = max(1, int(round(dwell * fps)))
@@ -445,3 +461,18 @@ class _Search:
             first_dwell = self.dw
         pieces.append(Piece(c, piece_start, max(f, piece_start + 1), pending))
         return Plan(pieces, start_pl, total_err, s_walk)
+
+
+class _RandomSearch(_Search):
+    """:func:`random_plan`'s search: a uniform choice among the transitions in the window
+    and playing on."""
+
+    def search(self, c, f, pl, s0, prev, remaining, first_dwell, run_of=None):
+        rng = self.__dict__.setdefault("_rng", np.random.default_rng(self._seed))
+        errs, _, _ = self.stretch(c, f, pl, s0, prev, remaining, run_of)
+        run_end = _run_end(self.clips[c], f if run_of is None else run_of)
+        o, sel = self.candidates(c, f, first_dwell, len(errs), run_end)
+        sel = [q for q in sel if int(o.i[q] - f) <= len(errs)]
+        options = len(sel) + (1 if len(errs) == remaining or not sel else 0)
+        k = int(rng.integers(options))
+        return 0.0, (o.items[sel[k]] if k < len(sel) else None)

@@ -271,3 +271,24 @@ def test_a_walk_out_and_back_is_followed_out_and_back(library, tmp_path):
     assert report["path_deviation_m"]["coverage"] == pytest.approx(f.coverage, abs=1e-4)
     with pytest.raises(MotionGraphError, match="back"):
         metrics.path_following(motion, curve, back=float("nan"))
+
+
+@pytest.mark.parametrize("spec", ["circle:radius=4", "sine:length=40,amplitude=2,wavelength=16",
+                                  "zigzag:length=30,amplitude=2,wavelength=10"])
+def test_the_graph_planner_beats_random_transitions_through_its_graph(library, monkeypatch, spec):
+    """The motion-graph planner's plan, judged before any path edit, against random
+    transitions through the same pruned graph (same start, placement and blending), on the
+    synthesis benchmark's quick curves: closer to the curve at equal arc length (0.88, 0.21
+    and 0.68 of random's deviation) and nearer its end. (On the shipped library it does not
+    turn with the curve much more often, 0.47 against 0.42 of clear turns over nine curves,
+    nor keep its shape better, and on a 100 m wander it strays as far as random: README,
+    "How a walk is planned".)"""
+    from motiongraph import planner
+    curve = load_curve(spec)
+    planned, _ = synthesize(library, curve, seed=0, planner="graph", raw=True, clean=False)
+    monkeypatch.setattr(planner, "plan", planner.random_plan)
+    walked, _ = synthesize(library, curve, seed=0, planner="graph", raw=True, clean=False)
+    again, _ = synthesize(library, curve, seed=0, planner="graph", raw=True, clean=False)
+    assert np.array_equal(walked.positions, again.positions)          # seeded
+    q, r = metrics.plan_quality(planned, curve), metrics.plan_quality(walked, curve)
+    assert q.deviation_mean < 0.95 * r.deviation_mean and q.end_gap < r.end_gap, (q, r)
