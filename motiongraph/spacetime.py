@@ -192,6 +192,17 @@ def refine(result: SolveResult, *, joints, targets, smooth: float = 0.3, excess:
                     and sk.parents[leg.toe] == leg.ankle for leg in legs)
     col = {j: n for n, j in enumerate(leg_joints)}
     need = sorted(set(int(j) for j in joints) | set(watch))
+    # the legs' chains level by level (hips, knees, ankles, toes), their parents' world
+    # frames, and each level's bone offsets (legs, 3), or (T, legs, 3) where bones stretch
+    chain = [[leg.hip for leg in legs], [leg.knee for leg in legs], [leg.ankle for leg in legs],
+             [leg.toe for leg in legs]]
+    pars = [sk.parents[leg.hip] for leg in legs]
+    chain_rot, chain_pos = g.rotations[:, pars], g.positions[:, pars]
+    chain_off = []
+    for level in chain:
+        offs = [bone_offsets(sk, j, m.stretch) for j in level]
+        chain_off.append(np.stack(offs) if all(o.ndim == 1 for o in offs)
+                         else np.stack([np.broadcast_to(o, (T, 3)) for o in offs], axis=1))
 
     def leg_positions(x):
         """Positions (..., T, len(need), 3) of the constrained and watched joints for
@@ -201,17 +212,18 @@ def refine(result: SolveResult, *, joints, targets, smooth: float = 0.3, excess:
                 return pose(x).positions[:, need]
             return np.stack([pose(xi).positions[:, need] for xi in x])
         L = quat.mul(base[:, leg_joints], quat.exp(offsets(x)))
-        shape = L.shape[:-2] + (3,)
+        shape = L.shape[:-2] + (len(legs), 3)
         out = {}
-        for leg in legs:
-            par = sk.parents[leg.hip]
-            prot, ppos = g.rotations[:, par], g.positions[:, par]
-            rot, pos = prot, ppos
-            for j in (leg.hip, leg.knee, leg.ankle):
-                pos = pos + quat.mul_vec(rot, bone_offsets(sk, j, m.stretch))
-                rot = quat.mul(rot, L[..., col[j], :])
-                out[j] = np.broadcast_to(pos, shape)      # the hip: the same for every offset
-            out[leg.toe] = pos + quat.mul_vec(rot, bone_offsets(sk, leg.toe, m.stretch))
+        rot, pos = chain_rot, chain_pos                 # every leg at once, down its chain: (T, legs, .)
+        for n, level in enumerate(chain):
+            pos = pos + quat.mul_vec(rot, chain_off[n])
+            if n < len(chain) - 1:
+                rot = quat.mul(rot, L[..., [col[j] for j in level], :])
+                for k, j in enumerate(level):
+                    out[j] = np.broadcast_to(pos, shape)[..., k, :]     # the hip: the same for every offset
+            else:
+                for k, j in enumerate(level):
+                    out[j] = pos[..., k, :]
         return np.stack([out[j] for j in need], axis=-2)
 
     at = {j: n for n, j in enumerate(need)}
