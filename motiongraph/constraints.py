@@ -174,7 +174,6 @@ def _clean_runs(mask: np.ndarray, min_len: int, max_gap: int) -> np.ndarray:
     return out
 
 
-
 #: seconds: the shortest plant :func:`detect_footplants` keeps (its ``min_duration``)
 MIN_PLANT = 0.1
 
@@ -193,6 +192,7 @@ def drop_short_plants(contacts: np.ndarray, fps: float, *, min_duration: float =
     if not (np.isfinite(fps) and fps > 0 and np.isfinite(min_duration) and min_duration >= 0):
         raise MotionGraphError(f"fps, min_duration: expected fps > 0 and min_duration >= 0, got {fps}, {min_duration}")
     return _clean_runs(c, max(2, int(round(min_duration * fps))), 0)
+
 
 #: a short toe plant (under ``LAND_SHORT`` seconds: a run's) takes in the frame before it
 #: where the toe has landed already, within ``LAND_NEAR`` metres of where it rests, having
