@@ -118,17 +118,24 @@ def plan_warnings(report: dict) -> list:
     p = report["plan"]
     shape = p["shape_deviation_m"]["mean"]
     if shape > PLAN_SHAPE_WARN:
-        out.append(f"the walk as planned departs from the curve's shape by {100 * shape:.0f} cm on average: the "
-                   f"curve turns tighter than the library's walks can (on average {p['target_turning_deg_per_m']:.0f} "
-                   f"deg/m); the path edit bends the walk onto it and the feet may slide (footplant drift "
+        turning = p["target_turning_deg_per_m"]
+        if p.get("planner") == "graph":     # no turning range to blame: the transitions found no closer walk
+            why = (f"the motion graph's transitions offer no closer walk (the curve turns {turning:.0f} deg/m on "
+                   f"average; walks and left and right turns of one style would let the gait planner steer)")
+        else:
+            why = f"the curve turns tighter than the library's walks can (on average {turning:.0f} deg/m)"
+        out.append(f"the walk as planned departs from the curve's shape by {100 * shape:.0f} cm on average: {why}; "
+                   f"the path edit bends the walk onto it and the feet may slide (footplant drift "
                    f"{report['footplant_drift_cm']['mean']:.2f} cm)")
     r = report.get("reach")
     if r and r["out_of_reach_frames"]:
-        out.append(f"{r['out_of_reach_frames']} frames' footplants are out of reach, missed by up to "
-                   f"{100 * r['missed_max_m']:.1f} cm")
+        n = r["out_of_reach_frames"]
+        whose = "1 frame's" if n == 1 else f"{n} frames'"
+        out.append(f"{whose} footplants are out of reach, missed by up to {100 * r['missed_max_m']:.1f} cm")
     if r and r["deep_crouch_frames"]:
-        out.append(f"{r['deep_crouch_frames']} frames crouch to keep the footplants (the pelvis lowered up to "
-                   f"{100 * r['pelvis_drop_max_m']:.0f} cm)")
+        n = r["deep_crouch_frames"]
+        out.append(f"{n} frame{'s crouch' if n != 1 else ' crouches'} to keep the footplants (the pelvis lowered "
+                   f"up to {100 * r['pelvis_drop_max_m']:.0f} cm)")
     return out
 
 

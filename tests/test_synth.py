@@ -78,6 +78,24 @@ def test_a_curve_tighter_than_the_walks_turn_is_warned_about(library, spec):
     assert fine["plan"]["shape_deviation_m"]["mean"] < PLAN_SHAPE_WARN / 2 and fine["warnings"] == []
 
 
+def test_warnings_blame_what_failed_and_count_frames_right():
+    """The gait planner's plan departs from the curve's shape where the curve turns tighter
+    than its walks can; the motion graph's has no turning range to blame, so its warning says
+    its transitions found no closer walk. One frame is 'frame', not 'frames'."""
+    from motiongraph.synth import plan_warnings
+    report = {"plan": {"shape_deviation_m": {"mean": 0.3}, "target_turning_deg_per_m": 5.0, "planner": "graph"},
+              "footplant_drift_cm": {"mean": 0.3},
+              "reach": {"out_of_reach_frames": 1, "missed_max_m": 0.006, "deep_crouch_frames": 1, "pelvis_drop_max_m": 0.2}}
+    graph = plan_warnings(report)
+    assert "transitions offer no closer walk" in graph[0] and "tighter" not in graph[0]
+    assert graph[1].startswith("1 frame's footplants") and graph[2].startswith("1 frame crouches")
+    report["plan"]["planner"] = "gait"
+    report["reach"].update(out_of_reach_frames=3, deep_crouch_frames=7)
+    gait = plan_warnings(report)
+    assert "turns tighter than the library's walks can" in gait[0]
+    assert gait[1].startswith("3 frames' footplants") and gait[2].startswith("7 frames crouch")
+
+
 def run(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", "motiongraph", *map(str, args)], capture_output=True, text=True,
                           cwd=cwd)
