@@ -219,9 +219,7 @@ def cmd_edit(args) -> int:
             reach += f", legs stretched up to {100 * solved.stretch.amount:.1f}%"
         if len(solved.calmed):
             from .solve import _span
-            c = solved.calmed
-            reach += (f"; legs refined around {f'frame {int(c[0])}' if len(c) == 1 else _span(c)} "
-                      "where the per-frame solve sped them up")
+            reach += f"; legs refined around {_span(solved.calmed)} where the per-frame solve sped them up"
     print(f"wrote {out}: {edited.num_frames} frames along a {new.length:.2f} m path ({args.timing} timing), "
           f"covering {100 * cov.covered:.0f}% of it" + (f", {cov.overshoot:.1f} m past its end" if cov.overshoot > 0.05
                                                           else "") + reach)
@@ -252,9 +250,9 @@ def accel_warnings(original, edited, *, refined: bool = False) -> list:
     if p0.max <= 0 or p1.max <= ACCEL_WARN * p0.max:
         return []
     frames = np.flatnonzero(p1.per_frame > ACCEL_WARN * p0.max)
-    where = f"frame {int(jumps[0])}" if len(jumps) == 1 else _span(jumps)
+    where = _span(jumps)
     left_out = f" (the clip's own pose jumps, {where}, left out)" if len(jumps) else ""
-    return [f"{_span(frames)} move a joint faster than {ACCEL_WARN:g}x the clip's largest acceleration{left_out} "
+    return [f"{_span(frames, 'move')} a joint faster than {ACCEL_WARN:g}x the clip's largest acceleration{left_out} "
             f"(up to {p1.max / p0.max:.1f}x: {p1.max:.0f} against {p0.max:.0f} m/s^2, at frame {p1.frame}); a "
             f"gentler stretch or curve{'' if refined else ', or --refine,'} softens it"]
 

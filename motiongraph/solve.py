@@ -70,11 +70,15 @@ from .util import remembered, smoothstep
 __all__ = ["SolveResult", "Reach", "Crouch", "Stretch", "solve", "cleanup", "edit_with_constraints", "ease_weights"]
 
 
-def _span(frames) -> str:
-    """``"N frames (first-last)"`` for a report (``"no frames"`` when there are none)."""
-    if len(frames) == 0:
-        return "no frames"
-    return f"{len(frames)} frames ({int(frames[0])}-{int(frames[-1])})"
+def _span(frames, verb: str | None = None) -> str:
+    """``"N frames (first-last)"`` for a report (``"frame F"`` for one, ``"no frames"`` for
+    none), followed by ``verb`` (given in the plural: ``"need"``) agreeing with it."""
+    n = len(frames)
+    text = "no frames" if n == 0 else f"frame {int(frames[0])}" if n == 1 else \
+        f"{n} frames ({int(frames[0])}-{int(frames[-1])})"
+    if verb is None:
+        return text
+    return f"{text} {verb if n != 1 else verb + ('es' if verb.endswith(('ch', 'sh', 's', 'x')) else 's')}"
 
 
 class Reach(NamedTuple):
@@ -93,7 +97,7 @@ class Reach(NamedTuple):
     def describe(self) -> str:
         if not self:
             return f"every footplant within reach with the pelvis lowered at most {self.limit:.2f} m"
-        text = (f"{_span(self.frames)} need the pelvis lowered up to {self.needed:.2f} m, "
+        text = (f"{_span(self.frames, 'need')} the pelvis lowered up to {self.needed:.2f} m, "
                 f"past the {self.limit:.2f} m limit; ")
         if self.missed < 0.0005:
             return text + "moving it sideways (or lengthening the legs) keeps every footplant"
@@ -118,7 +122,7 @@ class Crouch(NamedTuple):
         if not self:
             return (f"no crouch: the pelvis is lowered at most {self.depth:.2f} m (reported from "
                     f"{self.threshold:.2f} m)")
-        return (f"{_span(self.frames)} crouch: the pelvis is lowered up to "
+        return (f"{_span(self.frames, 'crouch')}: the pelvis is lowered up to "
                 f"{self.depth:.2f} m (more than {self.threshold:.2f} m) to keep the footplants")
 
 
@@ -140,10 +144,10 @@ class Stretch(NamedTuple):
     def describe(self) -> str:
         if not self:
             return "no bone stretched"
-        text = (f"{_span(self.frames)} stretch the legs' bones up to "
+        text = (f"{_span(self.frames, 'stretch')} the legs' bones up to "
                 f"{100 * self.amount:.1f}% (limit {100 * self.limit:.1f}%) to reach footplants")
         if len(self.beyond):
-            text += f"; {_span(self.beyond)} need more than the limit"
+            text += f"; {_span(self.beyond, 'need')} more than the limit"
         return text
 
 

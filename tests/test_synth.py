@@ -94,6 +94,11 @@ def test_warnings_blame_what_failed_and_count_frames_right():
     gait = plan_warnings(report)
     assert "turns tighter than the library's walks can" in gait[0]
     assert gait[1].startswith("3 frames' footplants") and gait[2].startswith("7 frames crouch")
+    # and the solver's own reports (edit's stdout and warnings)
+    from motiongraph.solve import Crouch, Reach, _span
+    assert _span(np.array([5]), "need") == "frame 5 needs" and _span(np.array([5, 6]), "move") == "2 frames (5-6) move"
+    assert Reach(np.array([40]), 0.25, 0.2, 0.01).describe().startswith("frame 40 needs the pelvis lowered")
+    assert Crouch(np.array([3, 4, 9]), 0.1, 0.08).describe().startswith("3 frames (3-9) crouch:")
 
 
 def run(*args, cwd=None):
