@@ -111,6 +111,14 @@ def _run_end(clip: _Clip, f: int) -> int:
     return -1
 
 
+def _run_out(errs: np.ndarray, frames: int) -> float:
+    """Cumulative errors ``errs`` (n,) of a stretch that ends before ``frames``, carried on to
+    ``frames`` at its last frame's error."""
+    n = len(errs)
+    last = errs[-1] - errs[-2] if n > 1 else errs[-1]
+    return float(errs[-1] + last * (frames - n))
+
+
 def _place(pl: Placement, xy: np.ndarray) -> np.ndarray:
     c, s = np.cos(pl.theta), np.sin(pl.theta)
     return np.stack([c * xy[:, 0] + s * xy[:, 1] + pl.tx, -s * xy[:, 0] + c * xy[:, 1] + pl.tz], axis=-1)
@@ -284,6 +292,8 @@ class _Search:
                                arr(lambda t: t.j + 1), arr(lambda t: _run_end(clips[t.b], t.j + 1)),
                                arr(lambda t: t.theta), arr(lambda t: t.tx), arr(lambda t: t.tz), pen)
         self.ar2 = np.arange(0, H, 2)
+        # what a branch whose clip runs out within the horizon must still pay: one more transition
+        self.forced = min((float(o.cost.min()) for o in self.out.values()), default=0.0)
 
     def end_cost(self, face_rel):
         """Soft end condition: the body's facing where the walk crosses the curve's end."""
@@ -331,8 +341,13 @@ class _Search:
                 at = np.argmax(sl >= tgt.length, axis=1)
                 fr = np.clip(o.start[sel] + ar2[at], 0, self.FACE.shape[1] - 1)
                 tot = tot + np.where(crossed, self.end_cost(self.FACE[o.b[sel], fr]), 0.0)
+        # a destination run that ends within the horizon: the rest at its last sample's error
+        # (not at its mean: deviation grows along a walk, and a mean over the few frames
+        # after landing drew the search onto landings just before a run's end, target or not)
+        # and one more transition
         short = n < remaining
-        tot = np.where(short, tot * remaining / np.maximum(n, 1), tot)
+        last = e[np.arange(len(e)), np.maximum((n - 1) // 2, 0)]
+        tot = np.where(short, tot + last * (remaining - n) + self.forced, tot)
         return tot, n
 
     def candidates(self, c, f, first_dwell, n, run_end):
@@ -371,7 +386,7 @@ class _Search:
             n2 = len(e2)
             if n2 == 0:
                 continue
-            sub = e_here + (e2[-1] if n2 == rem else e2[-1] * rem / n2)
+            sub = e_here + (e2[-1] if n2 == rem else _run_out(e2, rem) + self.forced)
             o2, sel2 = self.candidates(t.b, t.j - k + 1, k + self.dw, n2, _run_end(self.clips[t.b], t.j + 1))
             if len(sel2):
                 m2 = o2.i[sel2] - (t.j - k + 1)
@@ -397,7 +412,10 @@ class _Search:
         best = None
         for c, cl in self.clips.items():
             for s, e in cl.runs:
-                for f in range(s, max(s + 1, e - 1), max(1, int(self.fps))):
+                # frames that leave the run a whole horizon (or, in a shorter run, its first):
+                # scored per frame over a few frames before the run's end, a start looked
+                # free of error whatever the target, and the walk began on a forced transition
+                for f in range(s, max(s + 1, e - H + 1), max(1, int(self.fps))):
                     th = h0 - cl.heading[f]
                     cc, ss = np.cos(th), np.sin(th)
                     x, z = cl.traj[f]

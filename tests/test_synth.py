@@ -297,15 +297,16 @@ def test_a_walk_out_and_back_is_followed_out_and_back(library, tmp_path):
 
 
 @pytest.mark.parametrize("spec", ["circle:radius=4", "sine:length=40,amplitude=2,wavelength=16",
-                                  "zigzag:length=30,amplitude=2,wavelength=10"])
+                                  "zigzag:length=30,amplitude=2,wavelength=10", "wander:length=100,seed=1"])
 def test_the_graph_planner_beats_random_transitions_through_its_graph(library, monkeypatch, spec):
     """The motion-graph planner's plan, judged before any path edit, against random
     transitions through the same pruned graph (same start, placement and blending), on the
-    synthesis benchmark's quick curves: closer to the curve at equal arc length (0.88, 0.21
-    and 0.68 of random's deviation) and nearer its end. (On the shipped library it does not
-    turn with the curve much more often, 0.47 against 0.42 of clear turns over nine curves,
-    nor keep its shape better, and on a 100 m wander it strays as far as random: README,
-    "How a walk is planned".)"""
+    synthesis benchmark's quick curves and a 100 m wander: closer to the curve at equal arc
+    length (0.63, 0.79, 0.48 and 0.19 of random's deviation) and nearer its end. The wander
+    strayed 25 m (random: 22) while the search valued a branch whose clip ran out early at
+    its mean error, drawing it onto landings just before a run's end. (On the shipped
+    library it turns with the curve only a little more often than random and keeps its
+    shape no better: README, "How a walk is planned".)"""
     from motiongraph import planner
     curve = load_curve(spec)
     planned, _ = synthesize(library, curve, seed=0, planner="graph", raw=True, clean=False)
@@ -314,4 +315,17 @@ def test_the_graph_planner_beats_random_transitions_through_its_graph(library, m
     again, _ = synthesize(library, curve, seed=0, planner="graph", raw=True, clean=False)
     assert np.array_equal(walked.positions, again.positions)          # seeded
     q, r = metrics.plan_quality(planned, curve), metrics.plan_quality(walked, curve)
-    assert q.deviation_mean < 0.95 * r.deviation_mean and q.end_gap < r.end_gap, (q, r)
+    assert q.deviation_mean < 0.85 * r.deviation_mean and q.end_gap < r.end_gap, (q, r)
+
+
+def test_the_graph_planner_keeps_near_wandering_curves(library):
+    """Six 60 m wanders (seeds 0-5), the motion-graph plan before any path edit: its mean
+    deviation at equal arc length 4.8 m. The search valued a branch whose clip ran out within
+    its horizon at its mean error so far (small, just after landing), so it kept landing just
+    before a run's end and hopping on: 9.7 m."""
+    dev = []
+    for seed in range(6):
+        curve = load_curve(f"wander:length=60,seed={seed}")
+        planned, _ = synthesize(library, curve, seed=0, planner="graph", raw=True, clean=False)
+        dev.append(metrics.plan_quality(planned, curve).deviation_mean)
+    assert np.mean(dev) < 6.5, dev
