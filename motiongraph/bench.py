@@ -138,7 +138,8 @@ def _splice(library, t, aligned: bool):
     lq, lp = local_from_world_root(sk, rot[0], np.concatenate([qa, qb]), np.concatenate([pa, pb]))
     rot = np.array(rot)
     rot[:, sk.root] = lq
-    c = np.concatenate([library.clips[t.a].footplants.contacts[s0:t.i], library.clips[t.b].footplants.contacts[sl]])
+    c = drop_short_plants(np.concatenate([library.clips[t.a].footplants.contacts[s0:t.i],
+                                          library.clips[t.b].footplants.contacts[sl]]), library.fps)
     return A.with_(rotations=rot, root_translation=lp), c, t.i - s0
 
 
@@ -190,14 +191,14 @@ def _inertialize(library, t, half_life: float = 0.1):
 def _ours(library, t):
     m, c, seam = _blend(library, t)
     fp0 = library.clips[0].footplants
-    fp = Footplants(fp0.joints, fp0.legs, fp0.roles, drop_short_plants(c, library.fps), library.fps)
+    fp = Footplants(fp0.joints, fp0.legs, fp0.roles, c, library.fps)
     return cleanup(m, fp).motion, c, seam
 
 
 def _inertialize_clean(library, t):
     m, c, seam = _inertialize(library, t)
     fp0 = library.clips[0].footplants
-    fp = Footplants(fp0.joints, fp0.legs, fp0.roles, drop_short_plants(c, library.fps), library.fps)
+    fp = Footplants(fp0.joints, fp0.legs, fp0.roles, c, library.fps)
     return cleanup(m, fp).motion, c, seam
 
 

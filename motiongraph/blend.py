@@ -21,6 +21,7 @@ from typing import NamedTuple
 import numpy as np
 
 from . import quat
+from .constraints import drop_short_plants
 from .errors import MotionGraphError
 from .kinematics import local_from_world_root, root_world
 
@@ -70,8 +71,10 @@ class Piece(NamedTuple):
 
 
 class Assembled(NamedTuple):
-    """An assembled walk: the motion, its contacts (T, F), and for each frame the clip and
-    source frame it came from (-1 inside blends) and whether it is a blend frame."""
+    """An assembled walk: the motion, its contacts (T, F) (its pieces', switching mid-blend,
+    runs shorter than a detected plant dropped: :func:`motiongraph.constraints.drop_short_plants`),
+    and for each frame the clip and source frame it came from (-1 inside blends) and whether
+    it is a blend frame."""
 
     motion: object
     contacts: np.ndarray
@@ -152,5 +155,5 @@ def assemble(clips, pieces, *, k: int, start: Placement = IDENTITY, name: str = 
     rot = np.array(rot)
     rot[:, sk.root] = lq
     motion = m0.with_(rotations=quat.normalize(rot), root_translation=lp, name=name)
-    return Assembled(motion, np.concatenate(contacts), np.concatenate(src_clip), np.concatenate(src_frame),
-                     np.concatenate(blended))
+    return Assembled(motion, drop_short_plants(np.concatenate(contacts), m0.fps), np.concatenate(src_clip),
+                     np.concatenate(src_frame), np.concatenate(blended))

@@ -49,7 +49,7 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 
 from . import quat
-from .constraints import runs
+from .constraints import drop_short_plants, runs
 from .errors import MotionGraphError
 from .kinematics import local_from_world_root, root_world
 from .path import fit_path
@@ -70,8 +70,10 @@ def _rot2(theta, v):
 
 
 class Rendered(NamedTuple):
-    """A rendered gait walk: the motion, contacts (T, 4), per frame the slot and phase, the
-    dominant cycle, and whether the frame is one captured cycle (weight >= 0.99)."""
+    """A rendered gait walk: the motion, contacts (T, 4) (each frame's dominant cycle's, runs
+    shorter than a detected plant dropped: :func:`motiongraph.constraints.drop_short_plants`),
+    per frame the slot and phase, the dominant cycle, and whether the frame is one captured
+    cycle (weight >= 0.99)."""
 
     motion: object
     contacts: np.ndarray
@@ -367,7 +369,9 @@ class GaitFamily:
         rows = np.arange(nf)
         cdom = idx[rows, dom]
         pd, fd = p0[rows, dom], fr[rows, dom]
-        contacts = self.contacts[cdom, pd + (fd >= 0.5)]
+        # where dominance passes to a cycle whose toe leaves a frame later, a lifting toe reads
+        # as planted for a frame or two: no plant the detector would keep
+        contacts = drop_short_plants(self.contacts[cdom, pd + (fd >= 0.5)], self.fps)
         single = np.max(w, axis=1) >= 0.99
         return Rendered(motion, contacts, n, phi, cdom, single)
 

@@ -30,7 +30,7 @@ import numpy as np
 
 from . import metrics
 from .blend import assemble
-from .constraints import Footplants, drop_short_plants
+from .constraints import Footplants
 from .edit import factor
 from .errors import MotionGraphError
 from .solve import cleanup, edit_with_constraints
@@ -181,8 +181,7 @@ def synthesize(library, curve, *, seed: int = 0, categories=None, clean: bool = 
                                                                            plan_options)
     t_plan = time.perf_counter() - t0
     fp0 = library.clips[0].footplants
-    # runs of a frame or two where the pieces meet: no plant the detector would keep
-    fp = Footplants(fp0.joints, fp0.legs, fp0.roles, drop_short_plants(contacts, library.fps), library.fps)
+    fp = Footplants(fp0.joints, fp0.legs, fp0.roles, contacts, library.fps)
     plan_q = metrics.plan_quality(planned, curve)
     t1 = time.perf_counter()
     if raw:

@@ -329,3 +329,18 @@ def test_the_graph_planner_keeps_near_wandering_curves(library):
         planned, _ = synthesize(library, curve, seed=0, planner="graph", raw=True, clean=False)
         dev.append(metrics.plan_quality(planned, curve).deviation_mean)
     assert np.mean(dev) < 6.5, dev
+
+
+def test_an_assembled_walk_has_no_plant_shorter_than_detection_keeps(library):
+    """Blended seams switch each contact from one clip's to the other's mid-blend, and a
+    toe lifting in one while still down in the other was planted for a frame or two; the
+    assembled contacts keep no run shorter than a detected plant (0.1 s)."""
+    from motiongraph.blend import assemble
+    from motiongraph.constraints import runs
+    from motiongraph.planner import plan
+    lengths = []
+    for spec in ("sine:length=40,amplitude=2,wavelength=16", "zigzag:length=30,amplitude=2,wavelength=10"):
+        p = plan(library, load_curve(spec))
+        c = assemble(library.clips, p.pieces, k=library.window, start=p.start).contacts
+        lengths += [int(b - a) for f in range(c.shape[1]) for a, b in runs(c[:, f])]
+    assert min(lengths) >= round(0.1 * library.fps), sorted(lengths)[:5]
