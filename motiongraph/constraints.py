@@ -40,12 +40,13 @@ from typing import NamedTuple
 
 import numpy as np
 
+from . import quat
 from .errors import MotionGraphError
 from .util import MAX_TEXT_BYTES, atomic_write_text, read_regular, smoothstep
 
 __all__ = ["Footplants", "Plant", "Anchors", "plant_anchors", "detect_footplants", "plant_targets", "planted_position", "edit_targets", "add_absolute",
            "save_footplants", "load_footplants", "footplants_for", "INSTANTS", "runs",
-           "drop_short_plants", "MIN_PLANT"]
+           "drop_short_plants", "MIN_PLANT", "target_errors"]
 
 INSTANTS = ("begin", "middle", "end")
 _ROLES = ("ankle", "toe")
@@ -172,6 +173,15 @@ def _clean_runs(mask: np.ndarray, min_len: int, max_gap: int) -> np.ndarray:
         keep = runs(col)
         out[:, f] = _mask_of(keep[keep[:, 1] - keep[:, 0] >= min_len], T)
     return out
+
+
+def target_errors(motion, joints, targets) -> tuple:
+    """How far each constrained joint of ``motion`` is from its target: the distances (T, F)
+    in metres of ``joints`` (F,) from ``targets`` (T, F, 3), NaN where free, and the largest
+    (0.0 with no target)."""
+    err = quat.length(motion.positions[:, np.asarray(joints, dtype=int)] - targets)
+    finite = err[np.isfinite(err)]
+    return (float(finite.max()) if finite.size else 0.0), err
 
 
 #: seconds: the shortest plant :func:`detect_footplants` keeps (its ``min_duration``)
@@ -588,7 +598,6 @@ def edit_targets(original, footplants: Footplants, transform, *, instant: str = 
     :class:`~motiongraph.edit.EditTransform`) of one instant of the plant, heel and toe
     together (relative footplants). ``anchors`` from :func:`plant_anchors` saves
     recomputing the original's plants on repeated edits."""
-    from . import quat
     if instant not in INSTANTS:
         raise MotionGraphError(f"plant instant must be one of {', '.join(INSTANTS)}, got {instant!r}")
     a = plant_anchors(original, footplants) if anchors is None else anchors

@@ -57,7 +57,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
 from . import quat
-from .constraints import Footplants, _run_frames, detect_footplants, edit_targets, plant_targets, runs
+from .constraints import Footplants, _run_frames, detect_footplants, edit_targets, plant_targets, runs, target_errors
 from .displacement import FINEST, fit_displacement_maps
 from .errors import MotionGraphError
 from .ik import hinge_axis, reach_distance, two_bone
@@ -1193,8 +1193,7 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
         solved |= lp.support
     out = dropped._derive(rotations=rot)._know_pose(*fk_update_deferred(
         sk, rot, _pose_of(dropped), hips, solved, stretch=dropped.stretch)) if hips else dropped
-    err = quat.length(out.positions[:, joints] - given)      # against the targets asked for
-    finite = err[np.isfinite(err)]
+    max_error, err = target_errors(out, joints, given)      # against the targets asked for
     reach_ = Reach(np.zeros(0, dtype=int), 0.0, float(max_crouch), 0.0)
     if len(pd.too_deep):
         e = err[pd.too_deep]
@@ -1207,7 +1206,7 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     if ls.stretch is not None:
         stretch = Stretch(np.flatnonzero(np.any(ls.stretch > 1.0 + 1e-4, axis=1)), ls.amount, float(max_stretch),
                           ls.beyond)
-    return SolveResult(out, float(finite.max()) if finite.size else 0.0, err, reach_, crouch, stretch)
+    return SolveResult(out, max_error, err, reach_, crouch, stretch)
 
 
 #: the most of its length a leg is asked to reach before the pelvis is lowered: the soft

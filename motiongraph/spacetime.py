@@ -13,7 +13,8 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from . import quat
+from . import metrics, quat
+from .constraints import target_errors
 from .errors import MotionGraphError
 from .kinematics import bone_offsets, subtree
 
@@ -290,9 +291,7 @@ def refine(result: SolveResult, *, joints, targets, smooth: float = 0.3, excess:
             best = min(best, (_p99_accel(again), again), key=lambda b: b[0])
         out = best[1]
     from .solve import SolveResult        # solve imports this module
-    err = quat.length(out.positions[:, joints] - targets)
-    finite = err[np.isfinite(err)]
-    return SolveResult(out, float(finite.max()) if finite.size else 0.0, err)
+    return SolveResult(out, *target_errors(out, joints, targets))
 
 
 #: how many times :func:`refine` doubles its excess weight where its result's 99th-percentile
@@ -303,12 +302,8 @@ NO_WORSE_TRIES = 2
 
 def _p99_accel(motion) -> float:
     """The 99th percentile (m/s^2) of each frame's largest joint acceleration
-    (:func:`motiongraph.metrics.pops`'s ``per_frame``)."""
-    p = motion.positions
-    if len(p) < 3:
-        return 0.0
-    a = np.linalg.norm(p[2:] - 2 * p[1:-1] + p[:-2], axis=-1).max(axis=1) * motion.fps ** 2
-    return float(np.percentile(np.r_[0.0, a, 0.0], 99))
+    (:func:`motiongraph.metrics.pops`)."""
+    return float(np.percentile(metrics.pops(motion).per_frame, 99))
 
 
 def _leg_accelerations(motion, joints) -> np.ndarray:
@@ -394,7 +389,5 @@ def calm_peaks(result: SolveResult, *, joints, targets, reference, limit: float,
         return result, none
     hot = hot[np.any([(hot >= a_) & (hot < b_) for a_, b_ in kept], axis=0)]
     out = m._derive(rotations=rot)
-    err = quat.length(out.positions[:, np.asarray(joints, dtype=int)] - targets)
-    finite = err[np.isfinite(err)]
-    return (result._replace(motion=out, max_error=float(finite.max()) if finite.size else 0.0, errors=err),
-            CalmWindows(tuple(kept), hot))
+    max_error, err = target_errors(out, joints, targets)
+    return result._replace(motion=out, max_error=max_error, errors=err), CalmWindows(tuple(kept), hot)
