@@ -256,7 +256,6 @@ class _Search:
         self.clips, out_lists = _prepare(library, categories, styles)
         self.tgt = _Target(target)
         rng = np.random.default_rng(seed)
-        self._seed = seed
         self.H = H = int(round(horizon * fps))
         self.Wn = int(round(window * fps))
         self.dw = max(1, int(round(dwell * fps)))
@@ -485,12 +484,15 @@ class _RandomSearch(_Search):
     """:func:`random_plan`'s search: a uniform choice among the transitions in the window
     and playing on."""
 
+    def __init__(self, *args, seed, **kwargs):
+        super().__init__(*args, seed=seed, **kwargs)
+        self.rng = np.random.default_rng(seed)
+
     def search(self, c, f, pl, s0, prev, remaining, first_dwell, run_of=None):
-        rng = self.__dict__.setdefault("_rng", np.random.default_rng(self._seed))
         errs, _, _ = self.stretch(c, f, pl, s0, prev, remaining, run_of)
         run_end = _run_end(self.clips[c], f if run_of is None else run_of)
         o, sel = self.candidates(c, f, first_dwell, len(errs), run_end)
         sel = [q for q in sel if int(o.i[q] - f) <= len(errs)]
         options = len(sel) + (1 if len(errs) == remaining or not sel else 0)
-        k = int(rng.integers(options))
+        k = int(self.rng.integers(options))
         return 0.0, (o.items[sel[k]] if k < len(sel) else None)
