@@ -534,30 +534,27 @@ def fit_plans(plan, P, tolerance: float, coarsest: int, *, ease_tolerance: float
     if not plan:
         return []
     # every leg's ankle correction and foot turn fitted at once (one solve a level for all)
-    values, tols, turned = [], [], []
+    values, tols, where = [], [], []         # where: per plan, its ankle map's index and its turn's (or None)
     for lp in plan:
         values.append(lp.ankle_target - P[:, lp.leg.ankle])
         tols.append(np.where(lp.active, tolerance, max(tolerance, ease_tolerance)))
         tv = quat.log(lp.turn)                   # the foot's turn as rotation vectors (T, 3)
-        if turn_tolerance is not None and np.any(tv):
-            turned.append((len(values), tv))
+        turned = turn_tolerance is not None and np.any(tv)
+        where.append((len(values) - 1, len(values) if turned else None, tv))
+        if turned:
             values.append(tv)
             tols.append(np.where(lp.active, turn_tolerance, max(turn_tolerance, turn_ease_tolerance)))
-        else:
-            turned.append(None)
     fits = fit_displacement_maps(values, tolerances=tols, coarsest=max(FINEST, coarsest))
-    out, k = [], 0
-    for lp, t in zip(plan, turned):
+    out = []
+    for lp, (ka, kt, tv) in zip(plan, where):
         # exactly none outside the support: a leg solved for a micrometre there would be
         # re-bent about its hinge (solve_legs leaves a foot already on its target alone)
-        target = P[:, lp.leg.ankle] + np.where(lp.support[:, None], fits[k].values, 0.0)
+        target = P[:, lp.leg.ankle] + np.where(lp.support[:, None], fits[ka].values, 0.0)
         turn = lp.turn
-        if t is not None:
-            at, tv = t
+        if kt is not None:
             # and an unturned foot stays unturned, for the same reason
-            turn = quat.exp(np.where((lp.support & np.any(tv != 0.0, axis=1))[:, None], fits[at].values, 0.0))
+            turn = quat.exp(np.where((lp.support & np.any(tv != 0.0, axis=1))[:, None], fits[kt].values, 0.0))
         out.append(lp._replace(ankle_target=target, turn=turn))
-        k += 1 if t is None else 2
     return out
 
 
