@@ -111,12 +111,20 @@ def _run_end(clip: _Clip, f: int) -> int:
     return -1
 
 
-def _run_out(errs: np.ndarray, frames: int) -> float:
-    """Cumulative errors ``errs`` (n,) of a stretch that ends before ``frames``, carried on to
-    ``frames`` at its last frame's error."""
-    n = len(errs)
-    last = errs[-1] - errs[-2] if n > 1 else errs[-1]
-    return float(errs[-1] + last * (frames - n))
+def _straight_ahead(last, step, s_last, ds, ahead):
+    """``(points, s)``: walks carried straight on past their last points ``last`` (L, 2),
+    along their last steps ``step`` (L, 2), at ``ds`` (L,) metres a sample, ``ahead`` (L, S)
+    samples on (points (L, S, 2)), and the arc lengths there, ``s_last + ds * ahead`` (L, S).
+
+    How the search values a walk whose clip's kept run ends within the horizon: it must take
+    another transition there, whose course is unknown, so it is taken to go straight on. A
+    constant error (the stretch's last or mean) read near zero just after landing, where the
+    target is anchored on the walk, and drew the search onto short runs that it then hopped
+    between (the straight tails of the turns), walking straight or turning the wrong way.
+    """
+    u = step / np.maximum(np.linalg.norm(step, axis=-1), 1e-12)[:, None]
+    run = np.maximum(ds, 0.0)[:, None] * ahead
+    return last[:, None, :] + u[:, None, :] * run[..., None], s_last[:, None] + run
 
 
 def _place(pl: Placement, xy: np.ndarray) -> np.ndarray:
@@ -148,7 +156,7 @@ class _Target:
         """Compare the walk's future with the target's future *shape*: the target is turned
         and moved about its point at arc length ``s`` onto the walk's ``point`` and
         ``heading``, all but ``pull`` of the way (``pull`` = 1 keeps the true target).
-        The transform is applied lazily, to the points :meth:`at` looks up."""
+        The moved target is made from ``s`` on as far as :meth:`at` looks (doubling)."""
         i = int(self.index(s))
         self._origin = self.raw[i]
         dth = (1.0 - pull) * float(np.angle(np.exp(1j * (heading - self.heading[i]))))
@@ -156,13 +164,31 @@ class _Target:
         self._c, self._s = np.cos(dth), np.sin(dth)
         e = self.end_dir
         self._end = np.array([self._c * e[0] + self._s * e[1], -self._s * e[0] + self._c * e[1]])
+        self._lo, self._moved = i, self._move(self.raw[i:i + self._span])
+
+    #: samples of the moved target made at first (10 m at the default step)
+    _span = 1000
+
+    def _move(self, pts: np.ndarray) -> np.ndarray:
+        rel = pts - self._origin
+        return np.stack([self._c * rel[..., 0] + self._s * rel[..., 1],
+                         -self._s * rel[..., 0] + self._c * rel[..., 1]], axis=-1) + self._origin + self._shift
 
     def at(self, s: np.ndarray) -> np.ndarray:
-        out = self.raw[self.index(s)]
-        if self._origin is not None:
-            rel = out - self._origin
-            out = np.stack([self._c * rel[..., 0] + self._s * rel[..., 1],
-                            -self._s * rel[..., 0] + self._c * rel[..., 1]], axis=-1) + self._origin + self._shift
+        s = np.asarray(s)
+        idx = self.index(s)
+        if self._origin is None:
+            out = self.raw[idx]
+        else:
+            lo, hi = self._lo, self._lo + len(self._moved)
+            if idx.size and int(idx.min()) < lo:        # behind the anchor: moved as asked
+                out = self._move(self.raw[idx])
+            else:
+                top = int(idx.max()) + 1 if idx.size else hi
+                if top > hi:                            # further than made so far: make more
+                    hi = min(len(self.raw), max(top, lo + 2 * len(self._moved)))
+                    self._moved = self._move(self.raw[lo:hi])
+                out = self._moved[idx - lo]
         over = s > self.length
         if np.any(over):
             out = out + np.where(over[..., None], (s - self.length)[..., None] * self._end, 0.0)
@@ -184,8 +210,8 @@ class _Out(NamedTuple):
     cost: np.ndarray
 
 
-def plan(library, target, *, categories=None, horizon: float = 3.0, window: float = 1.5, dwell: float = 0.3,
-         transition_penalty: float = 0.5, pull: float = 0.25, seed: int = 0,
+def plan(library, target, *, categories=None, horizon: float = 4.5, window: float = 1.5, dwell: float = 0.3,
+         transition_penalty: float = 0.5, pull: float = 0.75, seed: int = 0,
          start_facing: float | None = None, end_facing: float | None = None, facing_weight: float = 20.0,
          styles=None, max_frames: int | None = None, overrun: float | None = None) -> Plan:
     """Plan a walk along ``target`` (a :class:`~motiongraph.path.Path`).
@@ -194,7 +220,9 @@ def plan(library, target, *, categories=None, horizon: float = 3.0, window: floa
     ----------
     categories : clip categories the walk may use (default: all in the library).
     styles : clip styles the walk may use (default: all; the largest connected group wins).
-    horizon : seconds of motion each search looks ahead.
+    horizon : seconds of motion each search looks ahead. 4.5 by measurement (20 curves on
+        the shipped, mirrored and Xia libraries): 3 s plans strayed 2-6 times as far, 6 s
+        1.2-1.9 times.
     window : seconds after the current frame in which a transition may be taken.
     dwell : seconds to stay in a clip after landing before leaving it again.
     transition_penalty : squared metres of error a transition costs (more for a costlier
@@ -204,7 +232,8 @@ def plan(library, target, *, categories=None, horizon: float = 3.0, window: floa
         target's shape re-anchored at the walk's current point and heading. Kovar's
         error at equal arc length alone (``pull=1``) cannot recover once a library without
         matching turns falls behind; the path edit afterwards puts the motion on the curve,
-        so the shape is what the search must match.
+        so the shape is what the search must match. 0.75 by measurement (0.25 and 0.5
+        strayed further on all three libraries; 1 turned with the curve less often on two).
     seed : breaks ties between near-equal walks (another seed may give another walk).
     start_facing, end_facing : optional headings (radians, 0 = +Z, positive to the left)
         the body should face at the first and last frame of the result; soft conditions,
@@ -218,7 +247,8 @@ def plan(library, target, *, categories=None, horizon: float = 3.0, window: floa
 
     The search is a branch and bound over walks of up to two transitions within the
     horizon: every transition leaving in the window, then every transition leaving the
-    clip it lands in, each walk played on to the horizon; the bound skips a branch whose
+    clip it lands in, each walk played on to the horizon (one whose clip's kept run ends
+    sooner carried straight on from there, :func:`_straight_ahead`); the bound skips a branch whose
     error so far already exceeds the best complete walk. The leaves of one branch are
     evaluated together, vectorised.
     """
@@ -332,22 +362,40 @@ class _Search:
         mask = ar2[None, :] < n[:, None]
         d = np.linalg.norm(np.diff(np.concatenate([prev[:, None], w], axis=1), axis=1), axis=-1) * mask
         sl = s0[:, None] + np.cumsum(d, axis=1)
-        e = np.sum((w - tgt.at(sl.ravel()).reshape(sl.shape + (2,))) ** 2, axis=-1) * mask
-        tot = 2.0 * e.sum(axis=1)  # each sample stands for two frames
+        tot = np.zeros(len(n))
         if self.end_facing is not None:
             crossed = (s0 < tgt.length) & (sl[:, -1] >= tgt.length)
             if np.any(crossed):
                 at = np.argmax(sl >= tgt.length, axis=1)
                 fr = np.clip(o.start[sel] + ar2[at], 0, self.FACE.shape[1] - 1)
-                tot = tot + np.where(crossed, self.end_cost(self.FACE[o.b[sel], fr]), 0.0)
-        # a destination run that ends within the horizon: the rest at its last sample's error
-        # (not at its mean: deviation grows along a walk, and a mean over the few frames
-        # after landing drew the search onto landings just before a run's end, target or not)
-        # and one more transition
-        short = n < remaining
-        last = e[np.arange(len(e)), np.maximum((n - 1) // 2, 0)]
-        tot = np.where(short, tot + last * (remaining - n) + self.forced, tot)
+                tot = np.where(crossed, self.end_cost(self.FACE[o.b[sel], fr]), 0.0)
+        # a destination run that ends within the horizon: the rest carried straight on at the
+        # walk's speed (:func:`_straight_ahead`), plus one more transition
+        rows = np.flatnonzero(n < remaining)
+        if len(rows):
+            q = np.maximum((n[rows] - 1) // 2, 0)           # each such leaf's last sample (frame 2q)
+            last, s_last = w[rows, q], sl[rows, q]
+            back = np.where((q > 0)[:, None], w[rows, np.maximum(q - 1, 0)], prev[rows])
+            ahead = np.maximum(ar2[None, :] / 2.0 - q[:, None], 0.0)
+            pts, s_on = _straight_ahead(last, last - back, s_last, (s_last - s0[rows]) / (q + 1), ahead)
+            on = ar2[None, :] >= n[rows, None]
+            w[rows] = np.where(on[..., None], pts, w[rows])
+            sl[rows] = np.where(on, s_on, sl[rows])
+            tot[rows] += self.forced
+        valid = ar2[None, :] < remaining[:, None]
+        e = np.sum((w - tgt.at(sl.ravel()).reshape(sl.shape + (2,))) ** 2, axis=-1) * valid
+        tot += 2.0 * e.sum(axis=1)  # each sample stands for two frames
         return tot, n
+
+    def _straight_on(self, errs, sl, world, s0, prev, frames) -> float:
+        """Cumulative error of a stretch (``errs``, ``sl``, ``world`` as :meth:`stretch`, from
+        ``s0``/``prev``) that ends before ``frames``, carried on to ``frames`` straight ahead
+        at its own speed (:func:`_straight_ahead`)."""
+        n = len(errs)
+        back = world[-2] if n > 1 else prev
+        ahead = np.arange(1, frames - n + 1, dtype=float)[None]
+        pts, s = _straight_ahead(world[-1:], (world[-1] - back)[None], sl[-1:], np.array([(sl[-1] - s0) / n]), ahead)
+        return float(errs[-1] + np.sum((pts[0] - self.tgt.at(s[0])) ** 2))
 
     def candidates(self, c, f, first_dwell, n, run_end):
         """Transitions leaving clip c in the window after frame f (indices into its _Out)."""
@@ -385,7 +433,7 @@ class _Search:
             n2 = len(e2)
             if n2 == 0:
                 continue
-            sub = e_here + (e2[-1] if n2 == rem else _run_out(e2, rem) + self.forced)
+            sub = e_here + (e2[-1] if n2 == rem else self._straight_on(e2, sl2, w2, s_here, p_here, rem) + self.forced)
             o2, sel2 = self.candidates(t.b, t.j - k + 1, k + self.dw, n2, _run_end(self.clips[t.b], t.j + 1))
             if len(sel2):
                 m2 = o2.i[sel2] - (t.j - k + 1)

@@ -301,12 +301,11 @@ def test_a_walk_out_and_back_is_followed_out_and_back(library, tmp_path):
 def test_the_graph_planner_beats_random_transitions_through_its_graph(library, monkeypatch, spec):
     """The motion-graph planner's plan, judged before any path edit, against random
     transitions through the same pruned graph (same start, placement and blending), on the
-    synthesis benchmark's quick curves and a 100 m wander: closer to the curve at equal arc
-    length (0.63, 0.79, 0.48 and 0.19 of random's deviation) and nearer its end. The wander
-    strayed 25 m (random: 22) while the search valued a branch whose clip ran out early at
-    its mean error, drawing it onto landings just before a run's end. (On the shipped
-    library it turns with the curve only a little more often than random and keeps its
-    shape no better: README, "How a walk is planned".)"""
+    synthesis benchmark's quick curves and a 100 m wander: 0.008-0.07 of random's deviation
+    at equal arc length, nearer the end, and turning with the curve on 82-94% of its clear
+    turns against random's 34-54%. While the search valued a walk whose clip ran out within
+    its horizon at a constant error (near zero just after landing), it hopped between the
+    straight tails of the turns: 0.19-0.79 of random's deviation, agreement 30-60%."""
     from motiongraph import planner
     curve = load_curve(spec)
     planned, _ = synthesize(library, curve, seed=0, planner="graph", raw=True, clean=False)
@@ -315,20 +314,36 @@ def test_the_graph_planner_beats_random_transitions_through_its_graph(library, m
     again, _ = synthesize(library, curve, seed=0, planner="graph", raw=True, clean=False)
     assert np.array_equal(walked.positions, again.positions)          # seeded
     q, r = metrics.plan_quality(planned, curve), metrics.plan_quality(walked, curve)
-    assert q.deviation_mean < 0.85 * r.deviation_mean and q.end_gap < r.end_gap, (q, r)
+    assert q.deviation_mean < 0.2 * r.deviation_mean and q.end_gap < 0.3 * r.end_gap, (q, r)
+    assert q.turn_agreement > r.turn_agreement + 0.2, (q, r)
 
 
 def test_the_graph_planner_keeps_near_wandering_curves(library):
     """Six 60 m wanders (seeds 0-5), the motion-graph plan before any path edit: its mean
-    deviation at equal arc length 4.8 m. The search valued a branch whose clip ran out within
-    its horizon at its mean error so far (small, just after landing), so it kept landing just
-    before a run's end and hopping on: 9.7 m."""
+    deviation at equal arc length 0.29 m. Valuing a walk whose clip ran out within the
+    horizon at its mean error so far, the search kept landing just before a run's end and
+    hopping on (9.7 m); at its last frame's error, 4.8 m."""
     dev = []
     for seed in range(6):
         curve = load_curve(f"wander:length=60,seed={seed}")
         planned, _ = synthesize(library, curve, seed=0, planner="graph", raw=True, clean=False)
         dev.append(metrics.plan_quality(planned, curve).deviation_mean)
-    assert np.mean(dev) < 6.5, dev
+    assert np.mean(dev) < 1.0, dev
+
+
+@pytest.mark.parametrize("angle", [180, -180])
+def test_the_graph_planner_turns_both_ways_on_the_shipped_library(library, angle):
+    """Half circles of radius 6 m to the left and to the right, planned through the shipped
+    library's motion graph (whose left turns are two 90-degree takes against four to the
+    right) and judged before any path edit: turns with the curve on 96% and 89% of its
+    clear turns, 0.28 and 0.55 m from it at equal arc length. The left one turned with it on
+    40% and strayed 8.8 m while the search took a walk whose clip ran out within its horizon
+    to go on at a constant error rather than straight on (it hopped between the turns'
+    straight tails, and turned right)."""
+    curve = load_curve(f"arc:radius=6,angle={angle}")
+    planned, _ = synthesize(library, curve, seed=0, planner="graph", raw=True, clean=False)
+    q = metrics.plan_quality(planned, curve)
+    assert q.turn_agreement >= 0.85 and q.deviation_mean < 1.0 and q.shape_mean < 0.15, q
 
 
 def test_an_assembled_walk_has_no_plant_shorter_than_detection_keeps(library):
