@@ -496,8 +496,10 @@ def family_from_clips(clips, *, style: str | None = None, categories=WALKING_CAT
     if not recs:
         raise MotionGraphError(f"no regular gait cycles in the {style!r} walking clips")
     ev_all = np.array([e for _, e in recs])
-    keys = np.nanmedian((ev_all - ev_all[:, :1]) / (ev_all[:, -1:] - ev_all[:, :1]), axis=0)
-    keys = np.where(np.isnan(keys), np.array([0.0, 0.25, 0.5, 0.75, 1.0]), keys)
+    phase = (ev_all - ev_all[:, :1]) / (ev_all[:, -1:] - ev_all[:, :1])
+    seen = np.isfinite(phase).any(axis=0)        # an event no cycle has keeps its even phase
+    keys = np.array([0.0, 0.25, 0.5, 0.75, 1.0])
+    keys[seen] = np.nanmedian(phase[:, seen], axis=0)
     keys[0], keys[-1] = 0.0, 1.0
     ks = int(np.clip(np.rint(keys[2] * P), 2, P - 2))      # the right onset on a phase sample
     keys[2] = ks / P

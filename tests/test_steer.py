@@ -88,6 +88,20 @@ def test_family_turns_both_ways_and_plays_captured_cycles_back(library, family):
     assert np.array_equal(r.contacts[:n], library.clips[family.clip[ch[0]]].footplants.contacts[a:a + n])
 
 
+def test_a_family_whose_cycles_miss_an_event_builds_without_warnings(library):
+    """No regular cycle of the elderly takes gives its heel lift-offs in order (two of the
+    five contact events); their median over the cycles was taken anyway, and numpy's
+    "All-NaN slice" warning reached the user's terminal on `synth --style elderly`. Such an
+    event keeps its even phase."""
+    import warnings
+
+    from motiongraph.gait import family_from_clips
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fam = family_from_clips(library.clips, style="elderly")
+    assert fam.num_cycles >= 1
+
+
 def test_render_refuses_bad_slots(family):
     from motiongraph.errors import MotionGraphError
     with pytest.raises(MotionGraphError, match="cycle indices"):
