@@ -121,7 +121,8 @@ def plan_warnings(report: dict) -> list:
         turning = p["target_turning_deg_per_m"]
         if p.get("planner") == "graph":     # no turning range to blame: the transitions found no closer walk
             why = (f"the motion graph's transitions offer no closer walk (the curve turns {turning:.0f} deg/m on "
-                   f"average; walks and left and right turns of one style would let the gait planner steer)")
+                   f"average; the gait planner, --planner gait, steers closer where the library has walks and "
+                   f"left and right turns of one style)")
         else:
             why = f"the curve turns tighter than the library's walks can (on average {turning:.0f} deg/m)"
         out.append(f"the walk as planned departs from the curve's shape by {100 * shape:.0f} cm on average: {why}; "
