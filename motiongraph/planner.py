@@ -150,7 +150,7 @@ class _Target:
         self._end = self.end_dir
 
     def index(self, s):
-        return np.clip(np.rint(np.asarray(s) / self.step).astype(int), 0, len(self.raw) - 1)
+        return np.minimum(np.maximum(np.rint(np.asarray(s) / self.step).astype(np.intp), 0), len(self.raw) - 1)
 
     def anchor(self, s: float, point, heading: float, pull: float):
         """Compare the walk's future with the target's future *shape*: the target is turned
@@ -189,8 +189,8 @@ class _Target:
                     hi = min(len(self.raw), max(top, lo + 2 * len(self._moved)))
                     self._moved = self._move(self.raw[lo:hi])
                 out = self._moved[idx - lo]
-        over = s > self.length
-        if np.any(over):
+        if s.size and s.max() > self.length:        # past the end: on along the end tangent
+            over = s > self.length
             out = out + np.where(over[..., None], (s - self.length)[..., None] * self._end, 0.0)
         return out
 
@@ -307,6 +307,10 @@ class _Search:
             self.TRAJ[slot[c], len(tr):] = tr[-1]
             self.FACE[slot[c], :len(tr)] = clips[c].facing
             self.FACE[slot[c], len(tr):] = clips[c].facing[-1]
+        # ground distance between samples two frames apart (a rigid placement keeps it), and
+        # each clip's distance frame to frame: arc lengths without measuring placed points
+        self.CHORD2 = np.linalg.norm(self.TRAJ[:, 2:] - self.TRAJ[:, :-2], axis=-1)
+        self.step = {c: np.linalg.norm(np.diff(clips[c].traj, axis=0), axis=1) for c in ids}
         self.out = {}
         for c, ts in out_lists.items():
             keep = [t for t in ts if t.b in clips and _run_end(clips[t.b], t.j + 1) >= 0]
@@ -335,10 +339,12 @@ class _Search:
         if end <= f:
             return np.zeros(0), np.zeros(0), np.zeros((0, 2))
         world = _place(pl, clip.traj[f:end])
-        d = np.linalg.norm(np.diff(np.vstack([prev[None], world]), axis=0), axis=1)
+        d = np.empty(end - f)
+        d[0] = np.hypot(*(world[0] - prev))
+        d[1:] = self.step[c][f:end - 1]
         sl = s0 + np.cumsum(d)
         e = world - tgt.at(sl)
-        errs = np.cumsum(np.sum(e * e, axis=1))
+        errs = np.cumsum(e[:, 0] * e[:, 0] + e[:, 1] * e[:, 1])
         if self.end_facing is not None and s0 < tgt.length <= sl[-1]:
             cross = int(np.searchsorted(sl, tgt.length))
             errs[cross:] += self.end_cost(clip.facing[f + cross])
@@ -360,8 +366,10 @@ class _Search:
         w = np.stack([cc * xy[..., 0] + ss * xy[..., 1] + tx[:, None],
                       -ss * xy[..., 0] + cc * xy[..., 1] + tz[:, None]], axis=-1)
         mask = ar2[None, :] < n[:, None]
-        d = np.linalg.norm(np.diff(np.concatenate([prev[:, None], w], axis=1), axis=1), axis=-1) * mask
-        sl = s0[:, None] + np.cumsum(d, axis=1)
+        d = np.empty(mask.shape)
+        d[:, 0] = np.hypot(*(w[:, 0] - prev).T)
+        d[:, 1:] = self.CHORD2[o.b[sel][:, None], idx[:, :-1]]
+        sl = s0[:, None] + np.cumsum(d * mask, axis=1)
         tot = np.zeros(len(n))
         if self.end_facing is not None:
             crossed = (s0 < tgt.length) & (sl[:, -1] >= tgt.length)
@@ -383,8 +391,8 @@ class _Search:
             sl[rows] = np.where(on, s_on, sl[rows])
             tot[rows] += self.forced
         valid = ar2[None, :] < remaining[:, None]
-        e = np.sum((w - tgt.at(sl.ravel()).reshape(sl.shape + (2,))) ** 2, axis=-1) * valid
-        tot += 2.0 * e.sum(axis=1)  # each sample stands for two frames
+        e = w - tgt.at(sl.ravel()).reshape(sl.shape + (2,))
+        tot += 2.0 * ((e[..., 0] * e[..., 0] + e[..., 1] * e[..., 1]) * valid).sum(axis=1)  # a sample: two frames
         return tot, n
 
     def _straight_on(self, errs, sl, world, s0, prev, frames) -> float:
