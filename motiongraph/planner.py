@@ -310,7 +310,7 @@ class _Search:
         # ground distance between samples two frames apart (a rigid placement keeps it), and
         # each clip's distance frame to frame: arc lengths without measuring placed points
         self.CHORD2 = np.linalg.norm(self.TRAJ[:, 2:] - self.TRAJ[:, :-2], axis=-1)
-        self.step = {c: np.linalg.norm(np.diff(clips[c].traj, axis=0), axis=1) for c in ids}
+        self.frame_step = {c: np.linalg.norm(np.diff(clips[c].traj, axis=0), axis=1) for c in ids}
         self.out = {}
         for c, ts in out_lists.items():
             keep = [t for t in ts if t.b in clips and _run_end(clips[t.b], t.j + 1) >= 0]
@@ -341,7 +341,7 @@ class _Search:
         world = _place(pl, clip.traj[f:end])
         d = np.empty(end - f)
         d[0] = np.hypot(*(world[0] - prev))
-        d[1:] = self.step[c][f:end - 1]
+        d[1:] = self.frame_step[c][f:end - 1]
         sl = s0 + np.cumsum(d)
         e = world - tgt.at(sl)
         errs = np.cumsum(e[:, 0] * e[:, 0] + e[:, 1] * e[:, 1])
