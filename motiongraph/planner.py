@@ -210,7 +210,12 @@ class _Out(NamedTuple):
     cost: np.ndarray
 
 
-def plan(library, target, *, categories=None, horizon: float = 4.5, window: float = 1.5, dwell: float = 0.3,
+#: seconds of motion the search looks ahead (:func:`plan`); the start of :func:`random_plan`
+#: is scored over as much
+HORIZON = 4.5
+
+
+def plan(library, target, *, categories=None, horizon: float = HORIZON, window: float = 1.5, dwell: float = 0.3,
          transition_penalty: float = 0.5, pull: float = 0.75, seed: int = 0,
          start_facing: float | None = None, end_facing: float | None = None, facing_weight: float = 20.0,
          styles=None, max_frames: int | None = None, overrun: float | None = None) -> Plan:
@@ -268,7 +273,7 @@ def random_plan(library, target, *, categories=None, styles=None, seed: int = 0,
     run allows), is taken at random (uniformly, ``seed``); the walk stops at the target's
     length plus ``overrun`` likewise. Options of :func:`plan` that steer the search are
     accepted and ignored, so the two can be swapped."""
-    search = _RandomSearch(library, target, categories=categories, styles=styles, horizon=3.0, window=window,
+    search = _RandomSearch(library, target, categories=categories, styles=styles, horizon=HORIZON, window=window,
                            dwell=dwell, transition_penalty=0.5, seed=seed, end_facing=None, facing_weight=0.0)
     return search.walk(pull=1.0, start_facing=None, max_frames=max_frames,
                        overrun=walk_overrun(overrun, target.length))

@@ -301,9 +301,9 @@ def test_a_walk_out_and_back_is_followed_out_and_back(library, tmp_path):
 def test_the_graph_planner_beats_random_transitions_through_its_graph(library, monkeypatch, spec):
     """The motion-graph planner's plan, judged before any path edit, against random
     transitions through the same pruned graph (same start, placement and blending), on the
-    synthesis benchmark's quick curves and a 100 m wander: 0.008-0.07 of random's deviation
-    at equal arc length, nearer the end, and turning with the curve on 82-94% of its clear
-    turns against random's 34-54%. While the search valued a walk whose clip ran out within
+    synthesis benchmark's quick curves and a 100 m wander: 0.006-0.08 of random's deviation
+    at equal arc length, nearer the end, and turning with the curve on 85-100% of its clear
+    turns against random's 35-47%. While the search valued a walk whose clip ran out within
     its horizon at a constant error (near zero just after landing), it hopped between the
     straight tails of the turns: 0.19-0.79 of random's deviation, agreement 30-60%."""
     from motiongraph import planner
@@ -320,7 +320,7 @@ def test_the_graph_planner_beats_random_transitions_through_its_graph(library, m
 
 def test_the_graph_planner_keeps_near_wandering_curves(library):
     """Six 60 m wanders (seeds 0-5), the motion-graph plan before any path edit: its mean
-    deviation at equal arc length 0.29 m. Valuing a walk whose clip ran out within the
+    deviation at equal arc length 0.25 m. Valuing a walk whose clip ran out within the
     horizon at its mean error so far, the search kept landing just before a run's end and
     hopping on (9.7 m); at its last frame's error, 4.8 m."""
     dev = []
@@ -335,8 +335,8 @@ def test_the_graph_planner_keeps_near_wandering_curves(library):
 def test_the_graph_planner_turns_both_ways_on_the_shipped_library(library, angle):
     """Half circles of radius 6 m to the left and to the right, planned through the shipped
     library's motion graph (whose left turns are two 90-degree takes against four to the
-    right) and judged before any path edit: turns with the curve on 96% and 89% of its
-    clear turns, 0.28 and 0.55 m from it at equal arc length. The left one turned with it on
+    right) and judged before any path edit: turns with the curve on 93% and 87% of its
+    clear turns, 0.42 and 0.57 m from it at equal arc length. The left one turned with it on
     40% and strayed 8.8 m while the search took a walk whose clip ran out within its horizon
     to go on at a constant error rather than straight on (it hopped between the turns'
     straight tails, and turned right)."""
