@@ -346,6 +346,42 @@ def test_the_graph_planner_turns_both_ways_on_the_shipped_library(library, angle
     assert q.turn_agreement >= 0.85 and q.deviation_mean < 1.0 and q.shape_mean < 0.15, q
 
 
+def test_the_planners_anchored_target_is_the_moved_curve_wherever_it_is_looked_up():
+    """The search's target, anchored on the walk (turned and moved all but ``pull`` of the
+    way), is made once per step from the anchor on and grown as far as looked up: the same
+    points as moving each looked-up point, ahead, far ahead, behind the anchor and past the
+    end (along the end tangent)."""
+    from motiongraph.planner import _Target
+    curve = load_curve("wander:length=40,seed=2")
+    t = _Target(curve)
+    t.anchor(5.0, np.array([1.0, -2.0]), 0.7, pull=0.25)
+    i = int(t.index(5.0))
+    dth = 0.75 * float(np.angle(np.exp(1j * (0.7 - t.heading[i]))))
+    c, sn = np.cos(dth), np.sin(dth)
+    shift = 0.75 * (np.array([1.0, -2.0]) - t.raw[i])
+    s = np.array([5.0, 7.3, 14.9, 31.0, 2.0, 39.99, 40.0, 43.5])
+    rel = t.raw[t.index(s)] - t.raw[i]
+    want = np.stack([c * rel[:, 0] + sn * rel[:, 1], -sn * rel[:, 0] + c * rel[:, 1]], axis=-1) + t.raw[i] + shift
+    e = t.end_dir
+    want[-1] += 3.5 * np.array([c * e[0] + sn * e[1], -sn * e[0] + c * e[1]])
+    ahead = s != 2.0
+    for order in (slice(None), slice(None, None, -1)):     # near first (then grown), or far first
+        t.anchor(5.0, np.array([1.0, -2.0]), 0.7, pull=0.25)
+        for k in np.flatnonzero(ahead)[order]:
+            assert np.allclose(t.at(s[k:k + 1]), want[k:k + 1], atol=1e-12), s[k]
+        assert np.allclose(t.at(s[ahead][order]), want[ahead][order], atol=1e-12)
+        assert np.allclose(t.at(s[order].reshape(2, 4)), want[order].reshape(2, 4, 2), atol=1e-12)   # one behind
+
+
+def test_a_walk_carried_straight_on_keeps_its_speed_and_heading():
+    from motiongraph.planner import _straight_ahead
+    last = np.array([[1.0, 2.0], [0.0, 0.0]])
+    step = np.array([[0.0, 0.5], [0.0, 0.0]])          # the second has stopped: it stays put
+    pts, s = _straight_ahead(last, step, np.array([3.0, 1.0]), np.array([0.2, 0.1]), np.array([[0, 1, 2], [0, 1, 2]]))
+    assert np.allclose(pts[0], [[1.0, 2.0], [1.0, 2.2], [1.0, 2.4]]) and np.allclose(s[0], [3.0, 3.2, 3.4])
+    assert np.array_equal(pts[1], np.zeros((3, 2)))  # a stopped walk: no direction, no NaN
+
+
 def test_an_assembled_walk_has_no_plant_shorter_than_detection_keeps(library):
     """Blended seams switch each contact from one clip's to the other's mid-blend, and a
     toe lifting in one while still down in the other was planted for a frame or two; the
