@@ -206,6 +206,9 @@ def cmd_edit(args) -> int:
         raise _UsageError("motiongraph edit: give --path CURVE or --straighten")
     if args.calm != 0 and not (math.isfinite(args.calm) and args.calm >= 1.0):
         raise _UsageError(f"motiongraph edit: --calm: expected 0 (never) or a factor of at least 1, got {args.calm:g}")
+    if args.plants is not None and args.no_constraints:
+        raise _UsageError("motiongraph edit: --plants and --no-constraints exclude each other (the raw edit keeps "
+                          "no footplants)")
     m = _read(args.input, args)
     f = factor(m, knots=args.knots)
     new = f.path.straightened() if args.straighten else load_curve(args.path, svg_scale=args.svg_scale)
@@ -273,11 +276,11 @@ def _edit_with_constraints(f, new, args):
     from .edit import apply_path
     if args.no_constraints:
         return apply_path(f, new, timing=args.timing, offset=args.offset), None
-    from .constraints import edit_targets, footplants_for
+    from .constraints import edit_targets, footplants_for, load_footplants
     from .edit import edit_transform
     from .solve import edit_with_constraints
     from .spacetime import refine
-    fp = footplants_for(f.motion, args.input)
+    fp = load_footplants(args.plants, f.motion) if args.plants else footplants_for(f.motion, args.input)
     r = edit_with_constraints(f, new, timing=args.timing, offset=args.offset, instant=args.plant_time, footplants=fp,
                               max_crouch=args.max_crouch, max_stretch=args.max_stretch,
                               calm=None if args.calm == 0 else args.calm)
@@ -301,13 +304,17 @@ def cmd_plants(args) -> int:
     from .constraints import detect_footplants, runs, save_footplants
     m = _read(args.input, args)
     fp = detect_footplants(m)
-    out = _out_path(args.out) if args.out else Path(args.input).with_suffix(".plants.json")
+    beside = Path(args.input).with_suffix(".plants.json")
+    out = _out_path(args.out) if args.out else beside
     save_footplants(fp, out, skeleton=m.skeleton)
     plants = fp.plants()
     slides = sum(len(runs(fp.sliding[:, f])) for f in range(len(fp.joints)))
+    same = out.resolve() == beside.resolve()
+    use = ("edit it and 'motiongraph edit' uses it for this clip" if same
+           else f"edit it and give it to 'motiongraph edit {args.input} --plants {out}'")
     print(f"wrote {out}: {len(plants)} footplants "
           f"({sum(p.leg == 'left' for p in plants)} left, {sum(p.leg == 'right' for p in plants)} right)"
-          f"{f', {slides} sliding toe contacts' if slides else ''}; edit it and it is used for this clip")
+          f"{f', {slides} sliding toe contacts' if slides else ''}; {use}")
     return 0
 
 
@@ -345,6 +352,9 @@ def _register_path_commands(sub):
     s.add_argument("--no-constraints", action="store_true", help="the raw edit, footplants not cleaned")
     s.add_argument("--plant-time", choices=["begin", "middle", "end"], default="middle",
                    help="the instant of each footplant whose path transform moves it")
+    s.add_argument("--plants", default=None, metavar="FILE",
+                   help="footplants from this file (written by 'motiongraph plants', corrected by hand; "
+                   "default: CLIP.plants.json beside the clip if there is one, else found in the motion)")
     s.add_argument("--refine", action="store_true",
                    help="spacetime refinement after the per-frame solve (smoother legs, slower)")
     s.add_argument("--calm", type=float, default=1.4, metavar="FACTOR",

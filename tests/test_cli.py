@@ -137,6 +137,35 @@ def test_cli_plants_writes_annotations_the_edit_then_uses(tmp_path, capsys):
     assert np.abs(mg.read_bvh(out[0]).positions - raw.positions).max() > 0.01
 
 
+def test_cli_plants_written_elsewhere_are_given_to_the_edit(tmp_path, capsys):
+    """Written to a file of its own (not CLIP.plants.json beside the clip), corrected
+    footplants reach the edit through --plants, and the message says so (it said the file
+    was used for the clip, which no edit read)."""
+    clip = _copy_clip(tmp_path)
+    ann = tmp_path / "corrected.json"
+    assert main(["plants", str(clip), "--out", str(ann)]) == 0
+    assert "--plants" in capsys.readouterr().out
+    data = json.loads(ann.read_text())
+    data["plants"] = []
+    ann.write_text(json.dumps(data))
+    edit = ["edit", str(clip), "--path", "arc:radius=4,angle=90"]
+    assert main(edit + ["--out", str(tmp_path / "none.bvh"), "--plants", str(ann)]) == 0
+    assert main(edit + ["--out", str(tmp_path / "found.bvh")]) == 0            # the file is not beside the clip
+    assert main(edit + ["--out", str(tmp_path / "raw.bvh"), "--no-constraints"]) == 0
+    raw, none = mg.read_bvh(tmp_path / "raw.bvh"), mg.read_bvh(tmp_path / "none.bvh")
+    assert np.abs(raw.positions - none.positions).max() < 1e-3
+    assert np.abs(mg.read_bvh(tmp_path / "found.bvh").positions - raw.positions).max() > 0.01
+    capsys.readouterr()
+    data["frames"] = 3
+    ann.write_text(json.dumps(data))
+    for extra, words in ((["--plants", str(ann)], "made for 3 frames"),
+                         (["--plants", str(ann), "--no-constraints"], "exclude each other")):
+        assert main(edit + ["--out", str(tmp_path / "bad.bvh")] + extra) == 2
+        err = capsys.readouterr().err
+        assert words in err and len(err.strip().splitlines()) == 1, err
+        assert not (tmp_path / "bad.bvh").exists()
+
+
 def test_cli_plants_counts_and_saves_a_dancers_sliding_toes(tmp_path, capsys):
     import shutil
     from motiongraph.resources import shipped_clip
