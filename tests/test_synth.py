@@ -305,7 +305,7 @@ def test_the_graph_planner_beats_random_transitions_through_its_graph(library, m
     at equal arc length, nearer the end, and turning with the curve on 85-100% of its clear
     turns against random's 35-47%. While the search valued a walk whose clip ran out within
     its horizon at a constant error (near zero just after landing), it hopped between the
-    straight tails of the turns: 0.19-0.79 of random's deviation, agreement 30-60%."""
+    straight tails of the turns: 0.19-0.79 of random's deviation, agreement 39-61%."""
     from motiongraph import planner
     curve = load_curve(spec)
     planned, _ = synthesize(library, curve, seed=0, planner="graph", raw=True, clean=False)
