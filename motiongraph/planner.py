@@ -57,7 +57,9 @@ def _prepare(library, categories, styles=None):
 def _prepare_uncached(library, categories, styles):
     G = library.graph(categories, styles)
     if G.number_of_nodes() == 0:
-        raise MotionGraphError("the motion graph is empty for these categories; nothing can be planned")
+        asked = [f"{what} {', '.join(sorted(v))}" for what, v in (("categories", categories), ("styles", styles)) if v]
+        raise MotionGraphError(f"the motion graph holds no clips of {' and '.join(asked) or 'any kind'} that it can "
+                               "walk through (its largest strongly connected part); nothing can be planned")
     kept = {}
     for (c, s, e) in G.nodes:
         kept.setdefault(c, []).append((s, e))

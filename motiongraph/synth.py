@@ -165,8 +165,17 @@ def synthesize(library, curve, *, seed: int = 0, categories=None, clean: bool = 
         v = plan_options.get(key)
         if v is not None and not np.isfinite(v):
             raise MotionGraphError(f"{key}: expected a heading in radians, got {v}")
-    t0 = time.perf_counter()
     styles = plan_options.get("styles")
+    categories = [categories] if isinstance(categories, str) else categories
+    if isinstance(styles, str):
+        styles = plan_options["styles"] = [styles]
+    for what, asked, have in (("category", categories, sorted({c.category for c in library.clips})),
+                              ("style", styles, library.styles)):
+        unknown = sorted(set(asked or ()) - set(have))
+        if unknown:
+            raise MotionGraphError(f"no clips of {what} {', '.join(map(repr, unknown))} in the library "
+                                   f"(it has {', '.join(have)})")
+    t0 = time.perf_counter()
     fam = None
     if planner != "graph":
         faced = plan_options.get("start_facing") is not None or plan_options.get("end_facing") is not None

@@ -177,6 +177,21 @@ def test_a_style_of_its_own(library):
     assert report["path_deviation_m"]["mean"] < 0.05
 
 
+def test_a_style_or_category_the_library_lacks_is_named_with_those_it_has(library):
+    """`synth --style nosuch` said the motion graph was empty "for these categories"; a
+    style or category no clip has is named, with the library's own, and a combination no
+    walkable part of the graph holds says which."""
+    curve = load_curve("line:length=5")
+    with pytest.raises(MotionGraphError, match=r"style 'nosuch' in the library \(it has active, chimpira"):
+        synthesize(library, curve, styles=["nosuch"])
+    with pytest.raises(MotionGraphError, match=r"category 'run' in the library \(it has turn-left, turn-right, walk\)"):
+        synthesize(library, curve, categories=["run"])
+    with pytest.raises(MotionGraphError, match="categories turn-left and styles giant"):
+        synthesize(library, curve, categories=["turn-left"], styles=["giant"])
+    motion, report = synthesize(library, curve, styles="giant")          # one style as a string
+    assert set(report["clips_used"]) == {"dataset-1_walk_giant_001"}
+
+
 def test_the_library_cache(tmp_path, monkeypatch):
     from motiongraph.library import cache_dir, cached
     monkeypatch.setenv("MOTIONGRAPH_CACHE", str(tmp_path / "cache"))
