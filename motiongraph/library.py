@@ -495,7 +495,9 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
                               c.style, c.source, True, c.role)]
     if not clips:
         why = Counter(r["why"].split(":")[0].split(",")[0] for r in report)
-        raise LibraryError("no clips to build a library from: " + "; ".join(f"{n} {w}" for w, n in why.most_common(4)))
+        asked = f" (categories asked: {', '.join(categories)})" if categories else ""
+        raise LibraryError("no clips to build a library from: " + "; ".join(f"{n} {w}" for w, n in why.most_common(4))
+                           + asked)
     params = dict(params, clips_report=report)
     return from_clips(clips, params=params, key=key, scheduler=scheduler, workers=workers, search=search,
                       progress=progress)

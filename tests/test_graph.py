@@ -257,6 +257,8 @@ def test_other_skeleton_is_retargeted_by_joint_map_or_dropped_and_said(tmp_path)
     assert not row["kept"] and "skeleton differs" in row["why"] and "left hand" in row["why"], row["why"]
     with pytest.raises(LibraryError, match="no clips to build a library from: 1 classed"):
         build([shipped_clip("01_01")])          # a jump: classed other, not a walk or turn
+    with pytest.raises(LibraryError, match=r"1 classed walk \(categories asked: runn\)"):
+        build([shipped_clip("dataset-2_walk_normal_001")], categories=["runn"])     # a misspelt category
 
 
 def test_a_clip_that_does_not_stand_along_y_is_left_out_of_a_library_and_said(tmp_path):
