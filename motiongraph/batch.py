@@ -50,8 +50,10 @@ def parse_seeds(text: str) -> list:
         if not m:
             raise MotionGraphError(f"seeds: expected e.g. 0-9 or 0,3,5-7, got {text[:40]!r}")
         lo, hi = int(m.group(1)), int(m.group(2) or m.group(1))
-        if hi < lo or hi - lo >= MAX_JOBS:
-            raise MotionGraphError(f"seeds: bad range {part.strip()!r}")
+        if hi < lo:
+            raise MotionGraphError(f"seeds: bad range {part.strip()!r} (it ends below its start)")
+        if hi - lo >= MAX_JOBS:
+            raise MotionGraphError(f"seeds: range {part.strip()!r} holds {hi - lo + 1:,} seeds; at most {MAX_JOBS:,}")
         seeds.update(range(lo, hi + 1))
     return sorted(seeds)
 

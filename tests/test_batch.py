@@ -73,7 +73,7 @@ def test_a_bad_curve_is_reported_in_the_manifest_and_the_rest_go_on(curves, tmp_
     assert "1 of 2 failed" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("bad, words", [("5-2", "bad range"), ("x", "expected"), ("0-99999999", "bad range")])
+@pytest.mark.parametrize("bad, words", [("5-2", "bad range"), ("x", "expected"), ("0-99999999", "at most 100,000")])
 def test_bad_seed_lists_are_refused(bad, words):
     with pytest.raises(MotionGraphError, match=words):
         parse_seeds(bad)
