@@ -833,7 +833,7 @@ def _register_graph_commands(sub):
     s.add_argument("--folder", action="append", help="another folder of clips (repeatable)")
     s.add_argument("--out", default=None, help="folder exports are saved into (default: the first folder)")
     s.add_argument("--library", default=None, help="a saved library for follow mode (default: the shipped one)")
-    s.add_argument("--port", type=int, default=8765)
+    s.add_argument("--port", type=int, default=8765, help="default 8765; 0: a free port, chosen at start")
     s.add_argument("--host", default="127.0.0.1")
     s.add_argument("--allow-remote", action="store_true", help="allow binding to a non-loopback interface")
     s.add_argument("--no-browser", action="store_true")

@@ -354,8 +354,18 @@ def make_app(studio: Studio, *, host: str = "127.0.0.1", port: int = 8765):
     return app
 
 
+def free_port(host: str = "127.0.0.1") -> int:
+    """A port free on ``host`` now (what ``--port 0`` asks for), so the address printed, opened
+    and checked against requests' Host headers is the one served."""
+    import socket
+    with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as s:
+        s.bind((host, 0))
+        return int(s.getsockname()[1])
+
+
 def serve(studio: Studio, *, host: str = "127.0.0.1", port: int = 8765, open_browser: bool = True):
     from aiohttp import web
+    port = free_port(host) if port == 0 else port
     app = make_app(studio, host=host, port=port)
     url = f"http://{'127.0.0.1' if host in ('127.0.0.1', '0.0.0.0') else host}:{port}/"
     print(f"motiongraph studio on {url} (Ctrl-C to stop); saving into {studio.out_dir}")

@@ -19,7 +19,7 @@ from aiohttp.test_utils import TestClient, TestServer  # noqa: E402
 
 import motiongraph as mg  # noqa: E402
 from motiongraph.resources import shipped_clip  # noqa: E402
-from motiongraph.studio import Studio, make_app  # noqa: E402
+from motiongraph.studio import Studio, free_port, make_app  # noqa: E402
 
 CLIP = "dataset-2_walk_normal_003"
 
@@ -43,7 +43,7 @@ def run(coro):
 
 
 async def _client(studio, origin=True):
-    port = _free_port()
+    port = free_port()
     headers = {"Origin": f"http://127.0.0.1:{port}"} if origin else {}
     client = TestClient(TestServer(make_app(studio), host="127.0.0.1", port=port), headers=headers)
     await client.start_server()
@@ -142,16 +142,10 @@ def test_edit_round_trip_and_export(folders):
     assert json.loads((out / "curved.path.json").read_text())["format"] == "motiongraph-path"
 
 
-def _free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @contextlib.contextmanager
 def _serving(studio):
     """The studio served on a free loopback port from a thread; yields the port."""
-    port = _free_port()
+    port = free_port()
     loop = asyncio.new_event_loop()
     box = {}
 
@@ -296,3 +290,32 @@ def test_a_body_in_two_writes_is_read_whole(folders):
                     break
                 reply += chunk
         assert reply.startswith(b"HTTP/1.1 200"), reply[:200]
+
+
+def test_studio_on_port_0_serves_the_port_it_prints(folders):
+    """`studio --port 0` printed http://127.0.0.1:0/ and checked requests against port 0;
+    now a free port is chosen at start, printed and served."""
+    import re
+    import subprocess
+    import sys
+    import urllib.request
+    clips, _, out = folders
+    clip = clips / f"{CLIP}.bvh"
+    p = subprocess.Popen([sys.executable, "-u", "-m", "motiongraph", "studio", str(clip), "--port", "0", "--no-browser",
+                          "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        line = p.stdout.readline()
+        m = re.search(r"http://127\.0\.0\.1:(\d+)/", line)
+        assert m and int(m.group(1)) > 0, line
+        for _ in range(100):
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{m.group(1)}/", timeout=5) as r:
+                    assert r.status == 200
+                break
+            except OSError:
+                time.sleep(0.1)
+        else:
+            pytest.fail("the printed port did not answer")
+    finally:
+        p.kill()
+        p.wait()
