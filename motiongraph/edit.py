@@ -160,6 +160,8 @@ class Factored:
 def factor(motion: Motion, path: Path | Fit | None = None, *, knots: int | None = None) -> Factored:
     """Factor ``motion`` into path + residual. ``path`` defaults to a fitted path
     (:func:`motiongraph.path.fit_path`); a :class:`Fit` supplies the frame parameters."""
+    if not isinstance(motion, Motion):
+        raise MotionGraphError(f"factor: expected a Motion (motiongraph.read_bvh(file)), got {type(motion).__name__}")
     if path is None or isinstance(path, Path):
         fit = fit_path(motion, knots=knots) if path is None else _params_for(motion, path)
     else:
@@ -198,6 +200,7 @@ class EditTransform(NamedTuple):
 
 
 def _new_params(f: Factored, new_path: Path, timing: str, offset: float) -> np.ndarray:
+    check_edit(f, new_path)
     if timing == "arclength":
         return new_path.param_at_length(f.s + offset)
     if timing == "time":
@@ -213,6 +216,23 @@ def _new_params(f: Factored, new_path: Path, timing: str, offset: float) -> np.n
 def _check_offset(offset) -> None:
     if not np.isfinite(offset):
         raise MotionGraphError(f"offset: expected metres along the path, got {offset}")
+
+
+def check_edit(f, new_path) -> None:
+    """What every edit is given, checked: a :class:`Factored` motion (:func:`factor`) and a
+    :class:`~motiongraph.path.Path` (a spec or file as :func:`motiongraph.curves.load_curve`
+    reads it is not one)."""
+    if not isinstance(f, Factored):
+        raise MotionGraphError(f"expected a factored motion (motiongraph.edit.factor(motion)), got {type(f).__name__}")
+    check_path(new_path, "new_path")
+
+
+def check_path(path, what: str = "path") -> None:
+    """``path`` is a :class:`~motiongraph.path.Path`, else a one-line error naming ``what``."""
+    if not isinstance(path, Path):
+        hint = f" (motiongraph.curves.load_curve({path[:60]!r}) reads one)" if isinstance(path, str) else \
+            " (motiongraph.curves.load_curve reads a spec or file; Path.from_polyline makes one from points)"
+        raise MotionGraphError(f"{what}: expected a motiongraph.path.Path, got {type(path).__name__}{hint}")
 
 
 def edit_transform(f: Factored, new_path: Path, *, timing: str = "arclength", offset: float = 0.0) -> EditTransform:
@@ -249,6 +269,7 @@ def coverage(f: Factored, new_path: Path, *, timing: str = "arclength", offset: 
     covers as much of the new path as it travelled along its own (plus ``offset``); in time
     timing it spans the whole path."""
     _check_offset(offset)
+    check_edit(f, new_path)
     L = float(new_path.length)
     if timing == "arclength":
         s = f.s + float(offset)

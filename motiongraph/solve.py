@@ -1311,7 +1311,8 @@ def edit_with_constraints(factored, new_path, *, timing: str = "arclength", offs
     faster than the unconstrained edit there, those frames are refined locally
     (:func:`calm_peaks`; the result's ``calmed`` names them); None: never."""
     from .constraints import plant_anchors
-    from .edit import edit_transform, transformed_motion
+    from .edit import check_edit, edit_transform, transformed_motion
+    check_edit(factored, new_path)
     cache = memo(factored)
     if footplants is None:
         if "footplants" not in cache:

@@ -31,7 +31,7 @@ import numpy as np
 from . import metrics
 from .blend import assemble
 from .constraints import Footplants
-from .edit import factor
+from .edit import check_path, factor
 from .errors import MotionGraphError
 from .solve import cleanup, edit_with_constraints
 
@@ -159,6 +159,11 @@ def synthesize(library, curve, *, seed: int = 0, categories=None, clean: bool = 
     """
     if planner not in PLANNERS:
         raise MotionGraphError(f"planner must be one of {', '.join(PLANNERS)}, got {planner!r}")
+    from .library import Library
+    if not isinstance(library, Library):
+        raise MotionGraphError(f"library: expected a motiongraph Library (library.cached()[0], library.build(), "
+                               f"library.load(folder)), got {type(library).__name__}")
+    check_path(curve, "curve")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) < 2 ** 63:
         raise MotionGraphError(f"seed: expected a whole number from 0, got {seed!r}")
     for key in ("start_facing", "end_facing"):

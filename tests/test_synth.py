@@ -192,6 +192,24 @@ def test_a_style_or_category_the_library_lacks_is_named_with_those_it_has(librar
     assert set(report["clips_used"]) == {"dataset-1_walk_giant_001"}
 
 
+def test_the_public_calls_say_what_they_expected_and_what_they_got(library, walk):
+    """A curve spec where a Path is wanted, a Motion where a factored motion is, the
+    (library, how) pair of `library.cached()`: one MotionGraphError naming both (they were
+    AttributeErrors from deep inside)."""
+    from motiongraph.edit import apply_path, coverage, factor
+    from motiongraph.solve import edit_with_constraints
+    f = factor(walk)
+    for call, words in ((lambda: apply_path(f, "circle:radius=3"), r"new_path: expected a motiongraph.path.Path, got str"
+                                                                     r" \(motiongraph.curves.load_curve\('circle:radius=3'\)"),
+                        (lambda: edit_with_constraints(f, np.zeros((4, 2))), "got ndarray"),
+                        (lambda: coverage(walk, f.path), "expected a factored motion .* got Motion"),
+                        (lambda: factor("walk.bvh"), "factor: expected a Motion .* got str"),
+                        (lambda: synthesize(library, "circle:radius=4"), "curve: expected a motiongraph.path.Path, got str"),
+                        (lambda: synthesize((library, "cached"), load_curve("line:length=3")), "library: .* got tuple")):
+        with pytest.raises(MotionGraphError, match=words):
+            call()
+
+
 def test_the_library_cache(tmp_path, monkeypatch):
     from motiongraph.library import cache_dir, cached
     monkeypatch.setenv("MOTIONGRAPH_CACHE", str(tmp_path / "cache"))
