@@ -38,7 +38,7 @@ import numpy as np
 from . import quat
 from .errors import BVHError, MotionGraphError, SkeletonError
 from .kinematics import subtree
-from .motion import MAX_STRETCH, MIN_STRETCH, UNITS, Motion, Units
+from .motion import MAX_STRETCH, MIN_STRETCH, UNITS, Motion, Units, expect_motion
 from .skeleton import Skeleton
 from .util import atomic_write_chunks, read_regular
 
@@ -646,4 +646,5 @@ def write(motion: Motion, path, *, units: str | float | None = None) -> Path:
     The file is written to a temporary name and renamed, so a failure leaves nothing, and
     its frames are formatted :data:`WRITE_ROWS` at a time, so the text is never held whole.
     """
+    expect_motion(motion)
     return atomic_write_chunks(path, (piece.encode("utf-8") for piece in _text_pieces(motion, units)))

@@ -253,6 +253,8 @@ def detect_footplants(motion, *, height: float = 0.05, speed: float = 0.25, loos
         1.5x the capture's largest acceleration), left to the solver's easing. Toes only: a
         heel's slide beside its planted toe asked for a foot no rigid foot makes.
     """
+    from .motion import expect_motion
+    expect_motion(motion)
     if min_slide is not None and not (isinstance(min_slide, (int, float, np.integer, np.floating))
                                       and not isinstance(min_slide, bool) and 0.0 <= min_slide < np.inf):
         raise MotionGraphError(f"detect_footplants: min_slide must be None or a finite number >= 0, got {min_slide!r}")

@@ -38,7 +38,7 @@ from .errors import MotionGraphError
 from .kinematics import ancestors_transform, local_from_world_root, local_root_position, root_world
 from .memo import memo
 from .motion import Motion
-from .path import _HOLD_SPEED, Fit, Path, _unwrap, fit_path, travel_parameter
+from .path import _HOLD_SPEED, Fit, Path, _unwrap, check_path, fit_path, travel_parameter
 
 __all__ = ["Factored", "factor", "apply_path", "edit", "EditTransform", "edit_transform", "TIMINGS",
            "continuous_heading", "frame_heading", "smooth_heading", "MAX_TURN_RATE", "Coverage", "coverage"]
@@ -225,14 +225,6 @@ def check_edit(f, new_path) -> None:
     if not isinstance(f, Factored):
         raise MotionGraphError(f"expected a factored motion (motiongraph.edit.factor(motion)), got {type(f).__name__}")
     check_path(new_path, "new_path")
-
-
-def check_path(path, what: str = "path") -> None:
-    """``path`` is a :class:`~motiongraph.path.Path`, else a one-line error naming ``what``."""
-    if not isinstance(path, Path):
-        hint = f" (motiongraph.curves.load_curve({path[:60]!r}) reads one)" if isinstance(path, str) else \
-            " (motiongraph.curves.load_curve reads a spec or file; Path.from_polyline makes one from points)"
-        raise MotionGraphError(f"{what}: expected a motiongraph.path.Path, got {type(path).__name__}{hint}")
 
 
 def edit_transform(f: Factored, new_path: Path, *, timing: str = "arclength", offset: float = 0.0) -> EditTransform:

@@ -30,6 +30,8 @@ from scipy.ndimage import uniform_filter1d
 
 from .constraints import runs
 from .errors import MotionGraphError
+from .motion import expect_motion
+from .path import check_path
 
 __all__ = ["Drift", "footplant_drift", "foot_skate", "skate_ratio", "pops", "Pops", "jumps", "smooth_pops",
            "JUMP_STEP", "JUMP_FACTOR", "constraint_error",
@@ -66,6 +68,7 @@ def footplant_drift(motion, *, joints=None, height: float = 0.03, min_duration: 
     millimetre lower joins its approach to the plant (a captured walk at 120 fps: one
     plant 0.06 -> 8.8 cm, the walk's mean 0.20 -> 0.60, with the toe where the capture's
     was to the millimetre)."""
+    expect_motion(motion)
     joints = toe_joints(motion.skeleton) if joints is None else list(joints)
     p = motion.positions[:, joints]
     h = p[..., 1] - _ground_level(p[..., 1])
@@ -107,6 +110,7 @@ def _toe_h_v(motion, joints):
 
 def foot_skate(motion, *, joints=None, H: float = 0.025) -> float:
     """Mean toe ground speed weighted by closeness to the ground, cm/s."""
+    expect_motion(motion)
     h, v = _toe_h_v(motion, joints)
     w = np.clip(2.0 - np.power(2.0, h / H), 0.0, 1.0)
     return float(100.0 * np.mean(v * w))
@@ -115,6 +119,7 @@ def foot_skate(motion, *, joints=None, H: float = 0.025) -> float:
 def skate_ratio(motion, *, joints=None, height: float = 0.05, speed: float = 0.5, window: float = 0.25) -> float:
     """Share of (frame, toe) samples with the toe below ``height`` sliding faster than ``speed``
     (speed averaged over ``window`` seconds)."""
+    expect_motion(motion)
     h, v = _toe_h_v(motion, joints)
     k = max(1, int(round(window * motion.fps)))
     va = uniform_filter1d(v, size=k, axis=0, mode="nearest")
@@ -132,6 +137,7 @@ class Pops(NamedTuple):
 
 def pops(motion, *, frames=None) -> Pops:
     """Joint accelerations from second differences of world positions (m/s^2)."""
+    expect_motion(motion)
     p = motion.positions
     if len(p) < 3:
         return Pops(0.0, 0, 0, np.zeros(len(p)))
@@ -159,6 +165,7 @@ def jumps(motion) -> np.ndarray:
     ``JUMP_FACTOR`` times the clip's median frame (a T-pose frame before the capture, a
     dropped marker). Measures against a clip's own largest acceleration leave them out
     (:func:`smooth_pops`)."""
+    expect_motion(motion)
     per_frame = pops(motion).per_frame
     if len(per_frame) < 3:
         return np.zeros(0, dtype=int)
@@ -169,6 +176,7 @@ def jumps(motion) -> np.ndarray:
 def smooth_pops(motion, leave_out) -> Pops:
     """:func:`pops` over every frame but ``leave_out`` (K,) (a clip's :func:`jumps`, which an
     edit of it keeps): what an edit's accelerations are compared with."""
+    expect_motion(motion)
     T = motion.num_frames
     keep = np.ones(T, dtype=bool)
     keep[np.asarray(leave_out, dtype=int)] = False
@@ -177,6 +185,7 @@ def smooth_pops(motion, leave_out) -> Pops:
 
 def constraint_error(motion, joints, targets) -> np.ndarray:
     """Distance (m) of each constrained joint from its target, NaN where free: (T, F)."""
+    expect_motion(motion)
     p = motion.positions[:, np.asarray(joints)]
     return np.linalg.norm(p - targets, axis=-1)
 
@@ -203,6 +212,8 @@ def path_following(motion, target, *, smooth: float = 1.0, window: float = 3.0, 
     falling back: 68% coverage and 5.7 m "fallback" on a synthesised 9.5 m walk out and
     back, now 98%; ``back`` leaves room for the 1 s smoothing, which rounds the turn).
     """
+    expect_motion(motion)
+    check_path(target, "target")
     for name, v in (("smooth", smooth), ("window", window), ("back", back)):
         if not (np.isfinite(v) and v >= 0.0):
             raise MotionGraphError(f"path_following: {name} must be a finite number of seconds or metres >= 0, got {v}")
@@ -291,6 +302,8 @@ def _rigid_rms(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def end_gap(motion, target) -> float:
     """Ground distance (m) of the root's last position from the target's end point."""
+    expect_motion(motion)
+    check_path(target, "target")
     g = motion.positions[-1, motion.skeleton.root][[0, 2]]
     end = target.point(np.array([target.domain[1]]))[0]
     return float(np.linalg.norm(g - end))
@@ -300,6 +313,8 @@ def plan_quality(motion, target, *, step: float = 0.05, smooth: float = 1.0, win
                  window_step: float = 1.0, turn_window: float = 1.0, clear_turn: float = 0.1) -> PlanQuality:
     """Measure a planned walk (before any path edit) against ``target`` (a Path); see the
     module docstring. ``motion`` starts at the target's start, facing along its heading."""
+    expect_motion(motion)
+    check_path(target, "target")
     g = motion.positions[:, motion.skeleton.root][:, [0, 2]]
     k = max(1, int(round(smooth * motion.fps)))
     gs = uniform_filter1d(g, size=k, axis=0, mode="nearest")
@@ -332,6 +347,7 @@ def plan_quality(motion, target, *, step: float = 0.05, smooth: float = 1.0, win
 
 def summary(motion) -> dict:
     """Drift, skate and pop figures of a motion as a flat dict (for reports)."""
+    expect_motion(motion)
     d = footplant_drift(motion)
     pp = pops(motion)
     return {"drift_mean_cm": d.mean, "drift_p95_cm": d.p95, "plants": len(d.values),

@@ -454,3 +454,10 @@ def concatenate(motions) -> Motion:
                                   else m.stretch for m in motions])
     return first.with_(rotations=np.concatenate([m.rotations for m in motions]),
                        root_translation=np.concatenate([m.root_translation for m in motions]), stretch=stretch)
+
+
+def expect_motion(obj, what: str = "motion") -> None:
+    """``obj`` is a :class:`Motion` (or stands in for one: it has ``positions`` and ``fps``),
+    else a one-line error naming ``what``."""
+    if not (isinstance(obj, Motion) or (hasattr(obj, "positions") and hasattr(obj, "fps"))):
+        raise MotionGraphError(f"{what}: expected a Motion (motiongraph.read_bvh(file)), got {type(obj).__name__}")

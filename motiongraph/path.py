@@ -27,7 +27,7 @@ from . import quat
 from .errors import CurveError
 from .memo import memo
 
-__all__ = ["Path", "Fit", "fit_path", "default_knot_count", "travel_parameter", "trim_to_length"]
+__all__ = ["Path", "Fit", "fit_path", "default_knot_count", "travel_parameter", "trim_to_length", "check_path"]
 
 DEGREE = 3
 _HOLD_SPEED = 0.25  # |dP/du| below this (u is ~metres travelled) holds the heading
@@ -537,3 +537,11 @@ def trim_to_length(motion, length: float) -> int:
             break
         n = max(2, int(np.searchsorted(s, length)) + 1)
     return n
+
+
+def check_path(path, what: str = "path") -> None:
+    """``path`` is a :class:`Path`, else a one-line error naming ``what``."""
+    if not isinstance(path, Path):
+        hint = f" (motiongraph.curves.load_curve({path[:60]!r}) reads one)" if isinstance(path, str) else \
+            " (motiongraph.curves.load_curve reads a spec or file; Path.from_polyline makes one from points)"
+        raise CurveError(f"{what}: expected a motiongraph.path.Path, got {type(path).__name__}{hint}")

@@ -31,7 +31,8 @@ import numpy as np
 from . import metrics
 from .blend import assemble
 from .constraints import Footplants
-from .edit import check_path, factor
+from .edit import factor
+from .path import check_path
 from .errors import MotionGraphError
 from .solve import cleanup, edit_with_constraints
 

@@ -205,7 +205,10 @@ def test_the_public_calls_say_what_they_expected_and_what_they_got(library, walk
                         (lambda: coverage(walk, f.path), "expected a factored motion .* got Motion"),
                         (lambda: factor("walk.bvh"), "factor: expected a Motion .* got str"),
                         (lambda: synthesize(library, "circle:radius=4"), "curve: expected a motiongraph.path.Path, got str"),
-                        (lambda: synthesize((library, "cached"), load_curve("line:length=3")), "library: .* got tuple")):
+                        (lambda: synthesize((library, "cached"), load_curve("line:length=3")), "library: .* got tuple"),
+                        (lambda: metrics.path_following(walk, "line:length=3"), "target: expected .* got str"),
+                        (lambda: metrics.footplant_drift(walk.positions), "motion: expected a Motion .* got ndarray"),
+                        (lambda: bvh.write("walk", "never.bvh"), "motion: expected a Motion .* got str")):
         with pytest.raises(MotionGraphError, match=words):
             call()
 
