@@ -23,7 +23,7 @@ import numpy as np
 from .blend import Piece, Placement, compose
 from .errors import MotionGraphError
 from .memo import memo
-from .path import fit_path, walk_overrun
+from .path import check_path, fit_path, walk_overrun
 
 __all__ = ["Plan", "plan", "random_plan"]
 
@@ -291,6 +291,10 @@ class _Search:
 
     def __init__(self, library, target, *, categories, styles, horizon, window, dwell, transition_penalty, seed,
                  end_facing, facing_weight):
+        from .library import Library
+        if not isinstance(library, Library):
+            raise MotionGraphError(f"library: expected a motiongraph Library, got {type(library).__name__}")
+        check_path(target, "target")
         self.library, self.target = library, target
         self.fps = fps = library.fps
         self.k = k = library.window

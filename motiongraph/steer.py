@@ -38,7 +38,7 @@ import numpy as np
 
 from .errors import MotionGraphError
 from .gait import GaitFamily, _rot2
-from .path import walk_overrun
+from .path import check_path, walk_overrun
 
 __all__ = ["Planner", "RandomPlanner", "GaitPlan", "DEFAULT_RATES_DEG"]
 
@@ -204,6 +204,9 @@ class Planner:
              progress=None) -> GaitPlan:
         """Plan a walk along ``target`` (a :class:`~motiongraph.path.Path`); ``progress``,
         if given, is called now and then with the metres planned and the target's length."""
+        if not isinstance(family, GaitFamily):
+            raise MotionGraphError(f"family: expected a GaitFamily (Library.family()), got {type(family).__name__}")
+        check_path(target, "target")
         if self.horizon < 1 or self.samples < 1 or self.beam < 1:
             raise MotionGraphError(f"horizon, samples and beam must be at least 1, got {self.horizon}, "
                                    f"{self.samples}, {self.beam}")

@@ -197,7 +197,9 @@ def test_the_public_calls_say_what_they_expected_and_what_they_got(library, walk
     (library, how) pair of `library.cached()`: one MotionGraphError naming both (they were
     AttributeErrors from deep inside)."""
     from motiongraph.edit import apply_path, coverage, factor
+    from motiongraph.planner import plan
     from motiongraph.solve import edit_with_constraints
+    from motiongraph.steer import Planner
     f = factor(walk)
     for call, words in ((lambda: apply_path(f, "circle:radius=3"), r"new_path: expected a motiongraph.path.Path, got str"
                                                                      r" \(motiongraph.curves.load_curve\('circle:radius=3'\)"),
@@ -208,7 +210,9 @@ def test_the_public_calls_say_what_they_expected_and_what_they_got(library, walk
                         (lambda: synthesize((library, "cached"), load_curve("line:length=3")), "library: .* got tuple"),
                         (lambda: metrics.path_following(walk, "line:length=3"), "target: expected .* got str"),
                         (lambda: metrics.footplant_drift(walk.positions), "motion: expected a Motion .* got ndarray"),
-                        (lambda: bvh.write("walk", "never.bvh"), "motion: expected a Motion .* got str")):
+                        (lambda: bvh.write("walk", "never.bvh"), "motion: expected a Motion .* got str"),
+                        (lambda: plan(library, "circle:radius=4"), "target: expected a motiongraph.path.Path, got str"),
+                        (lambda: Planner().plan(library, load_curve("line:length=3")), "family: expected a GaitFamily")):
         with pytest.raises(MotionGraphError, match=words):
             call()
 
