@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import time
 import zipfile
 from collections import Counter
@@ -229,6 +230,14 @@ def collect_sources(sources=None, *, categories=None) -> list[dict]:
     (one skeleton). Clips of a category outside ``categories`` are dropped at build time.
     """
     from .classify import style_from_name
+    if isinstance(sources, (str, os.PathLike)):
+        sources = [sources]                      # one file or folder
+    elif sources is not None:
+        try:
+            sources = list(sources)
+        except TypeError:
+            raise LibraryError(f"sources: expected BVH files or folders (a path or a list of them), got "
+                               f"{type(sources).__name__}") from None
     entries = []
     if not sources:
         root = shipped_library_dir()
@@ -379,6 +388,7 @@ def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=D
     entries = collect_sources(sources, categories=categories) if entries is None else entries
     params = build_params(fps=fps, mirror=mirror, categories=categories, window=window, threshold=threshold,
                           threshold_factor=threshold_factor, separation=separation, min_loop=min_loop, legs=legs)
+    fps = params["fps"]                         # checked and a float (a "30" from a config file)
     key = _key(entries, params)
     from .classify import category_from_name, classify, retarget, skeleton_difference
     clips, report, foreign = [], [], []

@@ -261,6 +261,17 @@ def test_other_skeleton_is_retargeted_by_joint_map_or_dropped_and_said(tmp_path)
         build([shipped_clip("dataset-2_walk_normal_001")], categories=["runn"])     # a misspelt category
 
 
+def test_a_library_is_built_from_one_path_or_many_and_says_what_it_expected():
+    """`build("clips/")` iterated the string letter by letter, `build(123)` raised a
+    TypeError, and an fps given as text passed the check and failed further in."""
+    one = str(shipped_clip("dataset-2_walk_normal_001"))
+    lib = build(one, fps="30")
+    assert [c.name for c in lib.clips] == ["dataset-2_walk_normal_001"] and lib.fps == 30.0
+    assert [c.name for c in build((one,)).clips] == ["dataset-2_walk_normal_001"]
+    with pytest.raises(LibraryError, match="sources: expected BVH files or folders .* got int"):
+        build(123)
+
+
 def test_a_clip_that_does_not_stand_along_y_is_left_out_of_a_library_and_said(tmp_path):
     import dataclasses
     import motiongraph as mg
