@@ -297,6 +297,8 @@ class Motion:
 
         Frames land at ``k / fps`` for every ``k`` with ``k / fps <= duration``.
         """
+        if isinstance(fps, bool) or not isinstance(fps, (int, float, np.integer, np.floating)):
+            raise MotionGraphError(f"fps: expected a number of frames a second, got {type(fps).__name__} {fps!r:.40}")
         if not (np.isfinite(fps) and fps > 0):
             raise MotionGraphError(f"fps must be positive, got {fps}")
         if abs(fps - self.fps) < 1e-9:

@@ -212,7 +212,8 @@ def test_the_public_calls_say_what_they_expected_and_what_they_got(library, walk
                         (lambda: metrics.footplant_drift(walk.positions), "motion: expected a Motion .* got ndarray"),
                         (lambda: bvh.write("walk", "never.bvh"), "motion: expected a Motion .* got str"),
                         (lambda: plan(library, "circle:radius=4"), "target: expected a motiongraph.path.Path, got str"),
-                        (lambda: Planner().plan(library, load_curve("line:length=3")), "family: expected a GaitFamily")):
+                        (lambda: Planner().plan(library, load_curve("line:length=3")), "family: expected a GaitFamily"),
+                        (lambda: walk.resample("30"), "fps: expected a number of frames a second, got str")):
         with pytest.raises(MotionGraphError, match=words):
             call()
 
