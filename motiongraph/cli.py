@@ -472,6 +472,8 @@ def _library_for(args):
     if how.startswith("built, not cached"):
         print(f"motiongraph: warning: the default library was {how}; every run builds it again "
               "(MOTIONGRAPH_CACHE names another cache folder)", file=sys.stderr)
+    elif how.startswith("rebuilt"):
+        print(f"motiongraph: warning: the default library was {how}", file=sys.stderr)
     return lib
 
 

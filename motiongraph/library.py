@@ -756,14 +756,17 @@ def load(folder) -> Library:
                    key=meta.get("key", ""))
 
 
-def _load_current(folder: Path, key: str):
+def _load_current(folder: Path, key: str, why: list | None = None):
     """The library saved in ``folder`` if it was built from inputs and parameters with this
-    ``key`` and is intact, else None (missing, stale or corrupted: to be rebuilt)."""
+    ``key`` and is intact, else None (missing, stale or corrupted: to be rebuilt); a
+    corrupted copy's error is appended to ``why``."""
     if not (folder / "library.json").is_file():
         return None
     try:
         return load(folder) if read_meta(folder).get("key") == key else None
-    except LibraryError:
+    except LibraryError as e:
+        if why is not None:
+            why.append(str(e))
         return None
 
 
@@ -789,13 +792,14 @@ def cached(sources=None, **options) -> tuple:
     :func:`build`), from the persistent cache (:func:`cache_dir`) when a saved copy with the
     same key (a hash of every input file and parameter) is there and intact, else built and
     saved there (atomically; a corrupted copy is rebuilt), its default gait family with it.
-    ``how`` is ``"cached"``,
-    ``"built"``, or ``"built, not cached (...)"`` when the cache folder cannot be written."""
+    ``how`` is ``"cached"``, ``"built"``, ``"rebuilt (...)"`` where the cached copy could not
+    be read, or ``"built, not cached (...)"`` when the cache folder cannot be written."""
     categories = options.get("categories", DEFAULT_CATEGORIES)
     entries = collect_sources(sources, categories=categories)
     key = _key(entries, build_params(**options))
     folder = cache_dir() / "libraries" / key[:24]
-    lib = _load_current(folder, key)
+    corrupt = []
+    lib = _load_current(folder, key, corrupt)
     if lib is not None:
         if not load_family(lib, folder):      # missing or corrupted: made and saved again
             try:
@@ -811,6 +815,8 @@ def cached(sources=None, **options) -> tuple:
         return lib, f"built, not cached ({e.strerror or e})"
     except MotionGraphError as e:      # the cache folder cannot be made
         return lib, f"built, not cached ({e})"
+    if corrupt:
+        return lib, f"rebuilt (the cached copy could not be read: {corrupt[0].split('; rebuild')[0][-160:]})"
     return lib, "built"
 
 

@@ -227,9 +227,10 @@ def test_the_library_cache(tmp_path, monkeypatch):
     again, how = cached()
     assert how == "cached" and again.key == lib.key and len(again.transitions) == len(lib.transitions)
     (folder,) = (tmp_path / "cache" / "libraries").iterdir()
-    (folder / "arrays.npz").write_bytes(b"not a library")      # corrupted: rebuilt
+    (folder / "arrays.npz").write_bytes(b"not a library")      # corrupted: rebuilt, and said so
     _, how = cached()
-    assert how == "built" and cached()[1] == "cached"
+    assert how.startswith("rebuilt (the cached copy could not be read: ") and "arrays.npz" in how, how
+    assert cached()[1] == "cached"
     # a cache that cannot be written still gives a library
     monkeypatch.setenv("MOTIONGRAPH_CACHE", str(tmp_path / "file"))
     (tmp_path / "file").write_text("in the way")
