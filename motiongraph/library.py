@@ -123,6 +123,10 @@ class Library:
     def styles(self) -> list:
         return sorted({c.style for c in self.clips})
 
+    @property
+    def categories(self) -> list:
+        return sorted({c.category for c in self.clips})
+
     def graph_for_export(self):
         """The whole motion graph (every clip, before pruning) with plain attributes, for
         tools outside Python: nodes ``"INDEX:CLIP:START-STOP"`` (frames ``START <= f < STOP``) with
@@ -174,7 +178,7 @@ class Library:
                                       round(float(np.degrees(fam.step_rates.max())), 1)]},
             "frames": frames, "seconds": round(frames / self.fps, 2),
             "fps": self.fps, "joints": self.skeleton.num_joints,
-            "categories": sorted({c.category for c in self.clips}),
+            "categories": self.categories,
             "transitions": len(self.transitions), "nodes": full.number_of_nodes(),
             "nodes_kept": G.number_of_nodes(), "frames_kept": kept_frames,
             "transitions_kept": sum(1 for *_, d in G.edges(data=True) if d["kind"] == "transition"),
@@ -185,7 +189,15 @@ class Library:
         }
 
 
+def expect_library(obj, what: str = "library") -> None:
+    """``obj`` is a :class:`Library`, else a one-line error naming ``what``."""
+    if not isinstance(obj, Library):
+        raise LibraryError(f"{what}: expected a motiongraph Library (library.cached()[0], library.build(), "
+                           f"library.load(folder)), got {type(obj).__name__}")
+
+
 # -- sources -------------------------------------------------------------------
+
 def _manifest_entries(folder: Path) -> dict:
     """A folder's manifest: ``manifest.json`` (the shipped format: ``{"clips": [{"file",
     "category", "style", "frames": [start, stop], "joint_map": {part: joint name}}]}``, the

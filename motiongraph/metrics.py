@@ -28,7 +28,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.ndimage import uniform_filter1d
 
-from .constraints import runs
+from .constraints import runs, target_errors
 from .errors import MotionGraphError
 from .motion import expect_motion
 from .path import check_path
@@ -184,10 +184,10 @@ def smooth_pops(motion, leave_out) -> Pops:
 
 
 def constraint_error(motion, joints, targets) -> np.ndarray:
-    """Distance (m) of each constrained joint from its target, NaN where free: (T, F)."""
+    """Distance (m) of each constrained joint from its target, NaN where free: (T, F)
+    (:func:`motiongraph.constraints.target_errors`, which the solvers report)."""
     expect_motion(motion)
-    p = motion.positions[:, np.asarray(joints)]
-    return np.linalg.norm(p - targets, axis=-1)
+    return target_errors(motion, joints, targets)[1]
 
 
 class PathFollowing(NamedTuple):

@@ -291,9 +291,8 @@ class _Search:
 
     def __init__(self, library, target, *, categories, styles, horizon, window, dwell, transition_penalty, seed,
                  end_facing, facing_weight):
-        from .library import Library
-        if not isinstance(library, Library):
-            raise MotionGraphError(f"library: expected a motiongraph Library, got {type(library).__name__}")
+        from .library import expect_library
+        expect_library(library)
         check_path(target, "target")
         self.library, self.target = library, target
         self.fps = fps = library.fps

@@ -32,8 +32,8 @@ from . import metrics
 from .blend import assemble
 from .constraints import Footplants
 from .edit import factor
-from .path import check_path
 from .errors import MotionGraphError
+from .path import check_path
 from .solve import cleanup, edit_with_constraints
 
 __all__ = ["synthesize", "PLANNERS"]
@@ -160,10 +160,8 @@ def synthesize(library, curve, *, seed: int = 0, categories=None, clean: bool = 
     """
     if planner not in PLANNERS:
         raise MotionGraphError(f"planner must be one of {', '.join(PLANNERS)}, got {planner!r}")
-    from .library import Library
-    if not isinstance(library, Library):
-        raise MotionGraphError(f"library: expected a motiongraph Library (library.cached()[0], library.build(), "
-                               f"library.load(folder)), got {type(library).__name__}")
+    from .library import expect_library
+    expect_library(library)
     check_path(curve, "curve")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) < 2 ** 63:
         raise MotionGraphError(f"seed: expected a whole number from 0, got {seed!r}")
@@ -175,7 +173,7 @@ def synthesize(library, curve, *, seed: int = 0, categories=None, clean: bool = 
     categories = [categories] if isinstance(categories, str) else categories
     if isinstance(styles, str):
         styles = plan_options["styles"] = [styles]
-    for what, asked, have in (("category", categories, sorted({c.category for c in library.clips})),
+    for what, asked, have in (("category", categories, library.categories),
                               ("style", styles, library.styles)):
         unknown = sorted(set(asked or ()) - set(have))
         if unknown:
