@@ -6,7 +6,10 @@ same run (an empty interpreter, ``import numpy``, and the scipy modules the synt
 Targets (issue 16): ``--help`` in at most 0.3 s; the second ``synth`` of the demo curve at 100x
 real time or better on a quiet machine. Every command is timed best of 5 (median too) after a
 warm-up run, in a fresh cache folder; with ``--load``, again with two busy processes competing
-for the 2 cores. The in-process synthesis of the same curve is the warm reference.
+for the 2 cores. The in-process synthesis of the same curve is the warm reference. Python's
+compiled bytecode is written and reused as on a user's machine (``pip install`` compiles the
+package; ``PYTHONDONTWRITEBYTECODE``, set on some machines, would compile motiongraph's modules
+again in every run: about 0.1 s), into a temporary ``PYTHONPYCACHEPREFIX``.
 
 Usage: python benchmarks/startup.py [--load]. JSON line last.
 """
@@ -98,7 +101,8 @@ def main():
     a = ap.parse_args()
     cli = _cli()
     with tempfile.TemporaryDirectory() as tmp:
-        env = dict(os.environ, MOTIONGRAPH_CACHE=os.path.join(tmp, "cache"))
+        env = dict(os.environ, MOTIONGRAPH_CACHE=os.path.join(tmp, "cache"), PYTHONPYCACHEPREFIX=os.path.join(tmp, "pyc"))
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
         out = os.path.join(tmp, "demo.bvh")
         first_synth(cli, env, out)
         seconds, warm = in_process(env)

@@ -690,6 +690,7 @@ def cmd_cache(args) -> int:
         return 0
     if (root / "libraries").is_dir():
         shutil.rmtree(root / "libraries")
+    (root / "hashes.json").unlink(missing_ok=True)      # the input files' hashes by stat stamp
     print(f"cleared {len(libs)} cached libraries from {root}")
     return 0
 

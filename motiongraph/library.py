@@ -302,14 +302,66 @@ def collect_sources(sources=None, *, categories=None) -> list[dict]:
 MAX_ARRAYS_BYTES = 16 << 30         # a saved library's arrays (a million frames is about 1 GiB)
 
 
-def _file_hash(path: Path, limit: int = bvh.MAX_FILE_BYTES) -> str:
+def _file_hash(path: Path, limit: int = bvh.MAX_FILE_BYTES, known: dict | None = None) -> str:
+    """The SHA-256 of a file's bytes. ``known``: a :class:`_HashIndex`'s table, from which a
+    file whose device, inode, size, modification and change times are all unchanged since
+    it was hashed is not read again (git's index does the same; a rewrite changes the
+    change time, which no tool can set back); a file hashed within 2 s of its last change
+    is not recorded."""
     try:
-        return hashlib.sha256(read_regular(path, limit, "BVH file", LibraryError)).hexdigest()
+        if known is not None:
+            st = os.stat(path)
+            stamp = [st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns]
+            name = os.path.abspath(path)
+            got = known.get(name)
+            if isinstance(got, list) and len(got) == 6 and got[:5] == stamp and isinstance(got[5], str):
+                return got[5]
+        digest = hashlib.sha256(read_regular(path, limit, "BVH file", LibraryError)).hexdigest()
     except OSError as e:
         raise LibraryError(f"{path}: cannot read ({e.strerror or e})") from None
+    # a file changed within the last seconds may change again within the stamps' resolution
+    # (git's "racy" case): hashed again next time rather than trusted
+    if known is not None and time.time_ns() - max(stamp[3], stamp[4]) > RACY_NS:
+        known.pop(name, None)
+        known[name] = stamp + [digest]        # last: the most recently hashed are the ones kept
+    return digest
 
 
-def _key(entries, params) -> str:
+#: a file changed this recently (ns) when it is hashed is hashed again next time
+RACY_NS = 2_000_000_000
+
+
+class _HashIndex:
+    """The input files' hashes by their stat stamps, kept in the cache folder
+    (``hashes.json``) so a cached library's key is found without reading every clip again.
+    Unreadable or malformed: started afresh; written atomically, at most
+    :data:`MAX_INDEXED` files (the most recently hashed kept); a write that fails is
+    skipped (the index only saves time)."""
+
+    MAX_INDEXED = 20000
+
+    def __init__(self, file: Path):
+        self.file = Path(file)
+        self.table: dict = {}
+        try:
+            got = json.loads(read_regular(self.file, MAX_TEXT_BYTES, "hashes.json"))
+            if isinstance(got, dict) and got.get("format") == "motiongraph-hashes" and isinstance(got.get("files"), dict):
+                self.table = got["files"]
+        except (OSError, ValueError, RecursionError, MotionGraphError):
+            pass
+        self._before = dict(self.table)
+
+    def save(self) -> None:
+        if self.table == self._before:
+            return
+        files = dict(list(self.table.items())[-self.MAX_INDEXED:])
+        try:
+            atomic_write_text(self.file, json.dumps({"format": "motiongraph-hashes", "files": files}) + "\n")
+        except (OSError, MotionGraphError):
+            pass
+
+
+def _key(entries, params, known: dict | None = None) -> str:
     h = hashlib.sha256()
     # "builder" names what a build does beyond its parameters (3: joint-map retargeting; 4: the
     # search from few-frame products, whose minima may differ from 3's at near-ties; 5: toe plants
@@ -319,10 +371,10 @@ def _key(entries, params) -> str:
     for e in entries:
         h.update(json.dumps([Path(e["path"]).name, e["category"], e["style"], e.get("role", "graph"),
                              e.get("frames"), e.get("joint_map")], sort_keys=True).encode())
-        h.update(_file_hash(Path(e["path"])).encode())
+        h.update(_file_hash(Path(e["path"]), known=known).encode())
         ann = Path(e["path"]).with_suffix(".plants.json")
         if ann.is_file():
-            h.update(_file_hash(ann, MAX_TEXT_BYTES).encode())
+            h.update(_file_hash(ann, MAX_TEXT_BYTES, known).encode())
     return h.hexdigest()
 
 
@@ -722,6 +774,49 @@ def read_meta(folder) -> dict:
     return meta
 
 
+def _npz_arrays(data: bytes, names) -> dict:
+    """The arrays ``names`` of the ``.npz`` file whose bytes are ``data``, each a read-only
+    view of ``data`` where its member is stored uncompressed (as :func:`numpy.savez` writes
+    them): ``np.load`` copies every array through the zip reader in small chunks, a third
+    of a cached library's load. The caller has checked ``data``'s checksum; an object
+    array, a member that runs past the file or a malformed header raises ``ValueError``
+    (or ``KeyError``, ``zipfile.BadZipFile``)."""
+    import io
+    from numpy.lib import format as npy
+    out = {}
+    with zipfile.ZipFile(io.BytesIO(data)) as z:
+        for n in names:
+            info = z.getinfo(n + ".npy")
+            if info.compress_type != zipfile.ZIP_STORED:
+                with z.open(info) as f:
+                    out[n] = npy.read_array(f, allow_pickle=False)
+                continue
+            h = info.header_offset
+            if data[h:h + 4] != b"PK\x03\x04":
+                raise ValueError(f"{n}: no zip entry where the directory says")
+            start = h + 30 + int.from_bytes(data[h + 26:h + 28], "little") + int.from_bytes(data[h + 28:h + 30], "little")
+            end = start + info.file_size
+            if end > len(data):
+                raise ValueError(f"{n}: runs past the end of the file")
+            head = io.BytesIO(data[start:min(end, start + (1 << 20))])
+            version = npy.read_magic(head)
+            if version == (1, 0):
+                shape, fortran, dtype = npy.read_array_header_1_0(head)
+            elif version == (2, 0):
+                shape, fortran, dtype = npy.read_array_header_2_0(head)
+            else:
+                raise ValueError(f"{n}: .npy format {version}")
+            if dtype.hasobject:
+                raise ValueError(f"{n}: an object array")
+            count = int(np.prod(shape, dtype=np.int64))
+            offset = start + head.tell()
+            if offset + count * dtype.itemsize != end:
+                raise ValueError(f"{n}: {shape} {dtype} does not fill its entry")
+            a = np.frombuffer(data, dtype=dtype, count=count, offset=offset)
+            out[n] = a.reshape(shape[::-1]).T if fortran else a.reshape(shape)
+    return out
+
+
 def load(folder) -> Library:
     """Load a saved library; ``LibraryError`` if it is missing, truncated or corrupted."""
     folder = Path(folder)
@@ -733,10 +828,8 @@ def load(folder) -> Library:
         raise LibraryError(f"{npz}: cannot read ({e.strerror or e})") from None
     if hashlib.sha256(data).hexdigest() != meta.get("arrays_sha256"):
         raise LibraryError(f"{npz}: corrupted or truncated (checksum mismatch); rebuild the library")
-    import io
     try:
-        with np.load(io.BytesIO(data), allow_pickle=False) as z:
-            arrays = {k: z[k] for k in ("rotations", "root_translation", "contacts", "lengths", "transitions")}
+        arrays = _npz_arrays(data, ("rotations", "root_translation", "contacts", "lengths", "transitions"))
         sk = _skeleton_from(meta["skeleton"])
         fps = float(meta["fps"])
         units = Units(str(meta["units"][0]), float(meta["units"][1]))
@@ -808,7 +901,16 @@ def cached(sources=None, **options) -> tuple:
     be read, or ``"built, not cached (...)"`` when the cache folder cannot be written."""
     categories = options.get("categories", DEFAULT_CATEGORIES)
     entries = collect_sources(sources, categories=categories)
-    key = _key(entries, build_params(**options))
+    params = build_params(**options)
+    index = _HashIndex(cache_dir() / "hashes.json")
+    try:
+        return _cached(sources, entries, params, index, options)
+    finally:
+        index.save()            # after a build too, when the cache folder has just been made
+
+
+def _cached(sources, entries, params, index, options) -> tuple:
+    key = _key(entries, params, index.table)
     folder = cache_dir() / "libraries" / key[:24]
     corrupt = []
     lib = _load_current(folder, key, corrupt)
@@ -858,7 +960,6 @@ def save_family(library: Library, folder) -> None:
 def load_family(library: Library, folder) -> bool:
     """Give ``library`` the default gait family saved beside it in ``folder``; False (and
     nothing changed) when it is missing, corrupted, or another library's."""
-    import io
     from .gait import WALKING_CATEGORIES, GaitFamily
     folder = Path(folder)
     try:
@@ -867,8 +968,7 @@ def load_family(library: Library, folder) -> bool:
         if (meta.get("format") != "motiongraph-gait-family" or meta.get("library_key") != library.key
                 or meta.get("sha256") != hashlib.sha256(data).hexdigest()):
             return False
-        with np.load(io.BytesIO(data), allow_pickle=False) as z:
-            arrays = {k: z[k] for k in _FAMILY_FIELDS}
+        arrays = _npz_arrays(data, _FAMILY_FIELDS)
         fam = GaitFamily(skeleton=library.skeleton, fps=float(meta["fps"]), units=library.clips[0].motion.units,
                          style=str(meta["style"]), steps_per_cycle=int(meta["steps_per_cycle"]),
                          margin_steps=int(meta["margin_steps"]), split_step=int(meta["split_step"]),

@@ -240,8 +240,76 @@ def test_the_library_cache(tmp_path, monkeypatch):
     monkeypatch.setenv("MOTIONGRAPH_CACHE", str(tmp_path / "cache"))
     r = run("cache", "info")
     assert r.returncode == 0 and "1 libraries" in r.stdout
+    assert (tmp_path / "cache" / "hashes.json").is_file()      # the shipped clips' hashes by stat stamp
     r = run("cache", "clear")
     assert r.returncode == 0 and not any((tmp_path / "cache" / "libraries").glob("*"))
+    assert not (tmp_path / "cache" / "hashes.json").exists()
+
+
+def test_a_warm_cache_reads_no_clip_again_and_a_rewritten_clip_is_rebuilt(tmp_path, monkeypatch):
+    import os
+    import shutil
+    from pathlib import Path
+    import motiongraph.library as L
+    from motiongraph.resources import shipped_clip
+    monkeypatch.setenv("MOTIONGRAPH_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(L, "RACY_NS", 0)          # the copies were written just now
+    clips = tmp_path / "clips"
+    clips.mkdir()
+    for n in ("dataset-2_walk_normal_001", "dataset-2_walk-turn-left_normal_001"):
+        shutil.copy(shipped_clip(n), clips / f"{n}.bvh")
+    lib, how = L.cached([clips])
+    assert how == "built"
+    read = []
+    real = L.read_regular
+
+    def counted(path, *a, **k):
+        read.append(Path(path).name)
+        return real(path, *a, **k)
+    monkeypatch.setattr(L, "read_regular", counted)
+    again, how = L.cached([clips])
+    assert how == "cached" and again.key == lib.key
+    assert not [n for n in read if n.endswith(".bvh")], read      # the key came from the stat stamps
+    # the same size and modification time, other bytes: the change time gives it away
+    f = clips / "dataset-2_walk_normal_001.bvh"
+    st = f.stat()
+    text = f.read_bytes()
+    cut = text.index(b"Frame Time")
+    at = text.index(b"1", cut + 40)
+    f.write_bytes(text[:at] + b"2" + text[at + 1:])
+    os.utime(f, ns=(st.st_atime_ns, st.st_mtime_ns))
+    assert f.stat().st_size == st.st_size and f.stat().st_mtime_ns == st.st_mtime_ns
+    changed, how = L.cached([clips])
+    assert how == "built" and changed.key != lib.key
+    (tmp_path / "cache" / "hashes.json").write_text("{not json")      # unreadable: hashed afresh
+    assert L.cached([clips])[1] == "cached"
+
+
+def test_saved_arrays_are_read_as_views_of_the_checked_bytes():
+    import io
+    import zipfile
+    from motiongraph.library import _npz_arrays
+    arrays = {"a": np.arange(12.0).reshape(3, 4), "f": np.asfortranarray(np.arange(6, dtype=np.int32).reshape(2, 3)),
+              "e": np.zeros((0, 3)), "s": np.array(2.5), "b": np.array([True, False])}
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    data = buf.getvalue()
+    got = _npz_arrays(data, list(arrays))
+    for k, v in arrays.items():
+        assert got[k].dtype == v.dtype and np.array_equal(got[k], v), k
+        assert not got[k].flags.writeable
+    assert np.shares_memory(got["a"], np.frombuffer(data, np.uint8))      # no copy
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)                                      # compressed: read through numpy
+    assert np.array_equal(_npz_arrays(buf.getvalue(), ["f"])["f"], arrays["f"])
+    with pytest.raises((ValueError, zipfile.BadZipFile)):
+        _npz_arrays(data[:len(data) // 2], ["a"])
+    with pytest.raises(KeyError):
+        _npz_arrays(data, ["missing"])
+    buf = io.BytesIO()
+    np.savez(buf, o=np.array([{"x": 1}], dtype=object))
+    with pytest.raises(ValueError, match="object array"):
+        _npz_arrays(buf.getvalue(), ["o"])
 
 
 def test_the_cached_gait_family_is_the_built_one(tmp_path, monkeypatch):
