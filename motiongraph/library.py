@@ -306,8 +306,9 @@ def _file_hash(path: Path, limit: int = bvh.MAX_FILE_BYTES, known: dict | None =
     """The SHA-256 of a file's bytes. ``known``: a :class:`_HashIndex`'s table, from which a
     file whose device, inode, size, modification and change times are all unchanged since
     it was hashed is not read again (git's index does the same; a rewrite changes the
-    change time, which no tool can set back); a file hashed within 2 s of its last change
-    is not recorded."""
+    change time, which no tool can set back; on Windows, where ``st_ctime`` is the creation
+    time, a rewrite of the same size whose modification time is set back is not noticed);
+    a file hashed within :data:`RACY_NS` of its last change is not recorded."""
     try:
         if known is not None:
             st = os.stat(path)
