@@ -27,7 +27,6 @@ Usage: python benchmarks/synthesis.py [--quick] [--load]. JSON line last.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import sys
 import time
@@ -38,6 +37,7 @@ from motiongraph import metrics
 from motiongraph.curves import load_curve
 from motiongraph.library import build
 from motiongraph.path import trim_to_length
+from motiongraph.planner import RandomGraphPlanner
 from motiongraph.steer import Planner, RandomPlanner
 from motiongraph.synth import synthesize
 
@@ -60,20 +60,6 @@ def plan_row(spec, method, motion, curve, extra=None):
            "dev_cm": round(100 * q.deviation_mean, 1), "end_gap_m": round(q.end_gap, 2)}
     row.update(extra or {})
     return row
-
-
-@contextlib.contextmanager
-def random_transitions():
-    """Synthesis with the motion-graph planner's search replaced by random transitions
-    through the same graph (:func:`motiongraph.planner.random_plan`): the same start,
-    placement and blending. The baseline the graph planner's plan must beat."""
-    from motiongraph import planner as P
-    plan = P.plan
-    P.plan = P.random_plan
-    try:
-        yield
-    finally:
-        P.plan = plan
 
 
 def timed_long(lib, load: int, repeat: int = 3):
@@ -122,8 +108,9 @@ def main():
         plan_rows.append(plan_row(spec, "graph", graw, curve, {
             "pieces": gp["pieces"], "seconds_per_piece": gp["seconds_per_piece"],
             "blend_share": gp["transition_blend_frame_share"]}))
-        with random_transitions():
-            rraw, _ = synthesize(lib, curve, seed=0, raw=True, clean=False, planner="graph")
+        # random transitions through the same graph (the same start, placement and blending):
+        # the baseline the graph planner's plan must beat
+        rraw, _ = synthesize(lib, curve, seed=0, raw=True, clean=False, planner=RandomGraphPlanner())
         plan_rows.append(plan_row(spec, "graph random", rraw, curve))
         f = metrics.path_following(m, curve)
         d = metrics.footplant_drift(m)

@@ -492,12 +492,12 @@ def _progress_line(curve):
     return show, lambda: (sys.stderr.write("\r" + " " * 70 + "\r"), sys.stderr.flush())
 
 
-def _synth_run(library, curve, out, *, seed, categories, units, report_path=None, picture=None, **plan_options):
+def _synth_run(library, curve, out, *, seed, categories, units, report_path=None, picture=None, **synth_options):
     from . import bvh
     from .synth import synthesize
     show, done = _progress_line(curve)
     try:
-        motion, report = synthesize(library, curve, seed=seed, categories=categories, progress=show, **plan_options)
+        motion, report = synthesize(library, curve, seed=seed, categories=categories, progress=show, **synth_options)
     finally:
         done()
     bvh.write(motion, out, units=units)

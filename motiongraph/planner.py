@@ -16,6 +16,7 @@ the transitions' alignments, so position and heading are continuous at every sea
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
@@ -25,7 +26,7 @@ from .errors import MotionGraphError
 from .memo import memo
 from .path import check_path, fit_path, walk_overrun
 
-__all__ = ["Plan", "plan", "random_plan"]
+__all__ = ["Plan", "GraphPlanner", "RandomGraphPlanner"]
 
 
 class Plan(NamedTuple):
@@ -212,21 +213,18 @@ class _Out(NamedTuple):
     cost: np.ndarray
 
 
-#: seconds of motion the search looks ahead (:func:`plan`); the start of :func:`random_plan`
-#: is scored over as much
+#: seconds of motion the search looks ahead (:class:`GraphPlanner`); the start of
+#: :class:`RandomGraphPlanner` is scored over as much
 HORIZON = 4.5
 
 
-def plan(library, target, *, categories=None, horizon: float = HORIZON, window: float = 1.5, dwell: float = 0.3,
-         transition_penalty: float = 0.5, pull: float = 0.75, seed: int = 0,
-         start_facing: float | None = None, end_facing: float | None = None, facing_weight: float = 20.0,
-         styles=None, max_frames: int | None = None, overrun: float | None = None) -> Plan:
-    """Plan a walk along ``target`` (a :class:`~motiongraph.path.Path`).
+@dataclass(frozen=True)
+class GraphPlanner:
+    """Plan walks through a library's motion graph along target curves (Kovar, Gleicher and
+    Pighin 2002, section 4; see the module docstring).
 
     Parameters
     ----------
-    categories : clip categories the walk may use (default: all in the library).
-    styles : clip styles the walk may use (default: all; the largest connected group wins).
     horizon : seconds of motion each search looks ahead. 4.5 by measurement (20 curves on
         the shipped, mirrored and Xia libraries): 3 s plans strayed 2-6 times as far, 6 s
         1.2-1.9 times.
@@ -241,16 +239,12 @@ def plan(library, target, *, categories=None, horizon: float = HORIZON, window: 
         matching turns falls behind; the path edit afterwards puts the motion on the curve,
         so the shape is what the search must match. 0.75 by measurement (0.25 and 0.5
         strayed further on all three libraries; 1 turned with the curve less often on two).
-    seed : breaks ties between near-equal walks (another seed may give another walk).
-    start_facing, end_facing : optional headings (radians, 0 = +Z, positive to the left)
-        the body should face at the first and last frame of the result; soft conditions,
-        ``facing_weight`` squared metres of error per squared radian of mismatch. After the
-        path edit the body faces the target's tangent plus the clip's own facing relative
-        to its path, so a walking library reaches only facings close to the tangent.
+    facing_weight : squared metres of error per squared radian by which a walk misses the
+        facings :meth:`plan` is asked for.
     overrun : metres the walk goes on past the target's end, along its end tangent
-        (:func:`motiongraph.path.walk_overrun`; default 1 m plus 5% of the target's
-        length). The caller trims the result to the target's length by its fitted path
-        (:func:`motiongraph.path.trim_to_length`).
+        (:func:`motiongraph.path.walk_overrun`; None: 1 m plus 5% of the target's length);
+        the caller trims the result to the target's length by its fitted path
+        (:func:`motiongraph.path.trim_to_length`), as :class:`motiongraph.steer.Planner`'s.
 
     The search is a branch and bound over walks of up to two transitions within the
     horizon: every transition leaving in the window, then every transition leaving the
@@ -258,32 +252,80 @@ def plan(library, target, *, categories=None, horizon: float = HORIZON, window: 
     sooner carried straight on from there, :func:`_straight_ahead`); the bound skips a branch whose
     error so far already exceeds the best complete walk. The leaves of one branch are
     evaluated together, vectorised.
+
+    References
+    ----------
+    L. Kovar, M. Gleicher, F. Pighin, "Motion Graphs", SIGGRAPH 2002, section 4 (path
+    synthesis as a graph search, the error at equal arc length).
     """
-    search = _Search(library, target, categories=categories, styles=styles, horizon=horizon, window=window,
-                     dwell=dwell, transition_penalty=transition_penalty, seed=seed, end_facing=end_facing,
-                     facing_weight=facing_weight)
-    return search.walk(pull=pull, start_facing=start_facing, max_frames=max_frames,
-                       overrun=walk_overrun(overrun, target.length))
+
+    horizon: float = HORIZON
+    window: float = 1.5
+    dwell: float = 0.3
+    transition_penalty: float = 0.5
+    pull: float = 0.75
+    facing_weight: float = 20.0
+    overrun: float | None = None
+
+    def __post_init__(self):
+        for name, low, strict in (("horizon", 0.0, True), ("window", 0.0, True), ("dwell", 0.0, False),
+                                  ("transition_penalty", 0.0, False), ("pull", 0.0, False),
+                                  ("facing_weight", 0.0, False)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not np.isfinite(v) \
+                    or (v <= low if strict else v < low):
+                raise MotionGraphError(f"{type(self).__name__}: {name} must be a finite number "
+                                       f"{'>' if strict else '>='} {low:g}, got {v!r}")
+        if self.pull > 1.0:
+            raise MotionGraphError(f"{type(self).__name__}: pull must be from 0 to 1, got {self.pull!r}")
+        v = self.overrun
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating))
+                              or not np.isfinite(v) or v < 0):
+            raise MotionGraphError(f"{type(self).__name__}: overrun must be None or metres >= 0, got {v!r}")
+
+    def plan(self, library, target, *, categories=None, styles=None, seed: int = 0,
+             start_facing: float | None = None, end_facing: float | None = None,
+             max_frames: int | None = None) -> Plan:
+        """Plan a walk through ``library``'s pruned graph along ``target`` (a
+        :class:`~motiongraph.path.Path`).
+
+        ``categories``, ``styles``: the clips the walk may use (default: all; the largest
+        connected group of the styles asked wins). ``seed`` breaks ties between near-equal
+        walks (another seed may give another walk). ``start_facing``, ``end_facing``:
+        optional headings (radians, 0 = +Z, positive to the left) the body should face at
+        the first and last frame of the result, soft conditions weighed by
+        ``facing_weight``; after the path edit the body faces the target's tangent plus the
+        clip's own facing relative to its path, so a walking library reaches only facings
+        close to the tangent. ``max_frames`` bounds the walk.
+        """
+        search = _Search(library, target, categories=categories, styles=styles, horizon=self.horizon,
+                         window=self.window, dwell=self.dwell, transition_penalty=self.transition_penalty,
+                         seed=seed, end_facing=end_facing, facing_weight=self.facing_weight)
+        return search.walk(pull=self.pull, start_facing=start_facing, max_frames=max_frames,
+                           overrun=walk_overrun(self.overrun, target.length))
 
 
-def random_plan(library, target, *, categories=None, styles=None, seed: int = 0, window: float = 1.5,
-                dwell: float = 0.3, max_frames: int | None = None, overrun: float | None = None, **_ignored) -> Plan:
-    """Random transitions through the pruned graph: the baseline :func:`plan` must beat.
+@dataclass(frozen=True)
+class RandomGraphPlanner(GraphPlanner):
+    """Random transitions through the pruned graph: the baseline :class:`GraphPlanner` must
+    beat. The same start (scored over ``horizon``), ``window``, ``dwell`` and placement, but
+    at every step one of the transitions leaving within the window, or playing on for a
+    second (where the clip's run allows), is taken at random (uniformly, ``seed``); the walk
+    stops at the target's length plus ``overrun`` likewise. Facings are not asked for."""
 
-    The same start, window, dwell and placement as :func:`plan`, but at every step one of
-    the transitions leaving within the window, or playing on for a second (where the clip's
-    run allows), is taken at random (uniformly, ``seed``); the walk stops at the target's
-    length plus ``overrun`` likewise. Options of :func:`plan` that steer the search are
-    accepted and ignored, so the two can be swapped."""
-    search = _RandomSearch(library, target, categories=categories, styles=styles, horizon=HORIZON, window=window,
-                           dwell=dwell, transition_penalty=0.5, seed=seed, end_facing=None, facing_weight=0.0)
-    return search.walk(pull=1.0, start_facing=None, max_frames=max_frames,
-                       overrun=walk_overrun(overrun, target.length))
+    def plan(self, library, target, *, categories=None, styles=None, seed: int = 0,
+             start_facing: float | None = None, end_facing: float | None = None,
+             max_frames: int | None = None) -> Plan:
+        search = _RandomSearch(library, target, categories=categories, styles=styles, horizon=self.horizon,
+                               window=self.window, dwell=self.dwell, transition_penalty=self.transition_penalty,
+                               seed=seed, end_facing=None, facing_weight=0.0)
+        return search.walk(pull=1.0, start_facing=None, max_frames=max_frames,
+                           overrun=walk_overrun(self.overrun, target.length))
 
 
 class _Search:
     """The planner's state: the pruned graph's clips as padded arrays, the target, and the
-    branch-and-bound search over them (see :func:`plan`)."""
+    branch-and-bound search over them (see :class:`GraphPlanner`)."""
 
     #: the leaves of the search are compared with the target every this many frames (3 or 2:
     #: plans as good within noise over 37 curves on three libraries, 3 about 15% faster)
@@ -552,7 +594,7 @@ class _Search:
 
 
 class _RandomSearch(_Search):
-    """:func:`random_plan`'s search: a uniform choice among the transitions in the window
+    """:class:`RandomGraphPlanner`'s search: a uniform choice among the transitions in the window
     and playing on."""
 
     def __init__(self, *args, seed, **kwargs):

@@ -54,10 +54,8 @@ def _gait_family(library, categories, styles):
     return fam
 
 
-def _plan_gait(library, fam, curve, seed, planner_options, progress=None):
+def _plan_gait(library, fam, curve, seed, planner, progress=None):
     from .path import trim_to_length
-    from .steer import Planner
-    planner = Planner(**planner_options)
     p = planner.plan(fam, curve, seed=seed, progress=progress)
     r = fam.render(p.cycles, p.weights, start=p.start, heading=p.heading, name="synthesized")
     n = trim_to_length(r.motion, curve.length)
@@ -77,10 +75,10 @@ def _plan_gait(library, fam, curve, seed, planner_options, progress=None):
     return m, r.contacts[:n], dict(src), [], info, p.length
 
 
-def _plan_graph(library, curve, seed, categories, plan_options):
+def _plan_graph(library, curve, seed, categories, planner, styles, start_facing, end_facing):
     from .path import trim_to_length
-    from .planner import plan
-    p = plan(library, curve, categories=categories, seed=seed, **plan_options)
+    p = planner.plan(library, curve, categories=categories, styles=styles, seed=seed, start_facing=start_facing,
+                     end_facing=end_facing)
     asm = assemble(library.clips, p.pieces, k=library.window, start=p.start, name="synthesized")
     used = Counter(library.clips[pc.clip].name for pc in p.pieces)
     transitions = [{"from": library.clips[pc.transition.a].name, "frame": pc.transition.i,
@@ -141,38 +139,48 @@ def plan_warnings(report: dict) -> list:
     return out
 
 
-def synthesize(library, curve, *, seed: int = 0, categories=None, clean: bool = True, instant: str = "middle",
-               planner: str = "auto", raw: bool = False, planner_options: dict | None = None, progress=None,
-               **plan_options):
+def synthesize(library, curve, *, seed: int = 0, categories=None, styles=None, start_facing: float | None = None,
+               end_facing: float | None = None, planner="auto", clean: bool = True, instant: str = "middle",
+               raw: bool = False, progress=None):
     """A motion following ``curve`` (a :class:`~motiongraph.path.Path`, e.g. from
     :func:`motiongraph.curves.load_curve`) built from ``library``.
 
-    ``planner`` is ``"auto"`` (the gait planner where the library has a walking family
-    turning both ways and no facing conditions are asked, else the graph planner),
-    ``"gait"`` or ``"graph"``; ``planner_options`` are parameters of
-    :class:`motiongraph.steer.Planner`, other keywords go to
-    :func:`motiongraph.planner.plan`. ``raw=True`` returns the walk as planned (seams
-    cleaned, no path edit). ``progress(metres, length)`` is called while the gait planner runs.
+    ``categories``, ``styles``: the clips the walk may use (default: all). ``start_facing``,
+    ``end_facing``: headings (radians, 0 = +Z, positive to the left) the body should face
+    at the ends, asked of the motion-graph planner (:meth:`GraphPlanner.plan
+    <motiongraph.planner.GraphPlanner.plan>`). ``planner`` is ``"auto"`` (the gait
+    planner where the library has a walking family turning both ways and no facing
+    conditions are asked, else the graph planner), ``"gait"`` or ``"graph"`` with their
+    default parameters, or a planner object with its own: a :class:`motiongraph.steer.Planner`
+    (gait) or a :class:`motiongraph.planner.GraphPlanner` (graph; its
+    :class:`~motiongraph.planner.RandomGraphPlanner` is the baseline of random
+    transitions). ``raw=True`` returns the walk as planned (seams cleaned, no path edit).
+    ``progress(metres, length)`` is called while the gait planner runs.
 
     Returns ``(motion, report)``; the report (a dict) lists the clips and transitions
     used, the plan's own measures, the path deviation, footplant drift, pops, the end gap,
     frames and time taken, and ``warnings`` (:func:`plan_warnings`).
     """
-    if planner not in PLANNERS:
-        raise MotionGraphError(f"planner must be one of {', '.join(PLANNERS)}, got {planner!r}")
+    from .planner import GraphPlanner
+    from .steer import Planner
+    if isinstance(planner, (Planner, GraphPlanner)):
+        chosen = planner
+        planner = "gait" if isinstance(planner, Planner) else "graph"
+    elif isinstance(planner, str) and planner in PLANNERS:
+        chosen = None
+    else:
+        raise MotionGraphError(f"planner: expected one of {', '.join(PLANNERS)}, a steer.Planner or a "
+                               f"planner.GraphPlanner, got {planner!r}")
     from .library import expect_library
     expect_library(library)
     check_path(curve, "curve")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) < 2 ** 63:
         raise MotionGraphError(f"seed: expected a whole number from 0, got {seed!r}")
-    for key in ("start_facing", "end_facing"):
-        v = plan_options.get(key)
-        if v is not None and not np.isfinite(v):
-            raise MotionGraphError(f"{key}: expected a heading in radians, got {v}")
-    styles = plan_options.get("styles")
+    for key, v in (("start_facing", start_facing), ("end_facing", end_facing)):
+        if v is not None and not (isinstance(v, (int, float, np.integer, np.floating)) and np.isfinite(v)):
+            raise MotionGraphError(f"{key}: expected a heading in radians, got {v!r}")
     categories = [categories] if isinstance(categories, str) else categories
-    if isinstance(styles, str):
-        styles = plan_options["styles"] = [styles]
+    styles = [styles] if isinstance(styles, str) else styles
     for what, asked, have in (("category", categories, library.categories),
                               ("style", styles, library.styles)):
         unknown = sorted(set(asked or ()) - set(have))
@@ -182,17 +190,17 @@ def synthesize(library, curve, *, seed: int = 0, categories=None, clean: bool = 
     t0 = time.perf_counter()
     fam = None
     if planner != "graph":
-        faced = plan_options.get("start_facing") is not None or plan_options.get("end_facing") is not None
+        faced = start_facing is not None or end_facing is not None
         fam = None if (faced and planner == "auto") else _gait_family(library, categories, styles)
         if fam is None and planner == "gait":
             raise MotionGraphError("the library has no gait family that turns both ways (walks and left and "
                                    "right turns of one style); use planner 'graph'")
     if fam is not None:
         planned, contacts, used, transitions, info, walk_len = _plan_gait(library, fam, curve, seed,
-                                                                          planner_options or {}, progress)
+                                                                          chosen or Planner(), progress)
     else:
-        planned, contacts, used, transitions, info, walk_len = _plan_graph(library, curve, seed, categories,
-                                                                           plan_options)
+        planned, contacts, used, transitions, info, walk_len = _plan_graph(
+            library, curve, seed, categories, chosen or GraphPlanner(), styles, start_facing, end_facing)
     t_plan = time.perf_counter() - t0
     fp0 = library.clips[0].footplants
     fp = Footplants(fp0.joints, fp0.legs, fp0.roles, contacts, library.fps)
@@ -218,7 +226,7 @@ def synthesize(library, curve, *, seed: int = 0, categories=None, clean: bool = 
     out_fit = fit_path(motion)
     face = _facing(motion, out_fit.path.heading(out_fit.u))
     facings = {"start_deg": round(float(np.degrees(face[0])), 2), "end_deg": round(float(np.degrees(face[-1])), 2)}
-    for key, want in (("start", plan_options.get("start_facing")), ("end", plan_options.get("end_facing"))):
+    for key, want in (("start", start_facing), ("end", end_facing)):
         if want is not None:
             got = face[0 if key == "start" else -1]
             facings[f"{key}_error_deg"] = round(float(np.degrees(np.angle(np.exp(1j * (got - want))))), 2)

@@ -197,7 +197,7 @@ def test_the_public_calls_say_what_they_expected_and_what_they_got(library, walk
     (library, how) pair of `library.cached()`: one MotionGraphError naming both (they were
     AttributeErrors from deep inside)."""
     from motiongraph.edit import apply_path, coverage, factor
-    from motiongraph.planner import plan
+    from motiongraph.planner import GraphPlanner
     from motiongraph.solve import edit_with_constraints
     from motiongraph.steer import Planner
     f = factor(walk)
@@ -211,11 +211,41 @@ def test_the_public_calls_say_what_they_expected_and_what_they_got(library, walk
                         (lambda: metrics.path_following(walk, "line:length=3"), "target: expected .* got str"),
                         (lambda: metrics.footplant_drift(walk.positions), "motion: expected a Motion .* got ndarray"),
                         (lambda: bvh.write("walk", "never.bvh"), "motion: expected a Motion .* got str"),
-                        (lambda: plan(library, "circle:radius=4"), "target: expected a motiongraph.path.Path, got str"),
+                        (lambda: GraphPlanner().plan(library, "circle:radius=4"), "target: expected a motiongraph.path.Path, got str"),
                         (lambda: Planner().plan(library, load_curve("line:length=3")), "family: expected a GaitFamily"),
                         (lambda: walk.resample("30"), "fps: expected a number of frames a second, got str")):
         with pytest.raises(MotionGraphError, match=words):
             call()
+
+
+def test_planners_are_objects_with_checked_parameters(library):
+    from motiongraph.planner import GraphPlanner, RandomGraphPlanner
+    from motiongraph.steer import Planner
+    for bad, words in (({"horizon": 0.0}, "horizon must be a finite number > 0, got 0.0"),
+                       ({"window": float("nan")}, "window must be a finite number > 0"),
+                       ({"dwell": -0.1}, "dwell must be a finite number >= 0"),
+                       ({"pull": 1.5}, "pull must be from 0 to 1, got 1.5"),
+                       ({"transition_penalty": "0.5"}, "transition_penalty must be a finite number >= 0, got '0.5'"),
+                       ({"facing_weight": True}, "facing_weight must be")):
+        with pytest.raises(MotionGraphError, match=words):
+            GraphPlanner(**bad)
+    with pytest.raises(MotionGraphError, match="RandomGraphPlanner: horizon"):
+        RandomGraphPlanner(horizon=-1.0)
+    curve = load_curve("arc:radius=5,angle=90")
+    with pytest.raises(MotionGraphError, match="planner: expected one of auto, gait, graph, a steer.Planner or a "
+                                               "planner.GraphPlanner, got 'steer'"):
+        synthesize(library, curve, planner="steer")
+    # a planner object is used with its own parameters: the gait planner's, and the graph's
+    # with a shorter horizon, plan otherwise than their defaults
+    a, ra = synthesize(library, curve, planner="graph", raw=True, clean=False)
+    b, rb = synthesize(library, curve, planner=GraphPlanner(horizon=1.0), raw=True, clean=False)
+    assert ra["planner"] == rb["planner"] == "graph" and not np.array_equal(a.positions[-1], b.positions[-1])
+    c, rc = synthesize(library, curve, planner=GraphPlanner(), raw=True, clean=False)
+    assert np.array_equal(a.positions, c.positions)
+    _, rd = synthesize(library, curve, raw=True, clean=False)
+    _, rg = synthesize(library, curve, planner=Planner(rates_deg=(0.0,)), raw=True, clean=False)   # cannot steer
+    assert rd["planner"] == rg["planner"] == "gait"
+    assert rg["plan"]["bend_deg_per_m"] > 2 * rd["plan"]["bend_deg_per_m"], (rg["plan"], rd["plan"])
 
 
 def test_the_library_cache(tmp_path, monkeypatch):
@@ -358,10 +388,11 @@ def test_a_walk_of_many_short_pieces_still_reaches_the_end_of_the_curve(tmp_path
     m, r = synthesize(lib, line, planner="graph")
     assert r["end_gap_m"] < 0.1 and r["path_deviation_m"]["coverage"] > 0.99
     assert abs(metrics.end_gap(m, line) - r["end_gap_m"]) < 1e-3
-    short, rs = synthesize(lib, line, planner="graph", overrun=0.0)     # stopped at the length
+    from motiongraph.planner import GraphPlanner
+    short, rs = synthesize(lib, line, planner=GraphPlanner(overrun=0.0))     # stopped at the length
     assert rs["end_gap_m"] > 0.5
-    with pytest.raises(Exception, match="overrun"):
-        synthesize(lib, line, planner="graph", overrun=-1.0)
+    with pytest.raises(MotionGraphError, match="overrun"):
+        GraphPlanner(overrun=-1.0)
 
 
 def test_a_jittered_hand_drawn_curve_is_covered_to_its_end(library, tmp_path):
@@ -373,7 +404,8 @@ def test_a_jittered_hand_drawn_curve_is_covered_to_its_end(library, tmp_path):
     curve = load_curve(tmp_path / "shaky.json")
     m, r = synthesize(library, curve)
     assert r["planner"] == "gait" and r["end_gap_m"] < 0.3
-    _, old = synthesize(library, curve, planner_options={"overrun": 1.0})
+    from motiongraph.steer import Planner
+    _, old = synthesize(library, curve, planner=Planner(overrun=1.0))
     assert old["end_gap_m"] > 1.0
 
 
@@ -408,7 +440,7 @@ def test_a_walk_out_and_back_is_followed_out_and_back(library, tmp_path):
 
 @pytest.mark.parametrize("spec", ["circle:radius=4", "sine:length=40,amplitude=2,wavelength=16",
                                   "zigzag:length=30,amplitude=2,wavelength=10", "wander:length=100,seed=1"])
-def test_the_graph_planner_beats_random_transitions_through_its_graph(library, monkeypatch, spec):
+def test_the_graph_planner_beats_random_transitions_through_its_graph(library, spec):
     """The motion-graph planner's plan, judged before any path edit, against random
     transitions through the same pruned graph (same start, placement and blending), on the
     synthesis benchmark's quick curves and a 100 m wander: 0.006-0.08 of random's deviation
@@ -416,12 +448,11 @@ def test_the_graph_planner_beats_random_transitions_through_its_graph(library, m
     turns against random's 35-47%. While the search valued a walk whose clip ran out within
     its horizon at a constant error (near zero just after landing), it hopped between the
     straight tails of the turns: 0.19-0.79 of random's deviation, agreement 39-61%."""
-    from motiongraph import planner
+    from motiongraph.planner import RandomGraphPlanner
     curve = load_curve(spec)
     planned, _ = synthesize(library, curve, seed=0, planner="graph", raw=True, clean=False)
-    monkeypatch.setattr(planner, "plan", planner.random_plan)
-    walked, _ = synthesize(library, curve, seed=0, planner="graph", raw=True, clean=False)
-    again, _ = synthesize(library, curve, seed=0, planner="graph", raw=True, clean=False)
+    walked, _ = synthesize(library, curve, seed=0, planner=RandomGraphPlanner(), raw=True, clean=False)
+    again, _ = synthesize(library, curve, seed=0, planner=RandomGraphPlanner(), raw=True, clean=False)
     assert np.array_equal(walked.positions, again.positions)          # seeded
     q, r = metrics.plan_quality(planned, curve), metrics.plan_quality(walked, curve)
     assert q.deviation_mean < 0.2 * r.deviation_mean and q.end_gap < 0.3 * r.end_gap, (q, r)
@@ -498,10 +529,10 @@ def test_an_assembled_walk_has_no_plant_shorter_than_detection_keeps(library):
     assembled contacts keep no run shorter than a detected plant (0.1 s)."""
     from motiongraph.blend import assemble
     from motiongraph.constraints import runs
-    from motiongraph.planner import plan
+    from motiongraph.planner import GraphPlanner
     lengths = []
     for spec in ("sine:length=40,amplitude=2,wavelength=16", "zigzag:length=30,amplitude=2,wavelength=10"):
-        p = plan(library, load_curve(spec))
+        p = GraphPlanner().plan(library, load_curve(spec))
         c = assemble(library.clips, p.pieces, k=library.window, start=p.start).contacts
         lengths += [int(b - a) for f in range(c.shape[1]) for a, b in runs(c[:, f])]
     assert min(lengths) >= round(0.1 * library.fps), sorted(lengths)[:5]
