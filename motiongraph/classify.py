@@ -174,11 +174,11 @@ def retarget(motion, reference):
     topology differs."""
     from .constraints import detect_footplants, plant_targets
     from .errors import SkeletonError
-    from .solve import solve
+    from .solve import ConstraintSolver
     diff = skeleton_difference(reference, motion.skeleton, atol=np.inf)
     if diff is not None:
         raise SkeletonError(f"cannot retarget: {diff}")
     ratio = leg_length(reference) / max(leg_length(motion.skeleton), 1e-9)
     moved = motion.with_(skeleton=reference, root_translation=motion.root_translation * ratio)
     fp = detect_footplants(motion)
-    return solve(moved, joints=fp.joints, targets=plant_targets(moved, fp)).motion, ratio
+    return ConstraintSolver().solve(moved, joints=fp.joints, targets=plant_targets(moved, fp)).motion, ratio

@@ -206,6 +206,12 @@ def cmd_edit(args) -> int:
         raise _UsageError("motiongraph edit: give --path CURVE or --straighten")
     if args.calm != 0 and not (math.isfinite(args.calm) and args.calm >= 1.0):
         raise _UsageError(f"motiongraph edit: --calm: expected 0 (never) or a factor of at least 1, got {args.calm:g}")
+    from .solve import STRETCH_LIMIT
+    if not (math.isfinite(args.max_crouch) and args.max_crouch >= 0.0):
+        raise _UsageError(f"motiongraph edit: --max-crouch: expected metres >= 0, got {args.max_crouch:g}")
+    if not (math.isfinite(args.max_stretch) and 0.0 <= args.max_stretch <= STRETCH_LIMIT):
+        raise _UsageError(f"motiongraph edit: --max-stretch: expected a share of the bone from 0 to {STRETCH_LIMIT:g}, "
+                          f"got {args.max_stretch:g}")
     if args.plants is not None and args.no_constraints:
         raise _UsageError("motiongraph edit: --plants and --no-constraints exclude each other (the raw edit keeps "
                           "no footplants)")
@@ -278,12 +284,13 @@ def _edit_with_constraints(f, new, args):
         return apply_path(f, new, timing=args.timing, offset=args.offset), None
     from .constraints import edit_targets, footplants_for, load_footplants
     from .edit import edit_transform
-    from .solve import edit_with_constraints
+    from .solve import ConstraintSolver, edit_with_constraints
     from .spacetime import refine
     fp = load_footplants(args.plants, f.motion) if args.plants else footplants_for(f.motion, args.input)
-    r = edit_with_constraints(f, new, timing=args.timing, offset=args.offset, instant=args.plant_time, footplants=fp,
-                              max_crouch=args.max_crouch, max_stretch=args.max_stretch,
+    solver = ConstraintSolver(max_crouch=args.max_crouch, max_stretch=args.max_stretch,
                               calm=None if args.calm == 0 else args.calm)
+    r = edit_with_constraints(f, new, timing=args.timing, offset=args.offset, instant=args.plant_time, footplants=fp,
+                              solver=solver)
     if r.stretch:
         print(f"motiongraph: warning: {r.stretch.describe()} (the pelvis is at its --max-crouch; "
               "--max-stretch caps the stretch)", file=sys.stderr)

@@ -136,7 +136,7 @@ def retarget_mapped(motion, target, target_reference, *, source_map: dict | None
     ``(motion, ratio)``, ``ratio`` the target's leg length over the source's."""
     from .classify import leg_length
     from .constraints import detect_footplants, plant_targets
-    from .solve import solve
+    from .solve import ConstraintSolver
     src, tgt = motion.skeleton, target
     smap = source_map if source_map is not None else infer_map(src)
     tmap = target_map if target_map is not None else infer_map(tgt)
@@ -172,7 +172,7 @@ def retarget_mapped(motion, target, target_reference, *, source_map: dict | None
     fp = detect_footplants(motion)
     fp_t = fp.__class__(np.array([tmap[_part_of(smap, int(j))] for j in fp.joints]), fp.legs, fp.roles,
                         fp.contacts, fp.fps)
-    return solve(out, joints=fp_t.joints, targets=plant_targets(out, fp_t)).motion, ratio
+    return ConstraintSolver().solve(out, joints=fp_t.joints, targets=plant_targets(out, fp_t)).motion, ratio
 
 
 def _part_of(m: dict, joint: int) -> str:

@@ -41,8 +41,8 @@ Constrained frames end exactly on their targets (up to the reach of the leg). Ea
 a pure function, testable alone: :func:`rigid_foot_targets`, :func:`toe_roll` and :func:`leg_plans` (targets and easing),
 :func:`fit_plans` and :func:`smooth_plans` (the displacement maps), :func:`pelvis_drop`,
 :func:`pelvis_shift` and :func:`lowered_root` (the pelvis), :func:`leg_stretch` (bones), :func:`carry_free_feet` and
-:func:`floor_lift` (the filters on free feet), :func:`solve_legs` (IK); :func:`solve` composes them. The optional
-spacetime refinement (:func:`motiongraph.spacetime.refine`) smooths the displacement the
+:func:`floor_lift` (the filters on free feet), :func:`solve_legs` (IK); :meth:`ConstraintSolver.solve` composes
+them. The optional spacetime refinement (:func:`motiongraph.spacetime.refine`) smooths the displacement the
 constraints add, by Levenberg-Marquardt with a banded Jacobian. A path edit
 (:func:`edit_with_constraints`) runs it on its own, on short windows, wherever the per-frame
 solve makes a knee, ankle or toe faster than :data:`~motiongraph.spacetime.CALM` times the
@@ -51,6 +51,7 @@ knee whipped as a toe lets go to catch up a stride the edit lengthened).
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
@@ -67,7 +68,8 @@ from .memo import memo
 from .spacetime import CALM, calm_peaks
 from .util import remembered, smoothstep
 
-__all__ = ["SolveResult", "Reach", "Crouch", "Stretch", "solve", "cleanup", "edit_with_constraints", "ease_weights"]
+__all__ = ["SolveResult", "Reach", "Crouch", "Stretch", "ConstraintSolver", "cleanup", "edit_with_constraints",
+           "ease_weights"]
 
 
 def _span(frames, verb: str | None = None) -> str:
@@ -106,7 +108,7 @@ class Reach(NamedTuple):
 
 class Crouch(NamedTuple):
     """Where the pelvis was lowered more than ``threshold`` metres (a share of the leg's
-    length, :func:`solve`'s ``crouch_notice``) to keep the plants (the stride asks more of
+    length, :class:`ConstraintSolver`'s ``crouch_notice``) to keep the plants (the stride asks more of
     the legs than the capture's stance gives): those frames, and the deepest drop of the
     whole motion (m; also when no frame is deep). Not an error: the plants are held, but
     the figure visibly crouches."""
@@ -1076,11 +1078,8 @@ def floor_lift(plan, P, joints, targets, *, clearance: float, nblend: int, pose=
     return out
 
 
-def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: float = 0.97,
-          tolerance: float = 0.005, clearance: float | None = 0.03, max_crouch: float = 0.2,
-          max_shift: float = 0.1, max_stretch: float = 0.03, crouch_notice: float = 0.1,
-          hinge: dict | None = None, smooth: float = SMOOTH_S, reach_slack: float = REACH_SLACK,
-          map_tolerance: float | None = MAP_TOLERANCE) -> SolveResult:
+@dataclass(frozen=True)
+class ConstraintSolver:
     """Re-establish position targets of heel/toe joints (per-frame IK on eased targets).
 
     On constrained frames each foot's offset from where it is (the ankle's displacement,
@@ -1096,13 +1095,10 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
 
     Parameters
     ----------
-    motion : Motion
-    joints : (F,) joint indices, each an ankle or toe of the skeleton's legs.
-    targets : (T, F, 3) world positions in metres, NaN where the joint is free.
     blend : seconds over which corrections ease in and out.
     reach : share of the full leg length the IK may use before the root is lowered
         (never less than the captured pose itself reaches).
-    tolerance : metres of reach the pelvis is not lowered for (path edits use
+    tolerance : metres of reach the pelvis is not lowered for (None: 5 mm; path edits
         :data:`EDIT_TOLERANCE`).
     clearance : metres; off its plants a heel or toe is kept at least as high as in the input
         motion, up to this much above its leg's plant level (None: no such guard).
@@ -1114,9 +1110,9 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
     crouch_notice : share of the leg's length (hip to ankle, straight) the pelvis may drop
         before the frames are reported in the result's ``crouch`` (the plants are kept, but
         the figure visibly crouches).
-    hinge : the legs' knee hinge axes (:func:`hinge_axes`; found from ``motion`` when None).
     reach_slack : share of the leg a plant may ask beyond the pose's own extension before
-        the pelvis is lowered (:data:`REACH_SLACK`; path edits use :data:`EDIT_REACH_SLACK`).
+        the pelvis is lowered (None: :data:`REACH_SLACK`; path edits :data:`EDIT_REACH_SLACK`:
+        there the pelvis, not the knee, takes a lengthened stride).
     smooth : seconds; the Gaussian the ankle corrections are low-passed with
         (:func:`smooth_plans`; 0: plants met exactly, the capture's jitter fought frame by
         frame).
@@ -1125,20 +1121,74 @@ def solve(motion, *, joints, targets, legs=None, blend: float = 0.25, reach: flo
         :data:`MAP_EASE_TOLERANCE` of the eased frames' (:func:`fit_plans`, Lee and Shin 1999;
         :data:`MAP_TOLERANCE`), the foot's turn likewise (:data:`MAP_TURN_TOLERANCE`), before
         the low-pass; None: neither is fitted.
+    calm : path edits only (:func:`edit_with_constraints`): where the solved legs accelerate
+        faster than ``calm`` times the capture's largest joint acceleration (its pose jumps
+        left out, :func:`motiongraph.metrics.jumps`), and faster than the unconstrained edit
+        there, those frames are refined locally (:func:`calm_peaks`; the result's ``calmed``
+        names them); None: never.
+
+    References
+    ----------
+    M. Gleicher, "Motion Path Editing", I3D 2001 (constraints moved with the path, then
+    re-established); L. Kovar, J. Schreiner, M. Gleicher, "Footskate Cleanup for Motion
+    Capture Editing", SCA 2002 (the pelvis moved, the bones stretched as the last resort);
+    J. Lee, S. Y. Shin, "A Hierarchical Approach to Interactive Motion Editing for
+    Human-like Figures", SIGGRAPH 1999 (the B-spline displacement maps).
     """
+
+    blend: float = 0.25
+    reach: float = 0.97
+    tolerance: float | None = None
+    clearance: float | None = 0.03
+    max_crouch: float = 0.2
+    max_shift: float = 0.1
+    max_stretch: float = 0.03
+    crouch_notice: float = 0.1
+    smooth: float = SMOOTH_S
+    reach_slack: float | None = None
+    map_tolerance: float | None = MAP_TOLERANCE
+    calm: float | None = CALM
+
+    def __post_init__(self):
+        def number(v):
+            return not isinstance(v, bool) and isinstance(v, (int, float, np.integer, np.floating)) and np.isfinite(v)
+        for name, top in (("max_crouch", np.inf), ("max_shift", np.inf), ("max_stretch", STRETCH_LIMIT),
+                          ("blend", np.inf), ("tolerance", np.inf), ("crouch_notice", np.inf), ("reach", 1.0),
+                          ("clearance", np.inf), ("smooth", 1.0), ("reach_slack", 1.0), ("map_tolerance", 1.0)):
+            v = getattr(self, name)
+            if v is None and name in ("tolerance", "clearance", "reach_slack", "map_tolerance"):
+                continue
+            if not (number(v) and 0.0 <= v <= top):
+                raise MotionGraphError(f"ConstraintSolver: {name}: expected a finite value from 0 to {top:g}, "
+                                       f"got {v!r}")
+        if self.map_tolerance is not None and self.map_tolerance <= 0.0:
+            raise MotionGraphError(f"ConstraintSolver: map_tolerance: expected metres above 0 (None: no B-spline "
+                                   f"map), got {self.map_tolerance!r}")
+        if self.calm is not None and not (number(self.calm) and self.calm >= 1.0):
+            raise MotionGraphError(f"ConstraintSolver: calm: expected a multiple of the capture's largest acceleration "
+                                   f"of at least 1 (None: never refine), got {self.calm!r}")
+
+    def solve(self, motion, *, joints, targets, legs=None, hinge: dict | None = None,
+              edit: bool = False) -> SolveResult:
+        """Re-establish ``targets`` (T, F, 3: world positions in metres, NaN where the joint
+        is free) of ``joints`` (F,: ankles and toes of the skeleton's legs) on ``motion``;
+        ``legs`` (default the skeleton's), ``hinge`` the legs' knee hinge axes
+        (:func:`hinge_axes`; found from ``motion`` when None). ``edit``: the defaults of a
+        path edit's solve for ``tolerance`` and ``reach_slack`` where they are None."""
+        tolerance = self.tolerance if self.tolerance is not None else (EDIT_TOLERANCE if edit else 0.005)
+        slack = self.reach_slack if self.reach_slack is not None else (EDIT_REACH_SLACK if edit else REACH_SLACK)
+        return _solve(motion, joints=joints, targets=targets, legs=legs, hinge=hinge, blend=self.blend,
+                      reach=self.reach, tolerance=tolerance, clearance=self.clearance, max_crouch=self.max_crouch,
+                      max_shift=self.max_shift, max_stretch=self.max_stretch, crouch_notice=self.crouch_notice,
+                      smooth=self.smooth, reach_slack=slack, map_tolerance=self.map_tolerance)
+
+
+def _solve(motion, *, joints, targets, legs, hinge, blend, reach, tolerance, clearance, max_crouch, max_shift,
+           max_stretch, crouch_notice, smooth, reach_slack, map_tolerance) -> SolveResult:
+    """:meth:`ConstraintSolver.solve` with its parameters, checked there."""
     joints = np.asarray(joints, dtype=int)
     targets = np.asarray(targets, dtype=float)
     T = motion.num_frames
-    for name, v, top in (("max_crouch", max_crouch, np.inf), ("max_shift", max_shift, np.inf),
-                         ("max_stretch", max_stretch, STRETCH_LIMIT), ("blend", blend, np.inf),
-                         ("tolerance", tolerance, np.inf), ("crouch_notice", crouch_notice, np.inf),
-                         ("reach", reach, 1.0), ("clearance", 0.0 if clearance is None else clearance, np.inf),
-                         ("smooth", smooth, 1.0), ("reach_slack", reach_slack, 1.0),
-                         ("map_tolerance", 1.0 if map_tolerance is None else map_tolerance, 1.0)):
-        if not (np.isfinite(v) and 0.0 <= v <= top):
-            raise MotionGraphError(f"{name}: expected a finite value from 0 to {top:g}, got {v}")
-    if map_tolerance is not None and map_tolerance <= 0.0:
-        raise MotionGraphError(f"map_tolerance: expected metres above 0 (None: no B-spline map), got {map_tolerance}")
     if np.isinf(targets).any():
         raise MotionGraphError("targets: infinite values (NaN marks a free joint; a target is a position in metres)")
     if targets.shape != (T, len(joints), 3):
@@ -1292,27 +1342,34 @@ def _reach_limit(sk, leg, P, reach, slack: float = REACH_SLACK):
 
 
 
-def cleanup(motion, footplants: Footplants | None = None, **options) -> SolveResult:
-    """Footskate cleanup: every detected (or given) plant held at its mean position."""
+def cleanup(motion, footplants: Footplants | None = None, *, solver: ConstraintSolver | None = None) -> SolveResult:
+    """Footskate cleanup: every detected (or given) plant held at its mean position, by
+    ``solver`` (default :class:`ConstraintSolver`'s parameters)."""
     fp = detect_footplants(motion) if footplants is None else footplants
-    return solve(motion, joints=fp.joints, targets=plant_targets(motion, fp), **options)
+    solver = _expect_solver(solver)
+    return solver.solve(motion, joints=fp.joints, targets=plant_targets(motion, fp))
+
+
+def _expect_solver(solver) -> "ConstraintSolver":
+    if solver is None:
+        return ConstraintSolver()
+    if not isinstance(solver, ConstraintSolver):
+        raise MotionGraphError(f"solver: expected a motiongraph.solve.ConstraintSolver, got {type(solver).__name__}")
+    return solver
 
 
 def edit_with_constraints(factored, new_path, *, timing: str = "arclength", offset: float = 0.0,
                           instant: str = "middle", footplants: Footplants | None = None,
-                          legs=None, calm: float | None = CALM, **options) -> SolveResult:
+                          legs=None, solver: ConstraintSolver | None = None) -> SolveResult:
     """A path edit with footplants kept: each plant of the original is moved by the edit
-    transform of one instant (``begin``/``middle``/``end``) and re-established by :func:`solve`
-    (with ``reach_slack`` :data:`EDIT_REACH_SLACK` and ``tolerance`` :data:`EDIT_TOLERANCE`
-    unless ``options`` give them: the pelvis, not the knee, takes a lengthened stride).
-
-    ``calm``: where the solved legs accelerate faster than ``calm`` times the capture's largest
-    joint acceleration (its pose jumps left out, :func:`motiongraph.metrics.jumps`), and
-    faster than the unconstrained edit there, those frames are refined locally
-    (:func:`calm_peaks`; the result's ``calmed`` names them); None: never."""
+    transform of one instant (``begin``/``middle``/``end``) and re-established by ``solver``
+    (default :class:`ConstraintSolver`'s parameters; a path edit's ``reach_slack`` and
+    ``tolerance`` where it leaves them None: the pelvis, not the knee, takes a lengthened
+    stride), its fast frames calmed as its ``calm`` says."""
     from .constraints import plant_anchors
     from .edit import check_edit, edit_transform, transformed_motion
     check_edit(factored, new_path)
+    solver = _expect_solver(solver)
     cache = memo(factored)
     if footplants is None:
         if "footplants" not in cache:
@@ -1332,12 +1389,8 @@ def edit_with_constraints(factored, new_path, *, timing: str = "arclength", offs
     hkey = ("hinge", tuple(leg.hip for leg in use.values()))
     if hkey not in cache:             # from the legs' local rotations: the same for every edit
         cache[hkey] = hinge_axes(factored.motion, use.values())
-    options.setdefault("reach_slack", EDIT_REACH_SLACK)   # beyond the captured extension: a longer stride
-    options.setdefault("tolerance", EDIT_TOLERANCE)
-    if calm is not None and not (np.isfinite(calm) and calm >= 1.0):
-        raise MotionGraphError(f"calm: expected a multiple of the capture's largest acceleration of at least 1 "
-                               f"(None: never refine), got {calm}")
-    out = solve(edited, joints=fp.joints, targets=targets, legs=use, hinge=cache[hkey], **options)
+    out = solver.solve(edited, joints=fp.joints, targets=targets, legs=use, hinge=cache[hkey], edit=True)
+    calm = solver.calm
     if calm is None:
         return out
     if "largest_accel" not in cache:

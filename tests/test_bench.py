@@ -96,7 +96,7 @@ def test_transition_cleanup_lets_the_knee_close_a_blends_shortfall(tiny):
     no margin gives 2.05) with the plants as well held."""
     from motiongraph import metrics
     from motiongraph.constraints import Footplants
-    from motiongraph.solve import REACH_SLACK, cleanup
+    from motiongraph.solve import REACH_SLACK, ConstraintSolver, cleanup
     assert REACH_SLACK > 0
     moved = {True: [], False: []}
     drift = {True: [], False: []}
@@ -105,7 +105,7 @@ def test_transition_cleanup_lets_the_knee_close_a_blends_shortfall(tiny):
         fp0 = tiny.clips[0].footplants
         fp = Footplants(fp0.joints, fp0.legs, fp0.roles, c, tiny.fps)
         for margin in (True, False):
-            r = cleanup(m, fp, **({} if margin else {"reach_slack": 0.0}))
+            r = cleanup(m, fp, solver=ConstraintSolver(**({} if margin else {"reach_slack": 0.0})))
             root = m.skeleton.root
             moved[margin].append(np.abs(r.motion.positions[:, root] - m.positions[:, root]).max())
             drift[margin].append(metrics.footplant_drift(r.motion).mean)

@@ -423,9 +423,11 @@ def test_edit_warns_when_it_accelerates_joints_past_the_clips_own(tmp_path):
     r = run("edit", src, "--path", tmp_path / "long.json", "--timing", "time", "--calm", "0", "--out", tmp_path / "a.bvh")
     assert r.returncode == 0 and "faster than 1.5x the clip's largest acceleration" in r.stderr     # per-frame IK alone
     assert "legs refined" not in r.stdout
-    for bad in ("0.5", "nan", "inf"):
-        r = run("edit", src, "--path", tmp_path / "long.json", "--calm", bad, "--out", tmp_path / "c.bvh")
-        assert r.returncode == 2 and "--calm" in r.stderr and "Traceback" not in r.stderr, r.stderr
+    for flag, bad in (("--calm", "0.5"), ("--calm", "nan"), ("--calm", "inf"), ("--max-crouch", "-0.1"),
+                      ("--max-crouch", "nan"), ("--max-stretch", "0.9"), ("--max-stretch", "-1")):
+        r = run("edit", src, "--path", tmp_path / "long.json", flag, bad, "--out", tmp_path / "c.bvh")
+        assert r.returncode == 2 and flag in r.stderr and "Traceback" not in r.stderr, r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1, r.stderr
         assert not (tmp_path / "c.bvh").exists()
     r = run("edit", src, "--path", tmp_path / "longer.json", "--timing", "time", "--out", tmp_path / "a.bvh")
     assert r.returncode == 0 and "faster than 1.5x the clip's largest acceleration" in r.stderr

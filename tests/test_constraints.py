@@ -14,7 +14,7 @@ from motiongraph.curves import load_curve
 from motiongraph.edit import apply_path, edit_transform, factor
 from motiongraph.errors import MotionGraphError
 from motiongraph.ik import two_bone
-from motiongraph.solve import cleanup, edit_with_constraints, solve
+from motiongraph.solve import ConstraintSolver, cleanup, edit_with_constraints
 from motiongraph.spacetime import CALM, calm_peaks, refine
 
 from conftest import load
@@ -145,7 +145,7 @@ def test_unconstrained_frames_far_from_plants_are_unchanged(walk):
     targets = plant_targets(walk, fp)
     targets[100:] = np.nan  # constrain only the first 100 frames
     targets[:100] += np.array([0.02, 0.0, -0.01])  # and move those plants a little
-    r = solve(walk, joints=fp.joints, targets=targets, blend=0.25)
+    r = ConstraintSolver(blend=0.25).solve(walk, joints=fp.joints, targets=targets)
     # corrections ease out over one blend; a lowered pelvis over at most two
     far = slice(100 + 2 * int(round(0.25 * walk.fps)) + 1, None)
     assert np.array_equal(r.motion.rotations[far], walk.rotations[far])
@@ -259,7 +259,8 @@ def test_refine_smooths_the_legs_and_holds_the_plants(clip, fps):
     f = factor(m)
     longer = f.path.transformed(scale=1.5)          # time mode x1.5: the hardest stretch
     fp = detect_footplants(m)
-    r = edit_with_constraints(f, longer, timing="time", footplants=fp, calm=None)    # per-frame IK alone
+    r = edit_with_constraints(f, longer, timing="time", footplants=fp,
+                              solver=ConstraintSolver(calm=None))    # per-frame IK alone
     targets = edit_targets(m, fp, edit_transform(f, longer, timing="time"))
     r2 = refine(r, joints=fp.joints, targets=targets, reference=apply_path(f, longer, timing="time"))
     if fps == 30.0:   # at 120 fps per-frame IK is already as smooth (README: --refine)
@@ -317,7 +318,7 @@ def test_refine_leaves_the_frames_it_is_told_to_keep_exactly_as_solved():
     f = factor(m)
     longer = f.path.transformed(scale=1.5)
     fp = detect_footplants(m)
-    r = edit_with_constraints(f, longer, timing="time", footplants=fp, calm=None)
+    r = edit_with_constraints(f, longer, timing="time", footplants=fp, solver=ConstraintSolver(calm=None))
     targets = edit_targets(m, fp, edit_transform(f, longer, timing="time"))
     keep = np.zeros(m.num_frames, dtype=bool)
     keep[:30] = keep[-30:] = True
@@ -331,7 +332,7 @@ def test_refine_leaves_the_frames_it_is_told_to_keep_exactly_as_solved():
 def _giant_60_x15(**options):
     m = load("dataset-1_walk_giant_001").resample(60)
     f = factor(m)
-    res = edit_with_constraints(f, f.path.transformed(scale=1.5), timing="time", **options)
+    res = edit_with_constraints(f, f.path.transformed(scale=1.5), timing="time", solver=ConstraintSolver(**options))
     return m, res, metrics.pops(res.motion).max / metrics.pops(m).max
 
 
@@ -360,7 +361,7 @@ def test_an_edit_refines_its_legs_locally_where_per_frame_ik_whips_them(monkeypa
     assert np.array_equal(res.motion.rotations[:, others], ik.motion.rotations[:, others])
     f = factor(m)
     circle = load_curve("circle:radius=3")
-    a, b = edit_with_constraints(f, circle), edit_with_constraints(f, circle, calm=None)
+    a, b = edit_with_constraints(f, circle), edit_with_constraints(f, circle, solver=ConstraintSolver(calm=None))
     assert len(a.calmed) == 0 and np.array_equal(a.motion.rotations, b.motion.rotations)
     # the step a no-op: the whip stays
     monkeypatch.setattr(solve_mod, "calm_peaks", lambda result, **k: (result, spacetime.CalmWindows((), np.zeros(0, int))))
@@ -375,7 +376,7 @@ def test_a_clips_own_pose_jump_calls_for_no_local_refinement():
     assert len(metrics.jumps(m)) > 0
     f = factor(m)
     circle = load_curve("circle:radius=3")
-    a, b = edit_with_constraints(f, circle), edit_with_constraints(f, circle, calm=None)
+    a, b = edit_with_constraints(f, circle), edit_with_constraints(f, circle, solver=ConstraintSolver(calm=None))
     assert len(a.calmed) == 0 and np.array_equal(a.motion.rotations, b.motion.rotations)
 
 
@@ -446,8 +447,8 @@ def test_calm_and_its_limit_are_validated():
     f = factor(m)
     for bad in (0.5, float("nan"), float("inf")):
         with pytest.raises(MotionGraphError, match="calm"):
-            edit_with_constraints(f, f.path.transformed(scale=1.2), timing="time", calm=bad)
-    r = edit_with_constraints(f, f.path.transformed(scale=1.2), timing="time", calm=None)
+            edit_with_constraints(f, f.path.transformed(scale=1.2), timing="time", solver=ConstraintSolver(calm=bad))
+    r = edit_with_constraints(f, f.path.transformed(scale=1.2), timing="time", solver=ConstraintSolver(calm=None))
     with pytest.raises(MotionGraphError, match="limit"):
         calm_peaks(r, joints=[], targets=np.zeros((60, 0, 3)), reference=m, limit=0.0)
     with pytest.raises(MotionGraphError, match="reference: expected 60 frames"):
@@ -621,14 +622,16 @@ def test_soft_extension_keeps_a_120_fps_edit_free_of_knee_snaps():
     f = factor(m)
     # judged with a cleanup's 5 mm tolerance (an edit's 2 mm lowers the pelvis for part of
     # what the soft zone eases)
-    soft = solve_mod.edit_with_constraints(f, load_curve("circle:radius=3"), tolerance=0.005, calm=None)
+    soft = solve_mod.edit_with_constraints(f, load_curve("circle:radius=3"),
+                                           solver=ConstraintSolver(tolerance=0.005, calm=None))
     cap = metrics.pops(m).max
     assert metrics.pops(soft.motion).max < 2.0 * cap and soft.max_error < 0.01
     original, full = solve_mod.two_bone, solve_mod.FULL_REACH
     try:   # a hard IK, and the pelvis lowered only at the leg's very end
         solve_mod.two_bone = lambda *a, **k: two_bone(*a, **{**k, "soft": None})
         solve_mod.FULL_REACH = 1.0 - 1e-4
-        hard = solve_mod.edit_with_constraints(factor(m), load_curve("circle:radius=3"), tolerance=0.005, calm=None)
+        hard = solve_mod.edit_with_constraints(factor(m), load_curve("circle:radius=3"),
+                                               solver=ConstraintSolver(tolerance=0.005, calm=None))
     finally:
         solve_mod.two_bone, solve_mod.FULL_REACH = original, full
     assert metrics.pops(hard.motion).max > 3.0 * cap          # what the soft zone removes
@@ -640,13 +643,13 @@ def _edit_120(clip, edit, **options):
     from motiongraph.curves import load_curve
     from motiongraph.edit import factor
     from motiongraph.resources import shipped_clip
-    from motiongraph.solve import edit_with_constraints
+    from motiongraph.solve import ConstraintSolver, edit_with_constraints
     m = mg.read_bvh(shipped_clip(clip)).resample(120)
     f = factor(m)
     path, timing = ((f.path.transformed(scale=float(edit[1:])), "time") if edit.startswith("x")
                     else (load_curve(edit), "arclength"))
     options.setdefault("calm", None)        # the per-frame solve judged on its own, not locally refined
-    res = edit_with_constraints(f, path, timing=timing, **options)
+    res = edit_with_constraints(f, path, timing=timing, solver=ConstraintSolver(**options))
     return metrics.pops(m).max, metrics.pops(res.motion).max, res, m
 
 
@@ -796,7 +799,7 @@ def test_a_stretch_beyond_reach_is_reported_not_crumpled(tmp_path):
     longer = f.path.transformed(scale=1.5)
     free = edit_with_constraints(f, longer, timing="time")
     assert not free.reach and free.max_error < 0.01
-    tight = edit_with_constraints(f, longer, timing="time", max_crouch=0.02)
+    tight = edit_with_constraints(f, longer, timing="time", solver=ConstraintSolver(max_crouch=0.02))
     assert tight.reach and tight.reach.limit == 0.02 and tight.reach.needed > 0.05 and tight.reach.missed > 0.01
     root = walk.skeleton.root
     drop = walk.positions[:, root, 1].min() - tight.motion.positions[:, root, 1].min()
@@ -1122,16 +1125,17 @@ def test_the_pelvis_moves_sideways_only_where_lowering_it_is_not_enough():
     # strides 2.2 times as long: past the crouch limit (the feet rolling over their toes keep
     # strides twice as long within it)
     far = f.path.transformed(scale=2.2)
-    down_only = edit_with_constraints(f, far, timing="time", footplants=fp, max_shift=0.0, max_stretch=0.0,
-                                      calm=None)
-    sideways = edit_with_constraints(f, far, timing="time", footplants=fp, max_stretch=0.0, calm=None)
+    down_only = edit_with_constraints(f, far, timing="time", footplants=fp,
+                                      solver=ConstraintSolver(max_shift=0.0, max_stretch=0.0, calm=None))
+    sideways = edit_with_constraints(f, far, timing="time", footplants=fp,
+                                     solver=ConstraintSolver(max_stretch=0.0, calm=None))
     assert down_only.reach and down_only.max_error > 0.02
     assert sideways.max_error < 0.95 * down_only.max_error         # plants missed by less
     p, q = metrics.pops(sideways.motion), metrics.pops(down_only.motion)    # and no rougher
     assert (p.per_frame > 100).sum() <= (q.per_frame > 100).sum() and p.max <= 1.05 * q.max
     # an ordinary edit never needs it: the same result with or without
     near = f.path.transformed(scale=1.2)
-    a = edit_with_constraints(f, near, timing="time", footplants=fp, max_shift=0.0)
+    a = edit_with_constraints(f, near, timing="time", footplants=fp, solver=ConstraintSolver(max_shift=0.0))
     b = edit_with_constraints(f, near, timing="time", footplants=fp)
     assert np.array_equal(a.motion.rotations, b.motion.rotations)
 
@@ -1142,10 +1146,10 @@ def test_bones_stretch_only_as_the_last_resort_bounded_smooth_and_reported(tmp_p
     fp = detect_footplants(m)
     far = f.path.transformed(scale=1.5)
     # the pelvis held to 5 cm and never moved sideways: the plants are out of reach
-    rigid = edit_with_constraints(f, far, timing="time", footplants=fp, max_crouch=0.05, max_shift=0.0,
-                                  max_stretch=0.0, calm=None)
-    longer = edit_with_constraints(f, far, timing="time", footplants=fp, max_crouch=0.05, max_shift=0.0,
-                                   max_stretch=0.1, calm=None)
+    rigid = edit_with_constraints(f, far, timing="time", footplants=fp,
+                                  solver=ConstraintSolver(max_crouch=0.05, max_shift=0.0, max_stretch=0.0, calm=None))
+    longer = edit_with_constraints(f, far, timing="time", footplants=fp,
+                                   solver=ConstraintSolver(max_crouch=0.05, max_shift=0.0, max_stretch=0.1, calm=None))
     assert rigid.reach and not rigid.stretch and rigid.motion.stretch is None
     assert rigid.max_error > 0.02
     assert longer.stretch and longer.max_error < 0.1 * rigid.max_error        # reached by lengthening
@@ -1162,8 +1166,8 @@ def test_bones_stretch_only_as_the_last_resort_bounded_smooth_and_reported(tmp_p
     assert set(longer.stretch.frames) == set(np.flatnonzero(st.max(axis=1) > 1.0 + 1e-4))
     assert metrics.pops(longer.motion).max <= metrics.pops(rigid.motion).max
     # capped: a tighter limit stretches less and says which frames needed more
-    capped = edit_with_constraints(f, far, timing="time", footplants=fp, max_crouch=0.05, max_shift=0.0,
-                                   max_stretch=0.01)
+    capped = edit_with_constraints(f, far, timing="time", footplants=fp,
+                                   solver=ConstraintSolver(max_crouch=0.05, max_shift=0.0, max_stretch=0.01))
     assert capped.stretch.amount <= 0.01 + 1e-12 and len(capped.stretch.beyond) > 0
     assert "need more than the limit" in capped.stretch.describe()
     # a BVH file keeps the stretch (as the knees' and ankles' translation) and reads it back
@@ -1342,7 +1346,7 @@ def test_cleanup_of_a_sliding_walk_holds_the_toe_through_the_heel_phase(clip):
     # a millimetre to the capture's jitter, drift 0.11 cm on 12_01)
     m = load(clip)
     slid = apply_path(factor(m), load_curve("circle:radius=1.5"))
-    r = cleanup(slid, smooth=0.0)
+    r = cleanup(slid, solver=ConstraintSolver(smooth=0.0))
     assert metrics.footplant_drift(slid).mean > 1.0
     assert metrics.footplant_drift(r.motion).mean < 0.1
     assert metrics.footplant_drift(cleanup(slid).motion).mean < 0.15
@@ -1357,10 +1361,8 @@ def test_cleanup_of_a_sliding_walk_holds_the_toe_through_the_heel_phase(clip):
                                  {"max_crouch": -0.1}, {"max_stretch": 0.5}])
 def test_solver_parameters_are_checked_at_the_boundary(bad):
     # NaN reach used to come back as a motion of NaN rotations, NaN blend as a ValueError
-    m = load("dataset-2_walk_normal_001")[:60]
-    fp = detect_footplants(m)
-    with pytest.raises(MotionGraphError, match=next(iter(bad))):
-        solve(m, joints=fp.joints, targets=plant_targets(m, fp), **bad)
+    with pytest.raises(MotionGraphError, match="ConstraintSolver: " + next(iter(bad))):
+        ConstraintSolver(**bad)
 
 
 def test_infinite_targets_and_bad_refine_options_are_refused():
@@ -1370,8 +1372,8 @@ def test_infinite_targets_and_bad_refine_options_are_refused():
     bad = tg.copy()
     bad[np.isfinite(bad[..., 0])[:, 0].argmax(), 0] = np.inf
     with pytest.raises(MotionGraphError, match="infinite"):
-        solve(m, joints=fp.joints, targets=bad)
-    r = solve(m, joints=fp.joints, targets=tg)
+        ConstraintSolver().solve(m, joints=fp.joints, targets=bad)
+    r = ConstraintSolver().solve(m, joints=fp.joints, targets=tg)
     for opt in ({"smooth": float("nan")}, {"excess": -1.0}, {"iterations": -1}, {"tol": float("inf")}):
         with pytest.raises(MotionGraphError, match=next(iter(opt))):
             refine(r, joints=fp.joints, targets=tg, **opt)
@@ -1677,7 +1679,7 @@ def test_a_pelvis_drop_under_a_tenth_of_a_millimetre_leaves_the_legs_alone(monke
 
     def tail_change(eps):
         monkeypatch.setattr(solve_mod, "MOVE_EPS", eps)
-        r = solve(m, joints=fp.joints, targets=targets)
+        r = ConstraintSolver().solve(m, joints=fp.joints, targets=targets)
         tail = (seen["drop"] > 0) & (seen["drop"] < 1e-4) & ~near
         return int(tail.sum()), float(np.abs(r.motion.rotations[tail][:, legs] - m.rotations[tail][:, legs]).max())
 

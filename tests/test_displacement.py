@@ -115,11 +115,11 @@ def test_bad_arguments_are_refused(kwargs, words):
 
 def _giant_x15(**options):
     from motiongraph.edit import factor
-    from motiongraph.solve import edit_with_constraints
+    from motiongraph.solve import ConstraintSolver, edit_with_constraints
     m = load("dataset-1_walk_giant_001")
     f = factor(m)
     options.setdefault("calm", None)        # the per-frame solve judged on its own, not locally refined
-    res = edit_with_constraints(f, f.path.transformed(scale=1.5), timing="time", **options)
+    res = edit_with_constraints(f, f.path.transformed(scale=1.5), timing="time", solver=ConstraintSolver(**options))
     return metrics.pops(res.motion).max / metrics.pops(m).max, res
 
 

@@ -17,7 +17,7 @@ from motiongraph.graph import align_point_clouds
 from motiongraph.library import build
 from motiongraph.path import trim_to_length
 from motiongraph.resources import shipped_clip
-from motiongraph.solve import solve
+from motiongraph.solve import ConstraintSolver
 from motiongraph.steer import Planner, RandomPlanner
 from motiongraph.synth import synthesize
 
@@ -226,8 +226,8 @@ def test_cleanup_never_lowers_a_swinging_foot():
                 worst = max(worst, float(np.max((want - motion.positions[:, j, 1])[free[leg]])))
         return worst
 
-    guarded = solve(walk, joints=fp.joints, targets=targets)
-    bare = solve(walk, joints=fp.joints, targets=targets, clearance=None)
+    guarded = ConstraintSolver().solve(walk, joints=fp.joints, targets=targets)
+    bare = ConstraintSolver(clearance=None).solve(walk, joints=fp.joints, targets=targets)
     assert worst_drop(guarded.motion) < 0.004
     assert worst_drop(bare.motion) > 0.01                    # without the guard the feet scuff
     assert guarded.max_error < 0.01 and metrics.pops(guarded.motion).max < 100
