@@ -27,8 +27,8 @@ import numpy as np
 
 def clips_for(scale: int):
     from motiongraph.constraints import detect_footplants
-    from motiongraph.library import Clip, build
-    base = [c for c in build().clips if c.role != "family"]  # the shipped graph clips at 30 fps
+    from motiongraph.library import Clip, LibraryBuilder
+    base = [c for c in LibraryBuilder().build().clips if c.role != "family"]  # the shipped graph clips at 30 fps
     clips = list(base)
     if scale >= 2:
         clips += [Clip(c.name + "-mirror", c.motion.mirror(), detect_footplants(c.motion.mirror()), c.category,

@@ -35,7 +35,7 @@ import numpy as np
 
 from motiongraph import metrics
 from motiongraph.curves import load_curve
-from motiongraph.library import build
+from motiongraph.library import LibraryBuilder
 from motiongraph.path import trim_to_length
 from motiongraph.planner import RandomGraphPlanner
 from motiongraph.steer import Planner, RandomPlanner
@@ -83,7 +83,7 @@ def main():
     ap.add_argument("--load", action="store_true", help="also time the long wander with two busy processes")
     a = ap.parse_args()
     t = time.perf_counter()
-    lib = build()
+    lib = LibraryBuilder().build()
     fam = lib.family()
     t_build = time.perf_counter() - t
     synthesize(lib, load_curve("line:length=5"))  # warm up

@@ -11,7 +11,7 @@ import json
 import sys
 
 from motiongraph import bench
-from motiongraph.library import build
+from motiongraph.library import LibraryBuilder
 
 
 def main():
@@ -19,7 +19,7 @@ def main():
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--out", default="motiongraph-bench")
     a = ap.parse_args()
-    result = bench.run(build(), quick=a.quick)
+    result = bench.run(LibraryBuilder().build(), quick=a.quick)
     files = bench.write_report(result, a.out)
     print(open(files["report"]).read())
     s = result["summary"]

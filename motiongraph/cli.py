@@ -419,7 +419,7 @@ def _check_workers(command: str, workers) -> None:
 
 
 def cmd_library_build(args) -> int:
-    from .library import DEFAULT_CATEGORIES, load_or_build
+    from .library import DEFAULT_CATEGORIES, LibraryBuilder, load_or_build
     cats = _parse_categories(args.categories) or list(DEFAULT_CATEGORIES)
     if args.scheduler and args.workers:
         raise _UsageError("motiongraph library build: give --scheduler or --workers, not both")
@@ -427,10 +427,10 @@ def cmd_library_build(args) -> int:
     legs = _legs_option(args, "library build")
     show, done = _build_progress()
     try:
-        lib, rebuilt = load_or_build(args.out, args.sources or None, force=args.force, fps=args.fps,
-                                     mirror=args.mirror, categories=cats, scheduler=args.scheduler,
-                                     workers=args.workers, search=args.search, progress=show,
-                                     **({"legs": legs} if legs else {}))
+        builder = LibraryBuilder(fps=args.fps, mirror=args.mirror, categories=cats, legs=legs or None)
+        lib, rebuilt = load_or_build(args.out, args.sources or None, builder=builder, force=args.force,
+                                     scheduler=args.scheduler, workers=args.workers, search=args.search,
+                                     progress=show)
     finally:
         done()
     info = lib.info()
@@ -624,8 +624,8 @@ def cmd_render(args) -> int:
 
 def cmd_bench(args) -> int:
     from . import bench
-    from .library import build, load
-    lib = load(args.library) if args.library else build(args.sources or None)
+    from .library import LibraryBuilder, load
+    lib = load(args.library) if args.library else LibraryBuilder().build(args.sources or None)
     trans = bench.read_transition_csv(lib, args.transitions) if args.transitions else None
     result = bench.run(lib, transitions=trans, quick=args.quick)
     files = bench.write_report(result, args.out)

@@ -33,7 +33,7 @@ from .resources import cache_dir, shipped_library_dir, shipped_manifest
 from .skeleton import Skeleton
 from .util import MAX_TEXT_BYTES, atomic_write_bytes, atomic_write_chunks, atomic_write_text, make_folder, read_regular
 
-__all__ = ["Clip", "Library", "build", "build_params", "from_clips", "save", "load", "load_or_build", "collect_sources",
+__all__ = ["Clip", "Library", "LibraryBuilder", "build_params", "from_clips", "save", "load", "load_or_build", "collect_sources",
            "cache_dir", "cached", "save_family", "load_family", "DEFAULT_CATEGORIES", "FORMAT_VERSION"]
 
 FORMAT_VERSION = 2  # 2: library.json carries a checksum of itself
@@ -192,7 +192,7 @@ class Library:
 def expect_library(obj, what: str = "library") -> None:
     """``obj`` is a :class:`Library`, else a one-line error naming ``what``."""
     if not isinstance(obj, Library):
-        raise LibraryError(f"{what}: expected a motiongraph Library (library.cached()[0], library.build(), "
+        raise LibraryError(f"{what}: expected a motiongraph Library (library.cached()[0], LibraryBuilder().build(), "
                            f"library.load(folder)), got {type(obj).__name__}")
 
 
@@ -420,36 +420,81 @@ def _clip_footplants(motion, clip_path=None) -> Footplants:
     return fp.with_contacts(fp.contacts) if fp.sliding.any() else fp
 
 
-def build(sources=None, *, fps: float = 30.0, mirror: bool = False, categories=DEFAULT_CATEGORIES,
-          window: float = 1 / 3, threshold: float | None = None, threshold_factor: float = 2.5,
-          separation: float = 0.5, min_loop: float = 1.0, entries=None, scheduler: str | None = None,
-          workers: int | None = None, search: str = "auto", progress=None, legs=None) -> Library:
-    """Build a library and find its transitions.
+@dataclass(frozen=True)
+class LibraryBuilder:
+    """Build clips into a library: its clips read, classified, retargeted onto one skeleton
+    and resampled, their footplants, the motion graph's transitions and its pruning
+    (:meth:`build`).
 
     Parameters
     ----------
-    sources : BVH files or folders (default: the shipped library's Bandai Namco clips).
     fps : frame rate every clip is resampled to.
     mirror : add a left/right mirrored copy of every clip.
     categories : keep only clips of these categories (None: all).
     window : transition window, seconds (k frames).
     threshold : RMS metres for a transition; default ``threshold_factor`` times the
         median best cyclic transition of the clips (relative to the library).
+    threshold_factor : see ``threshold``.
     separation : seconds between kept local minima of a distance image.
     min_loop : seconds; within a clip, frames closer than this do not form transitions.
-    scheduler, workers : run the transition search on Dask, on an existing cluster (its
-        address) or a local one of ``workers`` processes; serial by default. The result
-        is the same either way.
-    search : ``"exhaustive"`` (every window pair), ``"candidates"`` (nearest neighbours
-        of canonical pose features, :class:`~motiongraph.candidates.CandidateSearch`), or
-        ``"auto"``: candidates where the library is large and its windows' neighbourhoods
-        small enough to pay (see :func:`choose_search`). Recorded in the library's params.
-    progress : optional ``progress(stage, done, total, frames)``: stage ``"reading"`` (clips)
-        or ``"searching"`` (clip pairs, or query chunks of the candidate search).
     legs : optional ``(left, right)``, each the names of hip, knee, ankle and toe, for clips
         whose joint names do not give the legs (:meth:`Skeleton.with_legs`); a clip without
         those joints is left out, saying why.
+
+    The parameters are checked when the builder is made (:func:`build_params`), recorded in
+    every library it builds and hashed into its key.
+
+    References
+    ----------
+    L. Kovar, M. Gleicher, F. Pighin, "Motion Graphs", SIGGRAPH 2002, section 3 (the
+    point-cloud distance, its local minima as transitions, the strongly connected
+    component kept).
     """
+
+    fps: float = 30.0
+    mirror: bool = False
+    categories: tuple | None = DEFAULT_CATEGORIES
+    window: float = 1 / 3
+    threshold: float | None = None
+    threshold_factor: float = 2.5
+    separation: float = 0.5
+    min_loop: float = 1.0
+    legs: tuple | None = None
+
+    def __post_init__(self):
+        self.params()                   # a value out of its range raises here, not mid-build
+
+    def params(self) -> dict:
+        """The parameters as a library records them (:func:`build_params`)."""
+        return build_params(fps=self.fps, mirror=self.mirror, categories=self.categories, window=self.window,
+                            threshold=self.threshold, threshold_factor=self.threshold_factor,
+                            separation=self.separation, min_loop=self.min_loop, legs=self.legs)
+
+    def build(self, sources=None, *, entries=None, scheduler: str | None = None, workers: int | None = None,
+              search: str = "auto", progress=None) -> Library:
+        """Build a library of ``sources`` (BVH files or folders; default: the shipped
+        library's Bandai Namco clips) and find its transitions.
+
+        ``entries``: the clips as :func:`collect_sources` lists them (made from ``sources``
+        when None). ``scheduler``, ``workers``: run the transition search on Dask, on an
+        existing cluster (its address) or a local one of ``workers`` processes; serial by
+        default; the result is the same either way. ``search``: ``"exhaustive"`` (every
+        window pair), ``"candidates"`` (nearest neighbours of canonical pose features,
+        :class:`~motiongraph.candidates.CandidateSearch`), or ``"auto"``: candidates where
+        the library is large and its windows' neighbourhoods small enough to pay (see
+        :func:`choose_search`); recorded in the library's params. ``progress``: optional
+        ``progress(stage, done, total, frames)``: stage ``"reading"`` (clips) or
+        ``"searching"`` (clip pairs, or query chunks of the candidate search).
+        """
+        return _build(sources, fps=self.fps, mirror=self.mirror, categories=self.categories, window=self.window,
+                      threshold=self.threshold, threshold_factor=self.threshold_factor, separation=self.separation,
+                      min_loop=self.min_loop, legs=self.legs, entries=entries, scheduler=scheduler,
+                      workers=workers, search=search, progress=progress)
+
+
+def _build(sources, *, fps, mirror, categories, window, threshold, threshold_factor, separation, min_loop, legs,
+           entries, scheduler, workers, search, progress) -> Library:
+    """:meth:`LibraryBuilder.build` with the builder's parameters."""
     entries = collect_sources(sources, categories=categories) if entries is None else entries
     params = build_params(fps=fps, mirror=mirror, categories=categories, window=window, threshold=threshold,
                           threshold_factor=threshold_factor, separation=separation, min_loop=min_loop, legs=legs)
@@ -876,42 +921,50 @@ def _load_current(folder: Path, key: str, why: list | None = None):
         return None
 
 
-def load_or_build(folder, sources=None, *, force: bool = False, scheduler=None, workers=None, search="auto",
-                  progress=None, **options):
+def _expect_builder(builder) -> LibraryBuilder:
+    if builder is None:
+        return LibraryBuilder()
+    if not isinstance(builder, LibraryBuilder):
+        raise LibraryError(f"builder: expected a motiongraph.library.LibraryBuilder, got {type(builder).__name__}")
+    return builder
+
+
+def load_or_build(folder, sources=None, *, builder: LibraryBuilder | None = None, force: bool = False,
+                  scheduler=None, workers=None, search="auto", progress=None):
     """``(library, rebuilt)``: the saved library in ``folder`` if its key matches the inputs
-    and parameters, else a fresh build saved there (also when the saved one is corrupted)."""
+    and ``builder``'s parameters (default :class:`LibraryBuilder`'s), else a fresh build
+    saved there (also when the saved one is corrupted)."""
     folder = Path(folder)
-    categories = options.get("categories", DEFAULT_CATEGORIES)
-    entries = collect_sources(sources, categories=categories)
-    current = None if force else _load_current(folder, _key(entries, build_params(**options)))
+    builder = _expect_builder(builder)
+    entries = collect_sources(sources, categories=builder.categories)
+    current = None if force else _load_current(folder, _key(entries, builder.params()))
     if current is not None:
         return current, False
-    lib = build(sources, entries=entries, scheduler=scheduler, workers=workers, search=search, progress=progress,
-                **options)
+    lib = builder.build(sources, entries=entries, scheduler=scheduler, workers=workers, search=search,
+                        progress=progress)
     save(lib, folder)
     return lib, True
 
 
 # -- the persistent cache ---------------------------------------------------------------
-def cached(sources=None, **options) -> tuple:
-    """``(library, how)``: the library of ``sources`` and build ``options`` (as
-    :func:`build`), from the persistent cache (:func:`cache_dir`) when a saved copy with the
+def cached(sources=None, *, builder: LibraryBuilder | None = None) -> tuple:
+    """``(library, how)``: the library of ``sources`` built by ``builder`` (default
+    :class:`LibraryBuilder`'s parameters), from the persistent cache (:func:`cache_dir`) when a saved copy with the
     same key (a hash of every input file and parameter) is there and intact, else built and
     saved there (atomically; a corrupted copy is rebuilt), its default gait family with it.
     ``how`` is ``"cached"``, ``"built"``, ``"rebuilt (...)"`` where the cached copy could not
     be read, or ``"built, not cached (...)"`` when the cache folder cannot be written."""
-    categories = options.get("categories", DEFAULT_CATEGORIES)
-    entries = collect_sources(sources, categories=categories)
-    params = build_params(**options)
+    builder = _expect_builder(builder)
+    entries = collect_sources(sources, categories=builder.categories)
     index = _HashIndex(cache_dir() / "hashes.json")
     try:
-        return _cached(sources, entries, params, index, options)
+        return _cached(sources, entries, builder, index)
     finally:
         index.save()            # after a build too, when the cache folder has just been made
 
 
-def _cached(sources, entries, params, index, options) -> tuple:
-    key = _key(entries, params, index.table)
+def _cached(sources, entries, builder, index) -> tuple:
+    key = _key(entries, builder.params(), index.table)
     folder = cache_dir() / "libraries" / key[:24]
     corrupt = []
     lib = _load_current(folder, key, corrupt)
@@ -922,7 +975,7 @@ def _cached(sources, entries, params, index, options) -> tuple:
             except (OSError, MotionGraphError):
                 pass
         return lib, "cached"
-    lib = build(sources, entries=entries, **options)
+    lib = builder.build(sources, entries=entries)
     try:
         save(lib, folder)
         save_family(lib, folder)

@@ -8,14 +8,14 @@ import pytest
 
 from motiongraph import bench
 from motiongraph.errors import MotionGraphError
-from motiongraph.library import build
+from motiongraph.library import LibraryBuilder
 from motiongraph.resources import shipped_clip
 from motiongraph.cli import main
 
 
 @pytest.fixture(scope="module")
 def tiny():
-    return build([shipped_clip("dataset-2_walk_normal_003"), shipped_clip("dataset-2_walk_normal_002"),
+    return LibraryBuilder().build([shipped_clip("dataset-2_walk_normal_003"), shipped_clip("dataset-2_walk_normal_002"),
                   shipped_clip("dataset-2_walk_normal_001")])
 
 

@@ -8,7 +8,7 @@ from motiongraph import quat
 from motiongraph.candidates import CandidateSearch, recall
 from motiongraph.errors import LibraryError
 from motiongraph.graph import find_transitions, relative_threshold, window_features
-from motiongraph.library import AUTO_MIN_WINDOWS, build, choose_search
+from motiongraph.library import AUTO_MIN_WINDOWS, LibraryBuilder, choose_search
 from motiongraph.resources import shipped_clip
 
 from conftest import load as load_clip
@@ -85,8 +85,8 @@ def test_small_query_chunks_give_the_same_minima(real):
 
 def test_a_library_built_with_candidates_matches_the_exhaustive_build():
     paths = [shipped_clip(n) for n in NAMES[:4]]
-    ex = build(paths, search="exhaustive")
-    cs = build(paths, search="candidates")
+    ex = LibraryBuilder().build(paths, search="exhaustive")
+    cs = LibraryBuilder().build(paths, search="candidates")
     assert ex.params["search"]["method"] == "exhaustive" and cs.params["search"]["method"] == "candidates"
     assert recall(cs.transitions, ex.transitions) >= 0.99
     assert len(cs.transitions) <= 1.01 * len(ex.transitions)
@@ -128,7 +128,7 @@ def test_the_query_chunk_keeps_a_chunks_pairs_near_the_budget(real, monkeypatch)
 @pytest.mark.parametrize("search", ["exhaustive", "candidates"])
 def test_builds_report_progress_to_the_end(search):
     calls = []
-    build([shipped_clip(n) for n in NAMES[:3]], search=search, progress=lambda *a: calls.append(a))
+    LibraryBuilder().build([shipped_clip(n) for n in NAMES[:3]], search=search, progress=lambda *a: calls.append(a))
     reading = [c for c in calls if c[0] == "reading"]
     searching = [c for c in calls if c[0] == "searching"]
     assert [c[1] for c in reading] == [0, 1, 2] and reading[0][2] == 3

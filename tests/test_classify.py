@@ -11,7 +11,7 @@ import pytest
 
 from motiongraph import bvh
 from motiongraph.classify import category_from_name, classify, skeleton_difference
-from motiongraph.library import build
+from motiongraph.library import LibraryBuilder
 from motiongraph.resources import shipped_clip, shipped_library_dir
 
 # the 17 dataset-2 walk and turn clips the motion graph has always held
@@ -48,7 +48,7 @@ def test_the_motion_wins_over_a_wrong_name():
 def test_a_folder_without_a_manifest_is_classified_and_accounted_for(tmp_path):
     for name in ("02_01", "01_01", "dataset-2_walk_normal_001"):
         shutil.copy(shipped_clip(name), tmp_path / f"{name}.bvh")
-    lib = build([tmp_path])
+    lib = LibraryBuilder().build([tmp_path])
     rows = {r["file"].split("/")[-1]: r for r in lib.info()["clips_report"]}
     assert set(rows) == {"02_01.bvh", "01_01.bvh", "dataset-2_walk_normal_001.bvh"}
     assert rows["01_01.bvh"]["kept"] is False and "classed other" in rows["01_01.bvh"]["why"]
@@ -64,14 +64,14 @@ def test_a_manifest_overrides_categories_styles_and_frames(tmp_path):
     shutil.copy(shipped_clip("dataset-2_walk_normal_002"), tmp_path / "b.bvh")
     (tmp_path / "manifest.csv").write_text("file,category,style,start,stop\na.bvh,turn-left,proud,10,200\n"
                                            "b.bvh,,sleepy,,\n")
-    lib = build([tmp_path])
+    lib = LibraryBuilder().build([tmp_path])
     by = {c.name: c for c in lib.clips}
     assert by["a"].category == "turn-left" and by["a"].style == "proud" and by["a"].num_frames == 190
     assert by["b"].category == "walk" and by["b"].style == "sleepy"          # classified, styled
     (tmp_path / "manifest.csv").unlink()
     (tmp_path / "manifest.json").write_text(json.dumps({"clips": [{"file": "a.bvh", "category": "run",
                                                                     "style": "x"}]}))
-    lib = build([tmp_path], categories=None)
+    lib = LibraryBuilder(categories=None).build([tmp_path])
     assert {c.name: c.category for c in lib.clips} == {"a": "run", "b": "walk"}
 
 
@@ -129,7 +129,7 @@ def test_a_library_of_two_cmu_subjects_builds_and_synthesises(tmp_path):
     from motiongraph.synth import synthesize
     for name in ("02_01", "12_01"):
         shutil.copy(shipped_clip(name), tmp_path / f"{name}.bvh")
-    lib = build([tmp_path])
+    lib = LibraryBuilder().build([tmp_path])
     assert {c.name for c in lib.clips} == {"02_01", "12_01"}
     row = [r for r in lib.info()["clips_report"] if r["file"].endswith("12_01.bvh")][0]
     assert "retargeted onto 02_01" in row["why"]
@@ -143,7 +143,7 @@ def test_styles_come_from_file_names_without_a_manifest(tmp_path):
     assert style_from_name("angry_13_000") == "angry" and style_from_name("02_01") == ""
     for name in ("dataset-1_walk_giant_001", "dataset-2_walk_normal_001"):
         shutil.copy(shipped_clip(name), tmp_path / f"{name}.bvh")
-    lib = build([tmp_path])
+    lib = LibraryBuilder().build([tmp_path])
     assert {c.name: c.style for c in lib.clips} == {"dataset-1_walk_giant_001": "giant",
                                                    "dataset-2_walk_normal_001": "normal"}
     assert set(lib.styles) == {"giant", "normal"}
@@ -160,7 +160,7 @@ def test_a_stretched_edit_is_not_taken_for_a_capture(tmp_path):
     st = np.ones((m.num_frames, m.skeleton.num_joints))
     st[:, m.skeleton.legs["left"].knee] = 1.0 + 0.02 * np.sin(np.arange(m.num_frames) / 9.0) ** 2
     bvh.write(m.with_(stretch=st), tmp_path / "edited.bvh")
-    lib = build([tmp_path])
+    lib = LibraryBuilder().build([tmp_path])
     rows = {r["file"].split("/")[-1]: r for r in lib.info()["clips_report"]}
     assert rows["edited.bvh"]["kept"] is False and "stretch" in rows["edited.bvh"]["why"]
     assert sorted(c.name for c in lib.clips) == ["dataset-2_walk_normal_001", "dataset-2_walk_normal_002"]

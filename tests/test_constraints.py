@@ -818,7 +818,7 @@ def test_a_stretch_beyond_reach_is_reported_not_crumpled(tmp_path):
     r = subprocess.run([sys.executable, "-m", "motiongraph", "edit", str(shipped_clip("dataset-2_walk_normal_001")),
                         "--path", str(tmp_path / "p.json"), "--timing", "time", "--max-stretch", "-1",
                         "--out", str(tmp_path / "bad.bvh")], capture_output=True, text=True)
-    assert r.returncode == 2 and "max_stretch" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert r.returncode == 2 and "--max-stretch" in r.stderr and len(r.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "bad.bvh").exists()
 
 

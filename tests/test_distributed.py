@@ -8,7 +8,7 @@ import pytest
 
 distributed = pytest.importorskip("dask.distributed", reason="Dask is not installed (the dask extra)")
 
-from motiongraph.library import build  # noqa: E402
+from motiongraph.library import LibraryBuilder  # noqa: E402
 from motiongraph.resources import shipped_clip  # noqa: E402
 
 CLIPS = [shipped_clip(n) for n in ("dataset-2_walk_normal_001", "dataset-2_walk_normal_003",
@@ -18,7 +18,7 @@ CLIPS = [shipped_clip(n) for n in ("dataset-2_walk_normal_001", "dataset-2_walk_
 
 @pytest.fixture(scope="module")
 def serial():
-    return build(CLIPS)
+    return LibraryBuilder().build(CLIPS)
 
 
 def _edges(lib):
@@ -27,7 +27,7 @@ def _edges(lib):
 
 
 def test_local_cluster_gives_the_same_graph(serial):
-    par = build(CLIPS, workers=2)
+    par = LibraryBuilder().build(CLIPS, workers=2)
     assert par.transitions == serial.transitions
     assert _edges(par) == _edges(serial)
 

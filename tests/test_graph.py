@@ -12,7 +12,7 @@ from motiongraph.blend import Piece, alpha, assemble
 from motiongraph.errors import LibraryError
 from motiongraph.graph import (align_point_clouds, alignment, clip_distances, distance_block, minima_below,
                                window_features)
-from motiongraph.library import build, load, load_or_build, save
+from motiongraph.library import LibraryBuilder, load, load_or_build, save
 from motiongraph.resources import shipped_clip
 
 from conftest import load as load_clip
@@ -23,7 +23,7 @@ SMALL = ["dataset-2_walk_normal_001", "dataset-2_walk_normal_003", "dataset-2_wa
 
 @pytest.fixture(scope="module")
 def small_library():
-    return build([shipped_clip(n) for n in SMALL])
+    return LibraryBuilder().build([shipped_clip(n) for n in SMALL])
 
 
 def test_alignment_recovers_known_transform():
@@ -236,7 +236,7 @@ def test_rebuild_is_keyed_by_inputs(tmp_path):
 
 
 def test_other_skeleton_is_retargeted_by_joint_map_or_dropped_and_said(tmp_path):
-    lib = build([shipped_clip("dataset-2_walk_normal_001"), shipped_clip("12_01")], categories=None)
+    lib = LibraryBuilder(categories=None).build([shipped_clip("dataset-2_walk_normal_001"), shipped_clip("12_01")])
     assert [c.name for c in lib.clips] == ["dataset-2_walk_normal_001", "12_01"]
     (row,) = [r for r in lib.info()["clips_report"] if r["file"].endswith("12_01.bvh")]
     assert row["kept"] and "retargeted by joint map" in row["why"]
@@ -252,24 +252,24 @@ def test_other_skeleton_is_retargeted_by_joint_map_or_dropped_and_said(tmp_path)
                        offsets=sk.offsets[keep], channels=tuple(sk.channels[j] for j in keep), root=new[sk.root])
     f = tmp_path / "armless.bvh"
     mg.write_bvh(m.with_(skeleton=armless, rotations=m.rotations[:, keep]), f)
-    lib = build([shipped_clip("dataset-2_walk_normal_001"), f], categories=None)
+    lib = LibraryBuilder(categories=None).build([shipped_clip("dataset-2_walk_normal_001"), f])
     (row,) = [r for r in lib.info()["clips_report"] if r["file"].endswith("armless.bvh")]
     assert not row["kept"] and "skeleton differs" in row["why"] and "left hand" in row["why"], row["why"]
     with pytest.raises(LibraryError, match="no clips to build a library from: 1 classed"):
-        build([shipped_clip("01_01")])          # a jump: classed other, not a walk or turn
+        LibraryBuilder().build([shipped_clip("01_01")])          # a jump: classed other, not a walk or turn
     with pytest.raises(LibraryError, match=r"1 classed walk \(categories asked: runn\)"):
-        build([shipped_clip("dataset-2_walk_normal_001")], categories=["runn"])     # a misspelt category
+        LibraryBuilder(categories=["runn"]).build([shipped_clip("dataset-2_walk_normal_001")])     # a misspelt category
 
 
 def test_a_library_is_built_from_one_path_or_many_and_says_what_it_expected():
     """`build("clips/")` iterated the string letter by letter, `build(123)` raised a
     TypeError, and an fps given as text passed the check and failed further in."""
     one = str(shipped_clip("dataset-2_walk_normal_001"))
-    lib = build(one, fps="30")
+    lib = LibraryBuilder(fps="30").build(one)
     assert [c.name for c in lib.clips] == ["dataset-2_walk_normal_001"] and lib.fps == 30.0
-    assert [c.name for c in build((one,)).clips] == ["dataset-2_walk_normal_001"]
+    assert [c.name for c in LibraryBuilder().build((one,)).clips] == ["dataset-2_walk_normal_001"]
     with pytest.raises(LibraryError, match="sources: expected BVH files or folders .* got int"):
-        build(123)
+        LibraryBuilder().build(123)
 
 
 def test_a_clip_that_does_not_stand_along_y_is_left_out_of_a_library_and_said(tmp_path):
@@ -282,7 +282,7 @@ def test_a_clip_that_does_not_stand_along_y_is_left_out_of_a_library_and_said(tm
     rot[:, 0] = quat.mul(q, rot[:, 0])
     f = tmp_path / "zup.bvh"
     mg.write_bvh(dataclasses.replace(m, rotations=rot, root_translation=quat.mul_vec(q, m.root_translation)), f)
-    lib = build([shipped_clip("dataset-2_walk_normal_001"), f], categories=None)
+    lib = LibraryBuilder(categories=None).build([shipped_clip("dataset-2_walk_normal_001"), f])
     assert [c.name for c in lib.clips] == ["dataset-2_walk_normal_001"]
     (row,) = [r for r in lib.info()["clips_report"] if r["file"].endswith("zup.bvh")]
     assert not row["kept"] and "stands along Z" in row["why"] and "--up z" in row["why"], row["why"]
@@ -296,14 +296,14 @@ def test_a_library_of_clips_whose_names_do_not_give_the_legs_is_built_with_them_
     f = tmp_path / "odd.bvh"
     mg.write_bvh(m.with_(skeleton=odd), f)
     with pytest.raises(LibraryError, match="feet not found from the joint names .*--left-leg"):
-        build([f], categories=None)
+        LibraryBuilder(categories=None).build([f])
     # one such clip in a folder is left out, saying why, not the whole build refused
-    lib = build([f, shipped_clip("dataset-2_walk_normal_001")], categories=None)
+    lib = LibraryBuilder(categories=None).build([f, shipped_clip("dataset-2_walk_normal_001")])
     assert [c.name for c in lib.clips] == ["dataset-2_walk_normal_001"]
     (row,) = [r for r in lib.info()["clips_report"] if r["file"].endswith("odd.bvh")]
     assert not row["kept"] and "--left-leg" in row["why"]
     legs = (("LeftUpLeg", "LeftLeg", "LeftFoot", "LeftTipBase"), ("RightUpLeg", "RightLeg", "RightFoot", "RightTipBase"))
-    lib = build([f, shipped_clip("dataset-2_walk_normal_001")], categories=None, legs=legs)
+    lib = LibraryBuilder(categories=None, legs=legs).build([f, shipped_clip("dataset-2_walk_normal_001")])
     assert [c.name for c in lib.clips] == ["odd"]          # the Bandai clip has no such joints
     (row,) = [r for r in lib.info()["clips_report"] if r["file"].endswith("dataset-2_walk_normal_001.bvh")]
     assert not row["kept"] and row["why"].startswith("legs: no joint named"), row["why"]
@@ -312,8 +312,7 @@ def test_a_library_of_clips_whose_names_do_not_give_the_legs_is_built_with_them_
 
 
 def test_mirrored_library_swaps_turns():
-    lib = build([shipped_clip("dataset-2_walk-turn-left_normal_001"), shipped_clip("dataset-2_walk_normal_001")],
-                mirror=True)
+    lib = LibraryBuilder(mirror=True).build([shipped_clip("dataset-2_walk-turn-left_normal_001"), shipped_clip("dataset-2_walk_normal_001")])
     cats = {c.name: c.category for c in lib.clips}
     assert cats["dataset-2_walk-turn-left_normal_001-mirror"] == "turn-right"
     # the Bandai rest frames are not symmetric, but mirroring through one reference pose
@@ -336,12 +335,16 @@ def test_mirrored_library_swaps_turns():
     assert _mirror_discrepancy(plain) > 90
 
 
-def test_build_and_build_params_share_defaults():
+def test_the_builder_and_build_params_share_defaults():
+    import dataclasses
     import inspect
     from motiongraph.library import build_params
-    b = inspect.signature(build).parameters
-    for name, p in inspect.signature(build_params).parameters.items():
-        assert b[name].default == p.default, name
+    fields = {f.name: f.default for f in dataclasses.fields(LibraryBuilder)}
+    params = inspect.signature(build_params).parameters
+    assert set(fields) == set(params)
+    for name, p in params.items():
+        assert fields[name] == p.default, name
+    assert LibraryBuilder().params() == build_params()
 
 
 @pytest.mark.parametrize("tamper", ["fps", "offset", "units", "footplant_joints", "params", "window"])
@@ -392,10 +395,9 @@ def test_build_parameters_are_checked_before_any_work(bad):
     # a NaN window or separation raised a bare ValueError deep in the search; a negative
     # threshold built a library with no transitions
     from motiongraph.errors import MotionGraphError
-    from motiongraph.library import build
-    from motiongraph.resources import shipped_clip
+    from motiongraph.library import LibraryBuilder
     with pytest.raises(MotionGraphError, match=next(iter(bad))):
-        build([shipped_clip("dataset-2_walk_normal_001")], **bad)
+        LibraryBuilder(**bad)                   # when the builder is made, before any clip is read
 
 
 def test_row_blocks_find_the_same_transitions_as_whole_clip_pairs(small_library, monkeypatch):

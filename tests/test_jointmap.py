@@ -11,7 +11,7 @@ import motiongraph as mg
 from motiongraph import metrics
 from motiongraph.errors import SkeletonError
 from motiongraph.jointmap import infer_map, pose_reference, retarget_mapped
-from motiongraph.library import build
+from motiongraph.library import LibraryBuilder
 from motiongraph.resources import shipped_clip
 from motiongraph.skeleton import Skeleton
 
@@ -100,7 +100,7 @@ def test_retargeted_walk_keeps_its_plants_and_its_gait(mixamo_file):
 
 
 def test_one_library_from_three_sources_walks_a_circle(mixamo_file):
-    lib = build([shipped_clip(n) for n in BANDAI] + [shipped_clip("02_01"), shipped_clip("12_01"), mixamo_file])
+    lib = LibraryBuilder().build([shipped_clip(n) for n in BANDAI] + [shipped_clip("02_01"), shipped_clip("12_01"), mixamo_file])
     report = {r["file"].rsplit("/", 1)[-1]: r for r in lib.info()["clips_report"]}
     for f in ("02_01.bvh", "12_01.bvh", "mixamo_walk.bvh"):
         assert report[f]["kept"] and "retargeted by joint map" in report[f]["why"], report[f]
@@ -130,7 +130,7 @@ def test_one_library_from_three_sources_walks_a_circle(mixamo_file):
 
 def test_the_shipped_folder_builds_as_one_library():
     from motiongraph.resources import shipped_library_dir
-    lib = build([shipped_library_dir()], categories=None)
+    lib = LibraryBuilder(categories=None).build([shipped_library_dir()])
     rows = lib.info()["clips_report"]
     assert all(r["kept"] for r in rows), [r for r in rows if not r["kept"]][:2]
     cmu = [r for r in rows if "/cmu/" in r["file"].replace("\\", "/")]

@@ -14,7 +14,7 @@ from motiongraph.constraints import detect_footplants, plant_targets
 from motiongraph.curves import load_curve
 from motiongraph.edit import apply_path, factor
 from motiongraph.graph import align_point_clouds
-from motiongraph.library import build
+from motiongraph.library import LibraryBuilder
 from motiongraph.path import trim_to_length
 from motiongraph.resources import shipped_clip
 from motiongraph.solve import ConstraintSolver
@@ -24,7 +24,7 @@ from motiongraph.synth import synthesize
 
 @pytest.fixture(scope="module")
 def library():
-    return build()
+    return LibraryBuilder().build()
 
 
 @pytest.fixture(scope="module")

@@ -12,14 +12,14 @@ import pytest
 from motiongraph import bvh, metrics
 from motiongraph.curves import load_curve
 from motiongraph.errors import MotionGraphError
-from motiongraph.library import build
+from motiongraph.library import LibraryBuilder
 from motiongraph.memo import memo
 from motiongraph.synth import synthesize
 
 
 @pytest.fixture(scope="module")
 def library():
-    return build()
+    return LibraryBuilder().build()
 
 
 @pytest.mark.parametrize("spec", ["circle:radius=4", "sine:length=25,amplitude=2,wavelength=12",
@@ -383,7 +383,7 @@ def test_a_walk_of_many_short_pieces_still_reaches_the_end_of_the_curve(tmp_path
         shutil.copy(shipped_clip(n), tmp_path / f"{n}.bvh")
         rows.append(f"{n}.bvh,walk,normal,30,90")
     (tmp_path / "manifest.csv").write_text("\n".join(rows) + "\n")
-    lib = build([tmp_path])
+    lib = LibraryBuilder().build([tmp_path])
     line = load_curve("line:length=30")
     m, r = synthesize(lib, line, planner="graph")
     assert r["end_gap_m"] < 0.1 and r["path_deviation_m"]["coverage"] > 0.99
