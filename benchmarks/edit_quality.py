@@ -38,7 +38,7 @@ from motiongraph.errors import MotionGraphError
 from motiongraph.edit import factor
 from motiongraph.resources import shipped_library_dir, shipped_manifest
 from motiongraph.solve import edit_with_constraints
-from motiongraph.spacetime import refine
+from motiongraph.spacetime import SpacetimeRefiner
 
 EDITS = ("circle r3", "arc 90", "straighten", "time x1.2", "time x1.5")
 
@@ -132,7 +132,7 @@ def main():
                     tg = edit_targets(m, fp, edit_transform(f, path, timing=timing), anchors=plant_anchors(m, fp))
                     t = time.perf_counter()
                     from motiongraph.edit import apply_path
-                    rr = refine(res, joints=fp.joints, targets=tg, reference=apply_path(f, path, timing=timing))
+                    rr = SpacetimeRefiner().refine(res, joints=fp.joints, targets=tg, reference=apply_path(f, path, timing=timing))
                     rows.append({"clip": c["file"], "fps": rate, "edit": name, "refine": True,
                                  **measure(m, rr.motion, time.perf_counter() - t), "warned": r["warned"]})
     cols = ["fps", "edit", "refine", "drift_cm", "capture_drift_cm", "same_plants_cm", "skate_cm_s", "new_pops", "max_accel", "p99_accel",

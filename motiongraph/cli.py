@@ -285,7 +285,7 @@ def _edit_with_constraints(f, new, args):
     from .constraints import edit_targets, footplants_for, load_footplants
     from .edit import edit_transform
     from .solve import ConstraintSolver, edit_with_constraints
-    from .spacetime import refine
+    from .spacetime import SpacetimeRefiner
     fp = load_footplants(args.plants, f.motion) if args.plants else footplants_for(f.motion, args.input)
     solver = ConstraintSolver(max_crouch=args.max_crouch, max_stretch=args.max_stretch,
                               calm=None if args.calm == 0 else args.calm)
@@ -301,8 +301,9 @@ def _edit_with_constraints(f, new, args):
               "tall (a shorter path in --timing time, or --max-crouch to cap it)", file=sys.stderr)
     if args.refine:
         tr = edit_transform(f, new, timing=args.timing, offset=args.offset)
-        refined = refine(r, joints=fp.joints, targets=edit_targets(f.motion, fp, tr, instant=args.plant_time),
-                         reference=apply_path(f, new, timing=args.timing, offset=args.offset))
+        refined = SpacetimeRefiner().refine(r, joints=fp.joints,
+                                            targets=edit_targets(f.motion, fp, tr, instant=args.plant_time),
+                                            reference=apply_path(f, new, timing=args.timing, offset=args.offset))
         return refined.motion, r
     return r.motion, r
 

@@ -42,7 +42,7 @@ a pure function, testable alone: :func:`rigid_foot_targets`, :func:`toe_roll` an
 :func:`fit_plans` and :func:`smooth_plans` (the displacement maps), :func:`pelvis_drop`,
 :func:`pelvis_shift` and :func:`lowered_root` (the pelvis), :func:`leg_stretch` (bones), :func:`carry_free_feet` and
 :func:`floor_lift` (the filters on free feet), :func:`solve_legs` (IK); :meth:`ConstraintSolver.solve` composes
-them. The optional spacetime refinement (:func:`motiongraph.spacetime.refine`) smooths the displacement the
+them. The optional spacetime refinement (:class:`motiongraph.spacetime.SpacetimeRefiner`) smooths the displacement the
 constraints add, by Levenberg-Marquardt with a banded Jacobian. A path edit
 (:func:`edit_with_constraints`) runs it on its own, on short windows, wherever the per-frame
 solve makes a knee, ankle or toe faster than :data:`~motiongraph.spacetime.CALM` times the

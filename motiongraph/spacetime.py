@@ -1,7 +1,7 @@
 """Spacetime refinement of solved legs (Gleicher 2001 section 5's spacetime alternative to
 per-frame IK, in the spirit of Lee and Shin's smooth displacement maps): Levenberg-Marquardt
 over rotation-vector offsets of hip, knee and ankle on every frame, with a banded Jacobian
-(:func:`refine`), and its local use on a path edit's fastest frames (:func:`calm_peaks`).
+(:class:`SpacetimeRefiner`), and its local use on a path edit's fastest frames (:func:`calm_peaks`).
 
 Shapes: motions (T, J) frames by joints; targets (T, F, 3) metres, NaN where a joint is
 free; accelerations in m/s^2 from second differences of world positions. The per-frame
@@ -9,6 +9,7 @@ solver it refines is :mod:`motiongraph.solve`.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
@@ -28,7 +29,7 @@ if TYPE_CHECKING:
 CALM = 1.4
 #: seconds a refined window reaches beyond the frames that pass :data:`CALM` on each side
 CALM_PAD = 0.25
-#: :func:`refine`'s weight on the plants (per metre of error) in a window. The refinement
+#: :class:`SpacetimeRefiner`'s weight on the plants (per metre of error) in a window. The refinement
 #: lets a toe start a few millimetres early in the frame it is let go (largest plant error
 #: over the edits it calms: 3-9 mm, 10.5 mm on a held-out strut); 10 holds them within 5 mm
 #: but leaves a held-out walk's x1.5 stretch at 1.76x (1.10x with 3)
@@ -124,10 +125,9 @@ def _levenberg_marquardt(residuals, row_frame: np.ndarray, frames: int, per_fram
 REFINE_EXCESS = 1.5
 
 
-def refine(result: SolveResult, *, joints, targets, smooth: float = 0.3, excess: float = REFINE_EXCESS,
-           iterations: int = 30, tol: float = 1e-2, reference=None, keep=None, hold: float = 3.0,
-           no_worse: bool = True) -> SolveResult:
-    """Optional spacetime refinement of a solved motion.
+@dataclass(frozen=True)
+class SpacetimeRefiner:
+    """Optional spacetime refinement of a solved motion (:meth:`refine`).
 
     Minimises, over small rotation-vector offsets of hip, knee and ankle on all frames,
     ``|constraint error|^2 + smooth * |second difference of the knee, ankle and toe
@@ -146,18 +146,53 @@ def refine(result: SolveResult, *, joints, targets, smooth: float = 0.3, excess:
     solve. It trades a little constraint accuracy for smoother legs where per-frame IK leaves
     a kink.
 
-    ``hold``: the weight on the constraint error (per metre). ``keep`` (T,) bool: frames left
-    exactly as solved (their offsets held at zero), e.g. a window's edges where it joins the
-    rest of a motion (:func:`calm_peaks`). ``no_worse``: where the refined motion's 99th
-    percentile of each frame's largest joint acceleration is above the solved one's, it is
-    solved again with the excess weight doubled, up to :data:`NO_WORSE_TRIES` times, and the
-    try with the lowest kept.
+    Parameters
+    ----------
+    smooth : weight on the second differences of the displacements (per m/frame^2 at 30 fps).
+    excess : weight on accelerations above what each joint had (:data:`REFINE_EXCESS`).
+    iterations : Levenberg-Marquardt Jacobians at most.
+    tol : the share of the cost a step must lower it by to go on.
+    hold : the weight on the constraint error (per metre).
+    no_worse : where the refined motion's 99th percentile of each frame's largest joint
+        acceleration is above the solved one's, it is solved again with the excess weight
+        doubled, up to :data:`NO_WORSE_TRIES` times, and the try with the lowest kept.
+
+    References
+    ----------
+    M. Gleicher, "Motion Path Editing", I3D 2001, section 5 (a spacetime solve in place of
+    per-frame IK); J. Lee, S. Y. Shin, SIGGRAPH 1999 (smooth displacement maps).
     """
-    for name, v in (("smooth", smooth), ("excess", excess), ("tol", tol), ("hold", hold)):
-        if not (np.isfinite(v) and v >= 0):
-            raise MotionGraphError(f"refine: {name} must be a finite value >= 0, got {v}")
-    if int(iterations) != iterations or iterations < 0:
-        raise MotionGraphError(f"refine: iterations must be a whole number >= 0, got {iterations}")
+
+    smooth: float = 0.3
+    excess: float = REFINE_EXCESS
+    iterations: int = 30
+    tol: float = 1e-2
+    hold: float = 3.0
+    no_worse: bool = True
+
+    def __post_init__(self):
+        for name in ("smooth", "excess", "tol", "hold"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not (
+                    np.isfinite(v) and v >= 0):
+                raise MotionGraphError(f"SpacetimeRefiner: {name} must be a finite value >= 0, got {v!r}")
+        it = self.iterations
+        if isinstance(it, bool) or not isinstance(it, (int, np.integer)) or it < 0:
+            raise MotionGraphError(f"SpacetimeRefiner: iterations must be a whole number >= 0, got {it!r}")
+
+    def refine(self, result: SolveResult, *, joints, targets, reference=None, keep=None) -> SolveResult:
+        """``result`` (a :class:`~motiongraph.solve.SolveResult`) refined towards ``targets``
+        (T, F, 3) of ``joints``; ``reference``: the unconstrained edit the displacements are
+        measured from (default the solved motion itself); ``keep`` (T,) bool: frames left
+        exactly as solved (their offsets held at zero), e.g. a window's edges where it joins
+        the rest of a motion (:func:`calm_peaks`)."""
+        return _refine(result, joints=joints, targets=targets, smooth=self.smooth, excess=self.excess,
+                       iterations=int(self.iterations), tol=self.tol, reference=reference, keep=keep,
+                       hold=self.hold, no_worse=bool(self.no_worse))
+
+
+def _refine(result, *, joints, targets, smooth, excess, iterations, tol, reference, keep, hold, no_worse):
+    """:meth:`SpacetimeRefiner.refine` with the refiner's parameters, checked there."""
     m = result.motion
     sk = m.skeleton
     T = m.num_frames
@@ -294,7 +329,12 @@ def refine(result: SolveResult, *, joints, targets, smooth: float = 0.3, excess:
     return SolveResult(out, *target_errors(out, joints, targets))
 
 
-#: how many times :func:`refine` doubles its excess weight where its result's 99th-percentile
+
+#: the refiner :func:`calm_peaks` uses on its windows: the plants held with :data:`CALM_HOLD`,
+#: no second try (each window is kept only where it calms the legs)
+_CALM_REFINER = SpacetimeRefiner(hold=CALM_HOLD, no_worse=False)
+
+#: how many times :class:`SpacetimeRefiner` doubles its excess weight where its result's 99th-percentile
 #: acceleration is above the per-frame solve's (a backwards walk straightened at 30 fps:
 #: 35.66 against 35.57 m/s^2 at 1.5)
 NO_WORSE_TRIES = 2
@@ -325,7 +365,7 @@ class CalmWindows(NamedTuple):
 
 def calm_peaks(result: SolveResult, *, joints, targets, reference, limit: float,
                pad: float = CALM_PAD, skip=None) -> tuple:
-    """``result`` with its legs refined (:func:`refine`) on short windows around the frames
+    """``result`` with its legs refined (:class:`SpacetimeRefiner`) on short windows around the frames
     where a knee, ankle or toe accelerates faster than ``limit`` (m/s^2) and faster than in
     ``reference`` (the unconstrained edit, (T, ...) Motion) on that frame: what per-frame IK
     added there, not the motion's own; frames ``skip`` (K,) and their neighbours are never
@@ -378,8 +418,8 @@ def calm_peaks(result: SolveResult, *, joints, targets, reference, limit: float,
         if b_ < T:
             keep[-CALM_EDGE:] = True
         piece = result._replace(motion=m[a_:b_], max_error=0.0, errors=result.errors[a_:b_])
-        done = refine(piece, joints=joints, targets=targets[a_:b_], reference=reference[a_:b_], keep=keep,
-                      hold=CALM_HOLD, no_worse=False)
+        done = _CALM_REFINER.refine(piece, joints=joints, targets=targets[a_:b_], reference=reference[a_:b_],
+                                    keep=keep)
         # kept only where it lowers the window's fastest leg joint (the refinement's penalty is
         # soft: a held-out walk x1.5 at 24 fps, its knee calmed, had its toe 2% faster)
         if _leg_accelerations(done.motion, below)[1:-1].max() < _leg_accelerations(piece.motion, below)[1:-1].max():

@@ -15,7 +15,7 @@ from motiongraph.edit import apply_path, edit_transform, factor
 from motiongraph.errors import MotionGraphError
 from motiongraph.ik import two_bone
 from motiongraph.solve import ConstraintSolver, cleanup, edit_with_constraints
-from motiongraph.spacetime import CALM, calm_peaks, refine
+from motiongraph.spacetime import CALM, SpacetimeRefiner, calm_peaks
 
 from conftest import load
 from motiongraph.resources import shipped_clip
@@ -262,7 +262,7 @@ def test_refine_smooths_the_legs_and_holds_the_plants(clip, fps):
     r = edit_with_constraints(f, longer, timing="time", footplants=fp,
                               solver=ConstraintSolver(calm=None))    # per-frame IK alone
     targets = edit_targets(m, fp, edit_transform(f, longer, timing="time"))
-    r2 = refine(r, joints=fp.joints, targets=targets, reference=apply_path(f, longer, timing="time"))
+    r2 = SpacetimeRefiner().refine(r, joints=fp.joints, targets=targets, reference=apply_path(f, longer, timing="time"))
     if fps == 30.0:   # at 120 fps per-frame IK is already as smooth (README: --refine)
         assert _p99_accel(r2.motion) < _p99_accel(r.motion)      # smoother than per-frame IK
     assert metrics.footplant_drift(r2.motion).mean <= 1.0         # plants held (cm)
@@ -285,8 +285,8 @@ def test_refine_takes_accelerations_down_not_back_to_the_raw_edit():
     r = edit_with_constraints(f, circle, footplants=fp)
     targets = edit_targets(m, fp, edit_transform(f, circle))
     ref = apply_path(f, circle)
-    kept = refine(r, joints=fp.joints, targets=targets, reference=ref)
-    plain = refine(r, joints=fp.joints, targets=targets, reference=ref, excess=0.0)
+    kept = SpacetimeRefiner().refine(r, joints=fp.joints, targets=targets, reference=ref)
+    plain = SpacetimeRefiner(excess=0.0).refine(r, joints=fp.joints, targets=targets, reference=ref)
     assert _p99_accel(kept.motion) <= _p99_accel(r.motion) < _p99_accel(plain.motion)
     assert metrics.pops(kept.motion).max < metrics.pops(r.motion).max
     assert kept.max_error < 0.01 and metrics.footplant_drift(kept.motion).mean <= 0.1
@@ -307,8 +307,8 @@ def test_refine_tries_again_where_its_99th_percentile_is_above_per_frame_ik():
 
     def p99(motion):
         return float(np.percentile(metrics.pops(motion).per_frame, 99))
-    once = refine(r, joints=fp.joints, targets=targets, reference=ref, no_worse=False)
-    kept = refine(r, joints=fp.joints, targets=targets, reference=ref)
+    once = SpacetimeRefiner(no_worse=False).refine(r, joints=fp.joints, targets=targets, reference=ref)
+    kept = SpacetimeRefiner().refine(r, joints=fp.joints, targets=targets, reference=ref)
     assert p99(once.motion) > p99(r.motion) >= p99(kept.motion)
     assert kept.max_error < 0.01 and metrics.footplant_drift(kept.motion).mean <= 0.1
 
@@ -322,11 +322,12 @@ def test_refine_leaves_the_frames_it_is_told_to_keep_exactly_as_solved():
     targets = edit_targets(m, fp, edit_transform(f, longer, timing="time"))
     keep = np.zeros(m.num_frames, dtype=bool)
     keep[:30] = keep[-30:] = True
-    out = refine(r, joints=fp.joints, targets=targets, reference=apply_path(f, longer, timing="time"), keep=keep)
+    out = SpacetimeRefiner().refine(r, joints=fp.joints, targets=targets, reference=apply_path(f, longer, timing="time"),
+                                    keep=keep)
     same = np.all(out.motion.rotations == r.motion.rotations, axis=(1, 2))
     assert same[keep].all() and not same[~keep].all()         # kept exactly; the rest refined
     with pytest.raises(MotionGraphError, match="keep"):
-        refine(r, joints=fp.joints, targets=targets, keep=keep[:-1])
+        SpacetimeRefiner().refine(r, joints=fp.joints, targets=targets, keep=keep[:-1])
 
 
 def _giant_60_x15(**options):
@@ -408,7 +409,7 @@ def test_a_local_refinement_that_speeds_the_legs_up_is_not_kept(monkeypatch):
         knee = m.skeleton.legs["left"].knee
         rot[len(rot) // 2, knee] = quat.mul(rot[len(rot) // 2, knee], quat.exp(np.array([0.3, 0.0, 0.0])))
         return piece._replace(motion=piece.motion.with_(rotations=rot))
-    monkeypatch.setattr(spacetime, "refine", jolting)
+    monkeypatch.setattr(spacetime, "_refine", jolting)
     _, res, ratio = _giant_60_x15()
     assert len(res.calmed) == 0 and np.array_equal(res.motion.rotations, ik.motion.rotations) and ratio > 1.5
 
@@ -1373,10 +1374,10 @@ def test_infinite_targets_and_bad_refine_options_are_refused():
     bad[np.isfinite(bad[..., 0])[:, 0].argmax(), 0] = np.inf
     with pytest.raises(MotionGraphError, match="infinite"):
         ConstraintSolver().solve(m, joints=fp.joints, targets=bad)
-    r = ConstraintSolver().solve(m, joints=fp.joints, targets=tg)
-    for opt in ({"smooth": float("nan")}, {"excess": -1.0}, {"iterations": -1}, {"tol": float("inf")}):
-        with pytest.raises(MotionGraphError, match=next(iter(opt))):
-            refine(r, joints=fp.joints, targets=tg, **opt)
+    for opt in ({"smooth": float("nan")}, {"excess": -1.0}, {"iterations": -1}, {"iterations": 2.5},
+                {"tol": float("inf")}, {"hold": True}):
+        with pytest.raises(MotionGraphError, match="SpacetimeRefiner: " + next(iter(opt))):
+            SpacetimeRefiner(**opt)
 
 
 def test_hand_overs_between_plants_are_spread_not_jumped():
