@@ -3,7 +3,7 @@
 A :class:`Library` holds :class:`Clip` s (motion resampled to the library's fps, 30 by
 default; footplants; category and style; optionally mirrored copies, which turn left
 turns into right turns) and the transitions found between them
-(:mod:`motiongraph.graph`). :func:`build` makes one from BVH files or folders (the
+(:mod:`motiongraph.graph`). :class:`LibraryBuilder` makes one from BVH files or folders (the
 shipped library by default); :func:`save` / :func:`load` keep it as compact arrays
 (``arrays.npz``, no pickle) plus JSON metadata (``library.json``) recording a hash of
 the inputs and parameters, so a rebuild with nothing changed is instant, a changed clip
@@ -384,7 +384,7 @@ def build_params(*, fps: float = 30.0, mirror: bool = False, categories=DEFAULT_
                  threshold: float | None = None, threshold_factor: float = 2.5, separation: float = 0.5,
                  min_loop: float = 1.0, legs=None) -> dict:
     """The build parameters as a library records them (and hashes them into its key);
-    the same defaults as :func:`build`. Raises :class:`MotionGraphError` for a value out of
+    the same defaults as :class:`LibraryBuilder`. Raises :class:`MotionGraphError` for a value out of
     its range (a NaN window or separation, a threshold that is not a positive distance)."""
     checks = (("fps", fps, False), ("window", window, False), ("threshold_factor", threshold_factor, False),
               ("separation", separation, True), ("min_loop", min_loop, True))
@@ -673,7 +673,7 @@ def _mirror_discrepancy(clips) -> float:
 def from_clips(clips, *, params: dict | None = None, key: str = "", scheduler: str | None = None,
                workers: int | None = None, client=None, search: str = "auto", progress=None) -> Library:
     """Find the transitions among ready :class:`Clip` s (one skeleton and fps) and make a
-    :class:`Library`. ``params`` as :func:`build` records them (defaults filled in)."""
+    :class:`Library`. ``params`` as :meth:`LibraryBuilder.build` records them (defaults filled in)."""
     clips = tuple(clips)
     if not clips:
         raise LibraryError("a library needs at least one clip")
