@@ -462,6 +462,17 @@ class LibraryBuilder:
     legs: tuple | None = None
 
     def __post_init__(self):
+        if isinstance(self.categories, str):                  # one category named alone
+            object.__setattr__(self, "categories", (self.categories,))
+        elif self.categories is not None:
+            try:
+                cats = tuple(self.categories)
+            except TypeError:
+                raise LibraryError(f"LibraryBuilder: categories: expected category names (or None: all), "
+                                   f"got {self.categories!r}") from None
+            if not all(isinstance(c, str) for c in cats):
+                raise LibraryError(f"LibraryBuilder: categories: expected category names, got {self.categories!r}")
+            object.__setattr__(self, "categories", cats)
         self.params()                   # a value out of its range raises here, not mid-build
 
     def params(self) -> dict:

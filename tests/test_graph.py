@@ -345,6 +345,11 @@ def test_the_builder_and_build_params_share_defaults():
     for name, p in params.items():
         assert fields[name] == p.default, name
     assert LibraryBuilder().params() == build_params()
+    assert LibraryBuilder(categories="walk").categories == ("walk",)          # one named alone, not its letters
+    assert LibraryBuilder(categories=["walk", "run"]).params()["categories"] == ["run", "walk"]
+    for bad in (5, [1, 2]):
+        with pytest.raises(LibraryError, match="LibraryBuilder: categories: expected category names"):
+            LibraryBuilder(categories=bad)
 
 
 @pytest.mark.parametrize("tamper", ["fps", "offset", "units", "footplant_joints", "params", "window"])
