@@ -353,11 +353,14 @@ class CandidateSearch:
     def __init__(self, n_components: int = 24, slack: float = 1.1, sample: int = 20000, chunk: int | None = None,
                  random_state: int = 0):
         if not (isinstance(n_components, int) and n_components >= 1):
-            raise LibraryError(f"n_components must be a positive integer, got {n_components!r}")
-        if not (np.isfinite(slack) and slack >= 1.0):
-            raise LibraryError(f"slack must be a number >= 1, got {slack!r}")
+            raise LibraryError(f"CandidateSearch: n_components must be a positive integer, got {n_components!r}")
+        if isinstance(slack, bool) or not isinstance(slack, (int, float, np.integer, np.floating)) or not (
+                np.isfinite(slack) and slack >= 1.0):
+            raise LibraryError(f"CandidateSearch: slack must be a number >= 1, got {slack!r}")
+        if isinstance(sample, bool) or not isinstance(sample, (int, np.integer)) or sample < 1:
+            raise LibraryError(f"CandidateSearch: sample must be a positive integer, got {sample!r}")
         if chunk is not None and not (isinstance(chunk, (int, np.integer)) and chunk >= 1):
-            raise LibraryError(f"chunk must be a positive integer or None, got {chunk!r}")
+            raise LibraryError(f"CandidateSearch: chunk must be a positive integer or None, got {chunk!r}")
         self.n_components, self.slack, self.sample = n_components, float(slack), int(sample)
         self.chunk, self.random_state = None if chunk is None else int(chunk), int(random_state)
         self.stats_: SearchStats | None = None

@@ -145,6 +145,29 @@ class Planner:
     width: int = 128
     snap_deg: float = 1.5
 
+    def __post_init__(self):
+        name = type(self).__name__
+        for field in ("horizon", "samples", "beam", "width"):
+            v = getattr(self, field)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+                raise MotionGraphError(f"{name}: {field} must be a whole number >= 1, got {v!r}")
+        for field in ("heading_weight", "turn_weight", "rate_weight", "switch_penalty", "snap_deg"):
+            v = getattr(self, field)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not (
+                    np.isfinite(v) and v >= 0):
+                raise MotionGraphError(f"{name}: {field} must be a finite number >= 0, got {v!r}")
+        v = self.overrun
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating))
+                              or not np.isfinite(v) or v < 0):
+            raise MotionGraphError(f"{name}: overrun must be None or metres >= 0, got {v!r}")
+        try:
+            rates = np.asarray(self.rates_deg, dtype=float)
+        except (TypeError, ValueError):
+            rates = np.array([np.nan])
+        if rates.ndim != 1 or not len(rates) or not np.all(np.isfinite(rates)):
+            raise MotionGraphError(f"{name}: rates_deg must be turning rates in degrees per metre, "
+                                   f"got {self.rates_deg!r}")
+
     def options(self, family: GaitFamily, half: int, seed: int = 0):
         """The rate options of one parity: cycles and weights (R, 2) and the rates (R,) rad/m.
 
@@ -207,9 +230,6 @@ class Planner:
         if not isinstance(family, GaitFamily):
             raise MotionGraphError(f"family: expected a GaitFamily (Library.family()), got {type(family).__name__}")
         check_path(target, "target")
-        if self.horizon < 1 or self.samples < 1 or self.beam < 1:
-            raise MotionGraphError(f"horizon, samples and beam must be at least 1, got {self.horizon}, "
-                                   f"{self.samples}, {self.beam}")
         tgt = _Target(target)
         overrun = walk_overrun(self.overrun, tgt.length)
         halves = self._tables(family, seed)

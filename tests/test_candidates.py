@@ -99,8 +99,11 @@ def test_auto_picks_the_exhaustive_search_for_small_libraries(real):
     assert choose_search(feats, thr, "candidates")[0] == "candidates"
     with pytest.raises(LibraryError, match="search must be one of"):
         choose_search(feats, thr, "fastest")
-    with pytest.raises(LibraryError, match="slack"):
-        CandidateSearch(slack=0.5)
+    for bad, words in (({"slack": 0.5}, "CandidateSearch: slack must be a number >= 1, got 0.5"),
+                       ({"slack": "1.2"}, "slack must be"), ({"sample": 0}, "CandidateSearch: sample must be"),
+                       ({"sample": 2.5}, "sample must be"), ({"n_components": 0}, "n_components must be")):
+        with pytest.raises(LibraryError, match=words):
+            CandidateSearch(**bad)
     # the share the automatic choice reads does not depend on how the search is batched
     shares = {CandidateSearch(chunk=c).fit(feats, thr).neighbour_share() for c in (7, 256, 4096)}
     assert len(shares) == 1 and 0.0 < shares.pop() <= 1.0

@@ -164,10 +164,20 @@ def test_planner_is_deterministic_and_seeded(family):
     assert np.array_equal(a.cycles, b.cycles) and np.array_equal(a.weights, b.weights)
 
 
-def test_planner_parameters_are_validated(family):
+def test_planner_parameters_are_validated_when_it_is_made():
     from motiongraph.errors import MotionGraphError
-    with pytest.raises(MotionGraphError, match="at least 1"):
-        Planner(horizon=0).plan(family, load_curve("line:length=5"))
+    from motiongraph.steer import RandomPlanner
+    for bad, words in (({"horizon": 0}, "Planner: horizon must be a whole number >= 1, got 0"),
+                       ({"samples": 2.0}, "samples must be a whole number"), ({"beam": True}, "beam must be"),
+                       ({"width": -3}, "width must be"), ({"heading_weight": float("nan")}, "heading_weight must be"),
+                       ({"switch_penalty": -1.0}, "switch_penalty must be a finite number >= 0"),
+                       ({"overrun": -0.5}, "overrun must be None or metres >= 0"),
+                       ({"rates_deg": ()}, "rates_deg must be turning rates"),
+                       ({"rates_deg": ("fast",)}, "rates_deg must be"), ({"rates_deg": (float("inf"),)}, "rates_deg")):
+        with pytest.raises(MotionGraphError, match=words):
+            Planner(**bad)
+    with pytest.raises(MotionGraphError, match="RandomPlanner: horizon"):
+        RandomPlanner(horizon=0)
 
 
 # -- synthesis reports and endings -----------------------------------------------------------
