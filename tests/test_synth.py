@@ -315,6 +315,29 @@ def test_a_warm_cache_reads_no_clip_again_and_a_rewritten_clip_is_rebuilt(tmp_pa
     assert L.cached([clips])[1] == "cached"
 
 
+def test_a_clip_changed_moments_before_it_is_hashed_is_hashed_again(tmp_path, monkeypatch):
+    # git's "racy" case: a file rewritten within the stamps' resolution of its hashing could
+    # change again unseen, so its hash is not kept; one changed long enough before is
+    import shutil
+    from pathlib import Path
+    import motiongraph.library as L
+    from motiongraph.resources import shipped_clip
+    monkeypatch.setenv("MOTIONGRAPH_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(L, "RACY_NS", 60 * 10 ** 9)              # a minute: the copies are all fresh
+    clips = tmp_path / "clips"
+    clips.mkdir()
+    shutil.copy(shipped_clip("dataset-2_walk_normal_001"), clips / "a.bvh")
+    assert L.cached([clips])[1] == "built"
+    read = []
+    real = L.read_regular
+    monkeypatch.setattr(L, "read_regular", lambda path, *a, **k: read.append(Path(path).name) or real(path, *a, **k))
+    assert L.cached([clips])[1] == "cached" and "a.bvh" in read          # hashed again, not trusted
+    monkeypatch.setattr(L, "RACY_NS", 0)
+    L.cached([clips])                                                       # now old enough: recorded
+    read.clear()
+    assert L.cached([clips])[1] == "cached" and "a.bvh" not in read
+
+
 def test_saved_arrays_are_read_as_views_of_the_checked_bytes():
     import io
     import zipfile
