@@ -235,6 +235,9 @@ def test_planners_are_objects_with_checked_parameters(library):
     with pytest.raises(MotionGraphError, match="planner: expected one of auto, gait, graph, a steer.Planner or a "
                                                "planner.GraphPlanner, got 'steer'"):
         synthesize(library, curve, planner="steer")
+    for bad in (float("nan"), "90", True):
+        with pytest.raises(MotionGraphError, match="end_facing: expected a heading in radians"):
+            synthesize(library, curve, end_facing=bad)
     # a planner object is used with its own parameters: the gait planner's, and the graph's
     # with a shorter horizon, plan otherwise than their defaults
     a, ra = synthesize(library, curve, planner="graph", raw=True, clean=False)
