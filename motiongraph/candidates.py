@@ -45,6 +45,7 @@ import numpy as np
 
 from .errors import LibraryError
 from .graph import _gather, _records, _ticker, aligned_rms, blas_parallel, clip_slices, costs_among
+from .util import is_real, is_whole
 
 __all__ = ["CandidateSearch", "SearchStats", "recall"]
 
@@ -354,10 +355,9 @@ class CandidateSearch:
                  random_state: int = 0):
         if not (isinstance(n_components, int) and n_components >= 1):
             raise LibraryError(f"CandidateSearch: n_components must be a positive integer, got {n_components!r}")
-        if isinstance(slack, bool) or not isinstance(slack, (int, float, np.integer, np.floating)) or not (
-                np.isfinite(slack) and slack >= 1.0):
+        if not (is_real(slack) and slack >= 1.0):
             raise LibraryError(f"CandidateSearch: slack must be a number >= 1, got {slack!r}")
-        if isinstance(sample, bool) or not isinstance(sample, (int, np.integer)) or sample < 1:
+        if not is_whole(sample) or sample < 1:
             raise LibraryError(f"CandidateSearch: sample must be a positive integer, got {sample!r}")
         if chunk is not None and not (isinstance(chunk, (int, np.integer)) and chunk >= 1):
             raise LibraryError(f"CandidateSearch: chunk must be a positive integer or None, got {chunk!r}")

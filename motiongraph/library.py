@@ -335,9 +335,9 @@ RACY_NS = 2_000_000_000
 class _HashIndex:
     """The input files' hashes by their stat stamps, kept in the cache folder
     (``hashes.json``) so a cached library's key is found without reading every clip again.
-    Unreadable or malformed: started afresh; written atomically, at most
-    :data:`MAX_INDEXED` files (the most recently hashed kept); a write that fails is
-    skipped (the index only saves time)."""
+    Unreadable or malformed: started afresh; written atomically (the cache folder made if
+    need be), at most :data:`MAX_INDEXED` files (the most recently hashed kept); a write that
+    fails is skipped (the index only saves time)."""
 
     MAX_INDEXED = 20000
 
@@ -357,6 +357,7 @@ class _HashIndex:
             return
         files = dict(list(self.table.items())[-self.MAX_INDEXED:])
         try:
+            make_folder(self.file.parent)
             atomic_write_text(self.file, json.dumps({"format": "motiongraph-hashes", "files": files}) + "\n")
         except (OSError, MotionGraphError):
             pass
@@ -377,6 +378,15 @@ def _key(entries, params, known: dict | None = None) -> str:
         if ann.is_file():
             h.update(_file_hash(ann, MAX_TEXT_BYTES, known).encode())
     return h.hexdigest()
+
+
+def _indexed_key(entries, params) -> str:
+    """:func:`_key`, the input files' hashes taken from and kept in the cache folder's
+    :class:`_HashIndex` (a file unchanged since it was hashed is not read again)."""
+    index = _HashIndex(cache_dir() / "hashes.json")
+    key = _key(entries, params, index.table)
+    index.save()
+    return key
 
 
 # -- build -------------------------------------------------------------------------
@@ -510,7 +520,7 @@ def _build(sources, *, fps, mirror, categories, window, threshold, threshold_fac
     params = build_params(fps=fps, mirror=mirror, categories=categories, window=window, threshold=threshold,
                           threshold_factor=threshold_factor, separation=separation, min_loop=min_loop, legs=legs)
     fps = params["fps"]                         # checked and a float (a "30" from a config file)
-    key = _key(entries, params)
+    key = _indexed_key(entries, params)        # the caller's key came from the same index: not read again
     from .classify import category_from_name, classify, retarget, skeleton_difference
     clips, report, foreign = [], [], []
     skeleton, reference = None, None
@@ -948,7 +958,7 @@ def load_or_build(folder, sources=None, *, builder: LibraryBuilder | None = None
     folder = Path(folder)
     builder = _expect_builder(builder)
     entries = collect_sources(sources, categories=builder.categories)
-    current = None if force else _load_current(folder, _key(entries, builder.params()))
+    current = None if force else _load_current(folder, _indexed_key(entries, builder.params()))
     if current is not None:
         return current, False
     lib = builder.build(sources, entries=entries, scheduler=scheduler, workers=workers, search=search,
@@ -967,15 +977,7 @@ def cached(sources=None, *, builder: LibraryBuilder | None = None) -> tuple:
     be read, or ``"built, not cached (...)"`` when the cache folder cannot be written."""
     builder = _expect_builder(builder)
     entries = collect_sources(sources, categories=builder.categories)
-    index = _HashIndex(cache_dir() / "hashes.json")
-    try:
-        return _cached(sources, entries, builder, index)
-    finally:
-        index.save()            # after a build too, when the cache folder has just been made
-
-
-def _cached(sources, entries, builder, index) -> tuple:
-    key = _key(entries, builder.params(), index.table)
+    key = _indexed_key(entries, builder.params())
     folder = cache_dir() / "libraries" / key[:24]
     corrupt = []
     lib = _load_current(folder, key, corrupt)

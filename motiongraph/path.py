@@ -24,8 +24,9 @@ import numpy as np
 from scipy.interpolate import BSpline, make_lsq_spline
 
 from . import quat
-from .errors import CurveError
+from .errors import CurveError, MotionGraphError
 from .memo import memo
+from .util import is_real
 
 __all__ = ["Path", "Fit", "fit_path", "default_knot_count", "travel_parameter", "trim_to_length", "check_path"]
 
@@ -510,6 +511,13 @@ def fit_path(motion, *, knots: int | None = None, source: str = "root", knot_spa
     if n < 1:
         raise CurveError(f"knots must be at least 1, got {knots}")
     return Fit(Path.fit(u, g, n), u)
+
+
+def check_overrun(overrun, owner: str) -> None:
+    """A planner's ``overrun`` parameter is None or metres >= 0, else a
+    :class:`MotionGraphError` naming ``owner``."""
+    if overrun is not None and not (is_real(overrun) and overrun >= 0):
+        raise MotionGraphError(f"{owner}: overrun must be None or metres >= 0, got {overrun!r}")
 
 
 def walk_overrun(overrun, length: float) -> float:

@@ -24,7 +24,8 @@ import numpy as np
 from .blend import Piece, Placement, compose
 from .errors import MotionGraphError
 from .memo import memo
-from .path import check_path, fit_path, walk_overrun
+from .path import check_overrun, check_path, fit_path, walk_overrun
+from .util import is_real
 
 __all__ = ["Plan", "GraphPlanner", "RandomGraphPlanner"]
 
@@ -272,16 +273,12 @@ class GraphPlanner:
                                   ("transition_penalty", 0.0, False), ("pull", 0.0, False),
                                   ("facing_weight", 0.0, False)):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not np.isfinite(v) \
-                    or (v <= low if strict else v < low):
+            if not is_real(v) or (v <= low if strict else v < low):
                 raise MotionGraphError(f"{type(self).__name__}: {name} must be a finite number "
                                        f"{'>' if strict else '>='} {low:g}, got {v!r}")
         if self.pull > 1.0:
             raise MotionGraphError(f"{type(self).__name__}: pull must be from 0 to 1, got {self.pull!r}")
-        v = self.overrun
-        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating))
-                              or not np.isfinite(v) or v < 0):
-            raise MotionGraphError(f"{type(self).__name__}: overrun must be None or metres >= 0, got {v!r}")
+        check_overrun(self.overrun, type(self).__name__)
 
     def plan(self, library, target, *, categories=None, styles=None, seed: int = 0,
              start_facing: float | None = None, end_facing: float | None = None,

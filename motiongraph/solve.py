@@ -66,7 +66,7 @@ from .kinematics import (bone_offsets, fk_update, fk_update_deferred, local_root
                          translated_positions)
 from .memo import memo
 from .spacetime import CALM, calm_peaks
-from .util import remembered, smoothstep
+from .util import is_real, remembered, smoothstep
 
 __all__ = ["SolveResult", "Reach", "Crouch", "Stretch", "ConstraintSolver", "cleanup", "edit_with_constraints",
            "ease_weights"]
@@ -1150,21 +1150,19 @@ class ConstraintSolver:
     calm: float | None = CALM
 
     def __post_init__(self):
-        def number(v):
-            return not isinstance(v, bool) and isinstance(v, (int, float, np.integer, np.floating)) and np.isfinite(v)
         for name, top in (("max_crouch", np.inf), ("max_shift", np.inf), ("max_stretch", STRETCH_LIMIT),
                           ("blend", np.inf), ("tolerance", np.inf), ("crouch_notice", np.inf), ("reach", 1.0),
                           ("clearance", np.inf), ("smooth", 1.0), ("reach_slack", 1.0), ("map_tolerance", 1.0)):
             v = getattr(self, name)
             if v is None and name in ("tolerance", "clearance", "reach_slack", "map_tolerance"):
                 continue
-            if not (number(v) and 0.0 <= v <= top):
+            if not (is_real(v) and 0.0 <= v <= top):
                 raise MotionGraphError(f"ConstraintSolver: {name}: expected a finite value from 0 to {top:g}, "
                                        f"got {v!r}")
         if self.map_tolerance is not None and self.map_tolerance <= 0.0:
             raise MotionGraphError(f"ConstraintSolver: map_tolerance: expected metres above 0 (None: no B-spline "
                                    f"map), got {self.map_tolerance!r}")
-        if self.calm is not None and not (number(self.calm) and self.calm >= 1.0):
+        if self.calm is not None and not (is_real(self.calm) and self.calm >= 1.0):
             raise MotionGraphError(f"ConstraintSolver: calm: expected a multiple of the capture's largest acceleration "
                                    f"of at least 1 (None: never refine), got {self.calm!r}")
 

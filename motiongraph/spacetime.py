@@ -18,6 +18,7 @@ from . import metrics, quat
 from .constraints import target_errors
 from .errors import MotionGraphError
 from .kinematics import bone_offsets, subtree
+from .util import is_real, is_whole
 
 if TYPE_CHECKING:
     from .solve import SolveResult
@@ -173,11 +174,10 @@ class SpacetimeRefiner:
     def __post_init__(self):
         for name in ("smooth", "excess", "tol", "hold"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not (
-                    np.isfinite(v) and v >= 0):
+            if not (is_real(v) and v >= 0):
                 raise MotionGraphError(f"SpacetimeRefiner: {name} must be a finite value >= 0, got {v!r}")
         it = self.iterations
-        if isinstance(it, bool) or not isinstance(it, (int, np.integer)) or it < 0:
+        if not is_whole(it) or it < 0:
             raise MotionGraphError(f"SpacetimeRefiner: iterations must be a whole number >= 0, got {it!r}")
 
     def refine(self, result: SolveResult, *, joints, targets, reference=None, keep=None) -> SolveResult:

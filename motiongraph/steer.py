@@ -38,7 +38,8 @@ import numpy as np
 
 from .errors import MotionGraphError
 from .gait import GaitFamily, _rot2
-from .path import check_path, walk_overrun
+from .path import check_overrun, check_path, walk_overrun
+from .util import is_real, is_whole
 
 __all__ = ["Planner", "RandomPlanner", "GaitPlan", "DEFAULT_RATES_DEG"]
 
@@ -149,17 +150,13 @@ class Planner:
         name = type(self).__name__
         for field in ("horizon", "samples", "beam", "width"):
             v = getattr(self, field)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+            if not is_whole(v) or v < 1:
                 raise MotionGraphError(f"{name}: {field} must be a whole number >= 1, got {v!r}")
         for field in ("heading_weight", "turn_weight", "rate_weight", "switch_penalty", "snap_deg"):
             v = getattr(self, field)
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not (
-                    np.isfinite(v) and v >= 0):
+            if not (is_real(v) and v >= 0):
                 raise MotionGraphError(f"{name}: {field} must be a finite number >= 0, got {v!r}")
-        v = self.overrun
-        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating))
-                              or not np.isfinite(v) or v < 0):
-            raise MotionGraphError(f"{name}: overrun must be None or metres >= 0, got {v!r}")
+        check_overrun(self.overrun, name)
         try:
             rates = np.asarray(self.rates_deg, dtype=float)
         except (TypeError, ValueError):

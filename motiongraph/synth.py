@@ -35,6 +35,7 @@ from .edit import factor
 from .errors import MotionGraphError
 from .path import check_path
 from .solve import cleanup, edit_with_constraints
+from .util import is_real
 
 __all__ = ["synthesize", "PLANNERS"]
 
@@ -177,8 +178,7 @@ def synthesize(library, curve, *, seed: int = 0, categories=None, styles=None, s
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) < 2 ** 63:
         raise MotionGraphError(f"seed: expected a whole number from 0, got {seed!r}")
     for key, v in (("start_facing", start_facing), ("end_facing", end_facing)):
-        if v is not None and (isinstance(v, bool) or not (isinstance(v, (int, float, np.integer, np.floating))
-                                                          and np.isfinite(v))):
+        if v is not None and not is_real(v):
             raise MotionGraphError(f"{key}: expected a heading in radians, got {v!r}")
     categories = [categories] if isinstance(categories, str) else categories
     styles = [styles] if isinstance(styles, str) else styles

@@ -6,7 +6,20 @@ import tempfile
 from pathlib import Path
 
 __all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_write_chunks", "make_folder", "smoothstep", "read_regular",
-           "MAX_TEXT_BYTES", "remembered"]
+           "MAX_TEXT_BYTES", "remembered", "is_real", "is_whole"]
+
+def is_real(v) -> bool:
+    """``v`` is a finite real number (Python or numpy; a bool or a numeric string is not): the
+    check an algorithm object runs on each numeric parameter before its own range."""
+    import numpy as np
+    return not isinstance(v, bool) and isinstance(v, (int, float, np.integer, np.floating)) and bool(np.isfinite(v))
+
+
+def is_whole(v) -> bool:
+    """``v`` is an integer (Python or numpy; a bool or a float such as 30.0 is not)."""
+    import numpy as np
+    return not isinstance(v, bool) and isinstance(v, (int, np.integer))
+
 
 #: the most a JSON or CSV input (a curve, a manifest, footplant annotations) may hold
 MAX_TEXT_BYTES = 64 << 20

@@ -291,8 +291,6 @@ def test_a_warm_cache_reads_no_clip_again_and_a_rewritten_clip_is_rebuilt(tmp_pa
     clips.mkdir()
     for n in ("dataset-2_walk_normal_001", "dataset-2_walk-turn-left_normal_001"):
         shutil.copy(shipped_clip(n), clips / f"{n}.bvh")
-    lib, how = L.cached([clips])
-    assert how == "built"
     read = []
     real = L.read_regular
 
@@ -300,9 +298,20 @@ def test_a_warm_cache_reads_no_clip_again_and_a_rewritten_clip_is_rebuilt(tmp_pa
         read.append(Path(path).name)
         return real(path, *a, **k)
     monkeypatch.setattr(L, "read_regular", counted)
+
+    def hashed():
+        got = sorted(n for n in read if n.endswith(".bvh"))
+        read.clear()
+        return got
+    lib, how = L.cached([clips])
+    assert how == "built"
+    assert hashed() == sorted(p.name for p in clips.iterdir())    # each hashed once: the build's key from the index
     again, how = L.cached([clips])
     assert how == "cached" and again.key == lib.key
-    assert not [n for n in read if n.endswith(".bvh")], read      # the key came from the stat stamps
+    assert hashed() == []                                           # the key came from the stat stamps
+    saved, rebuilt = L.load_or_build(tmp_path / "lib", [clips])   # a library folder's key: the same index
+    assert rebuilt and saved.key == lib.key and hashed() == []
+    assert L.load_or_build(tmp_path / "lib", [clips])[1] is False and hashed() == []
     # the same size and modification time, other bytes: the change time gives it away
     f = clips / "dataset-2_walk_normal_001.bvh"
     st = f.stat()
