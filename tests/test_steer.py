@@ -158,6 +158,33 @@ def test_random_rates_fail_the_steering_bounds(family, spec):
     assert not (q.turn_agreement >= 0.9 and q.bend_deg_per_m <= smooth_limit(q) and q.shape_mean <= 0.15), q
 
 
+def test_advance_integrates_each_slot_as_the_render_plays_it(family):
+    # the planner integrates the walk a window of slots at a time; a frame that falls on a
+    # slot's start by rounding played one slot in the render and the other in the window,
+    # and the planner's idea of the walk drifted from the walk (a 300 m wander ended 6.6 m
+    # from where the plan thought it was)
+    p = Planner().plan(family, load_curve("wander:length=60,seed=1"))
+    r = family.render(p.cycles, p.weights, start=p.start, heading=p.heading)
+    ground = r.motion.positions[:, r.motion.skeleton.root][:, [0, 2]]
+    state, starts, worst = (0, *p.start, p.heading), [0.0], 0.0
+    for n in range(len(p.cycles)):
+        starts.append(starts[-1] + float(family.slot_durations(p.cycles[n:n + 1], p.weights[n:n + 1],
+                                                               first=n % 2)[0]))
+    for done in range(len(p.cycles) - 1):
+        lo = max(0, done - 1)
+        state = family.advance(p.cycles[lo:done + 2], p.weights[lo:done + 2], done - lo, state, first=lo,
+                               t0=starts[lo])
+        worst = max(worst, float(np.hypot(*(np.array(state[1:3]) - ground[state[0] - 1]))))
+    assert worst < 1e-9
+
+
+def test_planned_walk_stays_on_a_long_curve(family):
+    # hundreds of metres: the walk as planned (no path edit) ends where the curve ends
+    curve = load_curve("wander:length=300,seed=11")
+    q = metrics.plan_quality(raw_walk(family, curve, Planner()), curve)
+    assert q.end_gap <= 0.3 and q.deviation_mean <= 0.2, q
+
+
 def test_planner_is_deterministic_and_seeded(family):
     curve = load_curve("wander:length=40,seed=3")
     a, b = Planner().plan(family, curve, seed=1), Planner().plan(family, curve, seed=1)
