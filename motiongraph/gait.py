@@ -221,9 +221,9 @@ class GaitFamily:
     def _mix(self, cycles: np.ndarray, weights: np.ndarray, t: np.ndarray, first: int = 0):
         """For frame times ``t`` (s from the first slot's start): slot ``n`` and its cycle
         phase ``phi``, the mixed cycles ``idx`` (nf, 2K), their phases ``uu`` (nf, 2K; a
-        neighbour slot's cycles play on past, or start before, their own step), their phase
-        advance since the previous frame ``du`` (nf, 2K) and their weights ``w`` (nf, 2K).
-        Time follows each slot's blended warp, so speed is the blend of captured speeds."""
+        neighbour slot's cycles play on past, or start before, their own step) and their
+        weights ``w`` (nf, 2K); and ``path``, what :meth:`_increments` integrates. Time follows
+        each slot's blended warp, so speed is the blend of captured speeds."""
         N, K = cycles.shape
         Tb, lo, hi, D = self._slots(cycles, weights, first)
         T0 = np.r_[0.0, np.cumsum(D)]
@@ -247,13 +247,24 @@ class GaitFamily:
         dt = 1.0 / self.fps
         phi = self._phase_at(Tb, n, x_own)
         phi_o = self._phase_at(Tb, other, x_oth)
-        du_own = phi - self._phase_at(Tb, n, x_own - dt)
-        du_oth = phi_o - self._phase_at(Tb, other, x_oth - dt)
         idx = np.concatenate([cycles[n], cycles[other]], axis=1)
         uu = np.concatenate([np.repeat(phi[:, None], K, 1), np.repeat(phi_o[:, None], K, 1)], axis=1)
         w = np.concatenate([weights[n] * own[:, None], weights[other] * (1.0 - own)[:, None]], axis=1)
-        du = np.concatenate([np.repeat(du_own[:, None], K, 1), np.repeat(du_oth[:, None], K, 1)], axis=1)
-        return n, phi, idx, uu, du, w
+        # the path since the previous frame: each slot walks its own step, start to end (the
+        # planner's tables), so a frame whose interval began in the previous slot takes that
+        # slot's last stretch of step and its own first (on the own slot's warp alone, the
+        # stretch before its step's start came from the margin of the slot's own cycles: a
+        # sway of 1.6 cm left and right a step and 0.8 mm of length a step the tables did not have)
+        tail = (since < dt) & (n > 0)
+        prev = np.maximum(n - 1, 0)
+        start = self._phase_at(Tb, n, np.maximum(x_own - dt, Tb[n, lo[n]]))
+        end_prev = (hi[prev] - En) / Pn
+        start_prev = np.where(tail, self._phase_at(Tb, prev, Tb[prev, hi[prev]] - (dt - since)), end_prev)
+        path = (np.concatenate([cycles[n], cycles[prev]], axis=1),
+                np.concatenate([np.repeat(phi[:, None], K, 1), np.repeat(end_prev[:, None], K, 1)], axis=1),
+                np.concatenate([np.repeat(start[:, None], K, 1), np.repeat(start_prev[:, None], K, 1)], axis=1),
+                np.concatenate([weights[n], weights[prev] * tail[:, None]], axis=1))
+        return n, phi, idx, uu, w, path
 
     def _pos(self, uu: np.ndarray):
         """Sample index and fraction of phases ``uu`` (clipped to the sampled margin)."""
@@ -274,19 +285,18 @@ class GaitFamily:
         fr = fr.reshape(fr.shape + (1,) * (table.ndim - 2))
         return (1 - fr) * table[idx, p0] + fr * table[idx, p0 + 1]
 
-    def _increments(self, idx, uu, du, w):
+    def _increments(self, path):
         """Per frame the change of path heading (rad) and the root's ground step in the path
-        frame (m) since the previous frame, from the cumulative phase tables. The path
-        follows the slot's own cycles only (the first half of the entries, with their slot
-        weights), so it turns exactly as the planner chose; poses still cross-fade."""
-        K = idx.shape[1] // 2
-        idx, uu, du = idx[:, :K], uu[:, :K], du[:, :K]
-        w = w[:, :K] / np.maximum(w[:, :K].sum(axis=1, keepdims=True), 1e-12)
+        frame (m) since the previous frame, from the cumulative phase tables: ``path`` from
+        :meth:`_mix`, entries (cycle, phase at the frame, phase at the previous frame or its
+        step's start, weight). The path follows the slots' own cycles only, with their slot
+        weights, so it turns exactly as the planner chose; poses still cross-fade."""
+        idx, u1, u0, w = path
         rows, idx = np.unique(idx, return_inverse=True)
-        idx = idx.reshape(uu.shape)
+        idx = idx.reshape(u1.shape)
         ct, cs = self._tables(rows)
-        turn = np.sum(w * (self._lerp(ct, idx, uu) - self._lerp(ct, idx, uu - du)), axis=1)
-        step = np.sum(w[..., None] * (self._lerp(cs, idx, uu) - self._lerp(cs, idx, uu - du)), axis=1)
+        turn = np.sum(w * (self._lerp(ct, idx, u1) - self._lerp(ct, idx, u0)), axis=1)
+        step = np.sum(w[..., None] * (self._lerp(cs, idx, u1) - self._lerp(cs, idx, u0)), axis=1)
         return turn, step
 
     def num_frames(self, cycles, weights) -> int:
@@ -309,8 +319,7 @@ class GaitFamily:
         if f1 <= f0:
             return state
         t = np.arange(f0, f1) / self.fps - t0
-        _, _, idx, uu, du, w = self._mix(cycles, weights, t, first)
-        turn, step = self._increments(idx, uu, du, w)
+        turn, step = self._increments(self._mix(cycles, weights, t, first)[5])
         if f0 == 0:
             turn[0], step[0] = 0.0, 0.0
         ps = psi + np.cumsum(turn)
@@ -351,8 +360,8 @@ class GaitFamily:
             raise MotionGraphError("render: weights must be non-negative and sum to 1 per slot")
         nf = self.num_frames(cycles, weights)
         t = np.arange(nf) / self.fps
-        n, phi, idx, uu, du, w = self._mix(cycles, weights, t)
-        turn, step = self._increments(idx, uu, du, w)
+        n, phi, idx, uu, w, path = self._mix(cycles, weights, t)
+        turn, step = self._increments(path)
         turn[0], step[0] = 0.0, 0.0
         psi = heading + np.cumsum(turn)
         ground = np.asarray(start, float)[None, :] + np.cumsum(_rot2(psi - 0.5 * turn, step), axis=0)

@@ -178,6 +178,44 @@ def test_advance_integrates_each_slot_as_the_render_plays_it(family):
     assert worst < 1e-9
 
 
+def test_planner_keeps_the_walks_arc_length_over_200_m(family):
+    # the target is compared with the walk at equal arc length; each slot of the render walks
+    # its own step, start to end, as the planner's tables have it (a frame whose interval
+    # began in the previous slot took its whole step from its own cycle's margin: the walk's
+    # length ran 0.8 mm a step, 0.3 m in 200 m, behind the planner's, a lag every later step
+    # paid for and no choice could mend)
+    from motiongraph.path import fit_path
+    p = Planner().plan(family, load_curve("line:length=200"))
+    r = family.render(p.cycles, p.weights, start=p.start, heading=p.heading)
+    assert abs(p.length - fit_path(r.motion).path.length) <= 0.1
+
+
+def test_children_over_the_bound_are_not_scored_and_the_plan_is_the_same(family, monkeypatch):
+    # the search drops children whose cheap terms (rate change, switch) already pass the
+    # bound before scoring their positions: the same plan, fewer rows scored
+    class ScoresAll(Planner):
+        def _below(self, rows, h, other, bound):
+            return rows
+
+    scored = {}
+
+    def counting(name, score):
+        def wrapped(self, seq, *a):
+            scored[name] = scored.get(name, 0) + len(seq)
+            return score(self, seq, *a)
+        return wrapped
+
+    score = Planner._score
+    for spec in ("wander:length=40,seed=2", "zigzag:length=20,amplitude=2,wavelength=10"):
+        curve = load_curve(spec)
+        monkeypatch.setattr(Planner, "_score", counting("pruned", score))
+        a = Planner().plan(family, curve)
+        monkeypatch.setattr(Planner, "_score", counting("all", score))
+        b = ScoresAll().plan(family, curve)
+        assert np.array_equal(a.cycles, b.cycles) and np.array_equal(a.weights, b.weights) and a.error == b.error
+    assert scored["pruned"] < 0.8 * scored["all"], scored
+
+
 def test_planned_walk_stays_on_a_long_curve(family):
     # hundreds of metres: the walk as planned (no path edit) ends where the curve ends
     curve = load_curve("wander:length=300,seed=11")
