@@ -314,8 +314,7 @@ class Planner:
                 rows = None
                 break
             h = halves[(parity + d) % 2]
-            children = self._below(self._expand(*(a[keep] for a in rows), h), h, halves[(parity + d + 1) % 2],
-                                   bound)
+            children = self._below(*(a[keep] for a in rows), h, halves[(parity + d + 1) % 2], bound)
             if not len(children[0]):
                 rows = None
                 break
@@ -337,21 +336,20 @@ class Planner:
         rows = np.repeat(np.arange(len(seq)), valid.sum(axis=1))
         return np.concatenate([seq[rows], nxt[valid][:, None]], axis=1), state[rows], last[rows], cost[rows]
 
-    def _below(self, rows, h: _Half, other: _Half, bound: float):
-        """The children ``rows`` (from :meth:`_expand`) whose cost so far plus their last slot's
-        rate-change and switch terms (the cheap ones of :meth:`_score`'s) is within ``bound``:
-        the others cannot be, whatever their positions, and are not scored (a third to a half
-        of the children on long curves)."""
-        seq, state, prev, cost = rows
-        u = seq[:, -1]
-        has_prev = prev >= 0
-        pv = np.maximum(prev, 0)
-        lb = cost + np.where(has_prev, self.rate_weight * (h.rate[u] - other.rate[pv]) ** 2, 0.0)
-        lb = lb + np.where(has_prev & (h.cont[pv] == u), 0.0, h.switch[u])
-        keep = lb <= bound * (1 + 1e-12) + 1e-15
-        if keep.all():
-            return rows
-        return seq[keep], state[keep], prev[keep], cost[keep]
+    def _below(self, seq, state, prev, cost, h: _Half, other: _Half, bound: float):
+        """The children of each partial sequence (as :meth:`_expand` makes them, in its order)
+        whose cost so far plus their last slot's rate-change and switch terms (the cheap ones
+        of :meth:`_score`'s) is within ``bound``: the others cannot be, whatever their
+        positions, and are neither made nor scored (a third to a half of the children on
+        long curves)."""
+        R = len(h.cycles)
+        last = seq[:, -1]
+        cont = h.cont[last]
+        nxt = np.concatenate([np.broadcast_to(np.arange(R), (len(seq), R)), cont[:, None]], axis=1)
+        lb = cost[:, None] + self.rate_weight * (h.rate[nxt] - other.rate[last][:, None]) ** 2
+        lb = lb + np.where(cont[:, None] == nxt, 0.0, h.switch[nxt])
+        rows, cols = np.nonzero((nxt >= 0) & (lb <= bound * (1 + 1e-12) + 1e-15))
+        return np.concatenate([seq[rows], nxt[rows, cols][:, None]], axis=1), state[rows], last[rows], cost[rows]
 
     def _score(self, seq, state, prev, cost, h: _Half, other: _Half, frac, tgt):
         """Add the cost of each sequence's last slot (parity ``h``; ``prev`` indexes the

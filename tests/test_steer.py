@@ -194,8 +194,8 @@ def test_children_over_the_bound_are_not_scored_and_the_plan_is_the_same(family,
     # the search drops children whose cheap terms (rate change, switch) already pass the
     # bound before scoring their positions: the same plan, fewer rows scored
     class ScoresAll(Planner):
-        def _below(self, rows, h, other, bound):
-            return rows
+        def _below(self, seq, state, prev, cost, h, other, bound):
+            return self._expand(seq, state, prev, cost, h)
 
     scored = {}
 
