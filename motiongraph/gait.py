@@ -253,8 +253,8 @@ class GaitFamily:
         # the path since the previous frame: each slot walks its own step, start to end (the
         # planner's tables), so a frame whose interval began in the previous slot takes that
         # slot's last stretch of step and its own first (on the own slot's warp alone, the
-        # stretch before its step's start came from the margin of the slot's own cycles: a
-        # sway of 1.6 cm left and right a step and 0.8 mm of length a step the tables did not have)
+        # stretch before its step's start came from the margin of the slot's own cycles: the
+        # walk fell 0.8 mm a step behind the tables' lengths, 0.3 m in 200 m)
         tail = (since < dt) & (n > 0)
         prev = np.maximum(n - 1, 0)
         start = self._phase_at(Tb, n, np.maximum(x_own - dt, Tb[n, lo[n]]))
