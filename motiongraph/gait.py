@@ -62,11 +62,6 @@ WALKING_CATEGORIES = ("walk", "turn-left", "turn-right")
 #: frames whose poses :meth:`GaitFamily.render` blends at a time (about 25 MB of temporaries)
 RENDER_ROWS = 1024
 
-#: seconds: a frame this close before a slot's start plays that slot (:meth:`GaitFamily._mix`),
-#: so a walk integrated a window of slots at a time (:meth:`GaitFamily.advance`) assigns every
-#: frame as the whole walk's render does, whichever way its times round
-TIE_S = 1e-9
-
 
 def _rot2(theta, v):
     """2D vectors (..., 2) as (x, z) rotated by ``theta`` about +Y (heading + theta)."""
@@ -227,9 +222,7 @@ class GaitFamily:
         N, K = cycles.shape
         Tb, lo, hi, D = self._slots(cycles, weights, first)
         T0 = np.r_[0.0, np.cumsum(D)]
-        # a frame within TIE_S of a slot's start is that slot's: the planner integrates the
-        # walk a window of slots at a time (:meth:`advance`), whose times round differently
-        n = np.clip(np.searchsorted(T0, t + TIE_S, side="right") - 1, 0, N - 1)
+        n = np.clip(np.searchsorted(T0, t, side="right") - 1, 0, N - 1)
         since = np.clip(t - T0[n], 0.0, D[n])           # time since the slot began
         until = D[n] - since                           # time to its end
         Pn, En = self.steps_per_cycle, self.margin_steps
@@ -314,8 +307,7 @@ class GaitFamily:
         f0, x, z, psi = state
         cycles, weights = np.asarray(cycles, int), np.asarray(weights, float)
         D = self._slots(cycles, weights, first)[3]
-        # the next slot's first frame: the first within TIE_S of its start or after (:meth:`_mix`)
-        f1 = int(np.ceil((t0 + float(np.sum(D[:slot + 1])) - TIE_S) * self.fps))
+        f1 = int(np.floor((t0 + float(np.sum(D[:slot + 1]))) * self.fps - 1e-9)) + 1
         if f1 <= f0:
             return state
         t = np.arange(f0, f1) / self.fps - t0

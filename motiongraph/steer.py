@@ -298,8 +298,8 @@ class Planner:
         for d in range(1, self.horizon):
             keep = np.argsort(rows[3], kind="stable")[:self.beam]
             h = halves[(parity + d) % 2]
-            rows = self._score(*self._expand(*(a[keep] for a in rows), h), h, halves[(parity + d + 1) % 2],
-                               frac, tgt)
+            other = halves[(parity + d + 1) % 2]
+            rows = self._score(*self._children(*(a[keep] for a in rows), h, other), h, other, frac, tgt)
         best = int(np.argmin(rows[3]))
         bound, beam_first = float(rows[3][best]), int(rows[0][best, 0])
         # the search below the bound, at most `width` partial sequences a level
@@ -314,32 +314,23 @@ class Planner:
                 rows = None
                 break
             h = halves[(parity + d) % 2]
-            children = self._below(*(a[keep] for a in rows), h, halves[(parity + d + 1) % 2], bound)
+            other = halves[(parity + d + 1) % 2]
+            children = self._children(*(a[keep] for a in rows), h, other, bound)
             if not len(children[0]):
                 rows = None
                 break
-            rows = self._score(*children, h, halves[(parity + d + 1) % 2], frac, tgt)
+            rows = self._score(*children, h, other, frac, tgt)
         if rows is None or float(rows[3].min()) > bound:
             first = beam_first
         else:
             first = int(rows[0][int(np.argmin(rows[3])), 0])
         return first, float(first_cost[np.flatnonzero(level1 == first)[0]])
 
-    @staticmethod
-    def _expand(seq, state, prev, cost, h: _Half):
-        """Every child of each partial sequence in parity ``h``: each rate option and the
-        captured continuation."""
-        R = len(h.cycles)
-        last = seq[:, -1]
-        nxt = np.concatenate([np.broadcast_to(np.arange(R), (len(seq), R)), h.cont[last][:, None]], axis=1)
-        valid = nxt >= 0
-        rows = np.repeat(np.arange(len(seq)), valid.sum(axis=1))
-        return np.concatenate([seq[rows], nxt[valid][:, None]], axis=1), state[rows], last[rows], cost[rows]
-
-    def _below(self, seq, state, prev, cost, h: _Half, other: _Half, bound: float):
-        """The children of each partial sequence (as :meth:`_expand` makes them, in its order)
-        whose cost so far plus their last slot's rate-change and switch terms (the cheap ones
-        of :meth:`_score`'s) is within ``bound``: the others cannot be, whatever their
+    def _children(self, seq, state, prev, cost, h: _Half, other: _Half, bound: float = np.inf):
+        """The children of each partial sequence in parity ``h`` (each rate option, then the
+        captured continuation; ``other`` is the parents' parity) whose cost so far plus their
+        last slot's rate-change and switch terms (the cheap ones of :meth:`_score`'s) is within
+        ``bound`` (all of them when infinite): the others cannot be, whatever their
         positions, and are neither made nor scored (a third to a half of the children on
         long curves)."""
         R = len(h.cycles)

@@ -160,9 +160,10 @@ def test_random_rates_fail_the_steering_bounds(family, spec):
 
 def test_advance_integrates_each_slot_as_the_render_plays_it(family):
     # the planner integrates the walk a window of slots at a time; a frame that falls on a
-    # slot's start by rounding played one slot in the render and the other in the window,
-    # and the planner's idea of the walk drifted from the walk (a 300 m wander ended 6.6 m
-    # from where the plan thought it was)
+    # slot's start by rounding plays one slot in the render and the other in the window, and
+    # moved differently in each (its whole path from its own slot's cycles): the planner's
+    # idea of the walk drifted from the walk (a 300 m wander ended 6.6 m from where the plan
+    # thought it was)
     p = Planner().plan(family, load_curve("wander:length=60,seed=1"))
     r = family.render(p.cycles, p.weights, start=p.start, heading=p.heading)
     ground = r.motion.positions[:, r.motion.skeleton.root][:, [0, 2]]
@@ -194,8 +195,8 @@ def test_children_over_the_bound_are_not_scored_and_the_plan_is_the_same(family,
     # the search drops children whose cheap terms (rate change, switch) already pass the
     # bound before scoring their positions: the same plan, fewer rows scored
     class ScoresAll(Planner):
-        def _below(self, seq, state, prev, cost, h, other, bound):
-            return self._expand(seq, state, prev, cost, h)
+        def _children(self, seq, state, prev, cost, h, other, bound=np.inf):
+            return super()._children(seq, state, prev, cost, h, other)
 
     scored = {}
 
