@@ -58,6 +58,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
 from . import quat
+from .blas import one_thread
 from .constraints import Footplants, _run_frames, detect_footplants, edit_targets, plant_targets, runs, target_errors
 from .displacement import FINEST, fit_displacement_maps
 from .errors import MotionGraphError
@@ -1175,10 +1176,12 @@ class ConstraintSolver:
         path edit's solve for ``tolerance`` and ``reach_slack`` where they are None."""
         tolerance = self.tolerance if self.tolerance is not None else (EDIT_TOLERANCE if edit else 0.005)
         slack = self.reach_slack if self.reach_slack is not None else (EDIT_REACH_SLACK if edit else REACH_SLACK)
-        return _solve(motion, joints=joints, targets=targets, legs=legs, hinge=hinge, blend=self.blend,
-                      reach=self.reach, tolerance=tolerance, clearance=self.clearance, max_crouch=self.max_crouch,
-                      max_shift=self.max_shift, max_stretch=self.max_stretch, crouch_notice=self.crouch_notice,
-                      smooth=self.smooth, reach_slack=slack, map_tolerance=self.map_tolerance)
+        with one_thread():            # its many small solves: see motiongraph.blas
+            return _solve(motion, joints=joints, targets=targets, legs=legs, hinge=hinge, blend=self.blend,
+                          reach=self.reach, tolerance=tolerance, clearance=self.clearance,
+                          max_crouch=self.max_crouch, max_shift=self.max_shift, max_stretch=self.max_stretch,
+                          crouch_notice=self.crouch_notice, smooth=self.smooth, reach_slack=slack,
+                          map_tolerance=self.map_tolerance)
 
 
 def _solve(motion, *, joints, targets, legs, hinge, blend, reach, tolerance, clearance, max_crouch, max_shift,

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from . import metrics, quat
+from .blas import one_thread
 from .constraints import target_errors
 from .errors import MotionGraphError
 from .kinematics import bone_offsets, subtree
@@ -186,9 +187,10 @@ class SpacetimeRefiner:
         measured from (default the solved motion itself); ``keep`` (T,) bool: frames left
         exactly as solved (their offsets held at zero), e.g. a window's edges where it joins
         the rest of a motion (:func:`calm_peaks`)."""
-        return _refine(result, joints=joints, targets=targets, smooth=self.smooth, excess=self.excess,
-                       iterations=int(self.iterations), tol=self.tol, reference=reference, keep=keep,
-                       hold=self.hold, no_worse=bool(self.no_worse))
+        with one_thread():            # its many small banded solves: see motiongraph.blas
+            return _refine(result, joints=joints, targets=targets, smooth=self.smooth, excess=self.excess,
+                           iterations=int(self.iterations), tol=self.tol, reference=reference, keep=keep,
+                           hold=self.hold, no_worse=bool(self.no_worse))
 
 
 def _refine(result, *, joints, targets, smooth, excess, iterations, tol, reference, keep, hold, no_worse):
