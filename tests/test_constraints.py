@@ -330,6 +330,38 @@ def test_refine_leaves_the_frames_it_is_told_to_keep_exactly_as_solved():
         SpacetimeRefiner().refine(r, joints=fp.joints, targets=targets, keep=keep[:-1])
 
 
+def test_the_solver_and_the_refiner_run_with_one_blas_thread_and_give_it_back(monkeypatch):
+    """Their many small banded solves spin a multi-threaded BLAS against any other work on
+    the machine (a held-out refinement: 0.9 s held, 144 s not, beside two busy processes;
+    ``benchmarks/refine_speed.py``): inside them every BLAS library runs one thread, and the
+    caller's own count is back afterwards."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    import motiongraph.solve as solve_mod
+    import motiongraph.spacetime as spacetime_mod
+
+    seen = []
+
+    def spy(real):
+        def inner(*args, **kwargs):
+            seen.append({lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"})
+            return real(*args, **kwargs)
+        return inner
+    monkeypatch.setattr(solve_mod, "_solve", spy(solve_mod._solve))
+    monkeypatch.setattr(spacetime_mod, "_refine", spy(spacetime_mod._refine))
+    m = load("dataset-2_walk_normal_001")[:90]
+    f = factor(m)
+    fp = detect_footplants(m)
+    longer = f.path.transformed(scale=1.2)
+    with threadpool_limits(2, user_api="blas"):
+        r = edit_with_constraints(f, longer, timing="time", footplants=fp, solver=ConstraintSolver(calm=None))
+        SpacetimeRefiner(iterations=1).refine(r, joints=fp.joints, targets=edit_targets(
+            m, fp, edit_transform(f, longer, timing="time")))
+        after = {lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"}
+    assert len(seen) == 2 and seen == [{1}, {1}]
+    assert after == {2}
+
+
 def _giant_60_x15(**options):
     m = load("dataset-1_walk_giant_001").resample(60)
     f = factor(m)
