@@ -17,23 +17,40 @@ BLAS would choose.
 """
 from __future__ import annotations
 
+import threading
 from contextlib import contextmanager
 
 __all__ = ["one_thread"]
 
 _controller = None
+_lock = threading.Lock()
+_depth = 0              # uses open now, in any thread
+_limiter = None         # the limit the first of them set, undone by the last
 
 
 @contextmanager
 def one_thread():
     """Context manager: the BLAS libraries this process has loaded (numpy's and scipy's
     OpenBLAS, or MKL) held to one thread inside it, each library's own count restored on
-    exit. Nests (an inner use restores the outer's one thread). The libraries are found
-    once, on first use (threadpoolctl, 6 ms); after that a use costs about 35 us."""
-    global _controller
-    if _controller is None:
-        import scipy.linalg  # noqa: F401  (scipy's BLAS loaded, so the controller sees it)
-        from threadpoolctl import ThreadpoolController
-        _controller = ThreadpoolController()
-    with _controller.limit(limits=1, user_api="blas"):
+    exit. Uses nest and overlap across threads (the studio solves its edits on a thread
+    pool): the first to enter sets the limit, the last to leave restores the count from
+    before it, so one thread's exit never lifts the limit under another still inside, nor
+    leaves it set after. The libraries are found once, on first use (threadpoolctl, 6 ms);
+    after that a use costs about 35 us."""
+    global _controller, _depth, _limiter
+    with _lock:
+        if _controller is None:
+            import scipy.linalg  # noqa: F401  (scipy's BLAS loaded, so the controller sees it)
+            from threadpoolctl import ThreadpoolController
+            _controller = ThreadpoolController()
+        if _depth == 0:
+            _limiter = _controller.limit(limits=1, user_api="blas")
+        _depth += 1
+    try:
         yield
+    finally:
+        with _lock:
+            _depth -= 1
+            if _depth == 0:
+                _limiter.restore_original_limits()
+                _limiter = None

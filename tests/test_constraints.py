@@ -362,6 +362,53 @@ def test_the_solver_and_the_refiner_run_with_one_blas_thread_and_give_it_back(mo
     assert after == {2}
 
 
+def test_one_blas_thread_holds_across_overlapping_threads(monkeypatch):
+    """Two threads' uses overlap (the studio solves edits on a thread pool): the first one
+    out must not lift the limit under the other, and the last one out gives back the count
+    from before either. (On a stand-in for threadpoolctl's controller, which records the
+    count: OpenBLAS itself may ignore a count set from a second thread.)"""
+    import threading
+
+    import motiongraph.blas as blas
+
+    class Controller:                 # threadpoolctl's ThreadpoolController, as one_thread uses it
+        threads = 2
+
+        def limit(self, *, limits, user_api):
+            before, Controller.threads = Controller.threads, limits
+
+            class Limiter:
+                def restore_original_limits(self):
+                    Controller.threads = before
+            return Limiter()
+    monkeypatch.setattr(blas, "_controller", Controller())
+    a_in, a_out, b_in = threading.Event(), threading.Event(), threading.Event()
+    seen = {}
+
+    def a():
+        with blas.one_thread():
+            a_in.set()
+            b_in.wait(10)
+        a_out.set()
+
+    def b():
+        a_in.wait(10)
+        with blas.one_thread():
+            b_in.set()
+            a_out.wait(10)
+            seen["b after a left"] = Controller.threads
+    ts = [threading.Thread(target=a), threading.Thread(target=b)]
+    for t in ts:
+        t.start()
+    for t in ts:
+        t.join(20)
+    assert seen["b after a left"] == 1
+    assert Controller.threads == 2
+    with blas.one_thread(), blas.one_thread():          # nested in one thread
+        assert Controller.threads == 1
+    assert Controller.threads == 2
+
+
 def _giant_60_x15(**options):
     m = load("dataset-1_walk_giant_001").resample(60)
     f = factor(m)
