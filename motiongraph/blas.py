@@ -1,19 +1,14 @@
 """BLAS held to one thread while the solvers run.
 
-The constraint solver, the spacetime refiner and the synthesis make hundreds of small
-dense and banded solves (LAPACK's ``pbsv``/``pbtrs`` on a few hundred rows, products of a
-few hundred by a few dozen). OpenBLAS hands each to its own thread pool, whose threads
-spin while they wait; on 2 cores with other work running they fight that work for the
-cores. Measured on this project's 2-core machine, a 140-frame ``--refine`` (the spacetime
-refinement of a held-out Xia walk lengthened by a fifth) took 0.79 s quiet and 2.4 s with
-one busy process beside it with OpenBLAS's 2 threads, 0.73 s and 0.75 s with one;
-a 189-frame refinement 0.95 s quiet with 2 threads, 0.53 s with one
-(``benchmarks/edit_quality.py --refine`` prints each refinement's seconds; under the load
-of a second benchmark one took 25 s). The graph build holds its threads the same way
-(:func:`motiongraph.graph._map_threads`).
-
-One thread a call also makes the output the same bytes whatever thread count the machine's
-BLAS would choose.
+The constraint solver and the spacetime refiner make hundreds of small dense and banded
+solves (LAPACK's ``pbsv``/``pbtrs`` on a few hundred rows). OpenBLAS hands each to its own
+thread pool, whose threads spin while they wait; on 2 cores with other work running they
+fight that work for the cores. Measured on this project's 2-core machine: the 30
+refinements of the held-out Xia walks (140-189 frames each) beside two busy processes took
+a median 21.8 s, the slowest 144 s, with OpenBLAS's 2 threads, and 0.89 s and 1.93 s held
+to one; quiet, a 189-frame refinement 0.95 s against 0.53 s. ``benchmarks/refine_speed.py``
+times both, quiet and loaded, and checks that they give the same bytes. The graph build
+holds its threads the same way (:func:`motiongraph.graph._map_threads`).
 """
 from __future__ import annotations
 
