@@ -11,7 +11,7 @@ a frame earlier than the capture's and take in the toe's approach), foot skate (
 acceleration against the unedited clip's (``accel_ratio``; both leave out the clip's own pose
 jumps, :func:`motiongraph.metrics.jumps`: CMU's T-pose first frames), and whether the edit warned that
 plants were out of reach, that the pelvis crouched deep or that the legs stretched to keep them
-(``warned``).
+(``warned``); with ``--refine``, each refinement's seconds per 300 frames (target: at most 5).
 
 Targets (issue "Edits that hold"): no new frame above 200 m/s^2; largest acceleration at
 most 1.5x the capture's (or, for a time-mode stretch, a reach or crouch warning naming the
@@ -76,7 +76,8 @@ def measure(motion, edited, seconds):
             "skate_cm_s": round(metrics.foot_skate(edited), 2), "new_pops": new,
             "max_accel": round(p1.max, 1), "p99_accel": round(float(np.percentile(p1.per_frame, 99)), 2),
             "capture_max_accel": round(p0.max, 1),
-            "accel_ratio": round(p1.max / max(p0.max, 1e-9), 3), "time_s": round(seconds, 3)}
+            "accel_ratio": round(p1.max / max(p0.max, 1e-9), 3), "time_s": round(seconds, 3),
+            "s_per_300_frames": round(seconds * 300.0 / max(edited.num_frames, 1), 3)}
 
 
 def main():
@@ -170,7 +171,8 @@ def main():
               f"(no worse than the capture's on {sum(q['drift_cm'] <= q['capture_drift_cm'] for q in planted)}; "
               f"on the capture's own plant frames {sum(q['same_plants_cm'] <= q['capture_drift_cm'] for q in planted)}), "
               f"median {np.median([q['time_s'] for _, q in pairs]):.2f} s, "
-              f"slowest {max(q['time_s'] for _, q in pairs):.2f} s")
+              f"slowest {max(q['time_s'] for _, q in pairs):.2f} s, "
+              f"slowest per 300 frames {max(q['s_per_300_frames'] for _, q in pairs):.2f} s (target: at most 5)")
     print(json.dumps({
         "edits": len(plain), "clips": len({r["clip"] for r in plain}),
         "refined_edits": len(refined),
@@ -180,6 +182,7 @@ def main():
         "refined_no_worse_than_capture": sum(r["drift_cm"] <= r["capture_drift_cm"] for r in refined),
         "refined_no_worse_than_capture_on_its_plants": sum(r["same_plants_cm"] <= r["capture_drift_cm"]
                                                            for r in refined),
+        "refined_max_s_per_300_frames": max((r["s_per_300_frames"] for r in refined), default=None),
         "refined_p99_not_above_ik": sum(q["p99_accel"] <= p["p99_accel"]
                                         for p, q in zip(rows, rows[1:]) if not p["refine"] and q["refine"]),
         "edits_with_new_pops": sum(r["new_pops"] > 0 for r in plain),
