@@ -5,7 +5,10 @@ library, a pure function of the clips' feature arrays (:func:`search_block`). Th
 run on a ``dask.distributed`` cluster (an existing one by address, or a local one
 started for the run); results are sorted, so the transitions and their costs are the same
 whichever way the search ran. A worker lost mid-build has its tasks rescheduled by Dask
-(tasks are pure, so a rerun gives the same block). Task keys are a hash of every input
+(tasks are pure, so a rerun gives the same block); a block the scheduler cancels instead
+(Dask can forget a task whose worker died holding scattered inputs: dask/distributed#3149)
+is submitted again with the inputs scattered afresh, up to ``retries`` rounds. Task keys
+are a hash of every input
 (the feature arrays and the search parameters), so two different builds sharing one
 scheduler can never be handed each other's blocks.
 """
@@ -13,6 +16,7 @@ from __future__ import annotations
 
 import hashlib
 import time
+from concurrent.futures import CancelledError
 
 import numpy as np
 
@@ -74,14 +78,29 @@ def search(features, *, threshold: float, separation: int, min_gap: int, schedul
     try:
         t0 = time.perf_counter()
         digest = inputs_digest(features, threshold, separation, min_gap)[:32]
-        feats = client.scatter(list(features), broadcast=True)
-        futures = [client.submit(block, feats, a, threshold, separation, min_gap, pure=True,
-                                 retries=retries, key=f"motiongraph-block-{digest}-{a}")
-                   for a in range(len(features))]
-        blocks = client.gather(futures)
+        blocks = [None] * len(features)
+        pending = list(range(len(features)))
+        for round_ in range(retries + 1):
+            feats = client.scatter(list(features), broadcast=True)
+            again = f"-again{round_}" if round_ else ""
+            futures = {a: client.submit(block, feats, a, threshold, separation, min_gap, pure=True,
+                                        retries=retries, key=f"motiongraph-block-{digest}-{a}{again}")
+                       for a in pending}
+            pending = []
+            for a, fut in futures.items():
+                try:
+                    blocks[a] = fut.result()
+                except CancelledError:          # forgotten with a lost worker: submitted again
+                    pending.append(a)
+            if not pending:
+                break
+        else:
+            raise MotionGraphError(f"the Dask cluster cancelled the search of clip(s) {pending} in each of "
+                                   f"{retries + 1} rounds (workers lost?)")
         if stats is not None:
             stats["seconds"] = time.perf_counter() - t0
-            stats["blocks"] = len(futures)
+            stats["blocks"] = len(features)
+            stats["rounds"] = round_ + 1
     finally:
         if own:
             client.close()

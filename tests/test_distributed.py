@@ -88,3 +88,48 @@ def test_block_keys_are_a_hash_of_every_input():
     g = [f[0], window_features(m.positions[6:], 10)]
     assert d != inputs_digest(g, 0.1, 15, 30)
     assert np.array_equal(f[0].xz, g[0].xz)
+
+
+def test_a_block_the_scheduler_cancels_is_submitted_again(serial):
+    """Dask can cancel a task ("already forgotten") whose worker died holding its scattered
+    inputs instead of rescheduling it (dask/distributed#3149; seen here under load in
+    ``test_lost_worker_is_retried``): the search submits such blocks again, inputs
+    scattered afresh, under new keys, and gives the serial result. Here a stand-in client
+    runs each block at once and cancels block 1 in the first round."""
+    from concurrent.futures import CancelledError
+
+    import numpy as np
+    from motiongraph.distributed import search
+    from motiongraph.graph import window_features
+
+    class Done:
+        def __init__(self, value, cancelled):
+            self.value, self.cancelled = value, cancelled
+
+        def result(self):
+            if self.cancelled:
+                raise CancelledError("already forgotten")
+            return self.value
+
+    class Client:
+        def __init__(self):
+            self.keys, self.scatters = [], 0
+
+        def scatter(self, data, broadcast=False):
+            self.scatters += 1
+            return data
+
+        def submit(self, fn, *args, key, **kwargs):
+            self.keys.append(key)
+            return Done(fn(*args), cancelled=args[1] == 1 and "again" not in key)
+
+    lib = serial
+    feats = [window_features(c.motion.positions, lib.window, np.arange(lib.skeleton.root, lib.skeleton.num_joints))
+             for c in lib.clips]
+    c, stats = Client(), {}
+    trans = search(feats, threshold=lib.params["threshold_used"],
+                   separation=int(round(lib.params["separation_s"] * lib.fps)),
+                   min_gap=int(round(lib.params["min_loop_s"] * lib.fps)), client=c, stats=stats)
+    assert tuple(trans) == lib.transitions
+    assert stats["rounds"] == 2 and c.scatters == 2
+    assert len(c.keys) == len(feats) + 1 and c.keys[-1].endswith("-1-again1")
