@@ -353,15 +353,15 @@ class CandidateSearch:
 
     def __init__(self, n_components: int = 24, slack: float = 1.1, sample: int = 20000, chunk: int | None = None,
                  random_state: int = 0):
-        if not (isinstance(n_components, int) and n_components >= 1):
+        if not (is_whole(n_components) and n_components >= 1):
             raise LibraryError(f"CandidateSearch: n_components must be a positive integer, got {n_components!r}")
         if not (is_real(slack) and slack >= 1.0):
             raise LibraryError(f"CandidateSearch: slack must be a number >= 1, got {slack!r}")
         if not is_whole(sample) or sample < 1:
             raise LibraryError(f"CandidateSearch: sample must be a positive integer, got {sample!r}")
-        if chunk is not None and not (isinstance(chunk, (int, np.integer)) and chunk >= 1):
+        if chunk is not None and not (is_whole(chunk) and chunk >= 1):
             raise LibraryError(f"CandidateSearch: chunk must be a positive integer or None, got {chunk!r}")
-        self.n_components, self.slack, self.sample = n_components, float(slack), int(sample)
+        self.n_components, self.slack, self.sample = int(n_components), float(slack), int(sample)
         self.chunk, self.random_state = None if chunk is None else int(chunk), int(random_state)
         self.stats_: SearchStats | None = None
         self.index_: _Index | None = None

@@ -35,7 +35,7 @@ from .edit import factor
 from .errors import MotionGraphError
 from .path import check_path
 from .solve import cleanup, edit_with_constraints
-from .util import is_real
+from .util import is_real, is_whole
 
 __all__ = ["synthesize", "PLANNERS"]
 
@@ -175,7 +175,7 @@ def synthesize(library, curve, *, seed: int = 0, categories=None, styles=None, s
     from .library import expect_library
     expect_library(library)
     check_path(curve, "curve")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) < 2 ** 63:
+    if not is_whole(seed) or not 0 <= int(seed) < 2 ** 63:
         raise MotionGraphError(f"seed: expected a whole number from 0, got {seed!r}")
     for key, v in (("start_facing", start_facing), ("end_facing", end_facing)):
         if v is not None and not is_real(v):

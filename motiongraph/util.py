@@ -8,6 +8,7 @@ from pathlib import Path
 __all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_write_chunks", "make_folder", "smoothstep", "read_regular",
            "MAX_TEXT_BYTES", "remembered", "is_real", "is_whole"]
 
+
 def is_real(v) -> bool:
     """``v`` is a finite real number (Python or numpy; a bool or a numeric string is not): the
     check an algorithm object runs on each numeric parameter before its own range."""

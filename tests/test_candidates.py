@@ -230,3 +230,10 @@ def test_sparse_local_minima_are_the_minimum_filters_minima():
         assert np.array_equal(C._local_minima(R, Cc, D, reach, decide), want & decide), trial
     assert len(C._local_minima(np.zeros(0), np.zeros(0), np.zeros(0), 3)) == 0
     assert not C._beaten_on_diagonal(np.zeros(1), np.zeros(1), np.zeros(1)).any()
+
+
+def test_candidate_search_refuses_a_bool_for_a_count():
+    for bad in (dict(n_components=True), dict(chunk=True), dict(sample=False)):
+        with pytest.raises(LibraryError, match="positive integer"):
+            CandidateSearch(**bad)
+    assert CandidateSearch(n_components=np.int64(8)).n_components == 8
